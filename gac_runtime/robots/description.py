@@ -1,0 +1,35 @@
+"""What the runtime needs to know about an arm: its model file, joints, limits and tool-side frames."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Static facts of one arm model (SI units; angles in rad)."""
+
+    name: str
+    model_path: Path  # MJCF loaded by both MuJoCo and pinocchio
+    joint_names: tuple[str, ...]
+    q_min: tuple[float, ...]  # rad
+    q_max: tuple[float, ...]  # rad
+    qdot_max: tuple[float, ...]  # rad/s, the manufacturer's joint speed limits
+    flange_site: str  # site whose frame is the flange (z out of the flange)
+    tool_site: str  # site the loader re-places at the configured tool frame
+    ft_site: str  # site of the F/T sensor's measuring frame
+    flange_T_tool: tuple[tuple[float, ...], ...]  # default tool frame (peg tip) in the flange frame
+    flange_T_ft: tuple[tuple[float, ...], ...]  # F/T measuring frame in the flange frame
+    tool_mass: float  # kg, mass hanging on the sensor's measuring side
+    tool_com_ft: tuple[float, float, float]  # its centre of mass in the F/T frame, m
+    q_home: tuple[float, ...]  # a comfortable configuration above the work area
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.array(self.q_min), np.array(self.q_max), np.array(self.qdot_max)
