@@ -30,6 +30,7 @@ __all__ = [
     "velocity_error",
     "check_se3",
     "rotation_angle",
+    "rotation_rpy",
 ]
 
 _ORTHO_TOL = 1e-6
@@ -149,6 +150,11 @@ def se3_inverse(g, *, check: bool = True) -> np.ndarray:
     gi[:3, :3] = R.T
     gi[:3, 3] = -R.T @ p
     return gi
+
+
+def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll): fixed-axis x-y-z roll, pitch, yaw in rad."""
+    return exp_so3([0.0, 0.0, yaw]) @ exp_so3([0.0, pitch, 0.0]) @ exp_so3([roll, 0.0, 0.0])
 
 
 def rotation_angle(R) -> float:

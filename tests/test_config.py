@@ -1,0 +1,97 @@
+"""Config files load into typed dataclasses; every mistake names the file, the key path and the expectation."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gac_runtime.config import ConfigError, load, to_dict
+from gac_runtime.schema import DemoConfig
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def write(tmp_path, data, name="c.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data) if not isinstance(data, str) else data)
+    return p
+
+
+@pytest.fixture
+def demo_dict():
+    return yaml.safe_load((CONFIGS / "demo.yaml").read_text())
+
+
+def test_shipped_demo_config_loads():
+    cfg = load(CONFIGS / "demo.yaml", DemoConfig)
+    assert cfg.controller.law == "gac"
+    assert cfg.controller.period_s == 0.008
+    assert isinstance(cfg.controller.inertia, tuple) and len(cfg.controller.inertia) == 6
+    assert np.allclose(cfg.goal.matrix()[:3, :3].T @ cfg.goal.matrix()[:3, :3], np.eye(3))
+
+
+def test_round_trip_through_to_dict(tmp_path):
+    cfg = load(CONFIGS / "demo.yaml", DemoConfig)
+    again = load(write(tmp_path, to_dict(cfg)), DemoConfig)
+    assert again == cfg
+
+
+def test_unknown_key(tmp_path, demo_dict):
+    demo_dict["controller"]["perod_s"] = 0.004
+    p = write(tmp_path, demo_dict)
+    with pytest.raises(ConfigError) as e:
+        load(p, DemoConfig)
+    assert e.value.file == str(p)
+    assert e.value.key == "controller.perod_s"
+    assert "unknown key" in str(e.value) and "period_s" in str(e.value)
+
+
+def test_missing_key(tmp_path, demo_dict):
+    del demo_dict["controller"]["inertia"]
+    with pytest.raises(ConfigError, match=r"c\.yaml: controller\.inertia: missing key \(expected a list of 6 numbers\)"):
+        load(write(tmp_path, demo_dict), DemoConfig)
+
+
+@pytest.mark.parametrize(
+    "mutate, key, words",
+    [
+        (lambda d: d["controller"].__setitem__("period_s", "fast"), "controller.period_s", "expected a number, got string 'fast'"),
+        (lambda d: d["controller"].__setitem__("period_s", True), "controller.period_s", "got boolean"),
+        (lambda d: d["controller"].__setitem__("law", "pid"), "controller.law", "one of 'gac', 'cac'"),
+        (lambda d: d["controller"].__setitem__("inertia", [1, 2, 3]), "controller.inertia", "list of 6"),
+        (lambda d: d["controller"]["inertia"].__setitem__(2, "x"), "controller.inertia[2]", "expected a number"),
+        (lambda d: d["goal"].__setitem__("position", 3), "goal.position", "expected a list of 3"),
+        (lambda d: d.__setitem__("robot", "lrmate"), "robot", "expected a mapping (RobotConfig)"),
+        (lambda d: d["robot"].__setitem__("model", "ur5"), "robot.model", "unknown robot model 'ur5'"),
+        (lambda d: d["controller"].__setitem__("period_s", -0.008), "controller.period_s", "> 0"),
+        (lambda d: d["controller"].__setitem__("joint_speed_scale", 1.5), "controller.joint_speed_scale", "(0, 1]"),
+        (lambda d: d["gains"].__setitem__("action", [2, 0, 0, 0, 0, 0]), "gains.action", "[-1, 1]"),
+        (lambda d: d.__setitem__("gains", {"kp": [1, 1, 1]}), "gains.kr", "kp and kr go together"),
+        (lambda d: d.__setitem__("physics_timestep_s", 0.003), "physics_timestep_s", "whole multiple"),
+    ],
+)
+def test_wrong_values_name_the_key(tmp_path, demo_dict, mutate, key, words):
+    mutate(demo_dict)
+    with pytest.raises(ConfigError) as e:
+        load(write(tmp_path, demo_dict), DemoConfig)
+    assert e.value.key == key, str(e.value)
+    assert words in str(e.value)
+
+
+def test_unstable_inertia_is_refused_with_a_hint(tmp_path, demo_dict):
+    demo_dict["controller"]["inertia"] = [0.3, 4, 4, 1, 1, 1]
+    with pytest.raises(ConfigError, match=r"controller\.inertia: .*unstable on axis x \(translation\).*raise inertia\[0\]"):
+        load(write(tmp_path, demo_dict), DemoConfig)
+    # the same inertia is fine at a 1 ms period
+    demo_dict["controller"]["period_s"] = 0.001
+    load(write(tmp_path, demo_dict), DemoConfig)
+
+
+def test_unreadable_and_malformed_files(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load(tmp_path / "nope.yaml", DemoConfig)
+    with pytest.raises(ConfigError, match=r"invalid YAML: line \d+, column \d+"):
+        load(write(tmp_path, "robot:\n  model: [unclosed\n"), DemoConfig)
+    with pytest.raises(ConfigError, match="expected a mapping"):
+        load(write(tmp_path, "- 1\n- 2\n"), DemoConfig)
