@@ -21,7 +21,7 @@
     <joint damping="2.0" frictionloss="0.0"/>
     <geom contype="0" conaffinity="0" rgba="0.95 0.85 0.10 1"/>
     <default class="peg">
-      <geom contype="1" conaffinity="1" condim="4" friction="0.8 0.005 0.0001" rgba="0.6 0.6 0.65 1"/>
+      <geom contype="1" conaffinity="1" condim="3" friction="0.8 0.005 0.0001" rgba="0.6 0.6 0.65 1"/>
     </default>
   </default>
 

@@ -1,0 +1,56 @@
+# `gac run`: the fixed-rate GAC loop against a robot link, on one task episode.
+# Units: m, rad, kg, s, N; poses as position + roll/pitch/yaw in degrees.
+robot:
+  model: lrmate200id7l
+  tool: null                     # tool frame in the flange frame; null = peg tip (0.099 m along flange z)
+link:
+  kind: udp                      # udp: the FANUC-style protocol (gac emulator, or a controller relay); sim: in-process
+  udp:
+    robot_host: 127.0.0.1
+    robot_port: 60015
+    local_host: 127.0.0.1
+    local_port: 0                # 0: any free port
+    connect_timeout_s: 5.0
+  sim:
+    seed: 0
+task: default                    # a name under configs/tasks/, or a path to a task YAML
+controller:
+  law: gac                       # gac (geometric, body frame) | cac (Cartesian baseline, world axes)
+  period_s: 0.008
+  inertia: [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]   # desired inertia M: kg x3, kg m^2 x3
+  joint_speed_scale: 0.5
+  mapping:
+    scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6]
+    offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0]
+    damping_factor: 8.0
+loop:
+  period_s: 0.008                # = controller.period_s
+  pacing: fixed_rate             # fixed_rate: local clock, sleep + spin; robot: wait for each status (lockstep)
+  spin_s: 0.0003
+  stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
+  disable_gc: true
+  progress_s: 0.5
+ft:
+  tool_mass_kg: 0.5              # holder + peg, on the sensor's measuring side
+  tool_com_m: [0.0, 0.0, 0.030]  # in the sensor frame
+  sensor_in_flange:
+    position: [0.0, 0.0, 0.025]
+    rpy_deg: [0.0, 0.0, 0.0]
+  bias_duration_s: 0.24          # average the reading at rest this long, then zero it
+  lowpass_tau_s: 0.0             # 0 = no low-pass
+safety:
+  workspace:
+    min: [0.15, -0.5, 0.02]
+    max: [0.90, 0.5, 0.90]
+  max_force_n: 150.0
+  max_tool_speed_m_s: 0.05
+schedule:                        # fixed gains per phase; actions a in [-1, 1]^6 through h(a)
+  - name: approach               # stiff laterally and in rotation, soft along the axis: align over the hole
+    gains:
+      action: [0.5, 0.5, -0.6, 0.6, 0.6, 0.6]
+    until:
+      lateral_below_m: 0.0005
+      rotation_below: 0.01
+  - name: insert                 # stiff along the axis to push in against friction
+    gains:
+      action: [0.3, 0.3, 0.67, 0.6, 0.6, 0.6]

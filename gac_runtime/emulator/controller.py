@@ -1,0 +1,287 @@
+"""The emulated robot controller: MuJoCo arm + peg + hole, servo, F/T sensor, watchdog and safety stops.
+
+One ``cycle(command)`` advances the robot by one controller cycle. The UDP emulator process calls it on the
+wall clock (realtime) or once per command (lockstep); ``SimRobot`` calls it in-process. Both therefore get
+the same watchdog, protective stop, joint-limit stop and counters.
+
+What a real controller does, and so this one:
+- a command that answers the latest status is *valid*; one answering an older status is *stale* (counted,
+  its velocity still applied, but it does not feed the watchdog); a cycle without any is *missed*;
+- without a command the servo coasts at the last commanded velocity; after ``watchdog_cycles`` cycles
+  without a valid command it decelerates to standstill and raises WATCHDOG_STOP;
+- a contact force over ``force_limit_n`` is a protective stop; a joint outside its limits is an error stop;
+- a stop latches until a new session (START).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gac_runtime.config import ConfigValueError
+from gac_runtime.kinematics import IKError, Kinematics
+from gac_runtime.log import get_logger
+from gac_runtime.physics import ArmPhysics, add_floor
+from gac_runtime.robots.base import limit_velocity
+from gac_runtime.robots.description import RobotDescription
+from gac_runtime.scene import peg_in_hole_scene
+from gac_runtime.schema import Vec6, _positive
+from gac_runtime.task import Task
+from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits
+
+log = get_logger(__name__)
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class FtSensorConfig:
+    """What the emulated F/T sensor adds to the true load: a constant bias and white noise."""
+
+    bias: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # N x3, N m x3
+    noise_force_n: float = 0.0  # standard deviation
+    noise_torque_nm: float = 0.0
+
+    def __post_init__(self):
+        if self.noise_force_n < 0 or self.noise_torque_nm < 0:
+            raise ConfigValueError("noise_force_n", "noise must be >= 0")
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    cycle_s: float = 0.008  # the robot's cycle (J519: 8 ms, or 4 ms)
+    physics_timestep_s: float = 0.001
+    watchdog_cycles: int = 10  # cycles without a valid command before a watchdog stop
+    stop_decel_rad_s2: float = 40.0  # joint deceleration of a controlled stop
+    force_limit_n: float = 200.0  # protective stop above this contact force
+    lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
+    ft: FtSensorConfig = field(default_factory=FtSensorConfig)
+
+    def __post_init__(self):
+        _positive("cycle_s", self.cycle_s)
+        _positive("physics_timestep_s", self.physics_timestep_s)
+        _positive("stop_decel_rad_s2", self.stop_decel_rad_s2)
+        _positive("force_limit_n", self.force_limit_n)
+        _positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        if self.watchdog_cycles < 1:
+            raise ConfigValueError("watchdog_cycles", f"must be >= 1, got {self.watchdog_cycles}")
+        ratio = self.cycle_s / self.physics_timestep_s
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ConfigValueError("physics_timestep_s", f"cycle_s ({self.cycle_s}) must be a whole multiple of it")
+
+
+@dataclass
+class Counters:
+    """What the controller counted; logged when the emulator exits."""
+
+    sessions: int = 0
+    cycles: int = 0
+    commands_valid: int = 0
+    commands_stale: int = 0
+    commands_future: int = 0  # answered a status not sent yet: ignored
+    cycles_missed: int = 0
+    speed_clamped: int = 0
+    watchdog_stops: int = 0
+    protective_stops: int = 0
+    error_stops: int = 0
+    peak_force_n: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class EmulatedController:
+    """The controller of one emulated arm (state machine + physics)."""
+
+    def __init__(
+        self,
+        robot: RobotDescription,
+        cfg: EmulatorConfig = EmulatorConfig(),
+        task: Task | None = None,
+        *,
+        seed: int = 0,
+        flange_T_tool=None,
+    ):
+        self.robot = robot
+        self.cfg = cfg
+        self.task = task
+        self.seed = seed
+        scene = peg_in_hole_scene(task.hole_pose, task.hole_geometry) if task is not None else add_floor
+        self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene)
+        self.kin = Kinematics(robot, flange_T_tool)
+        self.q_min, self.q_max, self.qdot_max = robot.limits()
+        self._ft_rng = np.random.default_rng(seed + 7919)
+        self._bias = np.asarray(cfg.ft.bias, dtype=float)
+        self._noise = np.r_[[cfg.ft.noise_force_n] * 3, [cfg.ft.noise_torque_nm] * 3]
+        # mass below the sensor, for the true contact force behind the protective stop
+        self._tool_mass = float(self.physics.model.body_subtreemass[self.physics.tool_body])
+        self.counters = Counters()
+        self.episode = -1
+        self.active = False
+        self._reset_session_state()
+
+    # ------------------------------------------------------------------ sessions
+    def _reset_session_state(self) -> None:
+        self.seq = 0
+        self.cycle_index = 0
+        self.bits = StatusBits(0)
+        self.error = ErrorCode.NONE
+        self.qdot_cmd = np.zeros(self.robot.dof)
+        self.consecutive_missing = 0
+        self.session_missed = 0
+        self.session_stale = 0
+        self._stopping = False
+        self._end_after_stop = False
+        self._got_valid = False
+
+    def start_session(self, q0=None) -> Status:
+        """A client sent START: reset to a start pose (sampled from the task, seeded), clear faults."""
+        self.episode += 1
+        self.counters.sessions += 1
+        self._reset_session_state()
+        if q0 is None:
+            q0 = self._sample_start_configuration()
+        self.physics.reset(q0)
+        self.active = True
+        self.bits = StatusBits.READY
+        log.info("emulator_session_start", episode=self.episode, q0_deg=np.rad2deg(q0).round(2).tolist())
+        return self.status()
+
+    def _sample_start_configuration(self) -> np.ndarray:
+        q_home = np.array(self.robot.q_home)
+        if self.task is None:
+            return q_home
+        rng = np.random.default_rng([self.seed, self.episode])
+        q_goal = self.kin.inverse(self.task.g_d, q_home)
+        for _ in range(20):
+            try:
+                return self.kin.inverse(self.task.sample_start(rng), q_goal)
+            except IKError:
+                continue
+        log.warning("emulator_start_unreachable", task=self.task.name, episode=self.episode)
+        return q_goal
+
+    def end_session(self) -> None:
+        """STOP received (or the last command applied): stop streaming, hold still."""
+        if self.active:
+            log.info("emulator_session_end", episode=self.episode, cycles=self.cycle_index, missed=self.session_missed, stale=self.session_stale)
+        self.active = False
+        self.bits &= ~StatusBits.READY
+        self.qdot_cmd[:] = 0.0
+
+    # ------------------------------------------------------------------ one cycle
+    def cycle(self, command: Command | None) -> Status:
+        """Take this cycle's command (None: none arrived), advance one cycle, return the new status."""
+        cmd_received = False
+        if command is not None:
+            if command.seq == self.seq:
+                self.counters.commands_valid += 1
+                self.consecutive_missing = 0
+                cmd_received = True
+                self._apply(command)
+            elif command.seq < self.seq:
+                self.counters.commands_stale += 1
+                self.session_stale += 1
+                self.consecutive_missing += 1
+                self._apply(command)
+            else:
+                self.counters.commands_future += 1
+                self.consecutive_missing += 1
+        else:
+            self.counters.cycles_missed += 1
+            self.session_missed += 1
+            self.consecutive_missing += 1
+
+        if not self._stopping and self.consecutive_missing >= self.cfg.watchdog_cycles:
+            self._enter_stop(StatusBits.WATCHDOG_STOP, ErrorCode.WATCHDOG, "emulator_watchdog_stop")
+            self.counters.watchdog_stops += 1
+
+        if self._stopping:
+            dv = self.cfg.stop_decel_rad_s2 * self.cfg.cycle_s
+            mag = np.abs(self.qdot_cmd)
+            self.qdot_cmd = np.sign(self.qdot_cmd) * np.maximum(mag - dv, 0.0)
+
+        self.physics.step(self.qdot_cmd, self.cfg.cycle_s)
+        self.cycle_index += 1
+        self.counters.cycles += 1
+        self.seq = (self.seq + 1) & 0xFFFFFFFF
+        self._check_safety()
+        if cmd_received:
+            self.bits |= StatusBits.COMMAND_RECEIVED
+        else:
+            self.bits &= ~StatusBits.COMMAND_RECEIVED
+        if self._end_after_stop and not np.any(self.qdot_cmd):
+            self.end_session()
+        return self.status()
+
+    def _apply(self, command: Command) -> None:
+        if self._stopping:
+            return  # a stop latches: commands are ignored until a new session
+        qdot, scale = limit_velocity(command.qdot, self.qdot_max)
+        if scale < 1.0:
+            self.counters.speed_clamped += 1
+        self.qdot_cmd = np.array(qdot)
+        if command.flags & CommandFlags.LAST:
+            self._stopping = True
+            self._end_after_stop = True
+
+    def _enter_stop(self, bit: StatusBits, error: ErrorCode, event: str, **fields) -> None:
+        self._stopping = True
+        self.bits |= bit
+        self.error = error
+        log.warning(event, episode=self.episode, cycle=self.cycle_index, **fields)
+
+    def _check_safety(self) -> None:
+        if self._stopping and self.bits.stopped:
+            return
+        q = self.physics.q
+        out = (q < self.q_min) | (q > self.q_max)
+        if np.any(out):
+            j = int(np.argmax(out))
+            self._enter_stop(StatusBits.ERROR, ErrorCode.JOINT_LIMIT, "emulator_joint_limit_stop", joint=j + 1, q_deg=float(np.rad2deg(q[j])))
+            self.counters.error_stops += 1
+            return
+        force = float(np.linalg.norm(self.contact_wrench()[:3]))
+        self.counters.peak_force_n = max(self.counters.peak_force_n, force)
+        if force > self.cfg.force_limit_n:
+            self._enter_stop(StatusBits.PROTECTIVE_STOP, ErrorCode.FORCE_LIMIT, "emulator_protective_stop", force_n=force)
+            self.counters.protective_stops += 1
+
+    # ------------------------------------------------------------------ readings
+    def true_load(self) -> np.ndarray:
+        """Noise-free load of the tool side on the sensor, sensor frame (MuJoCo reports the opposite)."""
+        return -self.physics.ft_reading()
+
+    def contact_wrench(self) -> np.ndarray:
+        """True external (contact) wrench on the tool, at the sensor origin, sensor frame: load minus weight."""
+        ph = self.physics
+        g_s = ph.site_pose(ph.ft_site)
+        R_s = g_s[:3, :3]
+        c_s = R_s.T @ (ph.data.subtree_com[ph.tool_body] - g_s[:3, 3])
+        W = R_s.T @ np.array([0.0, 0.0, -GRAVITY * self._tool_mass])
+        return self.true_load() - np.concatenate((W, np.cross(c_s, W)))
+
+    def status(self) -> Status:
+        ph = self.physics
+        qdot = ph.qdot
+        bits = self.bits
+        if np.max(np.abs(qdot)) > 1e-3:
+            bits |= StatusBits.IN_MOTION
+        else:
+            bits &= ~StatusBits.IN_MOTION
+        self.bits = bits
+        wrench = self.true_load() + self._bias
+        if np.any(self._noise):
+            wrench = wrench + self._ft_rng.normal(size=6) * self._noise
+        return Status(
+            seq=self.seq,
+            time_us=int(round(self.cycle_index * self.cfg.cycle_s * 1e6)),
+            bits=bits,
+            error=self.error,
+            cmd_missed=self.session_missed,
+            cmd_stale=self.session_stale,
+            q=tuple(ph.q.tolist()),
+            qdot=tuple(qdot.tolist()),
+            wrench=tuple(wrench.tolist()),
+        )

@@ -1,0 +1,62 @@
+"""``SimRobot``: the ``Robot`` interface over an in-process ``EmulatedController`` (lockstep)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.robots.base import Robot, RobotError, RobotState, state_from_status
+from gac_runtime.robots.description import RobotDescription
+from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.task import Task
+from gac_runtime.transport.protocol import Command, CommandFlags
+
+
+class SimRobot(Robot):
+    """Each ``send_velocity`` advances the emulated robot by one cycle; ``read_state`` returns the new status."""
+
+    def __init__(self, robot: RobotDescription, cfg: SimRobotConfig = SimRobotConfig(), task: Task | None = None, flange_T_tool=None):
+        super().__init__(robot.qdot_max)
+        self.controller = EmulatedController(robot, cfg.emulator, task, seed=cfg.seed, flange_T_tool=flange_T_tool)
+        self._connected = False
+        self._pending = None
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def connect(self, timeout_s: float = 2.0) -> RobotState:
+        self._pending = None
+        status = self.controller.start_session()
+        self._connected = True
+        return state_from_status(status, time.perf_counter_ns())
+
+    def read_state(self, timeout_s: float = 0.0) -> RobotState | None:
+        if not self._connected:
+            raise RobotError("read_state: not connected")
+        s, self._pending = self._pending, None
+        return None if s is None else state_from_status(s, time.perf_counter_ns())
+
+    def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
+        flags = CommandFlags.LAST if last else CommandFlags(0)
+        self._pending = self.controller.cycle(Command(seq, flags, tuple(qdot.tolist())))
+
+    def stop(self) -> None:
+        if not self._connected:
+            return
+        c = self.controller
+        if c.active:
+            self._send(c.seq, np.zeros(self.qdot_max.shape), True)
+            for _ in range(1000):  # let the controlled stop finish
+                if not c.active:
+                    break
+                c.cycle(None)
+            c.end_session()
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    def counters(self) -> dict[str, int]:
+        return self.controller.counters.as_dict()

@@ -1,0 +1,25 @@
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gac_runtime.config import ConfigValueError
+
+
+@dataclass(frozen=True)
+class UdpRobotConfig:
+    robot_host: str = "127.0.0.1"
+    robot_port: int = 60015  # J519's controller port
+    local_host: str = "127.0.0.1"
+    local_port: int = 0  # 0: any free port
+    connect_timeout_s: float = 2.0
+    start_retry_s: float = 0.2  # resend START this often until the first status arrives
+
+    def __post_init__(self):
+        for name in ("robot_port", "local_port"):
+            v = getattr(self, name)
+            if not 0 <= v <= 65535:
+                raise ConfigValueError(name, f"must be a port number 0..65535, got {v}")
+        if self.robot_port == 0:
+            raise ConfigValueError("robot_port", "must not be 0")
+        if not self.connect_timeout_s > 0:
+            raise ConfigValueError("connect_timeout_s", "must be > 0")

@@ -1,0 +1,151 @@
+"""UDP client of the robot: START, then newest-status reads and command sends, then last command + STOP."""
+
+from __future__ import annotations
+
+import select
+import socket
+import struct
+import time
+from collections import Counter
+
+import numpy as np
+
+from gac_runtime.log import get_logger
+from gac_runtime.robots.base import Robot, RobotError, RobotState, state_from_status
+from gac_runtime.robots.udp.config import UdpRobotConfig
+from gac_runtime.transport import protocol as P
+
+log = get_logger(__name__)
+
+
+class UdpRobot(Robot):
+    """Talks to an emulator (``gac emulator``) or a controller relay that speaks docs/protocol.md."""
+
+    def __init__(self, qdot_max, cfg: UdpRobotConfig = UdpRobotConfig()):
+        super().__init__(qdot_max)
+        self.cfg = cfg
+        self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
+        self.sock: socket.socket | None = None
+        self._buf = bytearray(P.MAX_PACKET + 64)
+        self._cmd = bytearray(P.SIZES[P.PacketType.COMMAND])
+        self._cmd_struct = struct.Struct(">IIII6d")
+        self._last_seq = -1
+        self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
+        self.tx_commands = 0
+
+    @property
+    def is_connected(self) -> bool:
+        return self.sock is not None
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        if self.sock is None:
+            raise RobotError("not connected")
+        return self.sock.getsockname()
+
+    def connect(self, timeout_s: float | None = None) -> RobotState:
+        timeout_s = self.cfg.connect_timeout_s if timeout_s is None else timeout_s
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 16)
+        try:
+            sock.bind((self.cfg.local_host, self.cfg.local_port))
+        except OSError as e:
+            sock.close()
+            raise RobotError(f"cannot bind {self.cfg.local_host}:{self.cfg.local_port}: {e.strerror}") from None
+        sock.setblocking(False)
+        self.sock = sock
+        self._last_seq = -1
+        deadline = time.monotonic() + timeout_s
+        start = P.encode_start()
+        while time.monotonic() < deadline:
+            sock.sendto(start, self.robot_addr)
+            state = self.read_state(min(self.cfg.start_retry_s, max(0.0, deadline - time.monotonic())))
+            if state is not None:
+                log.info("udp_robot_connected", robot=f"{self.robot_addr[0]}:{self.robot_addr[1]}", local=sock.getsockname()[1], seq=state.seq)
+                return state
+        self.disconnect()
+        raise RobotError(
+            f"no status from the robot at {self.robot_addr[0]}:{self.robot_addr[1]} within {timeout_s:g} s "
+            "(is the emulator running?)"
+        )
+
+    def read_state(self, timeout_s: float = 0.0) -> RobotState | None:
+        """Drain the socket; return the newest status not seen before (None if none within timeout_s)."""
+        sock = self.sock
+        if sock is None:
+            raise RobotError("read_state: not connected")
+        newest = self._drain()
+        if newest is None and timeout_s > 0.0:
+            end = time.perf_counter() + timeout_s
+            while newest is None:
+                remaining = end - time.perf_counter()
+                if remaining <= 0:
+                    break
+                r, _, _ = select.select([sock], [], [], remaining)
+                if not r:
+                    break
+                newest = self._drain()
+        return newest
+
+    def _drain(self) -> RobotState | None:
+        sock, buf = self.sock, self._buf
+        newest: P.Status | None = None
+        t_rx = 0
+        while True:
+            try:
+                n, addr = sock.recvfrom_into(buf)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as e:  # e.g. ICMP port unreachable surfaced as ECONNREFUSED
+                self.rx[f"socket_error_{e.errno}"] += 1
+                break
+            if addr != self.robot_addr:
+                self.rx["foreign"] += 1
+                continue
+            pkt = P.try_decode(bytes(buf[:n]))
+            if isinstance(pkt, P.ProtocolError):
+                self.rx[type(pkt).__name__] += 1
+                if self.rx[type(pkt).__name__] <= 3:
+                    log.warning("udp_robot_bad_packet", error=str(pkt), bytes=n)
+                continue
+            if not isinstance(pkt, P.Status):
+                self.rx[f"unexpected_{type(pkt).__name__}"] += 1
+                continue
+            if pkt.seq <= self._last_seq and self._last_seq - pkt.seq < (1 << 31):
+                self.rx["stale_status"] += 1
+                continue
+            if newest is not None:
+                self.rx["status_dropped_for_newer"] += 1
+            newest = pkt
+            t_rx = time.perf_counter_ns()
+            self._last_seq = pkt.seq
+            self.rx["status"] += 1
+        return None if newest is None else state_from_status(newest, t_rx)
+
+    def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
+        flags = int(P.CommandFlags.LAST) if last else 0
+        self._cmd_struct.pack_into(self._cmd, 0, P.PacketType.COMMAND, P.VERSION, seq & 0xFFFFFFFF, flags, *qdot)
+        try:
+            self.sock.sendto(self._cmd, self.robot_addr)
+            self.tx_commands += 1
+        except OSError as e:
+            self.rx[f"send_error_{e.errno}"] += 1
+
+    def stop(self) -> None:
+        if self.sock is None:
+            return
+        seq = max(self._last_seq, 0)
+        try:
+            self._send(seq, np.zeros(self.qdot_max.shape), True)
+            self.sock.sendto(P.encode_stop(), self.robot_addr)
+        except OSError:
+            pass
+        log.info("udp_robot_stop_sent", seq=seq)
+
+    def disconnect(self) -> None:
+        if self.sock is not None:
+            self.sock.close()
+            self.sock = None
+
+    def counters(self) -> dict[str, int]:
+        return {**dict(self.rx), "tx_commands": self.tx_commands}

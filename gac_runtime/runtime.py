@@ -1,0 +1,446 @@
+"""The fixed-rate GAC loop (`gac run`): robot state -> F/T processing -> law -> command, with safety and timing.
+
+One tick:  newest status (drained) -> kinematics g, J_b -> T_e from the F/T reading -> gains from the schedule
+-> law (GAC or CAC) -> safety checks -> command answering that status -> bookkeeping -> wait for the deadline.
+
+Pacing ``fixed_rate`` (default) runs on the local clock, sleeping until shortly before each deadline and
+spinning; ``robot`` waits for each status instead (the robot is the clock: lockstep emulators and the
+in-process robot run as fast as the loop can).
+"""
+
+from __future__ import annotations
+
+import gc
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from gac_runtime import geometry as G
+from gac_runtime.admittance import make_law
+from gac_runtime.config import ConfigValueError
+from gac_runtime.ft import FtConfig, FtProcessor
+from gac_runtime.kinematics import Kinematics
+from gac_runtime.log import get_logger
+from gac_runtime.robots import get_robot
+from gac_runtime.robots.base import Robot, RobotError, RobotState
+from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.robots.udp.config import UdpRobotConfig
+from gac_runtime.schedule import PhaseConfig, PhaseSchedule
+from gac_runtime.schema import ControllerConfig, RobotConfig, Vec3, _positive
+from gac_runtime.task import Task, load_task
+from gac_runtime.timing import Rate, TickStats
+from gac_runtime.transport.protocol import StatusBits
+
+log = get_logger(__name__)
+
+
+# ----------------------------------------------------------------------------- configuration
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    kind: Literal["udp", "sim"]  # udp: the protocol (emulator or relay); sim: in-process emulated robot
+    udp: UdpRobotConfig = field(default_factory=UdpRobotConfig)
+    sim: SimRobotConfig = field(default_factory=SimRobotConfig)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    period_s: float = 0.008  # must equal controller.period_s (the law's dt)
+    pacing: Literal["fixed_rate", "robot"] = "fixed_rate"
+    spin_s: float = 0.0003  # spin this long before each deadline instead of sleeping
+    stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
+    disable_gc: bool = True  # keep the garbage collector out of the loop
+    progress_s: float = 0.5  # progress callback interval
+
+    def __post_init__(self):
+        _positive("period_s", self.period_s)
+        if self.spin_s < 0 or self.spin_s >= self.period_s:
+            raise ConfigValueError("spin_s", f"must be in [0, period_s), got {self.spin_s}")
+        if self.stale_ticks < 1:
+            raise ConfigValueError("stale_ticks", f"must be >= 1, got {self.stale_ticks}")
+
+
+@dataclass(frozen=True)
+class WorkspaceConfig:
+    """Axis-aligned box (world frame, m) the tool point must stay in."""
+
+    min: Vec3 = (0.15, -0.5, 0.02)
+    max: Vec3 = (0.90, 0.5, 0.90)
+
+    def __post_init__(self):
+        if any(lo >= hi for lo, hi in zip(self.min, self.max)):
+            raise ConfigValueError("min", f"each min must be below its max, got min={self.min} max={self.max}")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    max_force_n: float = 150.0  # contact force (compensated F/T) above this -> stop, fault
+    max_tool_speed_m_s: float = 0.25  # the twist state is scaled down to this tool-point speed
+
+    def __post_init__(self):
+        _positive("max_force_n", self.max_force_n)
+        _positive("max_tool_speed_m_s", self.max_tool_speed_m_s)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    robot: RobotConfig
+    link: LinkConfig
+    task: str  # shipped task name or path to a task YAML
+    controller: ControllerConfig
+    loop: LoopConfig
+    ft: FtConfig
+    schedule: tuple[PhaseConfig, ...]
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self):
+        if abs(self.loop.period_s - self.controller.period_s) > 1e-12:
+            raise ConfigValueError(
+                "loop.period_s", f"must equal controller.period_s ({self.controller.period_s}), got {self.loop.period_s}"
+            )
+        if not self.schedule:
+            raise ConfigValueError("schedule", "needs at least one phase")
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass
+class Progress:
+    t: float
+    phase: str
+    depth_m: float
+    lateral_m: float
+    force_n: float
+    e_G: np.ndarray
+
+
+@dataclass
+class RunSummary:
+    success: bool
+    stop_reason: str
+    message: str
+    task: str
+    law: str
+    ticks: int
+    duration_s: float
+    time_to_success_s: float | None
+    deadline_misses: int
+    stale_ticks: int
+    tick_compute_us: dict[str, float]
+    wake_late_us: dict[str, float]
+    peak_force_n: float
+    final_depth_m: float
+    final_lateral_m: float
+    final_e_G: list[float]
+    phase: str
+    robot_cmd_missed: int
+    robot_cmd_stale: int
+    link: dict[str, int] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class StopRequested(Exception):
+    pass
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+FAULT_REASONS = ("stale_state", "robot_watchdog_stop", "robot_protective_stop", "robot_error", "force_limit", "workspace", "no_robot")
+
+
+class Runtime:
+    """Runs one episode of a task on a ``Robot``."""
+
+    def __init__(self, cfg: RunConfig, robot: Robot, task: Task | None = None, progress: Callable[[Progress], None] | None = None):
+        self.cfg = cfg
+        self.robot = robot
+        self.task = task or load_task(cfg.task)
+        desc = get_robot(cfg.robot.model)
+        self.desc = desc
+        flange_T_tool = np.array(desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
+        self.kin = Kinematics(desc, flange_T_tool)
+        c = cfg.controller
+        self.mapping = c.mapping.mapping()
+        self.qdot_max = np.array(desc.qdot_max) * c.joint_speed_scale
+        self.law = make_law(c.law, c.inertia, c.period_s, self.qdot_max, c.dls.params())
+        self.ft = FtProcessor(cfg.ft, flange_T_tool, c.period_s)
+        self.schedule = PhaseSchedule(cfg.schedule, self.mapping)
+        self.progress = progress
+        self._stop_signal: int | None = None
+        self._ws_min = np.array(cfg.safety.workspace.min)
+        self._ws_max = np.array(cfg.safety.workspace.max)
+
+    # ------------------------------------------------------------------ signals
+    def request_stop(self, signum: int = signal.SIGINT) -> None:
+        self._stop_signal = signum
+
+    def _install_signals(self):
+        old = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[s] = signal.signal(s, lambda signum, frame: self.request_stop(signum))
+            except ValueError:  # not the main thread
+                pass
+        return old
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> RunSummary:
+        old_handlers = self._install_signals()
+        gc_was_enabled = gc.isenabled()
+        try:
+            return self._run()
+        finally:
+            for s, h in old_handlers.items():
+                signal.signal(s, h)
+            if gc_was_enabled:
+                gc.enable()
+
+    def _next_state(self, rate: Rate | None, timeout_s: float) -> RobotState | None:
+        if rate is None:
+            return self.robot.read_state(timeout_s)
+        return self.robot.read_state(0.0)
+
+    def _run(self) -> RunSummary:
+        cfg, robot, task = self.cfg, self.robot, self.task
+        dt = cfg.loop.period_s
+        paced_by_robot = cfg.loop.pacing == "robot"
+        wait_timeout = dt * cfg.loop.stale_ticks
+        g_d = task.g_d
+        max_ticks = int(np.ceil(task.cfg.time_limit_s / dt)) + int(np.ceil(cfg.ft.bias_duration_s / dt)) + 10
+        stats = TickStats(max_ticks)
+        self.law.reset()
+        self.schedule.reset()
+
+        try:
+            state = robot.connect() if not robot.is_connected else robot.read_state(wait_timeout)
+        except RobotError as e:
+            return self._summary(False, "no_robot", str(e), None, stats, 0, 0.0)
+        if state is None:
+            return self._summary(False, "no_robot", "no status from the robot", None, stats, 0, 0.0)
+        log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
+
+        rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
+        zero = np.zeros(robot.qdot_max.shape)
+        bias_ticks = int(round(cfg.ft.bias_duration_s / dt))
+        ticks = 0
+        stale = 0
+        stale_total = 0
+        reason, message = "time_limit", f"time limit {task.cfg.time_limit_s:g} s reached"
+        t_success = None
+        inside_since = None
+        peak_force = 0.0
+        still_since = None
+        last_p = None
+        g = self.kin.forward(state.q)
+        last_state = state
+        every = max(1, int(round(cfg.loop.progress_s / dt)))
+        control_ticks = 0
+        t_control0 = 0.0
+        if cfg.loop.disable_gc:
+            gc.collect()
+            gc.disable()
+        if rate is not None:
+            rate.start()
+        late = 0
+        try:
+            while True:
+                if self._stop_signal is not None:
+                    reason = "signal"
+                    message = f"stopped by signal {signal.Signals(self._stop_signal).name}"
+                    break
+                t0 = time.perf_counter_ns()
+                if ticks > 0:
+                    state = self._next_state(rate, wait_timeout)
+                if state is None:
+                    stale += 1
+                    stale_total += 1
+                    if stale >= cfg.loop.stale_ticks or paced_by_robot:
+                        robot.send_velocity(last_state.seq, zero)
+                        reason = "stale_state"
+                        message = (
+                            f"robot link lost: no new status for {stale if not paced_by_robot else cfg.loop.stale_ticks} ticks "
+                            f"({(stale if not paced_by_robot else cfg.loop.stale_ticks) * dt * 1e3:.0f} ms); commanded zero velocity"
+                        )
+                        break
+                    ticks += 1
+                    stats.add(time.perf_counter_ns() - t0, late)
+                    if rate is not None:
+                        late = rate.wait()
+                    continue
+                stale = 0
+                last_state = state
+                if state.bits.stopped:
+                    reason, message = self._robot_stop_reason(state)
+                    break
+
+                self.kin.update(state.q)
+                g = self.kin.pose()
+                R = g[:3, :3]
+                if ticks < bias_ticks:  # zero the F/T sensor at rest
+                    self.ft.add_bias_sample(state.wrench, R)
+                    robot.send_velocity(state.seq, zero)
+                    if ticks == bias_ticks - 1:
+                        bias = self.ft.finish_bias()
+                        log.info("ft_bias_zeroed", samples=bias_ticks, bias=np.round(bias, 3).tolist())
+                    ticks += 1
+                    stats.add(time.perf_counter_ns() - t0, late)
+                    if rate is not None:
+                        late = rate.wait()
+                    continue
+                if control_ticks == 0:
+                    t_control0 = ticks * dt
+                t = control_ticks * dt
+
+                depth, lateral = task.insertion(g)
+                if task.inserted(g):
+                    if inside_since is None:
+                        inside_since = t
+                    if t - inside_since >= task.cfg.success.hold_s:
+                        t_success = t
+                        robot.send_velocity(state.seq, zero)
+                        reason, message = "success", f"peg inserted {depth * 1e3:.1f} mm deep, {lateral * 1e3:.2f} mm off axis"
+                        ticks += 1
+                        control_ticks += 1
+                        stats.add(time.perf_counter_ns() - t0, late)
+                        break
+                else:
+                    inside_since = None
+
+                T_e = self.ft.process(state.wrench, R)
+                force = float(np.linalg.norm(T_e[:3]))
+                peak_force = max(peak_force, force)
+                e_G = G.gcev(g, g_d, check=False)
+                k = self.schedule.stiffness(e_G, t)
+                out = self.law.step(g, g_d, self.kin.jacobian_body(), T_e, k, self.mapping.damping(k))
+                qdot = out.qdot
+
+                # safety: force and workspace stop; tool speed limit scales the command
+                p = g[:3, 3]
+                if force > cfg.safety.max_force_n:
+                    robot.send_velocity(state.seq, zero)
+                    reason, message = "force_limit", f"contact force {force:.1f} N over the limit {cfg.safety.max_force_n:g} N"
+                    break
+                if np.any(p < self._ws_min) or np.any(p > self._ws_max):
+                    robot.send_velocity(state.seq, zero)
+                    reason, message = "workspace", f"tool point {np.round(p, 3).tolist()} m left the workspace box"
+                    break
+                v_tool = float(np.linalg.norm(self.kin.jacobian_world()[:3] @ qdot))
+                if v_tool > cfg.safety.max_tool_speed_m_s:
+                    s = cfg.safety.max_tool_speed_m_s / v_tool
+                    qdot = qdot * s
+                    self.law.V = self.law.V * s
+                robot.send_velocity(state.seq, qdot)
+                compute = time.perf_counter_ns() - t0
+
+                # bookkeeping: stuck / time limit
+                if last_p is not None:
+                    if np.linalg.norm(p - last_p) / dt < task.cfg.stuck.max_speed_m_s:
+                        if still_since is None:
+                            still_since = t
+                        elif t - still_since >= task.cfg.stuck.duration_s:
+                            reason, message = "stuck", f"tool still for {task.cfg.stuck.duration_s:g} s at depth {depth * 1e3:.1f} mm"
+                            ticks += 1
+                            control_ticks += 1
+                            stats.add(compute, late)
+                            break
+                    else:
+                        still_since = None
+                last_p = p
+                if self.progress is not None and control_ticks % every == 0:
+                    self.progress(Progress(t, self.schedule.phase, depth, lateral, force, e_G))
+                ticks += 1
+                control_ticks += 1
+                stats.add(compute, late)
+                if t >= task.cfg.time_limit_s:
+                    break
+                if rate is not None:
+                    late = rate.wait()
+        finally:
+            if cfg.loop.disable_gc:
+                gc.enable()
+            try:
+                robot.stop()
+            except Exception as e:  # noqa: BLE001 - the stop must not mask the outcome
+                log.error("robot_stop_failed", error=str(e))
+        summary = self._summary(
+            reason == "success",
+            reason,
+            message,
+            t_success,
+            stats,
+            ticks,
+            ticks * dt,
+            rate=rate,
+            peak_force=peak_force,
+            g=g,
+            last_state=last_state,
+            stale_total=stale_total,
+        )
+        log.info("run_done", success=summary.success, stop_reason=reason, message=message, ticks=ticks,
+                 deadline_misses=summary.deadline_misses, t_control0=t_control0)
+        return summary
+
+    @staticmethod
+    def _robot_stop_reason(state: RobotState) -> tuple[str, str]:
+        if state.bits & StatusBits.PROTECTIVE_STOP:
+            return "robot_protective_stop", f"robot protective stop ({state.error.name})"
+        if state.bits & StatusBits.WATCHDOG_STOP:
+            return "robot_watchdog_stop", "robot watchdog stop: it saw no valid command for too long"
+        return "robot_error", f"robot stopped with error {state.error.name}"
+
+    def _summary(self, success, reason, message, t_success, stats: TickStats, ticks, duration, *, rate=None,
+                 peak_force=0.0, g=None, last_state: RobotState | None = None, stale_total=0) -> RunSummary:
+        timing = stats.summary()
+        depth = lateral = float("nan")
+        e_G = [float("nan")] * 6
+        if g is not None:
+            depth, lateral = self.task.insertion(g)
+            e_G = G.gcev(g, self.task.g_d, check=False).tolist()
+        return RunSummary(
+            success=success,
+            stop_reason=reason,
+            message=message,
+            task=self.task.name,
+            law=self.law.name,
+            ticks=ticks,
+            duration_s=duration,
+            time_to_success_s=t_success,
+            deadline_misses=0 if rate is None else rate.overruns,
+            stale_ticks=stale_total,
+            tick_compute_us=timing["tick_compute_us"],
+            wake_late_us=timing["wake_late_us"],
+            peak_force_n=peak_force,
+            final_depth_m=depth,
+            final_lateral_m=lateral,
+            final_e_G=e_G,
+            phase=self.schedule.phase,
+            robot_cmd_missed=0 if last_state is None else last_state.cmd_missed,
+            robot_cmd_stale=0 if last_state is None else last_state.cmd_stale,
+            link=self.robot.counters(),
+        )
+
+
+def make_robot(cfg: RunConfig, task: Task) -> Robot:
+    """The Robot the config asks for."""
+    desc = get_robot(cfg.robot.model)
+    qdot_max = np.array(desc.qdot_max) * cfg.controller.joint_speed_scale
+    if cfg.link.kind == "udp":
+        from gac_runtime.robots.udp import UdpRobot
+
+        return UdpRobot(qdot_max, cfg.link.udp)
+    from gac_runtime.robots.sim import SimRobot
+
+    flange_T_tool = None if cfg.robot.tool is None else cfg.robot.tool.matrix()
+    r = SimRobot(desc, cfg.link.sim, task, flange_T_tool)
+    r.qdot_max = qdot_max
+    return r

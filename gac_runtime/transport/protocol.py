@@ -1,0 +1,253 @@
+"""Codec of the FANUC-style joint-velocity protocol (modeled on Stream Motion / J519). See docs/protocol.md.
+
+UDP, big-endian, fixed-size packets; every packet starts with ``type`` (u32) and ``version`` (u32).
+
+  START    client -> robot   8 B   begin streaming status to the sender's address
+  STATUS   robot  -> client 180 B  every cycle: seq, robot time, status bits, error, q, qdot, F/T, counters
+  COMMAND  client -> robot  64 B   seq of the status it answers, flags (bit 0: last command), qdot
+  STOP     client -> robot   8 B   end the session; the robot holds still
+
+The one codec is used by both ends. ``decode`` never raises anything but ``ProtocolError`` subclasses,
+whatever bytes it is given; ``try_decode`` returns the error instead of raising.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+VERSION = 1
+DOF = 6
+
+
+class PacketType(enum.IntEnum):
+    START = 0
+    STATUS = 1
+    COMMAND = 2
+    STOP = 3
+
+
+class StatusBits(enum.IntFlag):
+    """Status bits of the STATUS packet."""
+
+    READY = 1 << 0  # streaming, commands accepted
+    IN_MOTION = 1 << 1  # some joint moves faster than 1e-3 rad/s
+    WATCHDOG_STOP = 1 << 2  # no valid command for the watchdog's cycles: decelerated to standstill
+    PROTECTIVE_STOP = 1 << 3  # contact force over the limit
+    ERROR = 1 << 4  # stopped with an error (see error code), e.g. a joint limit
+    COMMAND_RECEIVED = 1 << 5  # a valid command answered the previous status
+
+    @property
+    def stopped(self) -> bool:
+        return bool(self & (StatusBits.WATCHDOG_STOP | StatusBits.PROTECTIVE_STOP | StatusBits.ERROR))
+
+
+class ErrorCode(enum.IntEnum):
+    NONE = 0
+    JOINT_LIMIT = 1
+    FORCE_LIMIT = 2
+    WATCHDOG = 3
+
+
+class CommandFlags(enum.IntFlag):
+    LAST = 1 << 0  # last command of the stream: the robot stops after applying it
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+class ProtocolError(ValueError):
+    """A datagram that is not a valid packet of this protocol."""
+
+
+class PacketLengthError(ProtocolError):
+    pass
+
+
+class UnknownPacketTypeError(ProtocolError):
+    pass
+
+
+class VersionMismatchError(ProtocolError):
+    pass
+
+
+class NonFiniteValueError(ProtocolError):
+    pass
+
+
+class FieldValueError(ProtocolError):
+    pass
+
+
+# ----------------------------------------------------------------------------- layouts
+
+_HEADER = struct.Struct(">II")  # type, version
+_START = _HEADER
+_STOP = _HEADER
+# type, version, seq, time_us, status bits, error code, cmd_missed, cmd_stale, q[6], qdot[6], wrench[6]
+_STATUS = struct.Struct(">IIIQIIII6d6d6d")
+# type, version, seq (answered), flags, qdot[6]
+_COMMAND = struct.Struct(">IIII6d")
+
+_ALL_BITS = int(sum(StatusBits))
+
+SIZES = {
+    PacketType.START: _START.size,
+    PacketType.STATUS: _STATUS.size,
+    PacketType.COMMAND: _COMMAND.size,
+    PacketType.STOP: _STOP.size,
+}
+MAX_PACKET = max(SIZES.values())
+
+
+@dataclass(frozen=True, slots=True)
+class Start:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class Stop:
+    pass
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    seq: int
+    time_us: int  # robot clock, microseconds since the session started
+    bits: StatusBits
+    error: ErrorCode
+    cmd_missed: int  # cycles of this session with no command answering their status
+    cmd_stale: int  # commands that answered an older status than the latest
+    q: tuple[float, ...]  # rad
+    qdot: tuple[float, ...]  # rad/s
+    wrench: tuple[float, ...]  # raw F/T reading [N x3, N m x3]: load of the tool on the sensor, sensor frame
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    seq: int  # sequence number of the status this answers
+    flags: CommandFlags
+    qdot: tuple[float, ...]  # rad/s
+
+
+Packet = Start | Stop | Status | Command
+
+
+# ----------------------------------------------------------------------------- encode
+
+
+def encode_start() -> bytes:
+    return _START.pack(PacketType.START, VERSION)
+
+
+def encode_stop() -> bytes:
+    return _STOP.pack(PacketType.STOP, VERSION)
+
+
+def _u32(name: str, v: int, ptype: str) -> int:
+    if not (0 <= int(v) <= 0xFFFFFFFF):
+        raise FieldValueError(f"{ptype}.{name}: {v} does not fit in u32")
+    return int(v)
+
+
+def encode_status(s: Status) -> bytes:
+    for name in ("q", "qdot", "wrench"):
+        vals = getattr(s, name)
+        if len(vals) != DOF:
+            raise FieldValueError(f"STATUS.{name}: expected {DOF} values, got {len(vals)}")
+        if not all(math.isfinite(v) for v in vals):
+            raise NonFiniteValueError(f"STATUS.{name}: non-finite value in {list(vals)}")
+    return _STATUS.pack(
+        PacketType.STATUS,
+        VERSION,
+        _u32("seq", s.seq, "STATUS"),
+        int(s.time_us) & 0xFFFFFFFFFFFFFFFF,
+        int(s.bits),
+        int(s.error),
+        _u32("cmd_missed", s.cmd_missed, "STATUS"),
+        _u32("cmd_stale", s.cmd_stale, "STATUS"),
+        *s.q,
+        *s.qdot,
+        *s.wrench,
+    )
+
+
+def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0)) -> bytes:
+    vals = [float(v) for v in qdot]
+    if len(vals) != DOF:
+        raise FieldValueError(f"COMMAND.qdot: expected {DOF} values, got {len(vals)}")
+    if not all(math.isfinite(v) for v in vals):
+        raise NonFiniteValueError(f"COMMAND.qdot: non-finite value in {vals}")
+    return _COMMAND.pack(PacketType.COMMAND, VERSION, _u32("seq", seq, "COMMAND"), int(flags), *vals)
+
+
+# ----------------------------------------------------------------------------- decode
+
+
+def _check_finite(vals: tuple[float, ...], what: str) -> None:
+    for v in vals:
+        if not math.isfinite(v):
+            raise NonFiniteValueError(f"{what}: non-finite value in {list(vals)}")
+
+
+def decode(data: bytes) -> Packet:
+    """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
+    try:
+        n = len(data)
+    except TypeError:
+        raise ProtocolError(f"expected bytes, got {type(data).__name__}") from None
+    if n < _HEADER.size:
+        raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
+    ptype_raw, version = _HEADER.unpack_from(data, 0)
+    try:
+        ptype = PacketType(ptype_raw)
+    except ValueError:
+        raise UnknownPacketTypeError(f"unknown packet type {ptype_raw} ({n} B)") from None
+    if version != VERSION:
+        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected {VERSION}")
+    if n != SIZES[ptype]:
+        raise PacketLengthError(f"{ptype.name}: {n} B, expected {SIZES[ptype]} B")
+    if ptype is PacketType.START:
+        return Start()
+    if ptype is PacketType.STOP:
+        return Stop()
+    if ptype is PacketType.COMMAND:
+        _, _, seq, flags, *qdot = _COMMAND.unpack(data)
+        qdot_t = tuple(qdot)
+        _check_finite(qdot_t, "COMMAND.qdot")
+        if flags & ~int(CommandFlags.LAST):
+            raise FieldValueError(f"COMMAND.flags: unknown bits 0x{flags:08x}")
+        return Command(seq=seq, flags=CommandFlags(flags), qdot=qdot_t)
+    # STATUS
+    f = _STATUS.unpack(data)
+    seq, time_us, bits, error, missed, stale = f[2:8]
+    q, qdot, wrench = tuple(f[8:14]), tuple(f[14:20]), tuple(f[20:26])
+    _check_finite(q, "STATUS.q")
+    _check_finite(qdot, "STATUS.qdot")
+    _check_finite(wrench, "STATUS.wrench")
+    if bits & ~_ALL_BITS:
+        raise FieldValueError(f"STATUS.bits: unknown bits 0x{bits:08x}")
+    try:
+        err = ErrorCode(error)
+    except ValueError:
+        raise FieldValueError(f"STATUS.error: unknown error code {error}") from None
+    return Status(seq, time_us, StatusBits(bits), err, missed, stale, q, qdot, wrench)
+
+
+def try_decode(data: bytes) -> Packet | ProtocolError:
+    """``decode`` that returns the error instead of raising it (for receive loops)."""
+    try:
+        return decode(data)
+    except ProtocolError as e:
+        return e
+    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
+        return ProtocolError(f"undecodable datagram: {type(e).__name__}: {e}")
+
+
+def status_arrays(s: Status) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return np.array(s.q), np.array(s.qdot), np.array(s.wrench)
