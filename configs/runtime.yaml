@@ -25,7 +25,9 @@ controller:
     damping_factor: 8.0
 loop:
   period_s: 0.008                # = controller.period_s
-  pacing: fixed_rate             # fixed_rate: local clock, sleep + spin; robot: wait for each status (lockstep)
+  pacing: robot                  # robot: the robot is the clock: sleep until shortly before each status is due,
+                                 #   then spin on the socket, answer at once (realtime or lockstep emulators, real
+                                 #   controllers); fixed_rate: local clock, sleep + spin (in-process robot)
   spin_s: 0.0003
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
   disable_gc: true

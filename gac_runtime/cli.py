@@ -1,10 +1,14 @@
-"""The `gac` command: one subcommand per job. `gac --help` lists them."""
+"""The `gac` command: one subcommand per job. `gac --help` lists them.
+
+This is the only module that prints; everything else logs through structlog.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from gac_runtime import __version__
@@ -14,14 +18,19 @@ from gac_runtime.config import ConfigError, load
 REPO_ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = REPO_ROOT / "configs"
 
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
+
 
 def _schemas() -> dict:
+    from gac_runtime.emulator.server import EmulatorProcessConfig
+    from gac_runtime.runtime import RunConfig
     from gac_runtime.schema import DemoConfig
+    from gac_runtime.task import TaskConfig
 
-    return {"demo": DemoConfig}
+    return {"freespace": DemoConfig, "run": RunConfig, "emulator": EmulatorProcessConfig, "task": TaskConfig}
 
 
-def _fail(message: str, code: int = 2) -> int:
+def _fail(message: str, code: int = EXIT_USAGE) -> int:
     print(f"gac: error: {message}", file=sys.stderr)
     return code
 
@@ -29,20 +38,18 @@ def _fail(message: str, code: int = 2) -> int:
 def _write_json(path: str | None, payload: dict) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(payload, indent=2) + "\n")
+        Path(path).write_text(json.dumps(payload, indent=2, default=str) + "\n")
 
 
-# ----------------------------------------------------------------------------- subcommands
+# ----------------------------------------------------------------------------- freespace
 
 
-def cmd_demo(args) -> int:
+def cmd_freespace(args) -> int:
     from gac_runtime.demo import Progress, run_demo
     from gac_runtime.schema import DemoConfig
 
     cfg = load(args.config, DemoConfig)
     if args.law:
-        from dataclasses import replace
-
         cfg = replace(cfg, controller=replace(cfg.controller, law=args.law))
 
     def show(p: Progress) -> None:
@@ -53,7 +60,7 @@ def cmd_demo(args) -> int:
         )
 
     print(
-        f"gac demo: {cfg.controller.law.upper()} on {cfg.robot.model} in MuJoCo, start {list(cfg.start.position)} m / "
+        f"gac freespace: {cfg.controller.law.upper()} on {cfg.robot.model} in MuJoCo, start {list(cfg.start.position)} m / "
         f"{list(cfg.start.rpy_deg)} deg from the goal, {cfg.duration_s:g} s at dt = {cfg.controller.period_s} s",
         flush=True,
     )
@@ -75,7 +82,136 @@ def cmd_demo(args) -> int:
         )
     print("RESULT:", "CONVERGED" if result.converged else "NOT CONVERGED")
     _write_json(args.summary_json, result.to_dict())
-    return 0 if result.converged else 1
+    return EXIT_OK if result.converged else EXIT_FAILED
+
+
+# ----------------------------------------------------------------------------- emulator
+
+
+def cmd_emulator(args) -> int:
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.emulator.server import EmulatorProcessConfig, EmulatorServer
+    from gac_runtime.robots import get_robot
+    from gac_runtime.task import load_task
+
+    cfg = load(args.config, EmulatorProcessConfig)
+    server = cfg.server
+    if args.port is not None:
+        server = replace(server, port=args.port)
+    if args.host is not None:
+        server = replace(server, host=args.host)
+    if args.mode is not None:
+        server = replace(server, mode=args.mode)
+    controller_cfg = cfg.controller
+    if args.cycle is not None:
+        controller_cfg = replace(controller_cfg, cycle_s=args.cycle)
+    if args.watchdog_cycles is not None:
+        controller_cfg = replace(controller_cfg, watchdog_cycles=args.watchdog_cycles)
+    task_name = args.task if args.task is not None else cfg.task
+    task = None if task_name in (None, "none") else load_task(task_name)
+    seed = cfg.seed if args.seed is None else args.seed
+    controller = EmulatedController(get_robot(cfg.robot), controller_cfg, task, seed=seed)
+    try:
+        emu = EmulatorServer(controller, server, viewer=args.viewer)
+    except OSError as e:
+        return _fail(f"cannot bind UDP {server.host}:{server.port}: {e.strerror}", EXIT_FAULT)
+    print(f"gac emulator: {cfg.robot} on udp://{emu.address[0]}:{emu.address[1]}, {server.mode}, "
+          f"cycle {controller_cfg.cycle_s * 1e3:g} ms, task {task_name}", flush=True)
+    summary = emu.serve(max_sessions=args.sessions, max_duration_s=args.duration)
+    _write_json(args.summary_json, summary)
+    c = summary["controller"]
+    print(f"gac emulator: exit after {c['cycles']} cycles, {summary['sessions_done']} sessions; "
+          f"commands valid {c['commands_valid']}, stale {c['commands_stale']}, missed cycles {c['cycles_missed']}; "
+          f"watchdog stops {c['watchdog_stops']}, protective stops {c['protective_stops']}, error stops {c['error_stops']}; "
+          f"bad packets {sum(v for k, v in summary['rx'].items() if k.endswith('Error'))}", flush=True)
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------------------- run
+
+
+def _load_run_config(args):
+    from gac_runtime.runtime import RunConfig
+
+    cfg = load(args.config, RunConfig)
+    if getattr(args, "task", None):
+        cfg = replace(cfg, task=args.task)
+    if getattr(args, "law", None):
+        cfg = replace(cfg, controller=replace(cfg.controller, law=args.law))
+    if getattr(args, "link", None):
+        cfg = replace(cfg, link=replace(cfg.link, kind=args.link))
+    if getattr(args, "port", None) is not None:
+        cfg = replace(cfg, link=replace(cfg.link, udp=replace(cfg.link.udp, robot_port=args.port)))
+    if getattr(args, "host", None):
+        cfg = replace(cfg, link=replace(cfg.link, udp=replace(cfg.link.udp, robot_host=args.host)))
+    if getattr(args, "local_port", None) is not None:
+        cfg = replace(cfg, link=replace(cfg.link, udp=replace(cfg.link.udp, local_port=args.local_port)))
+    if getattr(args, "stale_ticks", None) is not None:
+        cfg = replace(cfg, loop=replace(cfg.loop, stale_ticks=args.stale_ticks))
+    if getattr(args, "pacing", None):
+        cfg = replace(cfg, loop=replace(cfg.loop, pacing=args.pacing))
+    if getattr(args, "seed", None) is not None:
+        cfg = replace(cfg, link=replace(cfg.link, sim=replace(cfg.link.sim, seed=args.seed)))
+    return cfg
+
+
+def cmd_run(args) -> int:
+    from gac_runtime.runtime import FAULT_REASONS, Progress, Runtime, make_robot
+    from gac_runtime.task import load_task
+
+    cfg = _load_run_config(args)
+    task = load_task(cfg.task)
+
+    def show(p: Progress) -> None:
+        print(
+            f"t={p.t:5.2f}s  phase={p.phase:<9} depth={p.depth_m * 1e3:6.1f} mm  off-axis={p.lateral_m * 1e3:6.2f} mm  "
+            f"|F|={p.force_n:6.1f} N  |e_G|=({abs(p.e_G[:3]).max() * 1e3:.1f} mm, {abs(p.e_G[3:]).max():.3f})",
+            flush=True,
+        )
+
+    robot = make_robot(cfg, task)
+    runtime = Runtime(cfg, robot, task, progress=None if args.quiet else show)
+    where = f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}" if cfg.link.kind == "udp" else "in-process robot"
+    print(f"gac run: {cfg.controller.law.upper()} on task {task.name} via {where}, period {cfg.loop.period_s * 1e3:g} ms, "
+          f"pacing {cfg.loop.pacing}", flush=True)
+    s = runtime.run()
+    robot.disconnect()
+    _write_json(args.summary_json, s.to_dict())
+    t = f"{s.time_to_success_s:.2f} s" if s.time_to_success_s is not None else "-"
+    print(
+        f"{'INSERTED' if s.success else 'NOT INSERTED'} ({s.stop_reason}): {s.message}\n"
+        f"  time to insert {t}, depth {s.final_depth_m * 1e3:.1f} mm, off axis {s.final_lateral_m * 1e3:.2f} mm, "
+        f"peak contact force {s.peak_force_n:.1f} N\n"
+        f"  loop: {s.ticks} ticks, {s.deadline_misses} deadline misses, tick compute p50/p99/max "
+        f"{s.tick_compute_us['p50']:.0f}/{s.tick_compute_us['p99']:.0f}/{s.tick_compute_us['max']:.0f} us, "
+        f"wake-up lateness p50/p99/max {s.wake_late_us['p50']:.0f}/{s.wake_late_us['p99']:.0f}/{s.wake_late_us['max']:.0f} us",
+        flush=True,
+    )
+    if s.stop_reason in FAULT_REASONS:
+        print(f"gac run: fault: {s.message}", file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK if s.success else EXIT_FAILED
+
+
+# ----------------------------------------------------------------------------- demo (two processes)
+
+
+def cmd_demo(args) -> int:
+    from gac_runtime.launch import run_two_processes
+
+    print(f"gac demo: starting the emulator ({args.mode}) and the runtime against it, task {args.task}", flush=True)
+    rc, run, emu = run_two_processes(args.task, args.config, args.emulator_config, args.law, lambda s: print(s, flush=True),
+                                     mode=args.mode)
+    if emu is not None:
+        c = emu["controller"]
+        print(f"  emulator: {c['cycles']} cycles, commands valid {c['commands_valid']}, missed cycles {c['cycles_missed']}, "
+              f"peak contact force (true) {c['peak_force_n']:.1f} N, protective stops {c['protective_stops']}", flush=True)
+    _write_json(args.summary_json, {"run": run, "emulator": emu})
+    print("RESULT:", "INSERTED" if run and run["success"] else "NOT INSERTED", flush=True)
+    return rc
+
+
+# ----------------------------------------------------------------------------- config, model
 
 
 def cmd_config_check(args) -> int:
@@ -88,7 +224,7 @@ def cmd_config_check(args) -> int:
         from gac_runtime.config import to_dict
 
         print(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    return 0
+    return EXIT_OK
 
 
 def cmd_model(args) -> int:
@@ -107,7 +243,7 @@ def cmd_model(args) -> int:
     print(f"tool pose g =\n{g}")
     kin.update(q)
     print(f"body Jacobian singular values = {np.linalg.svd(kin.jacobian_body())[1]}")
-    return 0
+    return EXIT_OK
 
 
 # ----------------------------------------------------------------------------- parser
@@ -120,17 +256,56 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-json", metavar="PATH", help="also write every log event as a JSON line to PATH")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    d = sub.add_parser("demo", help="in-process closed loop of the arm in MuJoCo; prints how it converged")
-    d.add_argument("--config", default=str(CONFIG_DIR / "demo.yaml"), help="demo config YAML (default: %(default)s)")
-    d.add_argument("--law", choices=["gac", "cac"], help="override controller.law")
-    d.add_argument("--summary-json", metavar="PATH", help="write the outcome as JSON to PATH")
+    d = sub.add_parser("demo", help="the main job: emulator (realtime) + runtime on a task, two processes")
+    d.add_argument("--task", default="default")
+    d.add_argument("--law", choices=["gac", "cac"])
+    d.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
+    d.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"), help="runtime config (default: %(default)s)")
+    d.add_argument("--emulator-config", default=str(CONFIG_DIR / "emulator.yaml"))
+    d.add_argument("--summary-json", metavar="PATH")
     d.set_defaults(func=cmd_demo)
+
+    e = sub.add_parser("emulator", help="the emulated robot behind the UDP protocol (a separate process)")
+    e.add_argument("--config", default=str(CONFIG_DIR / "emulator.yaml"))
+    e.add_argument("--task", help="task name or YAML path ('none': no hole); overrides the config")
+    e.add_argument("--mode", choices=["realtime", "lockstep"])
+    e.add_argument("--host")
+    e.add_argument("--port", type=int)
+    e.add_argument("--cycle", type=float, metavar="S", help="controller cycle, s (0.008 or 0.004 as J519)")
+    e.add_argument("--seed", type=int)
+    e.add_argument("--watchdog-cycles", type=int, metavar="N", help="watchdog stop after N cycles without a valid command")
+    e.add_argument("--sessions", type=int, metavar="N", help="exit after N sessions")
+    e.add_argument("--duration", type=float, metavar="S", help="exit after S seconds")
+    e.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
+    e.add_argument("--summary-json", metavar="PATH", help="write the counters as JSON at exit")
+    e.set_defaults(func=cmd_emulator)
+
+    r = sub.add_parser("run", help="the fixed-rate GAC loop on one task episode against a robot link")
+    r.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"))
+    r.add_argument("--task", help="task name or YAML path; overrides the config")
+    r.add_argument("--law", choices=["gac", "cac"])
+    r.add_argument("--link", choices=["udp", "sim"], help="udp: the emulator/relay; sim: in-process robot")
+    r.add_argument("--host")
+    r.add_argument("--port", type=int, help="robot UDP port")
+    r.add_argument("--local-port", type=int, help="local UDP port to bind (default: any)")
+    r.add_argument("--pacing", choices=["fixed_rate", "robot"])
+    r.add_argument("--stale-ticks", type=int, metavar="N", help="fault after N ticks without a new status")
+    r.add_argument("--seed", type=int, help="start-pose seed of the in-process robot")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument("--summary-json", metavar="PATH", help="write the outcome and loop timing as JSON at exit")
+    r.set_defaults(func=cmd_run)
+
+    f = sub.add_parser("freespace", help="in-process free-space closed loop + left-invariance check")
+    f.add_argument("--config", default=str(CONFIG_DIR / "freespace.yaml"))
+    f.add_argument("--law", choices=["gac", "cac"])
+    f.add_argument("--summary-json", metavar="PATH")
+    f.set_defaults(func=cmd_freespace)
 
     c = sub.add_parser("config", help="configuration files")
     csub = c.add_subparsers(dest="config_command", metavar="ACTION", required=True)
     cc = csub.add_parser("check", help="validate a YAML file against its schema")
     cc.add_argument("path")
-    cc.add_argument("--schema", default="demo", choices=sorted(_schemas()))
+    cc.add_argument("--schema", default="run", choices=sorted(_schemas()))
     cc.add_argument("--show", action="store_true", help="print the config with every default filled in")
     cc.set_defaults(func=cmd_config_check)
 
@@ -146,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
+        return EXIT_USAGE
     gac_log.configure(args.log_level, args.log_json)
     try:
         return args.func(args)

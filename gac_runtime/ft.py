@@ -51,7 +51,7 @@ class FtProcessor:
         self.bias = np.zeros(6)
         self._bias_sum = np.zeros(6)
         self._bias_n = 0
-        self._filtered: np.ndarray | None = None
+        self._filtered = np.zeros(6)  # after zeroing the contact wrench is zero: start the filter there
 
     def weight_load(self, R_wt: np.ndarray) -> np.ndarray:
         """The tool weight's load on the sensor in the sensor frame, for tool orientation R_wt."""
@@ -76,6 +76,6 @@ class FtProcessor:
         """T_e: external wrench on the tool, tool axes at the tool point (compensated, filtered)."""
         w = self.contact_sensor(raw, R_wt)
         if self.alpha < 1.0:
-            self._filtered = w if self._filtered is None else self._filtered + self.alpha * (w - self._filtered)
+            self._filtered = self._filtered + self.alpha * (w - self._filtered)
             w = self._filtered
         return self._AdT @ w

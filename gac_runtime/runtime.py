@@ -177,6 +177,8 @@ class Runtime:
         self.schedule = PhaseSchedule(cfg.schedule, self.mapping)
         self.progress = progress
         self._stop_signal: int | None = None
+        self._period_ns = int(round(cfg.loop.period_s * 1e9))
+        self._robot_misses = 0
         self._ws_min = np.array(cfg.safety.workspace.min)
         self._ws_max = np.array(cfg.safety.workspace.max)
 
@@ -205,13 +207,36 @@ class Runtime:
             if gc_was_enabled:
                 gc.enable()
 
-    def _next_state(self, rate: Rate | None, timeout_s: float) -> RobotState | None:
-        if rate is None:
-            return self.robot.read_state(timeout_s)
-        return self.robot.read_state(0.0)
+    def _next_state(self, rate: Rate | None, timeout_s: float, last: RobotState) -> tuple[RobotState | None, int]:
+        """The next status and the wake-up lateness (ns): on the local clock, or the robot's."""
+        if rate is not None:
+            return self.robot.read_state(0.0), 0
+        due = last.received_ns + self._period_ns
+        state = self.robot.read_state(timeout_s, due_ns=due, spin_s=self.cfg.loop.spin_s)
+        if state is None:
+            return None, 0
+        if state.seq - last.seq > 1:  # a status came and went without an answer from us
+            self._robot_misses += 1
+        return state, max(0, state.received_ns - due)
+
+    def warm_up(self) -> None:
+        """One dry tick at home before connecting, so first-call costs (LAPACK, pinocchio) stay out of the loop."""
+        q = np.array(self.desc.q_home)
+        self.kin.update(q)
+        g = self.kin.pose()
+        T_e = self.ft.process(np.zeros(6), g[:3, :3])
+        e_G = G.gcev(g, self.task.g_d, check=False)
+        k = self.schedule.stiffness(e_G, 0.0)
+        self.law.step(g, self.task.g_d, self.kin.jacobian_body(), T_e, k, self.mapping.damping(k))
+        self.kin.jacobian_world()
+        self.task.inserted(g)
+        self.law.reset()
+        self.schedule.reset()
+        self.ft = FtProcessor(self.cfg.ft, self.kin.flange_T_tool, self.cfg.controller.period_s)
 
     def _run(self) -> RunSummary:
         cfg, robot, task = self.cfg, self.robot, self.task
+        self.warm_up()
         dt = cfg.loop.period_s
         paced_by_robot = cfg.loop.pacing == "robot"
         wait_timeout = dt * cfg.loop.stale_ticks
@@ -230,6 +255,7 @@ class Runtime:
         log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
 
         rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
+        self._robot_misses = 0
         zero = np.zeros(robot.qdot_max.shape)
         bias_ticks = int(round(cfg.ft.bias_duration_s / dt))
         ticks = 0
@@ -258,9 +284,11 @@ class Runtime:
                     reason = "signal"
                     message = f"stopped by signal {signal.Signals(self._stop_signal).name}"
                     break
-                t0 = time.perf_counter_ns()
                 if ticks > 0:
-                    state = self._next_state(rate, wait_timeout)
+                    state, robot_late = self._next_state(rate, wait_timeout, last_state)
+                    if rate is None:
+                        late = robot_late
+                t0 = time.perf_counter_ns()  # compute is timed from the state in hand to the command sent
                 if state is None:
                     stale += 1
                     stale_total += 1
@@ -340,7 +368,10 @@ class Runtime:
                     qdot = qdot * s
                     self.law.V = self.law.V * s
                 robot.send_velocity(state.seq, qdot)
-                compute = time.perf_counter_ns() - t0
+                t_sent = time.perf_counter_ns()
+                compute = t_sent - t0
+                if rate is None and t_sent - state.received_ns > self._period_ns:
+                    self._robot_misses += 1  # the answer left after the robot's next cycle began
 
                 # bookkeeping: stuck / time limit
                 if last_p is not None:
@@ -415,7 +446,7 @@ class Runtime:
             ticks=ticks,
             duration_s=duration,
             time_to_success_s=t_success,
-            deadline_misses=0 if rate is None else rate.overruns,
+            deadline_misses=self._robot_misses if rate is None else rate.overruns,
             stale_ticks=stale_total,
             tick_compute_us=timing["tick_compute_us"],
             wake_late_us=timing["wake_late_us"],

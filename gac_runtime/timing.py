@@ -23,6 +23,10 @@ class Rate:
         self.overruns = 0  # ticks whose work ended after their deadline
         self.skipped = 0  # deadlines skipped after overruns
 
+    @property
+    def next_deadline_ns(self) -> int:
+        return self._next
+
     def start(self) -> int:
         now = time.perf_counter_ns()
         self._next = now + self.period_ns

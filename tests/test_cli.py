@@ -19,14 +19,14 @@ def gac(*args, timeout=120):
 def test_help_lists_subcommands():
     r = gac("--help")
     assert r.returncode == 0
-    for sub in ("demo", "config", "model"):
+    for sub in ("demo", "emulator", "run", "freespace", "config", "model"):
         assert sub in r.stdout
 
 
 def test_demo_converges_and_writes_summary(tmp_path):
     out = tmp_path / "summary.json"
     log = tmp_path / "log.jsonl"
-    r = gac("--log-json", str(log), "demo", "--summary-json", str(out))
+    r = gac("--log-json", str(log), "freespace", "--summary-json", str(out))
     assert r.returncode == 0, r.stderr
     assert "RESULT: CONVERGED" in r.stdout
     s = json.loads(out.read_text())
@@ -38,26 +38,26 @@ def test_demo_converges_and_writes_summary(tmp_path):
 
 
 def test_demo_that_cannot_converge_exits_nonzero(tmp_path):
-    d = yaml.safe_load((CONFIGS / "demo.yaml").read_text())
+    d = yaml.safe_load((CONFIGS / "freespace.yaml").read_text())
     d["duration_s"] = 0.1
     d["transform"] = None
     p = tmp_path / "short.yaml"
     p.write_text(yaml.safe_dump(d))
-    r = gac("demo", "--config", str(p))
+    r = gac("freespace", "--config", str(p))
     assert r.returncode == 1
     assert "NOT CONVERGED" in r.stdout
 
 
 def test_bad_config_is_one_clear_line_not_a_traceback(tmp_path):
-    d = yaml.safe_load((CONFIGS / "demo.yaml").read_text())
+    d = yaml.safe_load((CONFIGS / "freespace.yaml").read_text())
     d["controller"]["law"] = "pid"
     p = tmp_path / "bad.yaml"
     p.write_text(yaml.safe_dump(d))
-    r = gac("demo", "--config", str(p))
+    r = gac("freespace", "--config", str(p))
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     assert f"{p}: controller.law: expected one of 'gac', 'cac', got string 'pid'" in r.stderr
-    r = gac("config", "check", str(p))
+    r = gac("config", "check", "--schema", "freespace", str(p))
     assert r.returncode == 2 and "controller.law" in r.stderr
-    r = gac("config", "check", str(CONFIGS / "demo.yaml"))
+    r = gac("config", "check", "--schema", "freespace", str(CONFIGS / "freespace.yaml"))
     assert r.returncode == 0 and "valid DemoConfig" in r.stdout

@@ -20,11 +20,11 @@ def write(tmp_path, data, name="c.yaml"):
 
 @pytest.fixture
 def demo_dict():
-    return yaml.safe_load((CONFIGS / "demo.yaml").read_text())
+    return yaml.safe_load((CONFIGS / "freespace.yaml").read_text())
 
 
 def test_shipped_demo_config_loads():
-    cfg = load(CONFIGS / "demo.yaml", DemoConfig)
+    cfg = load(CONFIGS / "freespace.yaml", DemoConfig)
     assert cfg.controller.law == "gac"
     assert cfg.controller.period_s == 0.008
     assert isinstance(cfg.controller.inertia, tuple) and len(cfg.controller.inertia) == 6
@@ -32,7 +32,7 @@ def test_shipped_demo_config_loads():
 
 
 def test_round_trip_through_to_dict(tmp_path):
-    cfg = load(CONFIGS / "demo.yaml", DemoConfig)
+    cfg = load(CONFIGS / "freespace.yaml", DemoConfig)
     again = load(write(tmp_path, to_dict(cfg)), DemoConfig)
     assert again == cfg
 

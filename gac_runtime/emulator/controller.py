@@ -120,6 +120,10 @@ class EmulatedController:
         self.episode = -1
         self.active = False
         self._reset_session_state()
+        # warm up: the first physics steps pay one-time costs; pay them before any session
+        self.physics.step(np.zeros(robot.dof), cfg.cycle_s)
+        self.status()
+        self.physics.reset(robot.q_home)
 
     # ------------------------------------------------------------------ sessions
     def _reset_session_state(self) -> None:
@@ -133,7 +137,8 @@ class EmulatedController:
         self.session_stale = 0
         self._stopping = False
         self._end_after_stop = False
-        self._got_valid = False
+        self.last_valid_cycle = -1
+        self._standstill_logged = True
 
     def start_session(self, q0=None) -> Status:
         """A client sent START: reset to a start pose (sampled from the task, seeded), clear faults."""
@@ -177,6 +182,7 @@ class EmulatedController:
         if command is not None:
             if command.seq == self.seq:
                 self.counters.commands_valid += 1
+                self.last_valid_cycle = self.cycle_index
                 self.consecutive_missing = 0
                 cmd_received = True
                 self._apply(command)
@@ -211,6 +217,9 @@ class EmulatedController:
             self.bits |= StatusBits.COMMAND_RECEIVED
         else:
             self.bits &= ~StatusBits.COMMAND_RECEIVED
+        if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
+            self._standstill_logged = True
+            log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
         if self._end_after_stop and not np.any(self.qdot_cmd):
             self.end_session()
         return self.status()
@@ -228,9 +237,10 @@ class EmulatedController:
 
     def _enter_stop(self, bit: StatusBits, error: ErrorCode, event: str, **fields) -> None:
         self._stopping = True
+        self._standstill_logged = False
         self.bits |= bit
         self.error = error
-        log.warning(event, episode=self.episode, cycle=self.cycle_index, **fields)
+        log.warning(event, episode=self.episode, cycle=self.cycle_index, last_valid_cycle=self.last_valid_cycle, **fields)
 
     def _check_safety(self) -> None:
         if self._stopping and self.bits.stopped:
@@ -260,7 +270,8 @@ class EmulatedController:
         R_s = g_s[:3, :3]
         c_s = R_s.T @ (ph.data.subtree_com[ph.tool_body] - g_s[:3, 3])
         W = R_s.T @ np.array([0.0, 0.0, -GRAVITY * self._tool_mass])
-        return self.true_load() - np.concatenate((W, np.cross(c_s, W)))
+        tau_W = np.array((c_s[1] * W[2] - c_s[2] * W[1], c_s[2] * W[0] - c_s[0] * W[2], c_s[0] * W[1] - c_s[1] * W[0]))
+        return self.true_load() - np.concatenate((W, tau_W))
 
     def status(self) -> Status:
         ph = self.physics

@@ -78,8 +78,12 @@ class Robot(abc.ABC):
         """Open the link and start streaming; returns the first state. Raises RobotError."""
 
     @abc.abstractmethod
-    def read_state(self, timeout_s: float = 0.0) -> RobotState | None:
-        """The newest state not returned before (older ones are dropped), or None if none came in time."""
+    def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+        """The newest state not returned before (older ones are dropped), or None if none came in time.
+
+        With ``due_ns`` (perf_counter_ns when the next status is expected) a waiting read sleeps until
+        ``spin_s`` before it is due, then spins, so the reply leaves as soon as the status is in.
+        """
 
     @abc.abstractmethod
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None: ...

@@ -33,7 +33,7 @@ class SimRobot(Robot):
         self._connected = True
         return state_from_status(status, time.perf_counter_ns())
 
-    def read_state(self, timeout_s: float = 0.0) -> RobotState | None:
+    def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         if not self._connected:
             raise RobotError("read_state: not connected")
         s, self._pending = self._pending, None

@@ -69,22 +69,30 @@ class UdpRobot(Robot):
             "(is the emulator running?)"
         )
 
-    def read_state(self, timeout_s: float = 0.0) -> RobotState | None:
-        """Drain the socket; return the newest status not seen before (None if none within timeout_s)."""
+    def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+        """Drain the socket; return the newest status not seen before (None if none within timeout_s).
+
+        Waiting: block in select() (a packet wakes it at once) until spin_s before ``due_ns``, then spin
+        on non-blocking reads, as ur_rtde's waitPeriod does against its own clock.
+        """
         sock = self.sock
         if sock is None:
             raise RobotError("read_state: not connected")
         newest = self._drain()
-        if newest is None and timeout_s > 0.0:
-            end = time.perf_counter() + timeout_s
-            while newest is None:
-                remaining = end - time.perf_counter()
-                if remaining <= 0:
-                    break
-                r, _, _ = select.select([sock], [], [], remaining)
-                if not r:
-                    break
-                newest = self._drain()
+        if newest is not None or timeout_s <= 0.0:
+            return newest
+        now = time.perf_counter_ns()
+        end = now + int(timeout_s * 1e9)
+        spin_from = end if due_ns is None else min(end, due_ns - int(spin_s * 1e9))
+        while newest is None:
+            now = time.perf_counter_ns()
+            if now >= end:
+                break
+            if now < spin_from:
+                select.select([sock], [], [], (spin_from - now) * 1e-9)
+            newest = self._drain()
+        if newest is None:  # woke past the end (e.g. this process was descheduled): look once more
+            newest = self._drain()
         return newest
 
     def _drain(self) -> RobotState | None:
@@ -99,10 +107,11 @@ class UdpRobot(Robot):
             except OSError as e:  # e.g. ICMP port unreachable surfaced as ECONNREFUSED
                 self.rx[f"socket_error_{e.errno}"] += 1
                 break
-            if addr != self.robot_addr:
-                self.rx["foreign"] += 1
-                continue
             pkt = P.try_decode(bytes(buf[:n]))
+            if addr != self.robot_addr:  # not from the robot: counted by what it was, never used
+                self.rx["foreign"] += 1
+                self.rx[f"foreign_{type(pkt).__name__}"] += 1
+                continue
             if isinstance(pkt, P.ProtocolError):
                 self.rx[type(pkt).__name__] += 1
                 if self.rx[type(pkt).__name__] <= 3:

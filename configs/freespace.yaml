@@ -1,4 +1,4 @@
-# `gac demo`: the geometric admittance law drives the LR Mate 200iD/7L in MuJoCo (in-process, free space)
+# `gac freespace`: the geometric admittance law drives the LR Mate 200iD/7L in MuJoCo (in-process, free space)
 # from a start pose to a goal pose. Units: m, rad, kg, s; poses as position + roll/pitch/yaw in degrees.
 robot:
   model: lrmate200id7l

@@ -1,0 +1,19 @@
+# `gac emulator`: the emulated LR Mate 200iD/7L with peg and hole, behind the UDP protocol (docs/protocol.md).
+robot: lrmate200id7l
+task: default                # hole pose and start-pose randomization; a name under configs/tasks/ or a path
+seed: 0                      # session i starts from a pose drawn with (seed, i)
+server:
+  host: 127.0.0.1            # loopback unless you mean it
+  port: 60015                # J519's port
+  mode: realtime             # realtime: paced by the wall clock | lockstep: one cycle per command
+controller:
+  cycle_s: 0.008             # 8 ms as J519 (4 ms possible)
+  physics_timestep_s: 0.001
+  watchdog_cycles: 10        # no valid command for this many cycles -> decelerate, WATCHDOG_STOP
+  stop_decel_rad_s2: 40.0
+  force_limit_n: 200.0       # protective stop above this contact force
+  lockstep_timeout_s: 1.0
+  ft:
+    bias: [0.8, -0.5, 1.2, 0.02, -0.01, 0.03]   # raw sensor offset the runtime must zero (N, N m)
+    noise_force_n: 0.05      # white noise, standard deviation
+    noise_torque_nm: 0.002

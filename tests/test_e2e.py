@@ -1,0 +1,154 @@
+"""End to end: the emulator and the runtime as real subprocesses over real UDP on 127.0.0.1."""
+
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from gac_runtime.launch import free_udp_port
+from gac_runtime.transport import protocol as P
+
+REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_us", "wake_late_us", "stop_reason"}
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def gac(*args):
+    return [sys.executable, "-m", "gac_runtime.cli", *args]
+
+
+def start_emulator(tmp_path, port, mode, *extra):
+    p = subprocess.Popen(
+        gac("--log-level", "info", "--log-json", str(tmp_path / "emu.jsonl"), "emulator", "--mode", mode, "--port", str(port),
+            "--summary-json", str(tmp_path / "emu.json"), *extra),
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV,
+    )
+    assert "gac emulator:" in p.stdout.readline()  # printed once bound: the port is open
+    return p
+
+
+def events(path, name):
+    return [e for e in map(json.loads, path.read_text().splitlines()) if e["event"] == name]
+
+
+def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
+    run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--summary-json", str(tmp_path / "run.json")),
+                         capture_output=True, text=True, timeout=120, env=ENV)
+    emu.wait(timeout=20)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "INSERTED (success)" in run.stdout
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert REQUIRED <= set(s) and s["success"] is True and s["stop_reason"] == "success"
+    assert s["final_depth_m"] >= 0.016
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["controller"]["commands_valid"] == s["ticks"] or e["controller"]["commands_valid"] >= s["ticks"] - 1
+    assert e["controller"]["protective_stops"] == 0 and e["sessions_done"] == 1
+
+
+# Realtime fault tests keep the timeout under test at its default and raise the other side's: this VM now and
+# then freezes a process for up to ~150 ms (benchmarks/loop_lateness.py), which would trip that side first.
+
+
+def test_runtime_killed_mid_motion_trips_the_watchdog(tmp_path):
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "realtime")  # watchdog: the default 10 cycles
+    run = subprocess.Popen(gac("run", "--port", str(port), "--stale-ticks", "50"),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    for line in run.stdout:  # wait until the arm is moving under control
+        if line.startswith("t=") and float(line[2:7]) >= 0.4:
+            break
+    run.kill()
+    run.wait()
+    time.sleep(0.5)
+    emu.send_signal(signal.SIGTERM)
+    emu.wait(timeout=10)
+    log = tmp_path / "emu.jsonl"
+    stop = events(log, "emulator_watchdog_stop")
+    assert len(stop) == 1
+    cycles_without = stop[0]["cycle"] - stop[0]["last_valid_cycle"]
+    assert cycles_without <= 10 + 1, stop[0]  # N = 10 cycles, +1 for the cycle the last command answered
+    still = events(log, "emulator_standstill")
+    assert still and still[0]["reason"] == "WATCHDOG"
+    assert still[0]["cycle"] - stop[0]["cycle"] <= 10  # decelerated to standstill within 80 ms
+    summary = json.loads((tmp_path / "emu.json").read_text())
+    assert summary["controller"]["watchdog_stops"] == 1
+    assert events(log, "emulator_exit")  # it logged its counters at exit
+
+
+def test_emulator_killed_puts_the_runtime_in_fault(tmp_path):
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "realtime", "--watchdog-cycles", "50")  # the runtime's 10 ticks are under test
+    run = subprocess.Popen(gac("run", "--port", str(port), "--summary-json", str(tmp_path / "run.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    for line in run.stdout:
+        if line.startswith("t=") and float(line[2:7]) >= 0.4:
+            break
+    emu.kill()
+    t_kill = time.monotonic()
+    out, err = run.communicate(timeout=10)
+    elapsed = time.monotonic() - t_kill
+    assert run.returncode == 3
+    assert "fault: robot link lost: no new status for 10 ticks (80 ms)" in err
+    assert elapsed < 2.0
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] == "stale_state" and s["success"] is False
+
+
+def spray(targets, stop: threading.Event, counts):
+    """Garbage, wrong versions, unknown types and a foreign START at both ports, ~1 kHz."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    wrong_version = struct.pack(">IIII6d", P.PacketType.COMMAND, 7, 0, 0, *([0.0] * 6))
+    bad_status = struct.pack(">II", P.PacketType.STATUS, 2) + b"\0" * 172
+    payloads = [b"\xde\xad\xbe\xef" * 5, wrong_version, bad_status, struct.pack(">II", 77, 1), b"x", P.encode_start()]
+    i = 0
+    while not stop.is_set():
+        for t in targets:
+            s.sendto(payloads[i % len(payloads)], t)
+            counts[t] = counts.get(t, 0) + 1
+        i += 1
+        time.sleep(0.001)
+    s.close()
+
+
+def test_garbage_on_both_ports_is_counted_and_ignored(tmp_path):
+    port, local = free_udp_port(), free_udp_port()
+    # Garbage handling is what this test is about, so both link timeouts are raised to 400 ms (see above).
+    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1", "--watchdog-cycles", "50")
+    stop, counts = threading.Event(), {}
+    th = threading.Thread(target=spray, args=([("127.0.0.1", port), ("127.0.0.1", local)], stop, counts), daemon=True)
+    run = subprocess.Popen(gac("run", "--port", str(port), "--local-port", str(local), "--stale-ticks", "50",
+                               "--summary-json", str(tmp_path / "run.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        for line in run.stdout:  # spray once the runtime holds the session
+            if line.startswith("t="):
+                th.start()
+                break
+        run.communicate(timeout=60)
+    finally:
+        stop.set()
+        if th.is_alive():
+            th.join()
+    emu.wait(timeout=10)
+    assert run.returncode == 0
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["success"]
+    link = s["link"]
+    assert link["foreign"] > 100
+    assert link.get("foreign_VersionMismatchError", 0) > 0 and link.get("foreign_UnknownPacketTypeError", 0) > 0
+    assert link.get("foreign_PacketLengthError", 0) > 0
+    # the loop kept its rate: few overruns (this VM shows ~1-2 % scheduling stalls with no load at all)
+    assert s["deadline_misses"] <= 0.05 * s["ticks"], s
+    e = json.loads((tmp_path / "emu.json").read_text())
+    rx = e["rx"]
+    assert rx.get("VersionMismatchError", 0) > 0 and rx.get("UnknownPacketTypeError", 0) > 0 and rx.get("PacketLengthError", 0) > 0
+    assert rx.get("start_refused_busy", 0) > 0  # the sprayer's START could not take the session over
+    assert e["controller"]["protective_stops"] == 0 and e["controller"]["watchdog_stops"] == 0

@@ -1,0 +1,118 @@
+"""The runtime loop on the in-process robot: success, schedule, safety stops, signals, the send contract."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gac_runtime.config import ConfigError, load
+from gac_runtime.robots.base import limit_velocity
+from gac_runtime.robots.sim import SimRobot, SimRobotConfig
+from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, SafetyConfig, WorkspaceConfig, make_robot
+from gac_runtime.task import load_task
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_us", "wake_late_us", "stop_reason"}
+
+
+@pytest.fixture(scope="module")
+def base_cfg():
+    cfg = load(CONFIGS / "runtime.yaml", RunConfig)
+    return replace(cfg, link=LinkConfig(kind="sim"), loop=replace(cfg.loop, pacing="robot"))
+
+
+def run(cfg, seed=0, progress=None, task="default"):
+    cfg = replace(cfg, task=task, link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=seed)))
+    t = load_task(task)
+    robot = make_robot(cfg, t)
+    rt = Runtime(cfg, robot, t, progress=progress)
+    return rt, robot, rt.run()
+
+
+def test_gac_inserts_the_peg_on_default(base_cfg):
+    phases = []
+    rt, robot, s = run(base_cfg, seed=1, progress=lambda p: phases.append(p.phase))
+    assert s.success and s.stop_reason == "success", s.message
+    assert s.final_depth_m >= 0.016 and s.final_lateral_m <= 0.001
+    assert REQUIRED <= set(s.to_dict())
+    assert set(s.tick_compute_us) == {"p50", "p99", "max"}
+    # the schedule went approach -> insert, never back
+    assert phases[0] == "approach" and phases[-1] == "insert"
+    assert "approach" not in phases[phases.index("insert"):]
+    # the stream was ended: last command, session over
+    assert not robot.controller.active
+    assert robot.controller.counters.protective_stops == 0
+
+
+def test_runtime_force_limit_stops_the_arm(base_cfg):
+    cfg = replace(base_cfg, safety=replace(base_cfg.safety, max_force_n=0.5))
+    rt, robot, s = run(cfg, seed=2)
+    assert not s.success and s.stop_reason == "force_limit"
+    assert "over the limit 0.5 N" in s.message
+
+
+def test_workspace_violation_stops(base_cfg):
+    cfg = replace(base_cfg, safety=SafetyConfig(workspace=WorkspaceConfig(min=(0.15, -0.5, 0.4), max=(0.9, 0.5, 0.9))))
+    rt, robot, s = run(cfg)
+    assert s.stop_reason == "workspace" and "left the workspace box" in s.message
+
+
+def test_signal_ends_the_run_cleanly(base_cfg):
+    holder = {}
+
+    def progress(p):
+        if p.t > 0.4:
+            holder["rt"].request_stop()
+
+    cfg = replace(base_cfg, task="default")
+    t = load_task("default")
+    robot = make_robot(replace(cfg, link=LinkConfig(kind="sim")), t)
+    rt = Runtime(cfg, robot, t, progress=progress)
+    holder["rt"] = rt
+    s = rt.run()
+    assert s.stop_reason == "signal" and "SIGINT" in s.message
+    assert not robot.controller.active  # last command + stop were sent
+
+
+def test_time_limit(base_cfg):
+    t = load_task("default")
+    short = replace(t.cfg, time_limit_s=0.3)
+    from gac_runtime.task import Task
+
+    task = Task(short)
+    robot = make_robot(base_cfg, task)
+    s = Runtime(base_cfg, robot, task).run()
+    assert s.stop_reason == "time_limit" and not s.success
+
+
+def test_send_returns_what_was_sent_after_limits(robot):
+    sim = SimRobot(robot, SimRobotConfig())
+    sim.qdot_max = np.array(robot.qdot_max) * 0.1
+    with sim:
+        state = sim.connect()
+        want = np.array(robot.qdot_max) * np.array([0.3, 0.05, 0, 0, 0, 0])
+        sent = sim.send_velocity(state.seq, want)
+        assert np.allclose(sent, want / 3.0)
+        assert np.allclose(sim.controller.qdot_cmd, sent)
+    assert not sim.is_connected and not sim.controller.active
+    bad, scale = limit_velocity([np.nan, 0, 0, 0, 0, 0], np.ones(6))
+    assert scale == 0.0 and not bad.any()
+
+
+def test_config_mismatch_between_loop_and_law_period(tmp_path):
+    import yaml
+
+    d = yaml.safe_load((CONFIGS / "runtime.yaml").read_text())
+    d["loop"]["period_s"] = 0.004
+    p = tmp_path / "r.yaml"
+    p.write_text(yaml.safe_dump(d))
+    with pytest.raises(ConfigError, match=r"loop.period_s: must equal controller.period_s"):
+        load(p, RunConfig)
+
+
+def test_shipped_configs_are_valid():
+    from gac_runtime.emulator.server import EmulatorProcessConfig
+
+    load(CONFIGS / "runtime.yaml", RunConfig)
+    load(CONFIGS / "emulator.yaml", EmulatorProcessConfig)
