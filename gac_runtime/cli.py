@@ -45,7 +45,7 @@ def _write_json(path: str | None, payload: dict) -> None:
 
 
 def cmd_freespace(args) -> int:
-    from gac_runtime.demo import Progress, run_demo
+    from gac_runtime.freespace import Progress, run_demo
     from gac_runtime.schema import DemoConfig
 
     cfg = load(args.config, DemoConfig)
@@ -187,6 +187,8 @@ def cmd_run(args) -> int:
         f"wake-up lateness p50/p99/max {s.wake_late_us['p50']:.0f}/{s.wake_late_us['p99']:.0f}/{s.wake_late_us['max']:.0f} us",
         flush=True,
     )
+    if s.stop_reason == "signal" and runtime.stop_signal is not None:
+        return 128 + int(runtime.stop_signal)  # the shell convention: 130 for SIGINT, 143 for SIGTERM
     if s.stop_reason in FAULT_REASONS:
         print(f"gac run: fault: {s.message}", file=sys.stderr)
         return EXIT_FAULT

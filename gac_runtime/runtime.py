@@ -186,6 +186,10 @@ class Runtime:
     def request_stop(self, signum: int = signal.SIGINT) -> None:
         self._stop_signal = signum
 
+    @property
+    def stop_signal(self) -> int | None:
+        return self._stop_signal
+
     def _install_signals(self):
         old = {}
         for s in (signal.SIGINT, signal.SIGTERM):

@@ -152,3 +152,25 @@ def test_garbage_on_both_ports_is_counted_and_ignored(tmp_path):
     assert rx.get("VersionMismatchError", 0) > 0 and rx.get("UnknownPacketTypeError", 0) > 0 and rx.get("PacketLengthError", 0) > 0
     assert rx.get("start_refused_busy", 0) > 0  # the sprayer's START could not take the session over
     assert e["controller"]["protective_stops"] == 0 and e["controller"]["watchdog_stops"] == 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_sends_last_command_and_stop_then_exits_cleanly(tmp_path, sig):
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1")
+    run = subprocess.Popen(gac("run", "--port", str(port), "--stale-ticks", "50", "--summary-json", str(tmp_path / "run.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    for line in run.stdout:
+        if line.startswith("t=") and float(line[2:7]) >= 0.4:
+            break
+    run.send_signal(sig)
+    out, err = run.communicate(timeout=10)
+    assert run.returncode == 128 + sig, err
+    assert "Traceback" not in err
+    emu.wait(timeout=10)  # it served its one session: the runtime ended it
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] == "signal" and signal.Signals(sig).name in s["message"]
+    log = tmp_path / "emu.jsonl"
+    closed = events(log, "emulator_session_closed")
+    assert closed and closed[0]["why"] in ("last command", "stop packet")
+    assert not events(log, "emulator_watchdog_stop")

@@ -116,3 +116,21 @@ def test_shipped_configs_are_valid():
 
     load(CONFIGS / "runtime.yaml", RunConfig)
     load(CONFIGS / "emulator.yaml", EmulatorProcessConfig)
+
+
+@pytest.mark.parametrize("period", [0.004, 0.001])
+def test_the_loop_runs_at_shorter_periods(base_cfg, period):
+    """The same task at 4 ms and 1 ms: config, law, F/T zeroing and schedule all scale with the period."""
+    from gac_runtime.emulator.controller import EmulatorConfig
+
+    stale = max(10, int(round(0.08 / period)))
+    cfg = replace(
+        base_cfg,
+        controller=replace(base_cfg.controller, period_s=period),
+        loop=replace(base_cfg.loop, period_s=period, stale_ticks=stale),
+        link=LinkConfig(kind="sim", sim=SimRobotConfig(emulator=EmulatorConfig(cycle_s=period, watchdog_cycles=stale))),
+    )
+    t = load_task("default")
+    s = Runtime(cfg, make_robot(cfg, t), t).run()
+    assert s.success, s.message
+    assert s.ticks * period == pytest.approx(s.duration_s)

@@ -1,4 +1,4 @@
-"""The in-process demo: closed loops of the chosen admittance law on the MuJoCo arm, start -> goal.
+"""`gac freespace`: closed loops of the chosen admittance law on the MuJoCo arm, start -> goal.
 
 It runs the task once as configured, then once more with the whole task (goal and start) left-transformed
 by g_l (a rotation about the goal point, like a tilted hole), and compares the two e_G trajectories: by

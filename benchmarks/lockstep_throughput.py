@@ -1,0 +1,73 @@
+"""Emulator lockstep throughput: cycles per second and real-time factor at the 8 ms cycle. Prints JSON.
+
+- udp: `gac emulator --mode lockstep` as a subprocess, a UdpRobot client answering each status at once
+  (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path.
+- in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets.
+Target (issue: runtime): 20x real time or faster at the 8 ms cycle.
+Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N]
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.launch import free_udp_port
+from gac_runtime.robots import LRMATE200ID7L as robot
+from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+from gac_runtime.task import load_task
+from gac_runtime.transport.protocol import Command, CommandFlags
+
+CYCLE = 0.008
+
+
+def udp(cycles: int) -> dict:
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "emulator", "--mode", "lockstep",
+                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    emu.stdout.readline()
+    r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10))
+    s = r.connect()
+    qdot = np.array([0.05, 0, 0, 0, 0, 0])
+    t0 = time.perf_counter()
+    for i in range(cycles):
+        r.send_velocity(s.seq, qdot if (i // 200) % 2 == 0 else -qdot)
+        s = r.read_state(1.0)
+        if s is None:
+            raise RuntimeError(f"no status after cycle {i}")
+    wall = time.perf_counter() - t0
+    r.stop()
+    r.disconnect()
+    emu.wait(timeout=10)
+    return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall}
+
+
+def in_process(cycles: int) -> dict:
+    c = EmulatedController(robot, task=load_task("default"))
+    s = c.start_session()
+    t0 = time.perf_counter()
+    for i in range(cycles):
+        s = c.cycle(Command(s.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
+    wall = time.perf_counter() - t0
+    return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cycles", type=int, default=5000)
+    args = ap.parse_args()
+    from gac_runtime import log
+
+    log.configure("error")
+    out = {"benchmark": "lockstep_throughput", "cycle_s": CYCLE, "target_real_time_factor": 20.0,
+           "udp": udp(args.cycles), "in_process": in_process(args.cycles)}
+    out["meets_target"] = out["udp"]["real_time_factor"] >= 20.0
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""Success of the shipped fixed-gain schedule per task and law, on the in-process robot. Prints a markdown table.
+
+Each trial is what `gac run --link sim --pacing robot --task T --law L --seed S` runs (S = 0 .. trials-1).
+Run: .venv/bin/python tools/fixed_schedule_transfer.py [--trials N] [--json PATH]
+"""
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from gac_runtime import log
+from gac_runtime.config import load
+from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, make_robot
+from gac_runtime.task import load_task
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+TASKS = ["default", "case1", "case2", "case3", "hw_case1", "hw_case2"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=6)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    log.configure("error")
+    base = load(CONFIGS / "runtime.yaml", RunConfig)
+    base = replace(base, loop=replace(base.loop, pacing="robot"))
+    results: dict = {}
+    for law in ("gac", "cac"):
+        for name in TASKS:
+            task = load_task(name)
+            ok = 0
+            for seed in range(args.trials):
+                cfg = replace(base, task=name, controller=replace(base.controller, law=law),
+                              link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=seed)))
+                ok += Runtime(cfg, make_robot(cfg, task), task).run().success
+            results.setdefault(law, {})[name] = {"trials": args.trials, "successes": ok}
+    print("| law | " + " | ".join(TASKS) + " |")
+    print("|---|" + "---|" * len(TASKS))
+    for law, row in results.items():
+        print(f"| {law.upper()} | " + " | ".join(f"{row[t]['successes']}/{row[t]['trials']}" for t in TASKS) + " |")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"results": results}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
