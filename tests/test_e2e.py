@@ -174,3 +174,23 @@ def test_signal_sends_last_command_and_stop_then_exits_cleanly(tmp_path, sig):
     closed = events(log, "emulator_session_closed")
     assert closed and closed[0]["why"] in ("last command", "stop packet")
     assert not events(log, "emulator_watchdog_stop")
+
+
+def test_duplicate_start_does_not_restart_the_session(tmp_path):
+    """START retries that cross the first status must not reset seq under the client (seen on a slow start)."""
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(5)
+    s.sendto(P.encode_start(), ("127.0.0.1", port))
+    st = P.decode(s.recv(256))
+    for _ in range(5):
+        st = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
+    s.sendto(P.encode_start(), ("127.0.0.1", port))  # a late retry
+    st2 = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
+    assert st2.seq == st.seq + 1  # the same session went on
+    s.sendto(P.encode_command(st2.seq, [0] * 6, P.CommandFlags.LAST), ("127.0.0.1", port))
+    s.sendto(P.encode_stop(), ("127.0.0.1", port))
+    emu.wait(timeout=10)
+    summary = json.loads((tmp_path / "emu.json").read_text())
+    assert summary["rx"]["start_duplicate"] == 1 and summary["controller"]["sessions"] == 1

@@ -128,7 +128,10 @@ class EmulatorServer:
                     log.warning("emulator_start_refused", source=f"{addr[0]}:{addr[1]}", reason="a session is active")
                 return True
             if self.controller.active:
-                self._end_session("restarted")
+                # the client's START retries can cross the first status: never restart a live session
+                # (seq would go back to 0 under the client's feet); a new episode is STOP, then START
+                self.rx["start_duplicate"] += 1
+                return True
             self.client = addr
             status = self.controller.start_session()
             log.info("emulator_client", client=f"{addr[0]}:{addr[1]}", mode=self.cfg.mode)
