@@ -56,3 +56,29 @@ schedule:                        # fixed gains per phase; actions a in [-1, 1]^6
   - name: insert                 # stiff along the axis to push in against friction
     gains:
       action: [0.3, 0.3, 0.67, 0.6, 0.6, 0.6]
+gain_channel:                    # live gains over UDP (docs/protocol.md, "Gain channel")
+  enabled: true
+  host: 127.0.0.1                # loopback unless you mean it
+  port: 60020
+  allow: []                      # sender IPs accepted; [] = any
+  hmac_key_file: null            # HMAC-SHA256 key (whole file); or hmac_key_env: NAME of an environment variable
+  hmac_key_env: null
+  timeout_s: 1.0                 # no valid gain packet for this long after the last one -> safe gains
+  slew_tau_s: 0.1                # first-order approach to a new target, time constant
+  bounds:                        # every applied gain is clamped into these (default: the image of h(a))
+    kp_min: [31.62, 31.62, 3.162]
+    kp_max: [3162.3, 3162.3, 3162.3]
+    kr_min: [25.12, 25.12, 25.12]
+    kr_max: [398.1, 398.1, 398.1]
+    kd_min: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    kd_max: [1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0]
+  safe:                          # applied when the channel goes silent
+    action: [0.0, 0.0, -0.5, 0.3, 0.3, 0.3]
+  max_packets_per_tick: 64
+  max_subscribers: 8
+  max_telemetry_hz: 1000.0
+  subscription_ttl_s: 10.0
+record:
+  dir: null                      # directory for episode recordings; null = none
+  auto: false                    # true: record every episode; false: on RECORD_START from the gain channel
+  flush_s: 0.1

@@ -105,6 +105,8 @@ def cmd_emulator(args) -> int:
     controller_cfg = cfg.controller
     if args.cycle is not None:
         controller_cfg = replace(controller_cfg, cycle_s=args.cycle)
+    if args.lockstep_timeout is not None:
+        controller_cfg = replace(controller_cfg, lockstep_timeout_s=args.lockstep_timeout)
     if args.watchdog_cycles is not None:
         controller_cfg = replace(controller_cfg, watchdog_cycles=args.watchdog_cycles)
     task_name = args.task if args.task is not None else cfg.task
@@ -146,6 +148,21 @@ def _load_run_config(args):
         cfg = replace(cfg, link=replace(cfg.link, udp=replace(cfg.link.udp, robot_host=args.host)))
     if getattr(args, "local_port", None) is not None:
         cfg = replace(cfg, link=replace(cfg.link, udp=replace(cfg.link.udp, local_port=args.local_port)))
+    if getattr(args, "gain_port", None) is not None:
+        cfg = replace(cfg, gain_channel=replace(cfg.gain_channel, port=args.gain_port))
+    if getattr(args, "wait_for_gains", None) is not None:
+        cfg = replace(cfg, gain_channel=replace(cfg.gain_channel, wait_for_first_gain_s=args.wait_for_gains))
+    if getattr(args, "no_gain_channel", False):
+        cfg = replace(cfg, gain_channel=replace(cfg.gain_channel, enabled=False))
+    if getattr(args, "hmac_key_file", None):
+        cfg = replace(cfg, gain_channel=replace(cfg.gain_channel, hmac_key_file=args.hmac_key_file, hmac_key_env=None))
+    if getattr(args, "record", None):
+        cfg = replace(cfg, record=replace(cfg.record, dir=args.record, auto=cfg.record.auto or args.record_auto))
+    if getattr(args, "period", None):
+        p = args.period
+        cfg = replace(cfg, controller=replace(cfg.controller, period_s=p),
+                      loop=replace(cfg.loop, period_s=p, stale_ticks=max(cfg.loop.stale_ticks, int(round(0.08 / p)))),
+                      ft=replace(cfg.ft, bias_duration_s=max(cfg.ft.bias_duration_s, p)))
     if getattr(args, "stale_ticks", None) is not None:
         cfg = replace(cfg, loop=replace(cfg.loop, stale_ticks=args.stale_ticks))
     if getattr(args, "pacing", None):
@@ -171,12 +188,28 @@ def cmd_run(args) -> int:
 
     robot = make_robot(cfg, task)
     runtime = Runtime(cfg, robot, task, progress=None if args.quiet else show)
+    runtime.extra_meta = dict(kv.split("=", 1) for kv in (args.meta or []))
+    try:
+        server = runtime.open_gain_channel()
+    except OSError as e:
+        return _fail(f"cannot bind the gain channel on {cfg.gain_channel.host}:{cfg.gain_channel.port}: {e.strerror}", EXIT_FAULT)
+    except ValueError as e:
+        return _fail(str(e))
     where = f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}" if cfg.link.kind == "udp" else "in-process robot"
+    gains = f", gains udp://{server.address[0]}:{server.address[1]}" if server is not None else ""
     print(f"gac run: {cfg.controller.law.upper()} on task {task.name} via {where}, period {cfg.loop.period_s * 1e3:g} ms, "
-          f"pacing {cfg.loop.pacing}", flush=True)
-    s = runtime.run()
+          f"pacing {cfg.loop.pacing}{gains}", flush=True)
+    def episode_line(i, ep) -> None:
+        if args.episodes != 1:
+            print(f"episode {i}: {'success' if ep.success else 'failure'} ({ep.stop_reason}) {ep.message}; "
+                  f"{ep.ticks} ticks, peak force {ep.peak_force_n:.1f} N", flush=True)
+
+    summaries = runtime.run_episodes(None if args.episodes == 0 else args.episodes, episode_line)
     robot.disconnect()
-    _write_json(args.summary_json, s.to_dict())
+    s = summaries[-1]
+    if len(summaries) > 1:
+        print(f"episodes: {len(summaries)}, inserted {sum(x.success for x in summaries)}", flush=True)
+    _write_json(args.summary_json, s.to_dict() if len(summaries) == 1 else {**s.to_dict(), "episodes": [x.to_dict() for x in summaries]})
     t = f"{s.time_to_success_s:.2f} s" if s.time_to_success_s is not None else "-"
     print(
         f"{'INSERTED' if s.success else 'NOT INSERTED'} ({s.stop_reason}): {s.message}\n"
@@ -211,6 +244,105 @@ def cmd_demo(args) -> int:
     _write_json(args.summary_json, {"run": run, "emulator": emu})
     print("RESULT:", "INSERTED" if run and run["success"] else "NOT INSERTED", flush=True)
     return rc
+
+
+# ----------------------------------------------------------------------------- gains, dataset
+
+
+def _key(args):
+    from gac_runtime.transport.gain_protocol import load_key
+
+    return load_key(getattr(args, "hmac_key_file", None), getattr(args, "hmac_key_env", None))
+
+
+def cmd_gains_set(args) -> int:
+    from gac_runtime.gain_client import GainClient
+
+    try:
+        key = _key(args)
+    except (OSError, ValueError) as e:
+        return _fail(f"HMAC key: {e}")
+    with GainClient(args.host, args.port, key) as c:
+        c.subscribe(50)
+        if args.defaults:
+            seq = c.defaults()
+        elif args.hold:
+            seq = c.hold()
+        else:
+            if args.kp is None or args.kr is None:
+                return _fail("gains set: give --kp and --kr (3 values each), or --hold / --defaults")
+            seq = c.set(args.kp, args.kr, args.kd)
+        t = c.wait_applied(seq, args.timeout)
+    if t is None:
+        return _fail(f"no telemetry confirming the gains from udp://{args.host}:{args.port} within {args.timeout:g} s "
+                     "(runtime not running, wrong port, or the packet was rejected: check its counters)", EXIT_FAULT)
+    fmt = lambda v: "[" + ", ".join(f"{x:.4g}" for x in v) + "]"  # noqa: E731
+    print(f"accepted seq {t.last_gain_seq}; source {t.source}; requested kp {fmt(t.req_kp)} kr {fmt(t.req_kr)}")
+    print(f"applied now kp {fmt(t.kp)} kr {fmt(t.kr)} kd {fmt(t.kd)}{' (clamped)' if t.flags & 1 else ''}"
+          f"{' (slewing)' if t.flags & 2 else ''}")
+    print("rejected so far: " + ", ".join(f"{k} {v}" for k, v in t.counters.items() if k not in ("accepted",)))
+    return EXIT_OK
+
+
+def cmd_dataset(args) -> int:
+    from gac_runtime import dataset as D
+
+    try:
+        if args.action == "info":
+            rep = D.verify(args.path)
+            print(f"{args.path}: {rep['episodes']} episodes ({rep['successes']} successful, {rep['incomplete']} incomplete), "
+                  f"{rep['records']} records")
+            for e in rep["details"]:
+                if "error" in e:
+                    print(f"  {e['path']}: UNREADABLE: {e['error']}")
+                else:
+                    status = ("success" if e["success"] else "failure") if e["complete"] else "INCOMPLETE"
+                    print(f"  {Path(e['path']).name}: {e['records']} records, {e['duration_s']:.2f} s, {status}")
+            return EXIT_OK
+        if args.action == "verify":
+            rep = D.verify(args.path)
+            print(json.dumps({k: v for k, v in rep.items() if k != "details"} | {"details": rep["details"]} if args.details else
+                             {k: v for k, v in rep.items() if k != "details"}, indent=2))
+            return EXIT_OK if rep["unreadable"] == 0 and rep["bad_crc"] == 0 else EXIT_FAILED
+        src = Path(args.path)
+        out = args.out or (str(src.with_suffix(".npz")) if src.is_file() else str(src) + ".npz")
+        rep = D.export_npz(args.path, out, success_only=args.success_only)
+        print(f"exported {rep['episodes']} episodes, {rep['samples']} samples to {rep['out']}")
+        return EXIT_OK
+    except D.DatasetError as e:
+        return _fail(str(e))
+
+
+def cmd_expert(args) -> int:
+    from gac_runtime.config import load as load_cfg
+    from gac_runtime.expert import ScriptedExpert, run_expert
+    from gac_runtime.gain_client import GainClient
+    from gac_runtime.runtime import RunConfig
+
+    mapping = load_cfg(args.config, RunConfig).controller.mapping.mapping()
+    try:
+        key = _key(args)
+    except (OSError, ValueError) as e:
+        return _fail(f"HMAC key: {e}")
+    with GainClient(args.host, args.port, key) as c:
+        print(f"gac expert: scripted gains to udp://{args.host}:{args.port}, seed {args.seed}", flush=True)
+        counts = run_expert(c, ScriptedExpert(seed=args.seed), mapping, rate_hz=args.rate, idle_exit_s=args.idle_exit)
+    print(f"gac expert: sent {counts['gain_packets']} gain packets", flush=True)
+    return EXIT_OK
+
+
+def cmd_collect(args) -> int:
+    from gac_runtime.collect import collect
+
+    s = collect(args.task, args.episodes, args.workers, args.out, args.seed, args.config, args.law, args.period)
+    _write_json(args.summary_json, s)
+    print(f"collected {s['episodes']} episodes ({s['successes']} successful, {s['incomplete']} incomplete), "
+          f"{s['samples']} samples in {s['wall_time_s']:.1f} s with {s['workers']} workers -> {s['out']}")
+    if s.get("worker_errors"):
+        for w, err in s["worker_errors"].items():
+            print(f"worker {w} failed:\n{err}", file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK
 
 
 # ----------------------------------------------------------------------------- config, model
@@ -276,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--cycle", type=float, metavar="S", help="controller cycle, s (0.008 or 0.004 as J519)")
     e.add_argument("--seed", type=int)
     e.add_argument("--watchdog-cycles", type=int, metavar="N", help="watchdog stop after N cycles without a valid command")
+    e.add_argument("--lockstep-timeout", type=float, metavar="S", help="lockstep: watchdog stop after S s without a command")
     e.add_argument("--sessions", type=int, metavar="N", help="exit after N sessions")
     e.add_argument("--duration", type=float, metavar="S", help="exit after S seconds")
     e.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
@@ -292,8 +425,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--local-port", type=int, help="local UDP port to bind (default: any)")
     r.add_argument("--pacing", choices=["fixed_rate", "robot"])
     r.add_argument("--stale-ticks", type=int, metavar="N", help="fault after N ticks without a new status")
+    r.add_argument("--period", type=float, metavar="S", help="control period, s (controller and loop)")
     r.add_argument("--seed", type=int, help="start-pose seed of the in-process robot")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument("--episodes", type=int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
+    r.add_argument("--gain-port", type=int, help="gain channel UDP port (0: any free port)")
+    r.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
+    r.add_argument("--wait-for-gains", type=float, metavar="S", help="hold still before control until a gain packet arrives (up to S s)")
+    r.add_argument("--hmac-key-file", metavar="PATH", help="require HMAC-SHA256 with this key on gain packets")
+    r.add_argument("--record", metavar="DIR", help="record episodes under DIR")
+    r.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
+    r.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes")
     r.add_argument("--summary-json", metavar="PATH", help="write the outcome and loop timing as JSON at exit")
     r.set_defaults(func=cmd_run)
 
@@ -302,6 +444,52 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--law", choices=["gac", "cac"])
     f.add_argument("--summary-json", metavar="PATH")
     f.set_defaults(func=cmd_freespace)
+
+    gs = sub.add_parser("gains", help="live gains of a running runtime")
+    gsub = gs.add_subparsers(dest="gains_command", metavar="ACTION", required=True)
+    gset = gsub.add_parser("set", help="send one gain command and print what the runtime applies")
+    gset.add_argument("--kp", type=float, nargs=3, metavar="N/M")
+    gset.add_argument("--kr", type=float, nargs=3, metavar="NM/RAD")
+    gset.add_argument("--kd", type=float, nargs=6, metavar="D", help="damping override (else 8 sqrt(K))")
+    gset.add_argument("--hold", action="store_true", help="freeze the gains now applied")
+    gset.add_argument("--defaults", action="store_true", help="hand the gains back to the schedule/policy")
+    gset.add_argument("--host", default="127.0.0.1")
+    gset.add_argument("--port", type=int, default=60020)
+    gset.add_argument("--hmac-key-file", metavar="PATH")
+    gset.add_argument("--hmac-key-env", metavar="NAME")
+    gset.add_argument("--timeout", type=float, default=2.0)
+    gset.set_defaults(func=cmd_gains_set)
+
+    ex = sub.add_parser("expert", help="the scripted expert: gains from e_G over the gain channel")
+    ex.add_argument("--host", default="127.0.0.1")
+    ex.add_argument("--port", type=int, default=60020, help="the runtime's gain channel port")
+    ex.add_argument("--seed", type=int, default=0, help="seed of the expert's action noise")
+    ex.add_argument("--rate", type=float, default=1000.0, help="telemetry rate to ask for, Hz")
+    ex.add_argument("--idle-exit", type=float, metavar="S", help="exit after S seconds without telemetry")
+    ex.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"), help="runtime config (for the action mapping)")
+    ex.add_argument("--hmac-key-file", metavar="PATH")
+    ex.add_argument("--hmac-key-env", metavar="NAME")
+    ex.set_defaults(func=cmd_expert)
+
+    co = sub.add_parser("collect", help="collect expert demonstrations: lockstep emulators, recording runtimes")
+    co.add_argument("--task", default="default")
+    co.add_argument("--episodes", type=int, default=10)
+    co.add_argument("--workers", type=int, default=2)
+    co.add_argument("--out", required=True, help="dataset directory")
+    co.add_argument("--seed", type=int, default=0, help="worker w uses seed + 1000 w")
+    co.add_argument("--law", choices=["gac", "cac"])
+    co.add_argument("--period", type=float, metavar="S", help="control period and robot cycle, s (default: the config's)")
+    co.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"))
+    co.add_argument("--summary-json", metavar="PATH")
+    co.set_defaults(func=cmd_collect)
+
+    ds = sub.add_parser("dataset", help="recorded demonstration datasets")
+    ds.add_argument("action", choices=["info", "verify", "export"])
+    ds.add_argument("path", help="dataset directory (or one .gacrec file)")
+    ds.add_argument("--out", help="export: .npz path (default: PATH.npz)")
+    ds.add_argument("--success-only", action="store_true", help="export: successful episodes only")
+    ds.add_argument("--details", action="store_true", help="verify: per-episode details")
+    ds.set_defaults(func=cmd_dataset)
 
     c = sub.add_parser("config", help="configuration files")
     csub = c.add_subparsers(dest="config_command", metavar="ACTION", required=True)

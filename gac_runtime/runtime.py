@@ -11,10 +11,12 @@ in-process robot run as fast as the loop can).
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -23,7 +25,9 @@ from gac_runtime import geometry as G
 from gac_runtime.admittance import make_law
 from gac_runtime.config import ConfigValueError
 from gac_runtime.ft import FtConfig, FtProcessor
+from gac_runtime.gain_channel import GainArbiter, GainChannelConfig, GainServer
 from gac_runtime.kinematics import Kinematics
+from gac_runtime.recorder import EpisodeRecorder
 from gac_runtime.log import get_logger
 from gac_runtime.robots import get_robot
 from gac_runtime.robots.base import Robot, RobotError, RobotState
@@ -33,6 +37,7 @@ from gac_runtime.schedule import PhaseConfig, PhaseSchedule
 from gac_runtime.schema import ControllerConfig, RobotConfig, Vec3, _positive
 from gac_runtime.task import Task, load_task
 from gac_runtime.timing import Rate, TickStats
+from gac_runtime.transport import gain_protocol as GP
 from gac_runtime.transport.protocol import StatusBits
 
 log = get_logger(__name__)
@@ -89,6 +94,19 @@ class SafetyConfig:
 
 
 @dataclass(frozen=True)
+class RecordConfig:
+    """Demonstration recording: one file per episode under ``dir``."""
+
+    dir: str | None = None  # null: no recording
+    auto: bool = False  # record every episode from its first control tick (collection); else on RECORD_START
+    flush_s: float = 0.1  # fsync at least this often (<= 0.1 s)
+
+    def __post_init__(self):
+        if not 0 < self.flush_s <= 0.1:
+            raise ConfigValueError("flush_s", f"must be in (0, 0.1] s, got {self.flush_s}")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     robot: RobotConfig
     link: LinkConfig
@@ -98,6 +116,8 @@ class RunConfig:
     ft: FtConfig
     schedule: tuple[PhaseConfig, ...]
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
     def __post_init__(self):
         if abs(self.loop.period_s - self.controller.period_s) > 1e-12:
@@ -155,7 +175,7 @@ class StopRequested(Exception):
 # ----------------------------------------------------------------------------- the loop
 
 
-FAULT_REASONS = ("stale_state", "robot_watchdog_stop", "robot_protective_stop", "robot_error", "force_limit", "workspace", "no_robot")
+FAULT_REASONS = ("no_gain_source", "stale_state", "robot_watchdog_stop", "robot_protective_stop", "robot_error", "force_limit", "workspace", "no_robot")
 
 
 class Runtime:
@@ -176,11 +196,69 @@ class Runtime:
         self.ft = FtProcessor(cfg.ft, flange_T_tool, c.period_s)
         self.schedule = PhaseSchedule(cfg.schedule, self.mapping)
         self.progress = progress
+        self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, c.period_s)
+        self.gain_server: GainServer | None = None
+        self.recorder: EpisodeRecorder | None = None
+        self.episode_index = 0
+        self.extra_meta: dict = {}
+        self._operator_mark: bool | None = None
+        import hashlib
+        import json as _json
+
+        from gac_runtime.config import to_dict
+
+        self.config_hash = hashlib.sha256(_json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
         self._period_ns = int(round(cfg.loop.period_s * 1e9))
         self._robot_misses = 0
         self._ws_min = np.array(cfg.safety.workspace.min)
         self._ws_max = np.array(cfg.safety.workspace.max)
+
+    # ------------------------------------------------------------------ gain channel, recording
+    def open_gain_channel(self) -> GainServer | None:
+        """Bind the gain channel (once; it serves every episode of this runtime)."""
+        if self.gain_server is None and self.cfg.gain_channel.enabled:
+            self.gain_server = GainServer(self.cfg.gain_channel, self.arbiter)
+        return self.gain_server
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.abandon()
+            self.recorder = None
+        if self.gain_server is not None:
+            self.gain_server.close()
+            self.gain_server = None
+
+    def _start_recording(self) -> None:
+        rc = self.cfg.record
+        if rc.dir is None or self.recorder is not None:
+            return
+        from gac_runtime import __version__
+
+        name = f"{self.task.name}_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}_{self.episode_index:05d}.gacrec"
+        meta = {
+            "task": self.task.name, "task_source": self.task.source, "law": self.law.name, "period_s": self.cfg.loop.period_s,
+            "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
+            "mapping": self.mapping.to_dict(), "started_unix": time.time(), **self.extra_meta,
+        }
+        self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
+        self._operator_mark = None
+
+    def _stop_recording(self, outcome: dict) -> None:
+        if self.recorder is not None:
+            self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+            self.recorder = None
+
+    def _handle_controls(self, server: GainServer) -> None:
+        for f in server.controls:
+            if f & GP.GainFlags.MARK_SUCCESS:
+                self._operator_mark = True
+            if f & GP.GainFlags.MARK_FAILURE:
+                self._operator_mark = False
+            if f & GP.GainFlags.RECORD_START:
+                self._start_recording()
+            if f & GP.GainFlags.RECORD_STOP:
+                self._stop_recording({"success": None, "stop_reason": "operator_stopped_recording"})
 
     # ------------------------------------------------------------------ signals
     def request_stop(self, signum: int = signal.SIGINT) -> None:
@@ -201,11 +279,15 @@ class Runtime:
 
     # ------------------------------------------------------------------ run
     def run(self) -> RunSummary:
+        """One episode. A gain channel opened here is closed here (``run_episodes`` keeps one open)."""
         old_handlers = self._install_signals()
         gc_was_enabled = gc.isenabled()
+        opened_here = self.gain_server is None
         try:
             return self._run()
         finally:
+            if opened_here:
+                self.close()
             for s, h in old_handlers.items():
                 signal.signal(s, h)
             if gc_was_enabled:
@@ -249,6 +331,8 @@ class Runtime:
         stats = TickStats(max_ticks)
         self.law.reset()
         self.schedule.reset()
+        self.arbiter.new_episode()
+        server = self.open_gain_channel()
 
         try:
             state = robot.connect() if not robot.is_connected else robot.read_state(wait_timeout)
@@ -276,6 +360,7 @@ class Runtime:
         every = max(1, int(round(cfg.loop.progress_s / dt)))
         control_ticks = 0
         t_control0 = 0.0
+        wait_since: float | None = None
         if cfg.loop.disable_gc:
             gc.collect()
             gc.disable()
@@ -318,6 +403,11 @@ class Runtime:
                 self.kin.update(state.q)
                 g = self.kin.pose()
                 R = g[:3, :3]
+                if server is not None:
+                    now = time.monotonic()
+                    server.poll(now)
+                    if server.controls:
+                        self._handle_controls(server)
                 if ticks < bias_ticks:  # zero the F/T sensor at rest
                     self.ft.add_bias_sample(state.wrench, R)
                     robot.send_velocity(state.seq, zero)
@@ -329,8 +419,29 @@ class Runtime:
                     if rate is not None:
                         late = rate.wait()
                     continue
+                wait_s = cfg.gain_channel.wait_for_first_gain_s
+                if control_ticks == 0 and wait_s is not None and server is not None and self.arbiter.gains_this_episode == 0:
+                    # hold still until the gain source (an expert, a person's tuner) is talking to us;
+                    # wall-clock time: in lockstep, simulated seconds pass far faster than a process starts
+                    if wait_since is None:
+                        wait_since = time.monotonic()
+                    if time.monotonic() - wait_since > wait_s:
+                        robot.send_velocity(state.seq, zero)
+                        reason, message = "no_gain_source", f"no gain packet within {wait_s:g} s (gain_channel.wait_for_first_gain_s)"
+                        break
+                    robot.send_velocity(state.seq, zero)
+                    if server.subscribers:
+                        e_hold = G.gcev(g, g_d, check=False)
+                        server.publish(time.monotonic(), lambda: self._telemetry(ticks, state, 0.0, e_hold, self.schedule.stiffness(e_hold, 0.0), zero, zero))
+                    ticks += 1
+                    stats.add(time.perf_counter_ns() - t0, late)
+                    if rate is not None:
+                        late = rate.wait()
+                    continue
                 if control_ticks == 0:
                     t_control0 = ticks * dt
+                    if cfg.record.auto:
+                        self._start_recording()
                 t = control_ticks * dt
 
                 depth, lateral = task.insertion(g)
@@ -352,8 +463,8 @@ class Runtime:
                 force = float(np.linalg.norm(T_e[:3]))
                 peak_force = max(peak_force, force)
                 e_G = G.gcev(g, g_d, check=False)
-                k = self.schedule.stiffness(e_G, t)
-                out = self.law.step(g, g_d, self.kin.jacobian_body(), T_e, k, self.mapping.damping(k))
+                k, d = self.arbiter.step(self.schedule.stiffness(e_G, t), time.monotonic())
+                out = self.law.step(g, g_d, self.kin.jacobian_body(), T_e, k, d)
                 qdot = out.qdot
 
                 # safety: force and workspace stop; tool speed limit scales the command
@@ -371,11 +482,15 @@ class Runtime:
                     s = cfg.safety.max_tool_speed_m_s / v_tool
                     qdot = qdot * s
                     self.law.V = self.law.V * s
-                robot.send_velocity(state.seq, qdot)
+                qdot = robot.send_velocity(state.seq, qdot)  # what was actually sent, after the robot's limits
                 t_sent = time.perf_counter_ns()
                 compute = t_sent - t0
                 if rate is None and t_sent - state.received_ns > self._period_ns:
                     self._robot_misses += 1  # the answer left after the robot's next cycle began
+                if self.recorder is not None:
+                    self._record(t, ticks, state, e_G, g, k, d, qdot, T_e, out.scale)
+                if server is not None and server.subscribers:
+                    server.publish(time.monotonic(), lambda: self._telemetry(ticks, state, t, e_G, k, d, T_e))
 
                 # bookkeeping: stuck / time limit
                 if last_p is not None:
@@ -421,9 +536,69 @@ class Runtime:
             last_state=last_state,
             stale_total=stale_total,
         )
+        self._stop_recording({"success": summary.success, "stop_reason": reason, "message": message,
+                              "time_to_success_s": t_success, "peak_force_n": peak_force, "ticks": ticks})
         log.info("run_done", success=summary.success, stop_reason=reason, message=message, ticks=ticks,
                  deadline_misses=summary.deadline_misses, t_control0=t_control0)
         return summary
+
+    def _record(self, t, tick, state: RobotState, e_G, g, k, d, qdot, T_e, scale) -> None:
+        r = self.recorder.row()
+        r["t"] = t
+        r["tick"] = tick
+        r["robot_seq"] = state.seq
+        r["status"] = int(state.bits)
+        r["source"] = GP.SOURCES.index(self.arbiter.source)
+        r["phase"] = self.schedule.index
+        r["flags"] = 1 if scale < 1.0 else 0
+        r["e_G"] = e_G
+        r["e_C"] = G.cev(g, self.task.g_d, check=False)
+        r["kp"] = k[:3]
+        r["kr"] = k[3:]
+        r["kd"] = d
+        r["action"] = self.mapping.action(k)
+        r["q"] = state.q
+        r["qdot"] = state.qdot
+        r["qdot_cmd"] = qdot
+        r["wrench_raw"] = state.wrench
+        r["wrench"] = T_e
+        r["g"] = g
+        r["g_d"] = self.task.g_d
+        self.recorder.commit()
+
+    def _telemetry(self, tick, state: RobotState, t, e_G, k, d, T_e) -> GP.Telemetry:
+        a = self.arbiter
+        flags = GP.TelemetryFlags(0)
+        if a.clamped:
+            flags |= GP.TelemetryFlags.CLAMPED
+        if a.slewing:
+            flags |= GP.TelemetryFlags.SLEWING
+        if self.recorder is not None:
+            flags |= GP.TelemetryFlags.RECORDING
+        if a.timed_out:
+            flags |= GP.TelemetryFlags.TIMED_OUT
+        return GP.Telemetry(
+            tick, state.seq, t, int(state.bits), a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
+            tuple(d), tuple(a.req_k[:3]), tuple(a.req_k[3:]), tuple(T_e), dict(a.counters),
+        )
+
+    def run_episodes(self, n: int | None, on_episode: Callable[[int, RunSummary], None] | None = None) -> list[RunSummary]:
+        """Run ``n`` episodes (None: until a signal); each is a new session with the robot."""
+        out = []
+        self.open_gain_channel()
+        try:
+            while n is None or len(out) < n:
+                s = self.run()
+                out.append(s)
+                if on_episode is not None:
+                    on_episode(self.episode_index, s)
+                self.episode_index += 1
+                if s.stop_reason == "signal" or s.stop_reason in ("no_robot",):
+                    break
+                self.robot.disconnect()
+        finally:
+            self.close()
+        return out
 
     @staticmethod
     def _robot_stop_reason(state: RobotState) -> tuple[str, str]:

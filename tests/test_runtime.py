@@ -19,7 +19,8 @@ REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_u
 @pytest.fixture(scope="module")
 def base_cfg():
     cfg = load(CONFIGS / "runtime.yaml", RunConfig)
-    return replace(cfg, link=LinkConfig(kind="sim"), loop=replace(cfg.loop, pacing="robot"))
+    return replace(cfg, link=LinkConfig(kind="sim"), loop=replace(cfg.loop, pacing="robot"),
+                   gain_channel=replace(cfg.gain_channel, port=0))
 
 
 def run(cfg, seed=0, progress=None, task="default"):

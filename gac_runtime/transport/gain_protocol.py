@@ -1,0 +1,229 @@
+"""Codec of the gain-command channel: GAIN and SUBSCRIBE (client -> runtime), TELEMETRY (runtime -> client).
+
+UDP, big-endian, fixed-size packets starting with type (u32) and version (u32), like the robot protocol
+(docs/protocol.md, "Gain channel"). GAIN and SUBSCRIBE end in a 32-byte HMAC-SHA256 field over every byte
+before it: all zeros when unsigned; a runtime with a key drops any packet whose MAC does not verify.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+import hmac
+import math
+import struct
+from dataclasses import dataclass
+
+from gac_runtime.transport.protocol import (
+    FieldValueError,
+    NonFiniteValueError,
+    PacketLengthError,
+    ProtocolError,
+    UnknownPacketTypeError,
+    VersionMismatchError,
+)
+
+VERSION = 1
+MAC_SIZE = 32
+ZERO_MAC = bytes(MAC_SIZE)
+
+
+class GainPacketType(enum.IntEnum):
+    GAIN = 16
+    SUBSCRIBE = 17
+    TELEMETRY = 18
+
+
+class GainFlags(enum.IntFlag):
+    HOLD = 1 << 0  # keep the gains now applied (kp/kr ignored)
+    DEFAULTS = 1 << 1  # give the gains back to the base source (schedule / policy)
+    DAMPING = 1 << 2  # use the kd field instead of damping_factor * sqrt(k)
+    RECORD_START = 1 << 3  # start recording an episode (kp/kr still applied unless HOLD)
+    RECORD_STOP = 1 << 4
+    MARK_SUCCESS = 1 << 5  # the operator's verdict on the episode being recorded
+    MARK_FAILURE = 1 << 6
+
+
+_ALL_FLAGS = int(sum(GainFlags))
+
+
+class AuthError(ProtocolError):
+    """Missing or wrong HMAC on a channel that requires one."""
+
+
+# type, version, seq, flags, kp[3], kr[3], kd[6], mac[32]
+_GAIN = struct.Struct(">IIII3d3d6d32s")
+# type, version, seq, rate_hz, flags(bit0 unsubscribe), mac[32]
+_SUBSCRIBE = struct.Struct(">IIIdI32s")
+# type, version, tick, robot_seq, time_s, status bits, source, last gain seq, flags,
+# e_G[6], kp[3], kr[3], kd[6], req_kp[3], req_kr[3], wrench[6], counters[8]
+_TELEMETRY = struct.Struct(">IIIIdIIII6d3d3d6d3d3d6d8I")
+
+SIZES = {
+    GainPacketType.GAIN: _GAIN.size,
+    GainPacketType.SUBSCRIBE: _SUBSCRIBE.size,
+    GainPacketType.TELEMETRY: _TELEMETRY.size,
+}
+MAX_PACKET = max(SIZES.values())
+
+# telemetry.source: who set the applied gains
+SOURCES = ("base", "udp", "safe", "hold")
+COUNTER_NAMES = ("accepted", "malformed", "auth", "sender", "replay", "nonfinite", "clamped", "timeouts")
+
+
+class TelemetryFlags(enum.IntFlag):
+    CLAMPED = 1 << 0  # the last accepted request was clamped into the bounds
+    SLEWING = 1 << 1  # applied gains still approaching the target
+    RECORDING = 1 << 2
+    TIMED_OUT = 1 << 3  # the channel went silent: safe gains
+
+
+@dataclass(frozen=True, slots=True)
+class Gain:
+    seq: int
+    flags: GainFlags
+    kp: tuple[float, float, float]  # N/m
+    kr: tuple[float, float, float]  # N m/rad
+    kd: tuple[float, ...]  # 6, N s/m x3, N m s/rad x3; used with DAMPING
+
+
+@dataclass(frozen=True, slots=True)
+class Subscribe:
+    seq: int
+    rate_hz: float
+    unsubscribe: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    tick: int
+    robot_seq: int
+    time_s: float
+    status: int
+    source: str
+    last_gain_seq: int
+    flags: TelemetryFlags
+    e_G: tuple[float, ...]
+    kp: tuple[float, ...]
+    kr: tuple[float, ...]
+    kd: tuple[float, ...]
+    req_kp: tuple[float, ...]
+    req_kr: tuple[float, ...]
+    wrench: tuple[float, ...]
+    counters: dict[str, int]
+
+
+def _mac(key: bytes | None, body: bytes) -> bytes:
+    return ZERO_MAC if key is None else hmac.new(key, body, hashlib.sha256).digest()
+
+
+def _finite(vals, what: str) -> None:
+    for v in vals:
+        if not math.isfinite(v):
+            raise NonFiniteValueError(f"{what}: non-finite value in {list(vals)}")
+
+
+# ----------------------------------------------------------------------------- encode
+
+
+def encode_gain(seq: int, kp, kr, flags: GainFlags = GainFlags(0), kd=None, key: bytes | None = None) -> bytes:
+    kp, kr = [float(v) for v in kp], [float(v) for v in kr]
+    kd = [0.0] * 6 if kd is None else [float(v) for v in kd]
+    if len(kp) != 3 or len(kr) != 3 or len(kd) != 6:
+        raise FieldValueError("GAIN: kp and kr need 3 values each, kd 6")
+    if not 0 <= seq <= 0xFFFFFFFF:
+        raise FieldValueError(f"GAIN.seq: {seq} does not fit in u32")
+    body = _GAIN.pack(GainPacketType.GAIN, VERSION, seq, int(flags), *kp, *kr, *kd, ZERO_MAC)[:-MAC_SIZE]
+    return body + _mac(key, body)
+
+
+def encode_subscribe(seq: int, rate_hz: float, unsubscribe: bool = False, key: bytes | None = None) -> bytes:
+    body = _SUBSCRIBE.pack(GainPacketType.SUBSCRIBE, VERSION, seq, float(rate_hz), int(unsubscribe), ZERO_MAC)[:-MAC_SIZE]
+    return body + _mac(key, body)
+
+
+def encode_telemetry_into(buf, t: Telemetry) -> None:
+    _TELEMETRY.pack_into(
+        buf, 0, GainPacketType.TELEMETRY, VERSION, t.tick & 0xFFFFFFFF, t.robot_seq & 0xFFFFFFFF, t.time_s, t.status,
+        SOURCES.index(t.source), t.last_gain_seq & 0xFFFFFFFF, int(t.flags), *t.e_G, *t.kp, *t.kr, *t.kd, *t.req_kp,
+        *t.req_kr, *t.wrench, *(min(t.counters.get(n, 0), 0xFFFFFFFF) for n in COUNTER_NAMES),
+    )
+
+
+def encode_telemetry(t: Telemetry) -> bytes:
+    buf = bytearray(_TELEMETRY.size)
+    encode_telemetry_into(buf, t)
+    return bytes(buf)
+
+
+# ----------------------------------------------------------------------------- decode
+
+
+def decode(data: bytes, key: bytes | None = None):
+    """Decode a gain-channel datagram; with ``key``, GAIN/SUBSCRIBE must carry a valid HMAC (AuthError)."""
+    n = len(data)
+    if n < 8:
+        raise PacketLengthError(f"datagram of {n} B is shorter than the 8 B header")
+    ptype_raw, version = struct.unpack_from(">II", data, 0)
+    try:
+        ptype = GainPacketType(ptype_raw)
+    except ValueError:
+        raise UnknownPacketTypeError(f"unknown gain-channel packet type {ptype_raw} ({n} B)") from None
+    if version != VERSION:
+        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected {VERSION}")
+    if n != SIZES[ptype]:
+        raise PacketLengthError(f"{ptype.name}: {n} B, expected {SIZES[ptype]} B")
+    if ptype is GainPacketType.TELEMETRY:
+        f = _TELEMETRY.unpack(data)
+        tick, rseq, t, status, source, last, flags = f[2:9]
+        vals = f[9:45]
+        _finite(vals, "TELEMETRY")
+        if source >= len(SOURCES):
+            raise FieldValueError(f"TELEMETRY.source: unknown source {source}")
+        return Telemetry(tick, rseq, t, status, SOURCES[source], last, TelemetryFlags(flags & 0xF), tuple(vals[0:6]),
+                         tuple(vals[6:9]), tuple(vals[9:12]), tuple(vals[12:18]), tuple(vals[18:21]), tuple(vals[21:24]),
+                         tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[45:53])))
+    body, mac = bytes(data[:-MAC_SIZE]), bytes(data[-MAC_SIZE:])
+    if key is not None and not hmac.compare_digest(mac, _mac(key, body)):
+        raise AuthError(f"{ptype.name}: HMAC-SHA256 missing or wrong")
+    if ptype is GainPacketType.SUBSCRIBE:
+        _, _, seq, rate, flags, _ = _SUBSCRIBE.unpack(data)
+        _finite((rate,), "SUBSCRIBE.rate_hz")
+        if rate <= 0 and not flags & 1:
+            raise FieldValueError(f"SUBSCRIBE.rate_hz: must be > 0, got {rate}")
+        return Subscribe(seq, rate, bool(flags & 1))
+    f = _GAIN.unpack(data)
+    seq, flags = f[2], f[3]
+    if flags & ~_ALL_FLAGS:
+        raise FieldValueError(f"GAIN.flags: unknown bits 0x{flags:08x}")
+    kp, kr, kd = tuple(f[4:7]), tuple(f[7:10]), tuple(f[10:16])
+    _finite(kp, "GAIN.kp")
+    _finite(kr, "GAIN.kr")
+    _finite(kd, "GAIN.kd")
+    return Gain(seq, GainFlags(flags), kp, kr, kd)
+
+
+def try_decode(data: bytes, key: bytes | None = None):
+    try:
+        return decode(data, key)
+    except ProtocolError as e:
+        return e
+    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
+        return ProtocolError(f"undecodable datagram: {type(e).__name__}: {e}")
+
+
+def load_key(path: str | None = None, env: str | None = None) -> bytes | None:
+    """The HMAC key from a file (whole content, stripped) or an environment variable; None when neither is set."""
+    import os
+    from pathlib import Path
+
+    if path:
+        key = Path(path).read_bytes().strip()
+        if not key:
+            raise ValueError(f"{path}: HMAC key file is empty")
+        return key
+    if env:
+        val = os.environ.get(env)
+        if val:
+            return val.encode()
+    return None
