@@ -27,7 +27,9 @@ def _schemas() -> dict:
     from gac_runtime.schema import DemoConfig
     from gac_runtime.task import TaskConfig
 
-    return {"freespace": DemoConfig, "run": RunConfig, "emulator": EmulatorProcessConfig, "task": TaskConfig}
+    from gac_runtime.teleop import TeleopConfig
+
+    return {"freespace": DemoConfig, "run": RunConfig, "emulator": EmulatorProcessConfig, "task": TaskConfig, "teleop": TeleopConfig}
 
 
 def _fail(message: str, code: int = EXIT_USAGE) -> int:
@@ -331,6 +333,25 @@ def cmd_expert(args) -> int:
     return EXIT_OK
 
 
+def cmd_teleop(args) -> int:
+    from gac_runtime.config import load as load_cfg
+    from gac_runtime.gain_client import GainClient
+    from gac_runtime.runtime import RunConfig
+    from gac_runtime.teleop import TeleopConfig, TeleopModel, run_tui
+
+    tcfg = load_cfg(args.config, TeleopConfig)
+    mapping = load_cfg(args.runtime_config, RunConfig).controller.mapping.mapping()
+    try:
+        key = _key(args)
+    except (OSError, ValueError) as e:
+        return _fail(f"HMAC key: {e}")
+    if not sys.stdin.isatty():
+        return _fail("gac teleop needs a terminal (use GainClient or `gac gains set` from scripts)")
+    with GainClient(args.host, args.port, key) as c:
+        run_tui(TeleopModel(c, mapping, tcfg))
+    return EXIT_OK
+
+
 def cmd_collect(args) -> int:
     from gac_runtime.collect import collect
 
@@ -470,6 +491,15 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--hmac-key-file", metavar="PATH")
     ex.add_argument("--hmac-key-env", metavar="NAME")
     ex.set_defaults(func=cmd_expert)
+
+    tp = sub.add_parser("teleop", help="terminal tuner: step gains live, presets, recording, episode marks")
+    tp.add_argument("--host", default="127.0.0.1")
+    tp.add_argument("--port", type=int, default=60020)
+    tp.add_argument("--config", default=str(CONFIG_DIR / "teleop.yaml"))
+    tp.add_argument("--runtime-config", default=str(CONFIG_DIR / "runtime.yaml"), help="for the action mapping")
+    tp.add_argument("--hmac-key-file", metavar="PATH")
+    tp.add_argument("--hmac-key-env", metavar="NAME")
+    tp.set_defaults(func=cmd_teleop)
 
     co = sub.add_parser("collect", help="collect expert demonstrations: lockstep emulators, recording runtimes")
     co.add_argument("--task", default="default")

@@ -127,6 +127,8 @@ class GainArbiter:
         self.gains_this_episode += 1
         self.counters["accepted"] += 1
         flags = pkt.flags
+        if flags & GP.GainFlags.KEEP:
+            return
         if flags & GP.GainFlags.DEFAULTS:
             self.source, self.udp_k, self.udp_d = "base", None, None
             return

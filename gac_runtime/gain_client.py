@@ -47,10 +47,10 @@ class GainClient:
         return self.send(kp, kr, GP.GainFlags(0), kd)
 
     def _flag(self, flags: GP.GainFlags) -> int:
-        return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), flags | GP.GainFlags.HOLD)
+        return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), flags | GP.GainFlags.KEEP)
 
     def hold(self) -> int:
-        return self._flag(GP.GainFlags(0))
+        return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), GP.GainFlags.HOLD)
 
     def defaults(self) -> int:
         """Give the gains back to the runtime's base source (schedule or policy)."""

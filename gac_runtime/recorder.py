@@ -108,6 +108,7 @@ class EpisodeRecorder:
         os.fsync(self._f.fileno())
         self._block = np.zeros(block_rows, dtype=RECORD_DTYPE)
         self._raw = self._block.view(np.uint8).reshape(block_rows, RECORD_SIZE)
+        self._crc = self._block["crc"]
         self._n = 0
         self.records = 0
         self._last_flush = time.monotonic()
@@ -119,6 +120,8 @@ class EpisodeRecorder:
         return self._block[self._n]
 
     def commit(self, now: float | None = None) -> None:
+        i = self._n
+        self._crc[i] = zlib.crc32(self._raw[i, :-4])  # ~1 us: straight from the row's buffer, no copy
         self._n += 1
         self.records += 1
         now = time.monotonic() if now is None else now
@@ -130,10 +133,7 @@ class EpisodeRecorder:
             raise OSError(f"{self.path}: recording failed: {self._writer.error}")
         n = self._n
         if n:
-            raw = self._raw[:n]
-            crc = np.fromiter((zlib.crc32(raw[i, :-4].tobytes()) for i in range(n)), dtype="<u4", count=n)
-            self._block["crc"][:n] = crc
-            self._writer.q.put(raw.tobytes())
+            self._writer.q.put(self._raw[:n].tobytes())  # one copy per flush; the writer thread writes + fsyncs
             self._n = 0
         self._last_flush = now
 

@@ -42,6 +42,7 @@ class GainFlags(enum.IntFlag):
     RECORD_STOP = 1 << 4
     MARK_SUCCESS = 1 << 5  # the operator's verdict on the episode being recorded
     MARK_FAILURE = 1 << 6
+    KEEP = 1 << 7  # carries no gains (a recording control or mark): the gain state is left as it is
 
 
 _ALL_FLAGS = int(sum(GainFlags))
@@ -176,13 +177,13 @@ def decode(data: bytes, key: bytes | None = None):
     if ptype is GainPacketType.TELEMETRY:
         f = _TELEMETRY.unpack(data)
         tick, rseq, t, status, source, last, flags = f[2:9]
-        vals = f[9:45]
+        vals = f[9:39]  # e_G 6, kp 3, kr 3, kd 6, req_kp 3, req_kr 3, wrench 6
         _finite(vals, "TELEMETRY")
         if source >= len(SOURCES):
             raise FieldValueError(f"TELEMETRY.source: unknown source {source}")
         return Telemetry(tick, rseq, t, status, SOURCES[source], last, TelemetryFlags(flags & 0xF), tuple(vals[0:6]),
                          tuple(vals[6:9]), tuple(vals[9:12]), tuple(vals[12:18]), tuple(vals[18:21]), tuple(vals[21:24]),
-                         tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[45:53])))
+                         tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[39:47])))
     body, mac = bytes(data[:-MAC_SIZE]), bytes(data[-MAC_SIZE:])
     if key is not None and not hmac.compare_digest(mac, _mac(key, body)):
         raise AuthError(f"{ptype.name}: HMAC-SHA256 missing or wrong")

@@ -1,0 +1,214 @@
+"""The gain channel over real UDP sockets on 127.0.0.1: every safety rule, telemetry, and `gac gains set`."""
+
+import json
+import struct
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from gac_runtime.gain_channel import GainArbiter, GainBoundsConfig, GainChannelConfig, GainServer
+from gac_runtime.gain_client import GainClient
+from gac_runtime.gains import PAPER_MAPPING
+from gac_runtime.launch import free_udp_port
+from gac_runtime.transport import gain_protocol as GP
+
+DT = 0.008
+BASE = PAPER_MAPPING.gains(np.zeros(6))
+
+
+def make(**kw):
+    cfg = GainChannelConfig(port=0, **kw)
+    arb = GainArbiter(cfg, PAPER_MAPPING, DT)
+    srv = GainServer(cfg, arb)
+    return cfg, arb, srv
+
+
+def pump(srv, arb, seconds=0.05, base=BASE, now=None):
+    """Let the datagrams land, then run ticks of poll + step."""
+    t_end = time.monotonic() + seconds
+    k = d = None
+    while time.monotonic() < t_end:
+        now_ = time.monotonic() if now is None else now
+        srv.poll(now_)
+        k, d = arb.step(base, now_)
+        time.sleep(0.001)
+    return k, d
+
+
+def telemetry_of(srv, arb, k, d, client):
+    srv.publish(time.monotonic(), lambda: GP.Telemetry(1, 1, 0.0, 0, arb.source, arb.last_seq, GP.TelemetryFlags(int(arb.clamped)),
+                                                        (0.0,) * 6, tuple(k[:3]), tuple(k[3:]), tuple(d), tuple(arb.req_k[:3]),
+                                                        tuple(arb.req_k[3:]), (0.0,) * 6, dict(arb.counters)))
+    return client.telemetry(1.0)
+
+
+@pytest.fixture
+def channel():
+    cfg, arb, srv = make(slew_tau_s=0.0)
+    client = GainClient("127.0.0.1", srv.address[1])
+    yield cfg, arb, srv, client
+    client.close()
+    srv.close()
+
+
+def test_base_source_until_a_packet_arrives(channel):
+    cfg, arb, srv, client = channel
+    k, _ = pump(srv, arb)
+    assert arb.source == "base" and np.allclose(k, BASE)
+    client.set([800, 800, 300], [150, 150, 150])
+    k, d = pump(srv, arb)
+    assert arb.source == "udp" and np.allclose(k, [800, 800, 300, 150, 150, 150])
+    assert np.allclose(d, 8 * np.sqrt(k))
+    client.defaults()
+    k, _ = pump(srv, arb)
+    assert arb.source == "base" and np.allclose(k, BASE)
+
+
+def test_out_of_bounds_gain_is_clamped_and_reported_in_telemetry(channel):
+    cfg, arb, srv, client = channel
+    client.subscribe(100)
+    client.set([1e6, 5.0, 300], [150, 1e4, 1.0])
+    k, d = pump(srv, arb)
+    b = cfg.bounds
+    assert np.allclose(k, [b.kp_max[0], b.kp_min[1], 300, 150, b.kr_max[1], b.kr_min[2]])
+    t = telemetry_of(srv, arb, k, d, client)
+    assert t.flags & GP.TelemetryFlags.CLAMPED
+    assert t.req_kp == (1e6, 5.0, 300.0) and t.kp[0] == pytest.approx(b.kp_max[0])
+    assert t.counters["clamped"] == 1 and t.counters["accepted"] == 1
+
+
+def test_replayed_and_old_packets_are_dropped(channel):
+    cfg, arb, srv, client = channel
+    pkt = GP.encode_gain(1000, [800, 800, 300], [150] * 3)
+    client.sock.sendto(pkt, client.addr)
+    k, _ = pump(srv, arb)
+    assert np.allclose(k[:3], [800, 800, 300])
+    client.sock.sendto(GP.encode_gain(999, [50, 50, 50], [50] * 3), client.addr)  # older
+    client.sock.sendto(pkt, client.addr)  # the same again
+    k, _ = pump(srv, arb)
+    assert np.allclose(k[:3], [800, 800, 300])
+    assert arb.counters["replay"] == 2 and arb.counters["accepted"] == 1
+
+
+def test_with_a_key_an_unsigned_packet_changes_nothing(tmp_path):
+    key_file = tmp_path / "key"
+    key_file.write_bytes(b"s3cret-key\n")
+    cfg, arb, srv = make(slew_tau_s=0.0, hmac_key_file=str(key_file))
+    try:
+        plain = GainClient("127.0.0.1", srv.address[1])
+        wrong = GainClient("127.0.0.1", srv.address[1], key=b"not-the-key")
+        signed = GainClient("127.0.0.1", srv.address[1], key=b"s3cret-key")
+        plain.set([900, 900, 900], [300] * 3)
+        wrong.set([900, 900, 900], [300] * 3)
+        k, _ = pump(srv, arb)
+        assert arb.source == "base" and np.allclose(k, BASE)
+        assert arb.counters["auth"] == 2 and arb.counters["accepted"] == 0
+        signed.set([900, 900, 900], [300] * 3)
+        k, _ = pump(srv, arb)
+        assert arb.source == "udp" and np.allclose(k[:3], 900)
+        for c in (plain, wrong, signed):
+            c.close()
+    finally:
+        srv.close()
+
+
+def test_gain_step_is_slew_limited():
+    cfg, arb, srv = make(slew_tau_s=0.1)
+    client = GainClient("127.0.0.1", srv.address[1])
+    try:
+        now = 100.0
+        srv.poll(now)
+        arb.step(BASE, now)
+        client.set([3000, 3000, 3000], [300] * 3)
+        time.sleep(0.05)
+        applied = []
+        for i in range(100):  # ticks of 8 ms, simulated clock
+            now += DT
+            srv.poll(now)
+            k, _ = arb.step(BASE, now)
+            applied.append(k[2])
+        applied = np.array(applied)
+        alpha = DT / (0.1 + DT)
+        assert applied[0] == pytest.approx(BASE[2] + alpha * (3000 - BASE[2]))  # a first-order step, no jump
+        assert np.all(np.diff(applied) > 0)  # monotone approach
+        k_half = BASE[2] + (3000 - BASE[2]) * (1 - (1 - alpha) ** 12)
+        assert applied[11] == pytest.approx(k_half)
+        assert applied[-1] == pytest.approx(3000, rel=1e-3)
+    finally:
+        client.close()
+        srv.close()
+
+
+def test_silence_falls_back_to_safe_gains():
+    cfg, arb, srv = make(slew_tau_s=0.0, timeout_s=0.2)
+    client = GainClient("127.0.0.1", srv.address[1])
+    try:
+        client.set([2000, 2000, 2000], [300] * 3)
+        time.sleep(0.05)
+        now = time.monotonic()
+        srv.poll(now)
+        k, _ = arb.step(BASE, now)
+        assert arb.source == "udp"
+        k, _ = arb.step(BASE, now + 0.19)
+        assert arb.source == "udp"
+        k, _ = arb.step(BASE, now + 0.25)
+        assert arb.source == "safe" and arb.timed_out and arb.counters["timeouts"] == 1
+        assert np.allclose(k, cfg.safe.stiffness(PAPER_MAPPING))
+    finally:
+        client.close()
+        srv.close()
+
+
+def test_non_finite_malformed_and_foreign_senders_are_counted(channel):
+    cfg, arb, srv, client = channel
+    good = GP.encode_gain(10**6, [500] * 3, [100] * 3)
+    nan = good[:16] + struct.pack(">d", float("nan")) + good[24:]
+    client.sock.sendto(nan, client.addr)
+    client.sock.sendto(b"\x00\x00\x00\x10garbage", client.addr)
+    client.sock.sendto(good[:4] + b"\x00\x00\x00\x09" + good[8:], client.addr)
+    k, _ = pump(srv, arb)
+    assert arb.source == "base"
+    assert arb.counters["nonfinite"] == 1 and arb.counters["malformed"] == 2
+    cfg2, arb2, srv2 = make(allow=("10.1.2.3",))
+    try:
+        c2 = GainClient("127.0.0.1", srv2.address[1])
+        c2.set([500] * 3, [100] * 3)
+        pump(srv2, arb2)
+        assert arb2.counters["sender"] == 1 and arb2.source == "base"
+        c2.close()
+    finally:
+        srv2.close()
+
+
+def test_a_flood_cannot_starve_the_tick(channel):
+    cfg, arb, srv, client = channel
+    for _ in range(500):
+        client.sock.sendto(b"x" * 20, client.addr)
+    time.sleep(0.05)
+    t0 = time.perf_counter()
+    srv.poll(time.monotonic())
+    assert arb.counters["malformed"] == cfg.max_packets_per_tick  # bounded per tick
+    assert time.perf_counter() - t0 < 0.05
+
+
+def test_gac_gains_set_against_a_running_runtime(tmp_path):
+    gain_port = free_udp_port()
+    run = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--link", "sim",
+                            "--pacing", "fixed_rate", "--gain-port", str(gain_port), "--summary-json", str(tmp_path / "r.json")],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "gains udp://127.0.0.1:%d" % gain_port in run.stdout.readline()
+        out = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "gains", "set", "--port", str(gain_port),
+                              "--kp", "9000", "800", "300", "--kr", "150", "150", "150"], capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0, out.stderr
+        assert "source udp" in out.stdout and "(clamped)" in out.stdout
+        assert "requested kp [9000, 800, 300]" in out.stdout
+    finally:
+        run.wait(timeout=60)
+    # nobody listening: a clear error, not a hang or a traceback
+    out = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "gains", "set", "--port", str(free_udp_port()), "--kp", "1", "1", "1",
+                          "--kr", "1", "1", "1", "--timeout", "0.5"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 3 and "no telemetry confirming" in out.stderr and "Traceback" not in out.stderr

@@ -1,0 +1,122 @@
+"""The recorder never loses data: round trip, torn tail, CRC, kill -9 of a recording runtime, collection."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gac_runtime.dataset import Dataset, DatasetError, export_npz, read_episode, verify
+from gac_runtime.recorder import RECORD_SIZE, EpisodeRecorder
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def gac(*args):
+    return [sys.executable, "-m", "gac_runtime.cli", *args]
+
+
+def write(path, n, outcome=None, flush_s=0.1):
+    rec = EpisodeRecorder(path, {"task": "unit", "seed": 3}, flush_s)
+    for i in range(n):
+        r = rec.row()
+        r["t"] = i * 0.008
+        r["tick"] = i
+        r["robot_seq"] = i + 10
+        r["e_G"] = np.arange(6) * i
+        r["action"] = np.full(6, 0.01 * i)
+        r["g"] = np.eye(4)
+        rec.commit()
+    if outcome is not None:
+        rec.close(outcome)
+    else:
+        rec.abandon()
+    return rec
+
+
+def test_round_trip(tmp_path):
+    p = tmp_path / "a.gacrec"
+    write(p, 1000, {"success": True, "task": "unit"})
+    ep = read_episode(p)
+    assert ep.complete and ep.success and ep.outcome["records"] == 1000
+    assert ep.meta == {"task": "unit", "seed": 3}
+    assert len(ep) == 1000 and np.array_equal(ep.records["tick"], np.arange(1000))
+    assert np.allclose(ep.records["e_G"][7], np.arange(6) * 7)
+    assert ep.torn_bytes == 0 and ep.bad_crc == []
+
+
+def test_torn_last_record_is_dropped_and_marked_incomplete(tmp_path):
+    p = tmp_path / "b.gacrec"
+    write(p, 50, {"success": True})
+    data = p.read_bytes()
+    header = int.from_bytes(data[8:12], "little")
+    cut = header + 40 * RECORD_SIZE + RECORD_SIZE // 3  # 40 whole records and a third of one, no trailer
+    p.write_bytes(data[:cut])
+    ep = read_episode(p)
+    assert not ep.complete and len(ep) == 40 and ep.torn_bytes == RECORD_SIZE // 3
+    rep = verify(tmp_path)
+    assert rep["incomplete"] == 1 and rep["records"] == 40 and rep["unreadable"] == 0
+
+
+def test_corrupted_record_fails_its_crc(tmp_path):
+    p = tmp_path / "c.gacrec"
+    write(p, 30, {"success": False})
+    data = bytearray(p.read_bytes())
+    header = int.from_bytes(data[8:12], "little")
+    data[header + 12 * RECORD_SIZE + 20] ^= 0xFF
+    p.write_bytes(bytes(data))
+    ep = read_episode(p)
+    assert ep.bad_crc == [12] and len(ep) == 29 and ep.complete
+    assert verify(tmp_path)["bad_crc"] == 1
+
+
+def test_not_a_recording(tmp_path):
+    p = tmp_path / "x.gacrec"
+    p.write_bytes(b"hello world, not a recording")
+    with pytest.raises(DatasetError, match="not a gac recording"):
+        read_episode(p)
+
+
+def test_kill_9_of_a_recording_runtime_loses_at_most_the_last_100_ms(tmp_path):
+    out = tmp_path / "ds"
+    run = subprocess.Popen(gac("--log-level", "warning", "run", "--link", "sim", "--pacing", "fixed_rate", "--gain-port", "0",
+                               "--record", str(out), "--record-auto"), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    t_last = 0.0
+    for line in run.stdout:
+        if line.startswith("t="):
+            t_last = float(line[2:7])
+            if t_last >= 1.0:
+                break
+    run.send_signal(signal.SIGKILL)
+    run.wait()
+    r = subprocess.run(gac("dataset", "verify", str(out), "--details"), capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rep = json.loads(r.stdout)
+    assert rep["episodes"] == 1 and rep["incomplete"] == 1 and rep["unreadable"] == 0 and rep["bad_crc"] == 0
+    ep = next(Dataset(out).episodes())
+    # the tick printed at t_last was recorded before it was printed; everything older than 100 ms is on disk
+    assert ep.records["t"][-1] >= t_last - 0.1 - 0.008
+    assert np.all(np.diff(ep.records["tick"]) == 1)
+    assert rep["seq_gaps"] == 0
+
+
+def test_collect_produces_a_dataset_the_reader_loads(tmp_path):
+    out = tmp_path / "demo"
+    r = subprocess.run(gac("collect", "--task", "default", "--episodes", "4", "--workers", "2", "--out", str(out),
+                           "--summary-json", str(tmp_path / "c.json")), capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads((tmp_path / "c.json").read_text())
+    assert s["episodes"] == 4 and s["runtime_episodes"] == 4 and s["samples"] > 400
+    arrays = Dataset(out).arrays(("e_G", "action", "source", "kp"), success_only=False)
+    assert arrays["e_G"].shape[1] == 6 and len(arrays["e_G"]) == s["samples"]
+    assert np.all(np.abs(arrays["action"]) <= 1.0 + 1e-9)
+    assert np.all(arrays["source"] == 1)  # every recorded tick ran on the expert's UDP gains
+    assert len(np.unique(arrays["episode"])) == 4
+    eps = list(Dataset(out).episodes())
+    assert all(ep.complete for ep in eps) and {ep.meta["gains"] for ep in eps} == {"scripted_expert"}
+    rep = export_npz(out, tmp_path / "demo.npz")
+    z = np.load(tmp_path / "demo.npz")
+    assert z["e_G"].shape == (rep["samples"], 6) and z["episode_success"].shape == (4,)

@@ -1,0 +1,125 @@
+"""The teleop tuner, driven through its input layer against a real runtime process over UDP."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gac_runtime.config import load
+from gac_runtime.dataset import Dataset
+from gac_runtime.gain_client import GainClient
+from gac_runtime.gains import PAPER_MAPPING
+from gac_runtime.launch import free_udp_port
+from gac_runtime.teleop import TeleopConfig, TeleopModel
+from gac_runtime.transport import gain_protocol as GP
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+@pytest.fixture
+def runtime(tmp_path):
+    """A runtime on a task that cannot end early: the goal hovers above the hole, 20 s limit, no stuck test."""
+    d = yaml.safe_load((CONFIGS / "tasks" / "default.yaml").read_text())
+    d.update(name="hover", time_limit_s=20.0)
+    d["goal"]["position"] = [0.0, 0.0, 0.05]
+    d["stuck"]["duration_s"] = 100.0
+    task = tmp_path / "hover.yaml"
+    task.write_text(yaml.safe_dump(d))
+    port = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--link", "sim",
+                             "--pacing", "fixed_rate", "--task", str(task), "--gain-port", str(port), "--quiet",
+                             "--record", str(tmp_path / "rec")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    assert "gains udp://" in proc.stdout.readline()
+    yield port, tmp_path / "rec"
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=20)
+
+
+def settle(model, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        model.tick()
+        time.sleep(0.02)
+
+
+def test_keys_change_applied_gains_and_recording(runtime):
+    port, rec_dir = runtime
+    cfg = load(CONFIGS / "teleop.yaml", TeleopConfig)
+    with GainClient("127.0.0.1", port) as c:
+        m = TeleopModel(c, PAPER_MAPPING, cfg)
+        settle(m, 0.5)
+        assert m.telemetry is not None and m.telemetry.source == "base"
+        for _ in range(3):
+            m.key("Z")
+        want_z = PAPER_MAPPING.gains(np.zeros(6))[2] * 10 ** 0.3
+        assert m.requested[2] == pytest.approx(want_z)
+        settle(m, 1.0)
+        t = m.telemetry
+        assert t.source == "udp" and t.kp[2] == pytest.approx(want_z, rel=0.01)  # slewed there, then held
+        m.key("2")  # preset "approach"
+        settle(m, 1.0)
+        assert np.allclose(m.telemetry.kp, PAPER_MAPPING.gains([0.5, 0.5, -0.6, 0.6, 0.6, 0.6])[:3], rtol=0.01)
+        for _ in range(20):
+            m.key("X")  # far past the bound
+        settle(m, 0.8)
+        screen = "\n".join(m.lines())
+        assert "CLAMPED" in screen and m.telemetry.kp[0] == pytest.approx(3162.3, rel=1e-3)
+        m.key(" ")
+        settle(m, 0.5)
+        assert m.recording and "recording   ON" in "\n".join(m.lines())
+        m.key("s")
+        settle(m, 0.3)
+        m.key(" ")
+        settle(m, 0.5)
+        assert not m.recording
+        m.key("d")
+        settle(m, 0.5)
+        assert m.telemetry.source == "base"
+    eps = list(Dataset(rec_dir).episodes())
+    assert len(eps) == 1 and eps[0].complete and eps[0].outcome["operator_mark"] is True
+    assert len(eps[0]) > 50 and np.all(eps[0].records["source"] == GP.SOURCES.index("udp"))
+
+
+def test_silent_tuner_falls_back_to_safe_gains(runtime):
+    port, _ = runtime
+    with GainClient("127.0.0.1", port) as c:
+        m = TeleopModel(c, PAPER_MAPPING, TeleopConfig(heartbeat_s=0.2))
+        m.key("X")
+        settle(m, 0.5)
+        assert m.telemetry.source == "udp"
+        m.active = False  # the tuner stops its heartbeat (e.g. it hung)
+        settle(m, 1.6)
+        assert m.telemetry.source == "safe" and m.telemetry.flags & GP.TelemetryFlags.TIMED_OUT
+        assert "TIMED OUT" in "\n".join(m.lines())
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux not installed")
+def test_curses_screen_in_tmux(runtime):
+    port, _ = runtime
+    session = f"gacteleop{os.getpid()}"
+    cmd = f"{sys.executable} -m gac_runtime.cli --log-level error teleop --port {port}"
+    subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "30", cmd], check=True, env=ENV)
+    try:
+        def screen():
+            return subprocess.run(["tmux", "capture-pane", "-p", "-t", session], capture_output=True, text=True).stdout
+
+        deadline = time.monotonic() + 15
+        while "source base" not in screen() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert "gac teleop" in screen() and "source base" in screen()
+        subprocess.run(["tmux", "send-keys", "-t", session, "Z"], check=True)
+        deadline = time.monotonic() + 5
+        while "source udp" not in screen() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert "source udp" in screen() and "K_p z ->" in screen()
+        subprocess.run(["tmux", "send-keys", "-t", session, "q"], check=True)
+    finally:
+        subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
