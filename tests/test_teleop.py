@@ -50,42 +50,51 @@ def settle(model, seconds):
         time.sleep(0.02)
 
 
+def wait_for(model, pred, timeout=10.0):
+    """Tick the tuner until pred(telemetry) holds (a loaded machine may lag; no fixed sleep is assumed)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        model.tick()
+        if model.telemetry is not None and pred(model.telemetry):
+            return model.telemetry
+        time.sleep(0.02)
+    raise AssertionError("condition not reached; screen:\n" + "\n".join(model.lines()))
+
+
 def test_keys_change_applied_gains_and_recording(runtime):
     port, rec_dir = runtime
     cfg = load(CONFIGS / "teleop.yaml", TeleopConfig)
     with GainClient("127.0.0.1", port) as c:
         m = TeleopModel(c, PAPER_MAPPING, cfg)
-        settle(m, 0.5)
-        assert m.telemetry is not None and m.telemetry.source == "base"
+        wait_for(m, lambda t: t.source == "base")
         for _ in range(3):
             m.key("Z")
         want_z = PAPER_MAPPING.gains(np.zeros(6))[2] * 10 ** 0.3
         assert m.requested[2] == pytest.approx(want_z)
-        settle(m, 1.0)
-        t = m.telemetry
-        assert t.source == "udp" and t.kp[2] == pytest.approx(want_z, rel=0.01)  # slewed there, then held
+        t = wait_for(m, lambda t: t.source == "udp" and abs(t.kp[2] - want_z) < 0.01 * want_z)  # slewed there
         m.key("2")  # preset "approach"
-        settle(m, 1.0)
-        assert np.allclose(m.telemetry.kp, PAPER_MAPPING.gains([0.5, 0.5, -0.6, 0.6, 0.6, 0.6])[:3], rtol=0.01)
+        want = PAPER_MAPPING.gains([0.5, 0.5, -0.6, 0.6, 0.6, 0.6])
+        wait_for(m, lambda t: np.allclose(t.kp, want[:3], rtol=0.01) and np.allclose(t.kr, want[3:], rtol=0.01))
         for _ in range(20):
             m.key("X")  # far past the bound
-        settle(m, 0.8)
-        screen = "\n".join(m.lines())
-        assert "CLAMPED" in screen and m.telemetry.kp[0] == pytest.approx(3162.3, rel=1e-3)
+        t = wait_for(m, lambda t: abs(t.kp[0] - 3162.3) < 3.0)
+        assert t.flags & GP.TelemetryFlags.CLAMPED and "CLAMPED" in "\n".join(m.lines())
+        assert t.req_kp[0] == pytest.approx(m.requested[0])
         m.key(" ")
-        settle(m, 0.5)
+        wait_for(m, lambda t: t.flags & GP.TelemetryFlags.RECORDING)
         assert m.recording and "recording   ON" in "\n".join(m.lines())
         m.key("s")
         settle(m, 0.3)
         m.key(" ")
-        settle(m, 0.5)
+        wait_for(m, lambda t: not t.flags & GP.TelemetryFlags.RECORDING)
         assert not m.recording
         m.key("d")
-        settle(m, 0.5)
-        assert m.telemetry.source == "base"
+        wait_for(m, lambda t: t.source == "base")
     eps = list(Dataset(rec_dir).episodes())
     assert len(eps) == 1 and eps[0].complete and eps[0].outcome["operator_mark"] is True
-    assert len(eps[0]) > 50 and np.all(eps[0].records["source"] == GP.SOURCES.index("udp"))
+    ticks = eps[0].records["tick"]
+    assert len(ticks) >= 10 and np.all(np.diff(ticks) == 1)  # one record per tick, none missing
+    assert np.all(eps[0].records["source"] == GP.SOURCES.index("udp"))
 
 
 def test_silent_tuner_falls_back_to_safe_gains(runtime):
@@ -93,12 +102,10 @@ def test_silent_tuner_falls_back_to_safe_gains(runtime):
     with GainClient("127.0.0.1", port) as c:
         m = TeleopModel(c, PAPER_MAPPING, TeleopConfig(heartbeat_s=0.2))
         m.key("X")
-        settle(m, 0.5)
-        assert m.telemetry.source == "udp"
+        wait_for(m, lambda t: t.source == "udp")
         m.active = False  # the tuner stops its heartbeat (e.g. it hung)
-        settle(m, 1.6)
-        assert m.telemetry.source == "safe" and m.telemetry.flags & GP.TelemetryFlags.TIMED_OUT
-        assert "TIMED OUT" in "\n".join(m.lines())
+        t = wait_for(m, lambda t: t.source == "safe")
+        assert t.flags & GP.TelemetryFlags.TIMED_OUT and "TIMED OUT" in "\n".join(m.lines())
 
 
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux not installed")
