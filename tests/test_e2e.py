@@ -20,6 +20,8 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def gac(*args):
+    if args and args[0] == "run":  # each runtime on its own ephemeral gain-channel port
+        args = ("run", "--gain-port", "0", *args[1:])
     return [sys.executable, "-m", "gac_runtime.cli", *args]
 
 
@@ -40,7 +42,9 @@ def events(path, name):
 def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
     port = free_udp_port()
     emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
-    run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--summary-json", str(tmp_path / "run.json")),
+    # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this VM must not end the run
+    run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--stale-ticks", "625",
+                             "--summary-json", str(tmp_path / "run.json")),
                          capture_output=True, text=True, timeout=120, env=ENV)
     emu.wait(timeout=20)
     assert run.returncode == 0, run.stdout + run.stderr
