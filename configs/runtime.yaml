@@ -82,3 +82,6 @@ record:
   dir: null                      # directory for episode recordings; null = none
   auto: false                    # true: record every episode; false: on RECORD_START from the gain channel
   flush_s: 0.1
+policy:                          # a learned gain schedule (gac train) as the base gain source
+  checkpoint: null               # path to a checkpoint; null: the phase schedule above. CLI: --gains policy:PATH
+  input: gcev                    # what this runtime feeds it: gcev (e_G) | cev (e_C); must match the checkpoint

@@ -165,6 +165,15 @@ def _load_run_config(args):
         cfg = replace(cfg, controller=replace(cfg.controller, period_s=p),
                       loop=replace(cfg.loop, period_s=p, stale_ticks=max(cfg.loop.stale_ticks, int(round(0.08 / p)))),
                       ft=replace(cfg.ft, bias_duration_s=max(cfg.ft.bias_duration_s, p)))
+    if getattr(args, "gains", None):
+        if args.gains == "schedule":
+            cfg = replace(cfg, policy=replace(cfg.policy, checkpoint=None))
+        elif args.gains.startswith("policy:"):
+            cfg = replace(cfg, policy=replace(cfg.policy, checkpoint=args.gains[len("policy:"):]))
+        else:
+            raise ConfigError("--gains", "", f"expected 'schedule' or 'policy:PATH', got {args.gains!r}")
+    if getattr(args, "policy_input", None):
+        cfg = replace(cfg, policy=replace(cfg.policy, input=args.policy_input))
     if getattr(args, "stale_ticks", None) is not None:
         cfg = replace(cfg, loop=replace(cfg.loop, stale_ticks=args.stale_ticks))
     if getattr(args, "pacing", None):
@@ -189,7 +198,12 @@ def cmd_run(args) -> int:
         )
 
     robot = make_robot(cfg, task)
-    runtime = Runtime(cfg, robot, task, progress=None if args.quiet else show)
+    from gac_runtime.policy import PolicyError
+
+    try:
+        runtime = Runtime(cfg, robot, task, progress=None if args.quiet else show)
+    except PolicyError as e:
+        return _fail(str(e))
     runtime.extra_meta = dict(kv.split("=", 1) for kv in (args.meta or []))
     try:
         server = runtime.open_gain_channel()
@@ -366,6 +380,54 @@ def cmd_collect(args) -> int:
     return EXIT_OK
 
 
+def cmd_train(args) -> int:
+    from gac_runtime.dataset import DatasetError
+    from gac_runtime.train import TrainConfig, train
+
+    cfg = TrainConfig(input=args.input, hidden=tuple(args.hidden), lr=args.lr, batch=args.batch, max_epochs=args.epochs,
+                      patience=args.patience, seed=args.seed, success_only=not args.all_episodes)
+    plot = args.plot or str(Path(args.out).with_suffix(".png"))
+    try:
+        s = train(args.data, args.out, cfg, plot=plot)
+    except (DatasetError, ValueError) as e:
+        return _fail(str(e))
+    _write_json(args.summary_json, s)
+    print(f"trained {s['law'].upper()}+{'GCEV' if s['input'] == 'gcev' else 'CEV'} on {s['episodes']} episodes "
+          f"({s['samples']} samples): validation MSE {s['initial_val_loss']:.4g} -> {s['best_val_loss']:.4g} "
+          f"(best epoch {s['best_epoch']} of {s['epochs']}), {s['wall_time_s']:.1f} s -> {s['checkpoint']}, curves {plot}")
+    return EXIT_OK
+
+
+def cmd_eval(args) -> int:
+    from gac_runtime import evaluate as E
+    from gac_runtime.policy import PolicyError
+
+    try:
+        if args.sweep:
+            if len(args.policy) != 1:
+                return _fail("--sweep evaluates one policy: give one --policy")
+            s = E.sweep(args.policy[0], args.sweep, args.trials, args.workers, args.seed, runtime_config=args.config)
+            plot = args.plot or "sweep.png"
+            E.sweep_plot(s, plot)
+            E.write(s, args.summary_json)
+            print(f"{s['method']}, hole tilted about {s['axis']}:")
+            for a in s["angles_deg"]:
+                r = s["results"][a]
+                print(f"  {a:+7.1f} deg: {r['successes']}/{r['trials']}")
+            print(f"plot: {plot}")
+            return EXIT_OK
+        tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
+        s = E.evaluate(args.policy, tasks, args.trials, args.workers, args.seed, args.config, args.plot_trials)
+    except (PolicyError, ValueError) as e:
+        return _fail(str(e))
+    plot = args.plot or "eval.png"
+    E.bar_chart(s, plot)
+    E.write(s, args.summary_json)
+    print(E.markdown_table(s))
+    print(f"\n{len(s['details'])} trials in {s['wall_time_s']:.0f} s; chart {plot}" + (f"; per-trial plots in {args.plot_trials}" if args.plot_trials else ""))
+    return EXIT_OK
+
+
 # ----------------------------------------------------------------------------- config, model
 
 
@@ -449,6 +511,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--period", type=float, metavar="S", help="control period, s (controller and loop)")
     r.add_argument("--seed", type=int, help="start-pose seed of the in-process robot")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.add_argument("--gains", metavar="SOURCE", help="base gain source: 'schedule' (config) or 'policy:PATH' (a checkpoint)")
+    r.add_argument("--policy-input", choices=["gcev", "cev"], help="what the runtime feeds the policy (must match it)")
     r.add_argument("--episodes", type=int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
     r.add_argument("--gain-port", type=int, help="gain channel UDP port (0: any free port)")
     r.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
@@ -512,6 +576,34 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"))
     co.add_argument("--summary-json", metavar="PATH")
     co.set_defaults(func=cmd_collect)
+
+    tr = sub.add_parser("train", help="behaviour cloning of the gain schedule from recorded demonstrations")
+    tr.add_argument("--data", action="append", required=True, metavar="DIR", help="dataset directory (repeatable)")
+    tr.add_argument("--input", choices=["gcev", "cev"], default="gcev", help="policy input: e_G (gcev) or e_C (cev)")
+    tr.add_argument("--out", required=True, help="checkpoint path (.pt)")
+    tr.add_argument("--hidden", type=int, nargs="+", default=[128, 128, 128])
+    tr.add_argument("--lr", type=float, default=1e-3)
+    tr.add_argument("--batch", type=int, default=1024)
+    tr.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping)")
+    tr.add_argument("--patience", type=int, default=15)
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--all-episodes", action="store_true", help="train on failed episodes too")
+    tr.add_argument("--plot", help="loss curves PNG (default: OUT.png)")
+    tr.add_argument("--summary-json", metavar="PATH")
+    tr.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser("eval", help="transfer study: success per task and method, or a tilt sweep")
+    ev.add_argument("--policy", action="append", required=True, metavar="PATH", help="checkpoint (repeatable: one per method)")
+    ev.add_argument("--tasks", default="default,case1,case2,case3,hw_case1,hw_case2")
+    ev.add_argument("--trials", type=int, default=10)
+    ev.add_argument("--workers", type=int, default=2)
+    ev.add_argument("--seed", type=int, default=1000, help="trial i of every task uses start seed SEED + i")
+    ev.add_argument("--sweep", metavar="AXIS:START:STOP:STEP", help="one method over hole tilts, e.g. x:-135:135:15")
+    ev.add_argument("--plot", help="bar chart / sweep PNG (default: eval.png / sweep.png)")
+    ev.add_argument("--plot-trials", metavar="DIR", help="record every trial and plot e_G, gains, wrench per trial")
+    ev.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"))
+    ev.add_argument("--summary-json", metavar="PATH")
+    ev.set_defaults(func=cmd_eval)
 
     ds = sub.add_parser("dataset", help="recorded demonstration datasets")
     ds.add_argument("action", choices=["info", "verify", "export"])

@@ -36,6 +36,9 @@ class ActionMapping:
             raise ValueError(f"scale: every entry must be > 0, got {s.tolist()}")
         if not (np.isfinite(self.damping_factor) and self.damping_factor > 0.0):
             raise ValueError(f"damping_factor: must be > 0, got {self.damping_factor}")
+        object.__setattr__(self, "scale", tuple(float(v) for v in s))  # normalized: lists from JSON compare equal
+        object.__setattr__(self, "offset", tuple(float(v) for v in o))
+        object.__setattr__(self, "damping_factor", float(self.damping_factor))
         object.__setattr__(self, "_scale", s)
         object.__setattr__(self, "_offset", o)
 

@@ -100,7 +100,7 @@ class EpisodeRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.meta = meta
         self.flush_s = min(flush_s, 0.1)
-        self._f = open(self.path, "wb")
+        self._f = open(self.path, "xb")  # exclusive: an existing recording is never overwritten
         header = json.dumps({"schema": schema(), "meta": meta}, default=str).encode()
         size = -(-(len(MAGIC) + 4 + len(header)) // HEADER_ALIGN) * HEADER_ALIGN
         self._f.write(MAGIC + size.to_bytes(4, "little") + header.ljust(size - len(MAGIC) - 4, b" "))

@@ -94,6 +94,14 @@ class SafetyConfig:
 
 
 @dataclass(frozen=True)
+class PolicyConfig:
+    """A learned gain schedule as the base gain source (instead of ``schedule``)."""
+
+    checkpoint: str | None = None  # path of a `gac train` checkpoint; null: use the phase schedule
+    input: Literal["gcev", "cev"] = "gcev"  # what this runtime feeds the policy; must match the checkpoint
+
+
+@dataclass(frozen=True)
 class RecordConfig:
     """Demonstration recording: one file per episode under ``dir``."""
 
@@ -118,6 +126,7 @@ class RunConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self):
         if abs(self.loop.period_s - self.controller.period_s) > 1e-12:
@@ -194,8 +203,16 @@ class Runtime:
         self.qdot_max = np.array(desc.qdot_max) * c.joint_speed_scale
         self.law = make_law(c.law, c.inertia, c.period_s, self.qdot_max, c.dls.params())
         self.ft = FtProcessor(cfg.ft, flange_T_tool, c.period_s)
-        self.schedule = PhaseSchedule(cfg.schedule, self.mapping)
+        if cfg.policy.checkpoint is not None:
+            from gac_runtime.policy import PolicySchedule, load_checkpoint
+
+            ckpt = load_checkpoint(cfg.policy.checkpoint)
+            ckpt.check(cfg.policy.input, self.mapping)  # PolicyError: a clear refusal, before any motion
+            self.schedule = PolicySchedule(ckpt, self.mapping)
+        else:
+            self.schedule = PhaseSchedule(cfg.schedule, self.mapping)
         self.progress = progress
+        self._source_input = getattr(self.schedule, "input", "gcev")  # what the base gain source reads
         self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, c.period_s)
         self.gain_server: GainServer | None = None
         self.recorder: EpisodeRecorder | None = None
@@ -235,7 +252,10 @@ class Runtime:
             return
         from gac_runtime import __version__
 
-        name = f"{self.task.name}_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}_{self.episode_index:05d}.gacrec"
+        import uuid
+
+        # unique per episode, whatever runs in parallel: never overwrite a recording (the file opens with "xb")
+        name = f"{self.task.name}_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}_{self.episode_index:05d}_{uuid.uuid4().hex[:8]}.gacrec"
         meta = {
             "task": self.task.name, "task_source": self.task.source, "law": self.law.name, "period_s": self.cfg.loop.period_s,
             "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
@@ -432,7 +452,7 @@ class Runtime:
                     robot.send_velocity(state.seq, zero)
                     if server.subscribers:
                         e_hold = G.gcev(g, g_d, check=False)
-                        server.publish(time.monotonic(), lambda: self._telemetry(ticks, state, 0.0, e_hold, self.schedule.stiffness(e_hold, 0.0), zero, zero))
+                        server.publish(time.monotonic(), lambda: self._telemetry(ticks, state, 0.0, e_hold, self.arbiter.safe_k, zero, zero))
                     ticks += 1
                     stats.add(time.perf_counter_ns() - t0, late)
                     if rate is not None:
@@ -463,7 +483,8 @@ class Runtime:
                 force = float(np.linalg.norm(T_e[:3]))
                 peak_force = max(peak_force, force)
                 e_G = G.gcev(g, g_d, check=False)
-                k, d = self.arbiter.step(self.schedule.stiffness(e_G, t), time.monotonic())
+                s_in = e_G if self._source_input == "gcev" else G.cev(g, g_d, check=False)
+                k, d = self.arbiter.step(self.schedule.stiffness(s_in, t), time.monotonic())
                 out = self.law.step(g, g_d, self.kin.jacobian_body(), T_e, k, d)
                 qdot = out.qdot
 

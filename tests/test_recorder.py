@@ -73,6 +73,14 @@ def test_corrupted_record_fails_its_crc(tmp_path):
     assert verify(tmp_path)["bad_crc"] == 1
 
 
+def test_an_existing_recording_is_never_overwritten(tmp_path):
+    p = tmp_path / "d.gacrec"
+    write(p, 5, {"success": True})
+    with pytest.raises(FileExistsError):
+        EpisodeRecorder(p, {})
+    assert len(read_episode(p)) == 5
+
+
 def test_not_a_recording(tmp_path):
     p = tmp_path / "x.gacrec"
     p.write_bytes(b"hello world, not a recording")

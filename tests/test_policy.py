@@ -1,0 +1,128 @@
+"""Behaviour cloning: training, checkpoints, the numpy forward pass, the policy in the loop, gac eval."""
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from gac_runtime.config import load
+from gac_runtime.dataset import Dataset
+from gac_runtime.expert import ExpertSchedule, ScriptedExpert
+from gac_runtime.gains import ActionMapping
+from gac_runtime.launch import free_udp_port
+from gac_runtime.policy import NumpyPolicy, PolicyError, build_mlp, load_checkpoint, save_checkpoint
+from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.runtime import LinkConfig, PolicyConfig, RecordConfig, RunConfig, Runtime, make_robot
+from gac_runtime.task import load_task
+from gac_runtime.train import TrainConfig, train
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def base_cfg():
+    cfg = load(CONFIGS / "runtime.yaml", RunConfig)
+    return replace(cfg, loop=replace(cfg.loop, pacing="robot"), gain_channel=replace(cfg.gain_channel, enabled=False))
+
+
+@pytest.fixture(scope="module")
+def demo_data(tmp_path_factory):
+    """12 expert episodes on default, recorded in-process (the expert as the base gain source)."""
+    out = tmp_path_factory.mktemp("demos")
+    cfg = replace(base_cfg(), record=RecordConfig(dir=str(out), auto=True))
+    task = load_task("default")
+    for seed in range(12):
+        c = replace(cfg, link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=seed)))
+        rt = Runtime(c, make_robot(c, task), task)
+        rt.schedule = ExpertSchedule(ScriptedExpert(seed=seed), rt.mapping)
+        rt.run()
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(demo_data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("policy") / "gac_gcev.pt"
+    s = train([demo_data], out, TrainConfig(input="gcev", max_epochs=150, patience=20), plot=out.with_suffix(".png"), progress=False)
+    return out, s
+
+
+def test_numpy_forward_equals_torch():
+    model = build_mlp((16, 16))
+    path = Path(os.environ.get("TMPDIR", "/tmp")) / f"np_fwd_{os.getpid()}.pt"
+    save_checkpoint(path, model, "gcev", "gac", (16, 16), ActionMapping(), {})
+    pol = NumpyPolicy(load_checkpoint(path))
+    x = np.random.default_rng(0).normal(size=(50, 6))
+    with torch.no_grad():
+        ref = model(torch.from_numpy(x.astype(np.float32))).numpy()
+    assert np.allclose(np.array([pol(v) for v in x]), ref, atol=1e-5)
+    path.unlink()
+
+
+def test_training_lowers_validation_loss_and_writes_a_loadable_checkpoint(trained, demo_data):
+    path, s = trained
+    assert s["best_val_loss"] < 0.5 * s["initial_val_loss"], s
+    assert s["episodes"] == 12 and s["law"] == "gac"
+    ck = load_checkpoint(path)
+    assert ck.input == "gcev" and ck.method == "GAC+GCEV" and ck.hidden == (128, 128, 128)
+    assert ck.meta["dataset_hash"] == s["dataset_hash"] and ck.meta["versions"]["torch"] == torch.__version__
+    assert ck.meta["train_episodes"] + ck.meta["val_episodes"] == 12  # split by episode
+    assert path.with_suffix(".png").stat().st_size > 1000
+    # the policy reproduces the recorded actions it was trained on, roughly
+    a = Dataset(demo_data).arrays(("e_G", "action"))
+    pol = NumpyPolicy(ck)
+    pred = np.array([pol(x) for x in a["e_G"][::10]])
+    assert np.mean((pred - np.clip(a["action"][::10], -1, 1)) ** 2) < s["initial_val_loss"]
+
+
+def test_mismatched_checkpoints_are_refused(trained):
+    path, _ = trained
+    cfg = replace(base_cfg(), link=LinkConfig(kind="sim"), policy=PolicyConfig(checkpoint=str(path), input="cev"))
+    task = load_task("default")
+    with pytest.raises(PolicyError, match="policy input is 'gcev' but the runtime is configured for 'cev'"):
+        Runtime(cfg, make_robot(cfg, task), task)
+    other = replace(cfg.controller, mapping=replace(cfg.controller.mapping, damping_factor=6.0))
+    cfg2 = replace(cfg, controller=other, policy=PolicyConfig(checkpoint=str(path), input="gcev"))
+    with pytest.raises(PolicyError, match="action mapping"):
+        Runtime(cfg2, make_robot(cfg2, task), task)
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "run", "--link", "sim", "--gains", f"policy:{path}",
+                        "--policy-input", "cev"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "policy input is 'gcev'" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "run", "--link", "sim", "--gains", "policy:/nonexistent.pt"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "no such checkpoint" in r.stderr
+
+
+def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
+    path, _ = trained
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "emulator", "--mode", "lockstep",
+                            "--port", str(port), "--sessions", "1", "--seed", "77"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    emu.stdout.readline()
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--port", str(port), "--gain-port", "0",
+                        "--gains", f"policy:{path}", "--quiet", "--stale-ticks", "625", "--summary-json", str(tmp_path / "r.json")],
+                       capture_output=True, text=True, timeout=120, env=ENV)
+    emu.wait(timeout=20)
+    s = json.loads((tmp_path / "r.json").read_text())
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["success"] and s["phase"] == "policy"
+
+
+def test_gac_eval_writes_a_well_formed_summary(trained, tmp_path):
+    path, _ = trained
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+                        "--tasks", "default,case1", "--trials", "2", "--workers", "2", "--plot", str(tmp_path / "e.png"),
+                        "--summary-json", str(tmp_path / "e.json")], capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "e.json").read_text())
+    assert set(s["results"]) == {"GAC+GCEV"}
+    for task in ("default", "case1"):
+        cell = s["results"]["GAC+GCEV"][task]
+        assert cell["trials"] == 2 and 0 <= cell["successes"] <= 2
+    assert len(s["details"]) == 4 and {d["seed"] for d in s["details"]} == {1000, 1001}
+    assert "| GAC+GCEV |" in r.stdout and (tmp_path / "e.png").stat().st_size > 1000
