@@ -18,7 +18,7 @@ from gac_runtime.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L as robot
 
 
-def measure(law_name: str, ticks: int, rng) -> dict:
+def measure(law_name: str, ticks: int, rng, policy=None) -> dict:
     kin = Kinematics(robot)
     law = make_law(law_name, [4, 4, 4, 1, 1, 1], 0.008, np.array(robot.qdot_max) * 0.5)
     g_d = kin.forward(robot.q_home) @ G.make_pose(p=[0.0, 0.0, -0.05])
@@ -33,8 +33,11 @@ def measure(law_name: str, ticks: int, rng) -> dict:
             t0 = time.perf_counter_ns()
             kin.update(qs[i])
             g = kin.pose()
+            e = law.error(g, g_d)
+            if policy is not None:  # the learned schedule: a = mu(e), k = h(a), K_d = 8 sqrt(k)
+                k = PAPER_MAPPING.gains(policy(e))
+                d = PAPER_MAPPING.damping(k)
             law.step(g, g_d, kin.jacobian_body(), T_e, k, d)
-            law.error(g, g_d)
             samples[i] = time.perf_counter_ns() - t0
     finally:
         gc.enable()
@@ -49,12 +52,21 @@ def main() -> None:
     rng = np.random.default_rng(0)
     result = {
         "benchmark": "tick_compute",
-        "what": "Kinematics.update + pose + J_b + law.step + error vector, one tick, gc disabled",
+        "what": "Kinematics.update + pose + J_b + error vector + law.step (+ policy forward pass and h(a)), one tick, gc off",
         "ticks": args.ticks,
         "machine": {"python": platform.python_version(), "processor": platform.machine()},
         "target_p99_us": 150.0,
         "tick_compute_us": {law: measure(law, args.ticks, rng) for law in ("gac", "cac")},
     }
+    # with the policy in the loop (an untrained network of the paper's shape: inference cost only)
+    import tempfile
+
+    from gac_runtime.gains import ActionMapping
+    from gac_runtime.policy import NumpyPolicy, build_mlp, load_checkpoint, save_checkpoint
+
+    path = tempfile.mktemp(suffix=".pt")
+    save_checkpoint(path, build_mlp(), "gcev", "gac", (128, 128, 128), ActionMapping(), {})
+    result["tick_compute_us"]["gac+policy"] = measure("gac", args.ticks, rng, NumpyPolicy(load_checkpoint(path)))
     result["meets_target"] = all(v["p99"] < 150.0 for v in result["tick_compute_us"].values())
     print(json.dumps(result, indent=2))
 

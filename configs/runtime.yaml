@@ -45,7 +45,7 @@ safety:
     min: [0.15, -0.5, 0.02]
     max: [0.90, 0.5, 0.90]
   max_force_n: 150.0
-  max_tool_speed_m_s: 0.05
+  max_tool_speed_m_s: 0.03       # bounds impacts on the stiff position-servoed arm (rim, bottom)
 schedule:                        # fixed gains per phase; actions a in [-1, 1]^6 through h(a)
   - name: approach               # stiff laterally and in rotation, soft along the axis: align over the hole
     gains:

@@ -466,6 +466,14 @@ def cmd_model(args) -> int:
 # ----------------------------------------------------------------------------- parser
 
 
+def _channel_args(p: argparse.ArgumentParser, port_help: str = "the runtime's gain channel port") -> None:
+    """Where the runtime's gain channel is, and its HMAC key: the same for every client subcommand."""
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=60020, help=port_help)
+    p.add_argument("--hmac-key-file", metavar="PATH")
+    p.add_argument("--hmac-key-env", metavar="NAME")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gac", description="Geometric admittance control runtime.")
     p.add_argument("--version", action="version", version=f"gac_runtime {__version__}")
@@ -538,31 +546,22 @@ def build_parser() -> argparse.ArgumentParser:
     gset.add_argument("--kd", type=float, nargs=6, metavar="D", help="damping override (else 8 sqrt(K))")
     gset.add_argument("--hold", action="store_true", help="freeze the gains now applied")
     gset.add_argument("--defaults", action="store_true", help="hand the gains back to the schedule/policy")
-    gset.add_argument("--host", default="127.0.0.1")
-    gset.add_argument("--port", type=int, default=60020)
-    gset.add_argument("--hmac-key-file", metavar="PATH")
-    gset.add_argument("--hmac-key-env", metavar="NAME")
+    _channel_args(gset)
     gset.add_argument("--timeout", type=float, default=2.0)
     gset.set_defaults(func=cmd_gains_set)
 
     ex = sub.add_parser("expert", help="the scripted expert: gains from e_G over the gain channel")
-    ex.add_argument("--host", default="127.0.0.1")
-    ex.add_argument("--port", type=int, default=60020, help="the runtime's gain channel port")
+    _channel_args(ex)
     ex.add_argument("--seed", type=int, default=0, help="seed of the expert's action noise")
     ex.add_argument("--rate", type=float, default=1000.0, help="telemetry rate to ask for, Hz")
     ex.add_argument("--idle-exit", type=float, metavar="S", help="exit after S seconds without telemetry")
     ex.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"), help="runtime config (for the action mapping)")
-    ex.add_argument("--hmac-key-file", metavar="PATH")
-    ex.add_argument("--hmac-key-env", metavar="NAME")
     ex.set_defaults(func=cmd_expert)
 
     tp = sub.add_parser("teleop", help="terminal tuner: step gains live, presets, recording, episode marks")
-    tp.add_argument("--host", default="127.0.0.1")
-    tp.add_argument("--port", type=int, default=60020)
+    _channel_args(tp)
     tp.add_argument("--config", default=str(CONFIG_DIR / "teleop.yaml"))
     tp.add_argument("--runtime-config", default=str(CONFIG_DIR / "runtime.yaml"), help="for the action mapping")
-    tp.add_argument("--hmac-key-file", metavar="PATH")
-    tp.add_argument("--hmac-key-env", metavar="NAME")
     tp.set_defaults(func=cmd_teleop)
 
     co = sub.add_parser("collect", help="collect expert demonstrations: lockstep emulators, recording runtimes")

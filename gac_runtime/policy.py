@@ -111,9 +111,11 @@ class NumpyPolicy:
     def __init__(self, ckpt: Checkpoint):
         self.W = [np.ascontiguousarray(W) for W, _ in ckpt.weights]
         self.b = [b.copy() for _, b in ckpt.weights]
+        self.mean = np.array(ckpt.meta.get("input_mean", np.zeros(6)), dtype=float)
+        self.inv_std = 1.0 / np.array(ckpt.meta.get("input_std", np.ones(6)), dtype=float)
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
-        x = s
+        x = (s - self.mean) * self.inv_std  # the training set's standardization (identity when trained without)
         last = len(self.W) - 1
         for i, (W, b) in enumerate(zip(self.W, self.b)):
             x = W @ x + b

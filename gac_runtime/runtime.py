@@ -86,7 +86,7 @@ class WorkspaceConfig:
 class SafetyConfig:
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     max_force_n: float = 150.0  # contact force (compensated F/T) above this -> stop, fault
-    max_tool_speed_m_s: float = 0.25  # the twist state is scaled down to this tool-point speed
+    max_tool_speed_m_s: float = 0.03  # the twist state is scaled down to this tool-point speed
 
     def __post_init__(self):
         _positive("max_force_n", self.max_force_n)

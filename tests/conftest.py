@@ -18,3 +18,37 @@ def kin(robot):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def _children(pid: int) -> list[int]:
+    """Direct child processes of pid (Linux /proc)."""
+    import os
+
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                if int(fields[1]) == pid and fields[0] != "Z":
+                    out.append(int(entry))
+            except (OSError, IndexError, ValueError):
+                continue
+    return out
+
+
+@pytest.fixture(autouse=True)
+def no_leftover_processes():
+    """A failing test must not leave an emulator or runtime running (it would load every later measurement)."""
+    import os
+    import signal
+
+    yield
+    for pid in _children(os.getpid()):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmd = f.read()
+        except OSError:
+            continue
+        if b"gac_runtime" in cmd:
+            os.kill(pid, signal.SIGKILL)

@@ -14,14 +14,7 @@ import math
 import struct
 from dataclasses import dataclass
 
-from gac_runtime.transport.protocol import (
-    FieldValueError,
-    NonFiniteValueError,
-    PacketLengthError,
-    ProtocolError,
-    UnknownPacketTypeError,
-    VersionMismatchError,
-)
+from gac_runtime.transport.protocol import FieldValueError, NonFiniteValueError, ProtocolError, decode_header
 
 VERSION = 1
 MAC_SIZE = 32
@@ -162,18 +155,7 @@ def encode_telemetry(t: Telemetry) -> bytes:
 
 def decode(data: bytes, key: bytes | None = None):
     """Decode a gain-channel datagram; with ``key``, GAIN/SUBSCRIBE must carry a valid HMAC (AuthError)."""
-    n = len(data)
-    if n < 8:
-        raise PacketLengthError(f"datagram of {n} B is shorter than the 8 B header")
-    ptype_raw, version = struct.unpack_from(">II", data, 0)
-    try:
-        ptype = GainPacketType(ptype_raw)
-    except ValueError:
-        raise UnknownPacketTypeError(f"unknown gain-channel packet type {ptype_raw} ({n} B)") from None
-    if version != VERSION:
-        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected {VERSION}")
-    if n != SIZES[ptype]:
-        raise PacketLengthError(f"{ptype.name}: {n} B, expected {SIZES[ptype]} B")
+    ptype, _ = decode_header(data, GainPacketType, SIZES, VERSION, "gain-channel ")
     if ptype is GainPacketType.TELEMETRY:
         f = _TELEMETRY.unpack(data)
         tick, rseq, t, status, source, last, flags = f[2:9]

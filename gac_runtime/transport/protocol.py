@@ -195,23 +195,29 @@ def _check_finite(vals: tuple[float, ...], what: str) -> None:
             raise NonFiniteValueError(f"{what}: non-finite value in {list(vals)}")
 
 
-def decode(data: bytes) -> Packet:
-    """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
+def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, family: str = ""):
+    """The (type, length) of a datagram after the checks every packet of these protocols shares."""
     try:
         n = len(data)
     except TypeError:
         raise ProtocolError(f"expected bytes, got {type(data).__name__}") from None
     if n < _HEADER.size:
         raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
-    ptype_raw, version = _HEADER.unpack_from(data, 0)
+    ptype_raw, got_version = _HEADER.unpack_from(data, 0)
     try:
-        ptype = PacketType(ptype_raw)
+        ptype = types(ptype_raw)
     except ValueError:
-        raise UnknownPacketTypeError(f"unknown packet type {ptype_raw} ({n} B)") from None
-    if version != VERSION:
-        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected {VERSION}")
-    if n != SIZES[ptype]:
-        raise PacketLengthError(f"{ptype.name}: {n} B, expected {SIZES[ptype]} B")
+        raise UnknownPacketTypeError(f"unknown {family}packet type {ptype_raw} ({n} B)") from None
+    if got_version != version:
+        raise VersionMismatchError(f"{ptype.name}: protocol version {got_version}, expected {version}")
+    if n != sizes[ptype]:
+        raise PacketLengthError(f"{ptype.name}: {n} B, expected {sizes[ptype]} B")
+    return ptype, n
+
+
+def decode(data: bytes) -> Packet:
+    """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
+    ptype, n = decode_header(data, PacketType, SIZES, VERSION)
     if ptype is PacketType.START:
         return Start()
     if ptype is PacketType.STOP:
