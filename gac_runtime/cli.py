@@ -251,8 +251,9 @@ def cmd_demo(args) -> int:
     from gac_runtime.launch import run_two_processes
 
     print(f"gac demo: starting the emulator ({args.mode}) and the runtime against it, task {args.task}", flush=True)
+    cycles = max(1, int(round(args.link_timeout_ms / 8.0))) if args.link_timeout_ms else None
     rc, run, emu = run_two_processes(args.task, args.config, args.emulator_config, args.law, lambda s: print(s, flush=True),
-                                     mode=args.mode)
+                                     mode=args.mode, link_timeout_cycles=cycles)
     if emu is not None:
         c = emu["controller"]
         print(f"  emulator: {c['cycles']} cycles, commands valid {c['commands_valid']}, missed cycles {c['cycles_missed']}, "
@@ -488,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--config", default=str(CONFIG_DIR / "runtime.yaml"), help="runtime config (default: %(default)s)")
     d.add_argument("--emulator-config", default=str(CONFIG_DIR / "emulator.yaml"))
     d.add_argument("--summary-json", metavar="PATH")
+    d.add_argument("--link-timeout-ms", type=float, default=200.0,
+                   help="runtime stale-state and emulator watchdog timeout for the demo (default %(default)s ms: a shared VM "
+                        "freezes processes for up to ~150 ms; the configs keep J519's 80 ms; 0: the configs' values)")
     d.set_defaults(func=cmd_demo)
 
     e = sub.add_parser("emulator", help="the emulated robot behind the UDP protocol (a separate process)")

@@ -33,21 +33,24 @@ def run_two_processes(
     out: Callable[[str], None],
     mode: str = "realtime",
     extra_run_args: tuple[str, ...] = (),
+    link_timeout_cycles: int | None = None,
 ) -> tuple[int, dict | None, dict | None]:
     """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries)."""
     port = free_udp_port()
     with tempfile.TemporaryDirectory(prefix="gac_demo_") as tmp:
         emu_json = Path(tmp) / "emulator.json"
         run_json = Path(tmp) / "run.json"
+        timeouts_emu = ["--watchdog-cycles", str(link_timeout_cycles)] if link_timeout_cycles else []
+        timeouts_run = ["--stale-ticks", str(link_timeout_cycles)] if link_timeout_cycles else []
         emu = subprocess.Popen(
             gac_command("--log-level", "warning", "emulator", "--config", emulator_config, "--task", task, "--mode", mode,
-                        "--port", str(port), "--sessions", "1", "--summary-json", str(emu_json)),
+                        "--port", str(port), "--sessions", "1", "--summary-json", str(emu_json), *timeouts_emu),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
         )
         run_args = ["--log-level", "warning", "run", "--config", runtime_config, "--task", task, "--port", str(port),
-                    "--summary-json", str(run_json), *extra_run_args]
+                    "--summary-json", str(run_json), *timeouts_run, *extra_run_args]
         if law:
             run_args += ["--law", law]
         try:
