@@ -259,8 +259,13 @@ class Runtime:
         meta = {
             "task": self.task.name, "task_source": self.task.source, "law": self.law.name, "period_s": self.cfg.loop.period_s,
             "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
-            "mapping": self.mapping.to_dict(), "started_unix": time.time(), **self.extra_meta,
+            "mapping": self.mapping.to_dict(), "started_unix": time.time(), "link": self.cfg.link.kind,
+            "gain_source": type(self.schedule).__name__, **self.extra_meta,
         }
+        controller = getattr(self.robot, "controller", None)  # the in-process robot knows its start seed
+        if controller is not None:
+            meta.setdefault("seed", controller.seed)
+            meta.setdefault("robot_episode", controller.episode)
         self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
         self._operator_mark = None
 

@@ -126,3 +126,58 @@ def test_gac_eval_writes_a_well_formed_summary(trained, tmp_path):
         assert cell["trials"] == 2 and 0 <= cell["successes"] <= 2
     assert len(s["details"]) == 4 and {d["seed"] for d in s["details"]} == {1000, 1001}
     assert "| GAC+GCEV |" in r.stdout and (tmp_path / "e.png").stat().st_size > 1000
+
+
+def test_a_udp_gain_command_overrides_the_policy(trained):
+    """A person's hand beats the policy: same arbiter, same clamps and slew."""
+    import time as _time
+
+    from gac_runtime.gain_channel import GainArbiter, GainChannelConfig, GainServer
+    from gac_runtime.gain_client import GainClient
+    from gac_runtime.gains import PAPER_MAPPING
+    from gac_runtime.policy import PolicySchedule
+
+    path, _ = trained
+    policy = PolicySchedule(load_checkpoint(path), PAPER_MAPPING)
+    cfg = GainChannelConfig(port=0, slew_tau_s=0.0)
+    arb = GainArbiter(cfg, PAPER_MAPPING, 0.008)
+    srv = GainServer(cfg, arb)
+    try:
+        e_G = np.array([0.01, -0.01, -0.12, 0.02, 0.0, 0.01])
+        k_policy = policy.stiffness(e_G, 0.0)
+        k, _ = arb.step(k_policy, _time.monotonic())
+        assert arb.source == "base" and np.allclose(k, np.clip(k_policy, arb.k_min, arb.k_max))
+        with GainClient("127.0.0.1", srv.address[1]) as c:
+            c.set([111, 222, 333], [44, 55, 66])
+            _time.sleep(0.05)
+            srv.poll(_time.monotonic())
+            k, _ = arb.step(policy.stiffness(e_G, 0.0), _time.monotonic())
+            assert arb.source == "udp" and np.allclose(k, [111, 222, 333, 44, 55, 66])
+            c.defaults()
+            _time.sleep(0.05)
+            srv.poll(_time.monotonic())
+            k, _ = arb.step(policy.stiffness(e_G, 0.0), _time.monotonic())
+            assert arb.source == "base" and np.allclose(k, np.clip(k_policy, arb.k_min, arb.k_max))
+    finally:
+        srv.close()
+
+
+def test_eval_trial_plots_and_tilt_sweep(trained, tmp_path):
+    path, _ = trained
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+                        "--tasks", "default", "--trials", "1", "--workers", "1", "--plot", str(tmp_path / "e.png"),
+                        "--plot-trials", str(tmp_path / "trials"), "--summary-json", str(tmp_path / "e.json")],
+                       capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "e.json").read_text())
+    assert len(s["trial_plots"]) == 1 and Path(s["trial_plots"][0]).stat().st_size > 1000
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+                        "--sweep", "x:0:30:30", "--trials", "1", "--workers", "2", "--plot", str(tmp_path / "s.png"),
+                        "--summary-json", str(tmp_path / "s.json")], capture_output=True, text=True, timeout=300, env=ENV)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["angles_deg"] == [0.0, 30.0] and s["method"] == "GAC+GCEV" and (tmp_path / "s.png").stat().st_size > 1000
+    assert len(s["results"]) == 2 and all(v["trials"] == 1 for v in s["results"].values())  # JSON keys: the angles
+    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "eval", "--policy", str(path), "--sweep", "w:0:1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--sweep: expected AXIS:START:STOP:STEP" in r.stderr
