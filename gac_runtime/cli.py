@@ -37,6 +37,12 @@ def _fail(message: str, code: int = EXIT_USAGE) -> int:
     return code
 
 
+def _override(section, **flags):
+    """The config section with the command-line flags that were given (not None) put in."""
+    given = {k: v for k, v in flags.items() if v is not None}
+    return replace(section, **given) if given else section
+
+
 def _write_json(path: str | None, payload: dict) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -97,20 +103,9 @@ def cmd_emulator(args) -> int:
     from gac_runtime.task import load_task
 
     cfg = load(args.config, EmulatorProcessConfig)
-    server = cfg.server
-    if args.port is not None:
-        server = replace(server, port=args.port)
-    if args.host is not None:
-        server = replace(server, host=args.host)
-    if args.mode is not None:
-        server = replace(server, mode=args.mode)
-    controller_cfg = cfg.controller
-    if args.cycle is not None:
-        controller_cfg = replace(controller_cfg, cycle_s=args.cycle)
-    if args.lockstep_timeout is not None:
-        controller_cfg = replace(controller_cfg, lockstep_timeout_s=args.lockstep_timeout)
-    if args.watchdog_cycles is not None:
-        controller_cfg = replace(controller_cfg, watchdog_cycles=args.watchdog_cycles)
+    server = _override(cfg.server, port=args.port, host=args.host, mode=args.mode)
+    controller_cfg = _override(cfg.controller, cycle_s=args.cycle, lockstep_timeout_s=args.lockstep_timeout,
+                               watchdog_cycles=args.watchdog_cycles)
     task_name = args.task if args.task is not None else cfg.task
     task = None if task_name in (None, "none") else load_task(task_name)
     seed = cfg.seed if args.seed is None else args.seed
