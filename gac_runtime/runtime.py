@@ -339,7 +339,6 @@ class Runtime:
         e_G = G.gcev(g, self.task.g_d, check=False)
         k = self.schedule.stiffness(e_G, 0.0)
         self.law.step(g, self.task.g_d, self.kin.jacobian_body(), T_e, k, self.mapping.damping(k))
-        self.kin.jacobian_world()
         self.task.inserted(g)
         self.law.reset()
         self.schedule.reset()
@@ -406,13 +405,12 @@ class Runtime:
                 if state is None:
                     stale += 1
                     stale_total += 1
-                    if stale >= cfg.loop.stale_ticks or paced_by_robot:
+                    if stale >= cfg.loop.stale_ticks or paced_by_robot:  # robot pacing waited stale_ticks already
                         robot.send_velocity(last_state.seq, zero)
+                        n_stale = cfg.loop.stale_ticks if paced_by_robot else stale
                         reason = "stale_state"
-                        message = (
-                            f"robot link lost: no new status for {stale if not paced_by_robot else cfg.loop.stale_ticks} ticks "
-                            f"({(stale if not paced_by_robot else cfg.loop.stale_ticks) * dt * 1e3:.0f} ms); commanded zero velocity"
-                        )
+                        message = (f"robot link lost: no new status for {n_stale} ticks ({n_stale * dt * 1e3:.0f} ms); "
+                                   "commanded zero velocity")
                         break
                     ticks += 1
                     stats.add(time.perf_counter_ns() - t0, late)
@@ -470,7 +468,7 @@ class Runtime:
                 t = control_ticks * dt
 
                 depth, lateral = task.insertion(g)
-                if task.inserted(g):
+                if task.inside(depth, lateral):
                     if inside_since is None:
                         inside_since = t
                     if t - inside_since >= task.cfg.success.hold_s:
@@ -490,7 +488,8 @@ class Runtime:
                 e_G = G.gcev(g, g_d, check=False)
                 s_in = e_G if self._source_input == "gcev" else G.cev(g, g_d, check=False)
                 k, d = self.arbiter.step(self.schedule.stiffness(s_in, t), time.monotonic())
-                out = self.law.step(g, g_d, self.kin.jacobian_body(), T_e, k, d)
+                J_b = self.kin.jacobian_body()
+                out = self.law.step(g, g_d, J_b, T_e, k, d)
                 qdot = out.qdot
 
                 # safety: force and workspace stop; tool speed limit scales the command
@@ -503,7 +502,7 @@ class Runtime:
                     robot.send_velocity(state.seq, zero)
                     reason, message = "workspace", f"tool point {np.round(p, 3).tolist()} m left the workspace box"
                     break
-                v_tool = float(np.linalg.norm(self.kin.jacobian_world()[:3] @ qdot))
+                v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
                 if v_tool > cfg.safety.max_tool_speed_m_s:
                     s = cfg.safety.max_tool_speed_m_s / v_tool
                     qdot = qdot * s

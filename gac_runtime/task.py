@@ -110,9 +110,12 @@ class Task:
         p = self._hole_inv[:3, :3] @ g[:3, 3] + self._hole_inv[:3, 3]
         return float(-p[2]), float(np.hypot(p[0], p[1]))
 
-    def inserted(self, g: np.ndarray) -> bool:
-        depth, lateral = self.insertion(g)
+    def inside(self, depth: float, lateral: float) -> bool:
+        """The success test on an already computed (depth, lateral)."""
         return depth >= self.cfg.success.min_depth_m and lateral <= self.cfg.success.max_lateral_m
+
+    def inserted(self, g: np.ndarray) -> bool:
+        return self.inside(*self.insertion(g))
 
 
 def load_task(name_or_path: str | Path) -> Task:
