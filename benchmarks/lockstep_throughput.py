@@ -16,10 +16,10 @@ import time
 import numpy as np
 
 from gac_runtime.emulator.controller import EmulatedController
-from gac_runtime.launch import free_udp_port
+from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.robots import LRMATE200ID7L as robot
 from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
-from gac_runtime.task import load_task
+from gac_runtime.control.task import load_task
 from gac_runtime.transport.protocol import Command, CommandFlags
 
 CYCLE = 0.008
@@ -60,7 +60,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=int, default=5000)
     args = ap.parse_args()
-    from gac_runtime import log
+    from gac_runtime.common import log
 
     log.configure("error")
     out = {"benchmark": "lockstep_throughput", "cycle_s": CYCLE, "target_real_time_factor": 20.0,

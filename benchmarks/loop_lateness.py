@@ -18,16 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime.admittance import make_law
-from gac_runtime.config import load
+from gac_runtime.core.laws import make_law
+from gac_runtime.common.config import load
 from gac_runtime.emulator.controller import EmulatorConfig
-from gac_runtime.gains import PAPER_MAPPING
-from gac_runtime.kinematics import Kinematics
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L as robot
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, make_robot
-from gac_runtime.task import load_task
-from gac_runtime.timing import Rate
+from gac_runtime.control.task import load_task
+from gac_runtime.common.timing import Rate
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -95,7 +95,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=5.0, help="timer run length per period")
     args = ap.parse_args()
-    from gac_runtime import log
+    from gac_runtime.common import log
 
     log.configure("warning")
     out = {"benchmark": "loop_lateness", "target": "period 1 ms: deadline misses < 0.1 %", "platform_preemption": preemption(), "periods": {}}

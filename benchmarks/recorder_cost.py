@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime import log
-from gac_runtime.config import load
+from gac_runtime.common import log
+from gac_runtime.common.config import load
 from gac_runtime.robots import LRMATE200ID7L
 from gac_runtime.robots.base import RobotState
 from gac_runtime.robots.sim import SimRobot
 from gac_runtime.runtime import RunConfig, RecordConfig, Runtime
-from gac_runtime.task import load_task
+from gac_runtime.control.task import load_task
 from gac_runtime.transport.protocol import ErrorCode, StatusBits
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"

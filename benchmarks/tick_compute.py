@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 
-from gac_runtime import geometry as G
-from gac_runtime.admittance import make_law
-from gac_runtime.gains import PAPER_MAPPING
-from gac_runtime.kinematics import Kinematics
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import make_law
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L as robot
 
 
@@ -61,8 +61,8 @@ def main() -> None:
     # with the policy in the loop (an untrained network of the paper's shape: inference cost only)
     import tempfile
 
-    from gac_runtime.gains import ActionMapping
-    from gac_runtime.policy import NumpyPolicy, build_mlp, load_checkpoint, save_checkpoint
+    from gac_runtime.core.mapping import ActionMapping
+    from gac_runtime.learning.policy import NumpyPolicy, build_mlp, load_checkpoint, save_checkpoint
 
     path = tempfile.mktemp(suffix=".pt")
     save_checkpoint(path, build_mlp(), "gcev", "gac", (128, 128, 128), ActionMapping(), {})

@@ -14,14 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime import log
-from gac_runtime.recorder import EpisodeRecorder
-from gac_runtime.train import TrainConfig, train
+from gac_runtime.common import log
+from gac_runtime.data.recorder import EpisodeRecorder
+from gac_runtime.learning.train import TrainConfig, train
 
 
 def synthetic(out: Path, samples: int, episodes: int = 300) -> None:
-    from gac_runtime.expert import ScriptedExpert
-    from gac_runtime.gains import PAPER_MAPPING
+    from gac_runtime.apps.expert import ScriptedExpert
+    from gac_runtime.core.mapping import PAPER_MAPPING
 
     rng = np.random.default_rng(0)
     expert = ScriptedExpert(seed=0)

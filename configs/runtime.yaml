@@ -19,12 +19,9 @@ controller:
   period_s: 0.008
   inertia: [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]   # desired inertia M: kg x3, kg m^2 x3
   joint_speed_scale: 0.5
-  mapping:
-    scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6]
-    offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0]
-    damping_factor: 8.0
-loop:
-  period_s: 0.008                # = controller.period_s
+  # mapping: the action-to-gain mapping h(a); default: the paper's (gac_runtime/core/mapping.py), e.g.
+  #   mapping: {scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6], offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0], damping_factor: 8.0}
+loop:                            # the loop's period is controller.period_s
   pacing: robot                  # robot: the robot is the clock: sleep until shortly before each status is due,
                                  #   then spin on the socket, answer at once (realtime or lockstep emulators, real
                                  #   controllers); fixed_rate: local clock, sleep + spin (in-process robot)
@@ -32,12 +29,10 @@ loop:
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
   disable_gc: true
   progress_s: 0.5
-ft:
-  tool_mass_kg: 0.5              # holder + peg, on the sensor's measuring side
-  tool_com_m: [0.0, 0.0, 0.030]  # in the sensor frame
-  sensor_in_flange:
-    position: [0.0, 0.0, 0.025]
-    rpy_deg: [0.0, 0.0, 0.0]
+ft:                              # F/T processing
+  tool_mass_kg: null             # holder + peg on the sensor's measuring side; null: the robot model's (0.5 kg)
+  tool_com_m: null               # its centre of mass in the sensor frame; null: the robot model's
+  sensor_in_flange: null         # sensor frame in the flange frame; null: the robot model's
   bias_duration_s: 0.24          # average the reading at rest this long, then zero it
   lowpass_tau_s: 0.0             # 0 = no low-pass
 safety:
@@ -65,13 +60,8 @@ gain_channel:                    # live gains over UDP (docs/protocol.md, "Gain 
   hmac_key_env: null
   timeout_s: 1.0                 # no valid gain packet for this long after the last one -> safe gains
   slew_tau_s: 0.1                # first-order approach to a new target, time constant
-  bounds:                        # every applied gain is clamped into these (default: the image of h(a))
-    kp_min: [31.62, 31.62, 3.162]
-    kp_max: [3162.3, 3162.3, 3162.3]
-    kr_min: [25.12, 25.12, 25.12]
-    kr_max: [398.1, 398.1, 398.1]
-    kd_min: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
-    kd_max: [1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0]
+  # bounds: every applied gain is clamped into these; default: the image of the mapping h on [-1, 1]^6, and
+  #   kd_min [1 x6], kd_max [1000 x3, 300 x3] for a damping override (kp_min, kp_max, kr_min, kr_max, kd_min, kd_max)
   safe:                          # applied when the channel goes silent
     action: [0.0, 0.0, -0.5, 0.3, 0.3, 0.3]
   max_packets_per_tick: 64

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from gac_runtime.kinematics import Kinematics
+from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L
 
 

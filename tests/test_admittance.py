@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from gac_runtime import geometry as G
-from gac_runtime.admittance import (
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import (
     DlsParams,
     dls_inverse_apply,
     discrete_spectral_radius,
     make_law,
     scale_to_limits,
 )
-from gac_runtime.gains import PAPER_MAPPING
-from gac_runtime.physics import ArmPhysics
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.emulator.physics import ArmPhysics
 
 DT = 0.008
 M = np.array([4.0, 4.0, 4.0, 1.0, 1.0, 1.0])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from gac_runtime.config import ConfigError, load, to_dict
-from gac_runtime.schema import DemoConfig
+from gac_runtime.common.config import ConfigError, load, to_dict
+from gac_runtime.control.schema import DemoConfig
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from gac_runtime.launch import free_udp_port
+from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import protocol as P
 
 REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_us", "wake_late_us", "stop_reason"}

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from gac_runtime import geometry as G
+from gac_runtime.core import geometry as G
 from gac_runtime.emulator.controller import EmulatedController, EmulatorConfig, FtSensorConfig
-from gac_runtime.ft import FtConfig, FtProcessor
-from gac_runtime.kinematics import Kinematics
-from gac_runtime.schema import PoseConfig
+from gac_runtime.control.ft import FtConfig, FtProcessor
+from gac_runtime.model.kinematics import Kinematics
+from gac_runtime.control.schema import PoseConfig
 from gac_runtime.transport.protocol import Command, CommandFlags
 
 FT = FtConfig(tool_mass_kg=0.5, tool_com_m=(0.0, 0.0, 0.030), sensor_in_flange=PoseConfig((0, 0, 0.025), (0, 0, 0)))

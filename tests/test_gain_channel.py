@@ -9,10 +9,10 @@ import time
 import numpy as np
 import pytest
 
-from gac_runtime.gain_channel import GainArbiter, GainBoundsConfig, GainChannelConfig, GainServer
-from gac_runtime.gain_client import GainClient
-from gac_runtime.gains import PAPER_MAPPING
-from gac_runtime.launch import free_udp_port
+from gac_runtime.control.arbiter import GainArbiter, GainBoundsConfig, GainChannelConfig, GainServer
+from gac_runtime.transport.gain_client import GainClient
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import gain_protocol as GP
 
 DT = 0.008

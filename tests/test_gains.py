@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gac_runtime.gains import PAPER_MAPPING, ActionMapping
+from gac_runtime.core.mapping import PAPER_MAPPING, ActionMapping
 
 actions = st.tuples(*[st.floats(-1.0, 1.0)] * 6).map(np.array)
 

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gac_runtime import geometry as G
+from gac_runtime.core import geometry as G
 
 settings.register_profile("gac", max_examples=200, deadline=None)
 settings.load_profile("gac")

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from gac_runtime import geometry as G
-from gac_runtime.kinematics import IKError, Kinematics
-from gac_runtime.physics import ArmPhysics
+from gac_runtime.core import geometry as G
+from gac_runtime.model.kinematics import IKError, Kinematics
+from gac_runtime.emulator.physics import ArmPhysics
 
 
 def random_configs(robot, rng, n):

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import torch
 
-from gac_runtime.config import load
-from gac_runtime.dataset import Dataset
-from gac_runtime.expert import ExpertSchedule, ScriptedExpert
-from gac_runtime.gains import ActionMapping
-from gac_runtime.launch import free_udp_port
-from gac_runtime.policy import NumpyPolicy, PolicyError, build_mlp, load_checkpoint, save_checkpoint
+from gac_runtime.common.config import load
+from gac_runtime.data.dataset import Dataset
+from gac_runtime.apps.expert import ExpertSchedule, ScriptedExpert
+from gac_runtime.core.mapping import ActionMapping
+from gac_runtime.apps.procs import free_udp_port
+from gac_runtime.learning.policy import NumpyPolicy, PolicyError, build_mlp, load_checkpoint, save_checkpoint
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.runtime import LinkConfig, PolicyConfig, RecordConfig, RunConfig, Runtime, make_robot
-from gac_runtime.task import load_task
-from gac_runtime.train import TrainConfig, train
+from gac_runtime.control.task import load_task
+from gac_runtime.learning.train import TrainConfig, train
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -132,10 +132,10 @@ def test_a_udp_gain_command_overrides_the_policy(trained):
     """A person's hand beats the policy: same arbiter, same clamps and slew."""
     import time as _time
 
-    from gac_runtime.gain_channel import GainArbiter, GainChannelConfig, GainServer
-    from gac_runtime.gain_client import GainClient
-    from gac_runtime.gains import PAPER_MAPPING
-    from gac_runtime.policy import PolicySchedule
+    from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig, GainServer
+    from gac_runtime.transport.gain_client import GainClient
+    from gac_runtime.core.mapping import PAPER_MAPPING
+    from gac_runtime.learning.policy import PolicySchedule
 
     path, _ = trained
     policy = PolicySchedule(load_checkpoint(path), PAPER_MAPPING)

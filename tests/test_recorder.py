@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from gac_runtime.dataset import Dataset, DatasetError, export_npz, read_episode, verify
-from gac_runtime.recorder import RECORD_SIZE, EpisodeRecorder
+from gac_runtime.data.dataset import Dataset, DatasetError, export_npz, read_episode, verify
+from gac_runtime.data.recorder import RECORD_SIZE, EpisodeRecorder
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 

@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gac_runtime.config import ConfigError, load
+from gac_runtime.common.config import ConfigError, load
 from gac_runtime.robots.base import limit_velocity
 from gac_runtime.robots.sim import SimRobot, SimRobotConfig
 from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, SafetyConfig, WorkspaceConfig, make_robot
-from gac_runtime.task import load_task
+from gac_runtime.control.task import load_task
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_us", "wake_late_us", "stop_reason"}
@@ -79,7 +79,7 @@ def test_signal_ends_the_run_cleanly(base_cfg):
 def test_time_limit(base_cfg):
     t = load_task("default")
     short = replace(t.cfg, time_limit_s=0.3)
-    from gac_runtime.task import Task
+    from gac_runtime.control.task import Task
 
     task = Task(short)
     robot = make_robot(base_cfg, task)

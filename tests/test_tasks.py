@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import yaml
 
-from gac_runtime import geometry as G
-from gac_runtime.config import ConfigError
-from gac_runtime.task import load_task, shipped_tasks
+from gac_runtime.core import geometry as G
+from gac_runtime.common.config import ConfigError
+from gac_runtime.control.task import load_task, shipped_tasks
 
 SHIPPED = ["case1", "case2", "case3", "default", "hw_case1", "hw_case2"]
 

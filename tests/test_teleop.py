@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 import yaml
 
-from gac_runtime.config import load
-from gac_runtime.dataset import Dataset
-from gac_runtime.gain_client import GainClient
-from gac_runtime.gains import PAPER_MAPPING
-from gac_runtime.launch import free_udp_port
-from gac_runtime.teleop import TeleopConfig, TeleopModel
+from gac_runtime.common.config import load
+from gac_runtime.data.dataset import Dataset
+from gac_runtime.transport.gain_client import GainClient
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.apps.procs import free_udp_port
+from gac_runtime.apps.teleop import TeleopConfig, TeleopModel
 from gac_runtime.transport import gain_protocol as GP
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"

@@ -9,11 +9,11 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from gac_runtime import log
-from gac_runtime.config import load
+from gac_runtime.common import log
+from gac_runtime.common.config import load
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, make_robot
-from gac_runtime.task import load_task
+from gac_runtime.control.task import load_task
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 TASKS = ["default", "case1", "case2", "case3", "hw_case1", "hw_case2"]

@@ -15,60 +15,25 @@ What a real controller does, and so this one:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from gac_runtime.config import ConfigValueError
-from gac_runtime.kinematics import IKError, Kinematics
-from gac_runtime.log import get_logger
-from gac_runtime.physics import ArmPhysics, add_floor
-from gac_runtime.robots.base import limit_velocity
-from gac_runtime.robots.description import RobotDescription
-from gac_runtime.scene import peg_in_hole_scene
-from gac_runtime.schema import Vec6, _positive
-from gac_runtime.task import Task
+from gac_runtime.common.errors import IKError
+from gac_runtime.common.log import get_logger
+from gac_runtime.control.task import Task
+from gac_runtime.core.limits import scale_to_limits
+from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
+from gac_runtime.emulator.config import EmulatorConfig, FtSensorConfig
+from gac_runtime.emulator.physics import ArmPhysics, add_floor
+from gac_runtime.emulator.scene import peg_in_hole_scene
+from gac_runtime.model.description import RobotDescription
+from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits
 
+__all__ = ["EmulatedController", "EmulatorConfig", "FtSensorConfig", "Counters"]
+
 log = get_logger(__name__)
-
-GRAVITY = 9.81
-
-
-@dataclass(frozen=True)
-class FtSensorConfig:
-    """What the emulated F/T sensor adds to the true load: a constant bias and white noise."""
-
-    bias: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # N x3, N m x3
-    noise_force_n: float = 0.0  # standard deviation
-    noise_torque_nm: float = 0.0
-
-    def __post_init__(self):
-        if self.noise_force_n < 0 or self.noise_torque_nm < 0:
-            raise ConfigValueError("noise_force_n", "noise must be >= 0")
-
-
-@dataclass(frozen=True)
-class EmulatorConfig:
-    cycle_s: float = 0.008  # the robot's cycle (J519: 8 ms, or 4 ms)
-    physics_timestep_s: float = 0.001
-    watchdog_cycles: int = 10  # cycles without a valid command before a watchdog stop
-    stop_decel_rad_s2: float = 40.0  # joint deceleration of a controlled stop
-    force_limit_n: float = 200.0  # protective stop above this contact force
-    lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
-    ft: FtSensorConfig = field(default_factory=FtSensorConfig)
-
-    def __post_init__(self):
-        _positive("cycle_s", self.cycle_s)
-        _positive("physics_timestep_s", self.physics_timestep_s)
-        _positive("stop_decel_rad_s2", self.stop_decel_rad_s2)
-        _positive("force_limit_n", self.force_limit_n)
-        _positive("lockstep_timeout_s", self.lockstep_timeout_s)
-        if self.watchdog_cycles < 1:
-            raise ConfigValueError("watchdog_cycles", f"must be >= 1, got {self.watchdog_cycles}")
-        ratio = self.cycle_s / self.physics_timestep_s
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ConfigValueError("physics_timestep_s", f"cycle_s ({self.cycle_s}) must be a whole multiple of it")
 
 
 @dataclass
@@ -115,7 +80,7 @@ class EmulatedController:
         self._bias = np.asarray(cfg.ft.bias, dtype=float)
         self._noise = np.r_[[cfg.ft.noise_force_n] * 3, [cfg.ft.noise_torque_nm] * 3]
         # mass below the sensor, for the true contact force behind the protective stop
-        self._tool_mass = float(self.physics.model.body_subtreemass[self.physics.tool_body])
+        self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
         self.episode = -1
         self.active = False
@@ -227,7 +192,7 @@ class EmulatedController:
     def _apply(self, command: Command) -> None:
         if self._stopping:
             return  # a stop latches: commands are ignored until a new session
-        qdot, scale = limit_velocity(command.qdot, self.qdot_max)
+        qdot, scale = scale_to_limits(command.qdot, self.qdot_max)
         if scale < 1.0:
             self.counters.speed_clamped += 1
         self.qdot_cmd = np.array(qdot)
@@ -269,9 +234,7 @@ class EmulatedController:
         g_s = ph.site_pose(ph.ft_site)
         R_s = g_s[:3, :3]
         c_s = R_s.T @ (ph.data.subtree_com[ph.tool_body] - g_s[:3, 3])
-        W = R_s.T @ np.array([0.0, 0.0, -GRAVITY * self._tool_mass])
-        tau_W = np.array((c_s[1] * W[2] - c_s[2] * W[1], c_s[2] * W[0] - c_s[0] * W[2], c_s[0] * W[1] - c_s[1] * W[0]))
-        return self.true_load() - np.concatenate((W, tau_W))
+        return self.true_load() - weight_load(R_s, self._mg_world, c_s)
 
     def status(self) -> Status:
         ph = self.physics

@@ -14,17 +14,18 @@ from __future__ import annotations
 import os
 import select
 import signal
-import socket
 import time
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Literal
 
-from gac_runtime.config import ConfigValueError
-from gac_runtime.emulator.controller import EmulatedController, EmulatorConfig
-from gac_runtime.log import get_logger
-from gac_runtime.timing import Rate, TickStats
+from gac_runtime.common.config import ConfigValueError
+from gac_runtime.emulator.config import EmulatorConfig
+from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.common.log import get_logger
+from gac_runtime.common.timing import Rate, TickStats
 from gac_runtime.transport import protocol as P
+from gac_runtime.transport.udp import drain, open_udp
 
 log = get_logger(__name__)
 
@@ -55,10 +56,7 @@ class EmulatorServer:
     def __init__(self, controller: EmulatedController, cfg: ServerConfig = ServerConfig(), viewer: bool = False):
         self.controller = controller
         self.cfg = cfg
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.sock.bind((cfg.host, cfg.port))
-        self.sock.setblocking(False)
+        self.sock = open_udp(cfg.host, cfg.port)  # no SO_REUSEADDR: a port in use fails here ("cannot bind")
         self.address = self.sock.getsockname()
         self.client: tuple[str, int] | None = None
         self.rx = Counter()
@@ -98,20 +96,13 @@ class EmulatorServer:
 
     def _receive(self):
         """Drain the socket; yields decoded packets with their source, counting what is not usable."""
-        while True:
-            try:
-                n, addr = self.sock.recvfrom_into(self._buf)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as e:
-                self.rx[f"socket_error_{e.errno}"] += 1
-                return
-            pkt = P.try_decode(bytes(self._buf[:n]))
+        for data, addr in drain(self.sock, self._buf, self.rx):
+            pkt = P.try_decode(data)
             if isinstance(pkt, P.ProtocolError):
                 name = type(pkt).__name__
                 self.rx[name] += 1
                 if self.rx[name] <= 3:
-                    log.warning("emulator_bad_packet", error=str(pkt), source=f"{addr[0]}:{addr[1]}", bytes=n)
+                    log.warning("emulator_bad_packet", error=str(pkt), source=f"{addr[0]}:{addr[1]}", bytes=len(data))
                 continue
             yield pkt, addr
 

@@ -1,17 +1,12 @@
-"""Robot models and (from the runtime issue on) the pluggable robot interface."""
+"""Layer: the ``Robot`` interface and one folder per link (config beside implementation), built by a lazy factory.
 
-from gac_runtime.robots.description import RobotDescription
-from gac_runtime.robots.lrmate200id7l import LRMATE200ID7L
+``make_robot`` imports only the chosen link: driving a UDP robot never imports MuJoCo. The robot models live in
+``gac_runtime.model``; ``RobotDescription``, ``LRMATE200ID7L`` and ``get_robot`` are re-exported here, where
+users have always imported them.
+"""
 
-_REGISTRY = {LRMATE200ID7L.name: LRMATE200ID7L}
-
-
-def get_robot(name: str) -> RobotDescription:
-    """Look a built-in robot description up by name."""
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise KeyError(f"unknown robot model {name!r}; known: {sorted(_REGISTRY)}") from None
-
+from gac_runtime.model.description import RobotDescription
+from gac_runtime.model.lrmate200id7l import LRMATE200ID7L
+from gac_runtime.model.registry import get_robot
 
 __all__ = ["RobotDescription", "LRMATE200ID7L", "get_robot"]

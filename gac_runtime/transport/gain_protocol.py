@@ -14,6 +14,7 @@ import math
 import struct
 from dataclasses import dataclass
 
+from gac_runtime.common.errors import ConfigError
 from gac_runtime.transport.protocol import FieldValueError, NonFiniteValueError, ProtocolError, decode_header
 
 VERSION = 1
@@ -201,9 +202,12 @@ def load_key(path: str | None = None, env: str | None = None) -> bytes | None:
     from pathlib import Path
 
     if path:
-        key = Path(path).read_bytes().strip()
+        try:
+            key = Path(path).read_bytes().strip()
+        except OSError as e:
+            raise ConfigError(path, "", f"cannot read the HMAC key file: {e.strerror}") from None
         if not key:
-            raise ValueError(f"{path}: HMAC key file is empty")
+            raise ConfigError(path, "", "HMAC key file is empty")
         return key
     if env:
         val = os.environ.get(env)

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gac_runtime.common.errors import ProtocolError
+from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
+
 VERSION = 1
 DOF = 6
 
@@ -58,10 +61,6 @@ class CommandFlags(enum.IntFlag):
 
 
 # ----------------------------------------------------------------------------- errors
-
-
-class ProtocolError(ValueError):
-    """A datagram that is not a valid packet of this protocol."""
 
 
 class PacketLengthError(ProtocolError):
@@ -177,6 +176,16 @@ def encode_status(s: Status) -> bytes:
     )
 
 
+def command_buffer() -> bytearray:
+    """A reusable buffer for ``pack_command_into`` (the hot path sends without allocating)."""
+    return bytearray(_COMMAND.size)
+
+
+def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0) -> None:
+    """COMMAND into ``buf``; qdot must already be finite and limited (the robot link's job)."""
+    _COMMAND.pack_into(buf, 0, PacketType.COMMAND, VERSION, seq & 0xFFFFFFFF, flags, *qdot)
+
+
 def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0)) -> bytes:
     vals = [float(v) for v in qdot]
     if len(vals) != DOF:
@@ -255,5 +264,28 @@ def try_decode(data: bytes) -> Packet | ProtocolError:
         return ProtocolError(f"undecodable datagram: {type(e).__name__}: {e}")
 
 
-def status_arrays(s: Status) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return np.array(s.q), np.array(s.qdot), np.array(s.wrench)
+
+# ----------------------------------------------------------------------------- onto the neutral robot state
+
+_STOP_CAUSE = {ErrorCode.WATCHDOG: StopCause.WATCHDOG, ErrorCode.FORCE_LIMIT: StopCause.PROTECTIVE,
+               ErrorCode.JOINT_LIMIT: StopCause.JOINT_LIMIT}
+
+
+def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:
+    """This protocol's status bits and error code as a protocol-neutral ``RobotStatus``."""
+    stop = StopCause.NONE
+    if bits & StatusBits.PROTECTIVE_STOP:
+        stop = StopCause.PROTECTIVE
+    elif bits & StatusBits.WATCHDOG_STOP:
+        stop = StopCause.WATCHDOG
+    elif bits & StatusBits.ERROR:
+        stop = _STOP_CAUSE.get(error, StopCause.ERROR)
+    return RobotStatus(ready=bool(bits & StatusBits.READY), in_motion=bool(bits & StatusBits.IN_MOTION), stop=stop,
+                       code=int(bits), detail=error.name)
+
+
+def robot_state(s: Status, received_ns: int) -> RobotState:
+    """A STATUS as the runtime's ``RobotState`` (the wrench is the robot's own F/T reading)."""
+    return RobotState(seq=s.seq, time_s=s.time_us * 1e-6, status=robot_status(s.bits, s.error), q=np.array(s.q),
+                      qdot=np.array(s.qdot), wrench=np.array(s.wrench), received_ns=received_ns,
+                      wrench_source=WrenchSource.ROBOT, cmd_missed=s.cmd_missed, cmd_stale=s.cmd_stale)

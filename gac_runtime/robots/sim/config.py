@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gac_runtime.emulator.controller import EmulatorConfig
+from gac_runtime.emulator.config import EmulatorConfig
 
 
 @dataclass(frozen=True)

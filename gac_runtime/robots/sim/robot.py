@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 
+from gac_runtime.control.task import Task
 from gac_runtime.emulator.controller import EmulatedController
-from gac_runtime.robots.base import Robot, RobotError, RobotState, state_from_status
-from gac_runtime.robots.description import RobotDescription
+from gac_runtime.model.description import RobotDescription
+from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.sim.config import SimRobotConfig
-from gac_runtime.task import Task
-from gac_runtime.transport.protocol import Command, CommandFlags
+from gac_runtime.transport.protocol import Command, CommandFlags, robot_state
 
 
 class SimRobot(Robot):
@@ -31,13 +31,13 @@ class SimRobot(Robot):
         self._pending = None
         status = self.controller.start_session()
         self._connected = True
-        return state_from_status(status, time.perf_counter_ns())
+        return robot_state(status, time.perf_counter_ns())
 
     def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         if not self._connected:
             raise RobotError("read_state: not connected")
         s, self._pending = self._pending, None
-        return None if s is None else state_from_status(s, time.perf_counter_ns())
+        return None if s is None else robot_state(s, time.perf_counter_ns())
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
         flags = CommandFlags.LAST if last else CommandFlags(0)
@@ -60,3 +60,6 @@ class SimRobot(Robot):
 
     def counters(self) -> dict[str, int]:
         return self.controller.counters.as_dict()
+
+    def episode_info(self) -> dict:
+        return {"seed": self.controller.seed, "robot_episode": self.controller.episode}

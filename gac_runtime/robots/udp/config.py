@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gac_runtime.config import ConfigValueError
+from gac_runtime.common.errors import ConfigValueError
 
 
 @dataclass(frozen=True)

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import select
 import socket
-import struct
 import time
 from collections import Counter
 
 import numpy as np
 
-from gac_runtime.log import get_logger
-from gac_runtime.robots.base import Robot, RobotError, RobotState, state_from_status
+from gac_runtime.common.log import get_logger
+from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.udp.config import UdpRobotConfig
 from gac_runtime.transport import protocol as P
+from gac_runtime.transport.udp import drain, open_udp
 
 log = get_logger(__name__)
 
@@ -24,11 +24,13 @@ class UdpRobot(Robot):
     def __init__(self, qdot_max, cfg: UdpRobotConfig = UdpRobotConfig()):
         super().__init__(qdot_max)
         self.cfg = cfg
-        self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
+        try:
+            self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
+        except OSError:
+            raise RobotError(f"unknown robot host {cfg.robot_host!r}: expected an IP address or a resolvable name") from None
         self.sock: socket.socket | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
-        self._cmd = bytearray(P.SIZES[P.PacketType.COMMAND])
-        self._cmd_struct = struct.Struct(">IIII6d")
+        self._cmd = P.command_buffer()
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
         self.tx_commands = 0
@@ -45,14 +47,10 @@ class UdpRobot(Robot):
 
     def connect(self, timeout_s: float | None = None) -> RobotState:
         timeout_s = self.cfg.connect_timeout_s if timeout_s is None else timeout_s
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 16)
         try:
-            sock.bind((self.cfg.local_host, self.cfg.local_port))
+            sock = open_udp(self.cfg.local_host, self.cfg.local_port, rcvbuf=1 << 16)
         except OSError as e:
-            sock.close()
             raise RobotError(f"cannot bind {self.cfg.local_host}:{self.cfg.local_port}: {e.strerror}") from None
-        sock.setblocking(False)
         self.sock = sock
         self._last_seq = -1
         deadline = time.monotonic() + timeout_s
@@ -96,18 +94,10 @@ class UdpRobot(Robot):
         return newest
 
     def _drain(self) -> RobotState | None:
-        sock, buf = self.sock, self._buf
         newest: P.Status | None = None
         t_rx = 0
-        while True:
-            try:
-                n, addr = sock.recvfrom_into(buf)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as e:  # e.g. ICMP port unreachable surfaced as ECONNREFUSED
-                self.rx[f"socket_error_{e.errno}"] += 1
-                break
-            pkt = P.try_decode(bytes(buf[:n]))
+        for data, addr in drain(self.sock, self._buf, self.rx):
+            pkt = P.try_decode(data)
             if addr != self.robot_addr:  # not from the robot: counted by what it was, never used
                 self.rx["foreign"] += 1
                 self.rx[f"foreign_{type(pkt).__name__}"] += 1
@@ -115,7 +105,7 @@ class UdpRobot(Robot):
             if isinstance(pkt, P.ProtocolError):
                 self.rx[type(pkt).__name__] += 1
                 if self.rx[type(pkt).__name__] <= 3:
-                    log.warning("udp_robot_bad_packet", error=str(pkt), bytes=n)
+                    log.warning("udp_robot_bad_packet", error=str(pkt), bytes=len(data))
                 continue
             if not isinstance(pkt, P.Status):
                 self.rx[f"unexpected_{type(pkt).__name__}"] += 1
@@ -129,11 +119,10 @@ class UdpRobot(Robot):
             t_rx = time.perf_counter_ns()
             self._last_seq = pkt.seq
             self.rx["status"] += 1
-        return None if newest is None else state_from_status(newest, t_rx)
+        return None if newest is None else P.robot_state(newest, t_rx)
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
-        flags = int(P.CommandFlags.LAST) if last else 0
-        self._cmd_struct.pack_into(self._cmd, 0, P.PacketType.COMMAND, P.VERSION, seq & 0xFFFFFFFF, flags, *qdot)
+        P.pack_command_into(self._cmd, seq, qdot, int(P.CommandFlags.LAST) if last else 0)
         try:
             self.sock.sendto(self._cmd, self.robot_addr)
             self.tx_commands += 1

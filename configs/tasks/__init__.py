@@ -1,0 +1,1 @@
+"""Shipped peg-in-hole tasks."""

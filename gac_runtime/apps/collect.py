@@ -1,0 +1,128 @@
+"""`gac collect`: demonstrations from the scripted expert, in parallel workers, over the real channels.
+
+Each worker is three processes, exactly what a user would start by hand:
+  gac emulator --mode lockstep --seed S           the robot (start pose of episode i drawn from (S, i))
+  gac run --episodes N --record DIR --record-auto  the runtime, recording every episode
+  gac expert --seed S                             the expert, answering telemetry over the gain channel
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from gac_runtime.apps.procs import free_udp_port, gac_command
+
+
+@dataclass
+class WorkerResult:
+    worker: int
+    episodes: int
+    successes: int
+    returncode: int
+    stderr_tail: str
+    stop_reasons: dict
+
+
+def _split(n: int, w: int) -> list[int]:
+    return [n // w + (1 if i < n % w else 0) for i in range(w)]
+
+
+def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_config: str, law: str | None,
+               period: float | None, on_episode) -> WorkerResult:
+    emu_port, gain_port = free_udp_port(), free_udp_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    emu_args = ["--log-level", "error", "emulator", "--mode", "lockstep", "--task", task, "--port", str(emu_port),
+                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5"]
+    if period:
+        emu_args += ["--cycle", str(period)]
+    emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    emu.stdout.readline()  # bound
+    run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, "--port", str(emu_port),
+                "--pacing", "robot", "--gain-port", str(gain_port), "--episodes", str(episodes), "--record", str(out),
+                "--record-auto", "--quiet", "--wait-for-gains", "10", "--summary-json", str(out / f".worker{i}_run.json"),
+                # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this shared VM must not
+                # end an episode; 5 s instead of the realtime 80 ms
+                "--stale-ticks", str(int(5.0 / (period or 0.008))), "--meta", f"seed={seed}", "--meta", f"worker={i}", "--meta", "gains=scripted_expert"]
+    if law:
+        run_args += ["--law", law]
+    if period:
+        run_args += ["--period", str(period)]
+    run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    run.stdout.readline()  # "gac run: ..." is printed once the gain channel is bound
+    expert = subprocess.Popen(gac_command("--log-level", "error", "expert", "--port", str(gain_port), "--seed", str(seed),
+                                          "--idle-exit", "5"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    done = ok = 0
+    for line in run.stdout:
+        if line.startswith("episode "):
+            done += 1
+            ok += " success " in line
+            on_episode(" success " in line)
+    rc = run.wait()
+    err = run.stderr.read()
+    expert.terminate()
+    for p in (expert, emu):
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    reasons: dict = {}
+    try:
+        summ = json.loads((out / f".worker{i}_run.json").read_text())
+        for ep in summ.get("episodes", [summ]):
+            reasons[ep["stop_reason"]] = reasons.get(ep["stop_reason"], 0) + 1
+    except (OSError, ValueError):
+        pass
+    return WorkerResult(i, done, ok, rc, err[-2000:], reasons)
+
+
+def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int = 0, runtime_config: str | None = None,
+            law: str | None = None, period: float | None = None, progress: bool = True) -> dict:
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runtime_config = runtime_config or str(Path(__file__).resolve().parents[1] / "configs" / "runtime.yaml")
+    t0 = time.monotonic()
+    bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
+    lock = threading.Lock()
+    counts = {"ok": 0}
+
+    def on_episode(success: bool) -> None:
+        with lock:
+            counts["ok"] += success
+            bar.update(1)
+            bar.set_postfix(success=counts["ok"])
+
+    results: list[WorkerResult] = []
+    threads = []
+    for i, n in enumerate(_split(episodes, workers)):
+        if n == 0:
+            continue
+        th = threading.Thread(target=lambda i=i, n=n: results.append(
+            run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode)))
+        th.start()
+        threads.append(th)
+    for th in threads:
+        th.join()
+    bar.close()
+    from gac_runtime.data.dataset import verify
+
+    rep = verify(out)
+    summary = {
+        "task": task, "episodes": rep["episodes"], "successes": rep["successes"], "incomplete": rep["incomplete"],
+        "samples": rep["records"], "wall_time_s": time.monotonic() - t0, "workers": workers, "out": str(out),
+        "worker_returncodes": [r.returncode for r in sorted(results, key=lambda r: r.worker)],
+        "runtime_episodes": sum(r.episodes for r in results),
+        "runtime_stop_reasons": {k: sum(r.stop_reasons.get(k, 0) for r in results) for k in {k for r in results for k in r.stop_reasons}},
+    }
+    failed = [r for r in results if r.returncode not in (0, 1)]
+    if failed:
+        summary["worker_errors"] = {r.worker: r.stderr_tail for r in failed}
+    return summary

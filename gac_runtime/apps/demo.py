@@ -1,0 +1,66 @@
+"""`gac demo`: start the emulator (realtime) and the runtime against it, as two processes, and report.
+
+The same two commands a user types in two terminals (README): ``gac emulator ...`` and ``gac run ...``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from gac_runtime.apps.procs import gac_command, free_udp_port
+
+
+def run_two_processes(
+    task: str,
+    runtime_config: str,
+    emulator_config: str,
+    law: str | None,
+    out: Callable[[str], None],
+    mode: str = "realtime",
+    extra_run_args: tuple[str, ...] = (),
+    link_timeout_cycles: int | None = None,
+) -> tuple[int, dict | None, dict | None]:
+    """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries)."""
+    port = free_udp_port()
+    with tempfile.TemporaryDirectory(prefix="gac_demo_") as tmp:
+        emu_json = Path(tmp) / "emulator.json"
+        run_json = Path(tmp) / "run.json"
+        timeouts_emu = ["--watchdog-cycles", str(link_timeout_cycles)] if link_timeout_cycles else []
+        timeouts_run = ["--stale-ticks", str(link_timeout_cycles)] if link_timeout_cycles else []
+        emu = subprocess.Popen(
+            gac_command("--log-level", "warning", "emulator", "--config", emulator_config, "--task", task, "--mode", mode,
+                        "--port", str(port), "--sessions", "1", "--summary-json", str(emu_json), *timeouts_emu),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        run_args = ["--log-level", "warning", "run", "--config", runtime_config, "--task", task, "--port", str(port),
+                    "--summary-json", str(run_json), *timeouts_run, *extra_run_args]
+        if law:
+            run_args += ["--law", law]
+        try:
+            run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   env={**os.environ, "PYTHONUNBUFFERED": "1"})
+            assert run.stdout is not None
+            for line in run.stdout:
+                out(line.rstrip("\n"))
+            rc = run.wait()
+            err = run.stderr.read() if run.stderr else ""
+            if err.strip():
+                out(err.rstrip("\n"))
+        finally:
+            try:
+                emu.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                emu.terminate()
+                emu.wait(timeout=5)
+        run_summary = json.loads(run_json.read_text()) if run_json.exists() else None
+        emu_summary = json.loads(emu_json.read_text()) if emu_json.exists() else None
+        if emu.returncode not in (0, None) and emu.stderr is not None:
+            out(emu.stderr.read().rstrip("\n"))
+        return rc, run_summary, emu_summary

@@ -1,0 +1,229 @@
+"""`gac eval`: the transfer study. Policies trained on `default`, run on any hole pose, success counted.
+
+Each trial is one episode of the runtime against the emulated robot in lockstep (in-process, seeded start),
+with the law the policy's data was collected with and the policy's input (e_G or e_C): the paper's four
+combinations GAC+GCEV, CAC+CEV, GAC+CEV, CAC+GCEV come from four checkpoints.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from gac_runtime.common.errors import UsageError
+from gac_runtime.common.log import get_logger
+
+log = get_logger(__name__)
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+METHOD_ORDER = ["GAC+GCEV", "CAC+CEV", "GAC+CEV", "CAC+GCEV"]
+
+_cache: dict = {}
+
+
+def _trial(job: dict) -> dict:
+    """One episode (runs in a worker process)."""
+    from gac_runtime.common import log as gac_log
+    from gac_runtime.common.config import load
+    from gac_runtime.robots.sim.config import SimRobotConfig
+    from gac_runtime.runtime import LinkConfig, PolicyConfig, RecordConfig, RunConfig, Runtime, make_robot
+    from gac_runtime.control.task import Task, load_task
+
+    if "cfg" not in _cache:
+        gac_log.configure("error")
+        _cache["cfg"] = load(job["runtime_config"], RunConfig)
+    base = _cache["cfg"]
+    task = Task(job["task_cfg"]) if job.get("task_cfg") is not None else load_task(job["task"])
+    cfg = replace(
+        base,
+        controller=replace(base.controller, law=job["law"]),
+        loop=replace(base.loop, pacing="robot"),
+        gain_channel=replace(base.gain_channel, enabled=False),
+        policy=PolicyConfig(checkpoint=job["checkpoint"], input=job["input"]),
+        link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=job["seed"])),
+        record=RecordConfig(dir=job["record_dir"], auto=True) if job.get("record_dir") else RecordConfig(),
+    )
+    out = {k: job[k] for k in ("method", "task", "seed")}
+    if "angle_deg" in job:
+        out["angle_deg"] = job["angle_deg"]
+    try:
+        rt = Runtime(cfg, make_robot(cfg, task), task)
+        rt.extra_meta = {"method": job["method"], "seed": job["seed"]}
+        s = rt.run()
+    except Exception as e:  # noqa: BLE001 - e.g. a hole pose the arm cannot reach: counted as a failed trial
+        return {**out, "success": False, "stop_reason": "error", "message": f"{type(e).__name__}: {e}"}
+    return {**out, "success": s.success, "stop_reason": s.stop_reason, "message": s.message,
+            "time_to_success_s": s.time_to_success_s, "peak_force_n": s.peak_force_n, "final_depth_m": s.final_depth_m,
+            "final_lateral_m": s.final_lateral_m, "ticks": s.ticks}
+
+
+def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str) -> list[dict]:
+    from tqdm import tqdm
+
+    results = []
+    ctx = mp.get_context("spawn")  # fresh interpreters: no inherited sockets or threads
+    with ctx.Pool(workers) as pool, tqdm(total=len(jobs), desc=desc, unit="trial", disable=not progress) as bar:
+        for r in pool.imap_unordered(_trial, jobs):
+            results.append(r)
+            bar.update(1)
+    return results
+
+
+def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
+             runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True) -> dict:
+    from gac_runtime.learning.policy import load_checkpoint
+
+    runtime_config = runtime_config or str(CONFIGS / "runtime.yaml")
+    methods = {}
+    for path in checkpoints:
+        ck = load_checkpoint(path)
+        if ck.method in methods:
+            raise UsageError(f"two checkpoints for {ck.method}: {methods[ck.method].path} and {path}")
+        methods[ck.method] = ck
+    jobs = []
+    for m, ck in methods.items():
+        for t in tasks:
+            for i in range(trials):
+                rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / t) if plot_trials else None
+                jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
+                             "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
+    t0 = time.monotonic()
+    details = _run_jobs(jobs, workers, progress, "eval")
+    results: dict = {}
+    for m in sorted(methods, key=lambda k: METHOD_ORDER.index(k) if k in METHOD_ORDER else 99):
+        results[m] = {t: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["task"] == t)} for t in tasks}
+    details.sort(key=lambda d: (d["method"], tasks.index(d["task"]), d["seed"]))
+    summary = {"results": results, "tasks": tasks, "trials_per_task": trials, "seed": seed, "wall_time_s": time.monotonic() - t0,
+               "checkpoints": {m: ck.path for m, ck in methods.items()}, "details": details}
+    if plot_trials:
+        summary["trial_plots"] = plot_recordings(Path(plot_trials) / "recordings", Path(plot_trials))
+    return summary
+
+
+def markdown_table(summary: dict) -> str:
+    tasks = summary["tasks"]
+    lines = ["| Method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
+    for m, row in summary["results"].items():
+        lines.append(f"| {m} | " + " | ".join(f"{100.0 * row[t]['successes'] / row[t]['trials']:.0f}" for t in tasks) + " |")
+    n = summary["trials_per_task"]
+    return "\n".join(lines) + f"\n\nSuccess rate in %, {n} trial{'s' if n != 1 else ''} per task and method."
+
+
+def bar_chart(summary: dict, path: str | Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    tasks, methods = summary["tasks"], list(summary["results"])
+    x = np.arange(len(tasks))
+    w = 0.8 / max(1, len(methods))
+    fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(tasks)), 4))
+    for i, m in enumerate(methods):
+        r = summary["results"][m]
+        ax.bar(x + (i - (len(methods) - 1) / 2) * w, [100.0 * r[t]["successes"] / r[t]["trials"] for t in tasks], w, label=m)
+    ax.set_xticks(x, tasks)
+    ax.set_ylabel("success %")
+    ax.set_ylim(0, 105)
+    ax.set_title(f"policies trained on default only, {summary['trials_per_task']} trials each")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_recordings(root: Path, out: Path) -> list[str]:
+    """One PNG per recorded trial: e_G, applied gains and the wrench over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gac_runtime.data.dataset import Dataset
+
+    paths = []
+    if not root.exists():
+        return paths
+    for ep in Dataset(root).episodes():
+        r = ep.records
+        fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        axs[0].plot(r["t"], r["e_G"][:, :3] * 1e3)
+        axs[0].set_ylabel("e_G position, mm")
+        axs[0].legend(["x", "y", "z"], fontsize=7)
+        axs[1].semilogy(r["t"], r["kp"])
+        axs[1].semilogy(r["t"], r["kr"][:, 0], "k--")
+        axs[1].set_ylabel("K_p (N/m), K_R --")
+        axs[2].plot(r["t"], r["wrench"][:, :3])
+        axs[2].set_ylabel("T_e force, N")
+        axs[2].set_xlabel("t, s")
+        fig.suptitle(f"{ep.meta.get('method')} {ep.meta.get('task')} seed {ep.meta.get('seed')}: "
+                     f"{'success' if ep.success else ep.outcome.get('stop_reason') if ep.outcome else 'incomplete'}")
+        fig.tight_layout()
+        p = out / f"{ep.meta.get('method', 'x').replace('+', '_')}_{ep.meta.get('task')}_{ep.meta.get('seed')}.png"
+        fig.savefig(p, dpi=80)
+        plt.close(fig)
+        paths.append(str(p))
+    return paths
+
+
+def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int = 1000, base_task: str = "default",
+          runtime_config: str | None = None, progress: bool = True) -> dict:
+    """Success against hole tilt about one axis: spec 'AXIS:START:STOP:STEP' in degrees, e.g. x:-135:135:15."""
+    from gac_runtime.learning.policy import load_checkpoint
+    from gac_runtime.control.schema import PoseConfig
+    from gac_runtime.control.task import load_task
+
+    try:
+        axis, a0, a1, step = spec.split(":")
+        a0, a1, step = float(a0), float(a1), float(step)
+        i_axis = "xyz".index(axis)
+    except ValueError:
+        raise UsageError(f"--sweep: expected AXIS:START:STOP:STEP with AXIS in x, y, z (degrees), got {spec!r}") from None
+    if step <= 0 or a1 < a0:
+        raise UsageError(f"--sweep: need STEP > 0 and STOP >= START, got {spec!r}")
+    ck = load_checkpoint(checkpoint)
+    base = load_task(base_task)
+    runtime_config = runtime_config or str(CONFIGS / "runtime.yaml")
+    angles = [a0 + k * step for k in range(int(round((a1 - a0) / step)) + 1)]
+    jobs = []
+    for ang in angles:
+        rpy = [0.0, 0.0, 0.0]
+        rpy[i_axis] = ang
+        tcfg = replace(base.cfg, name=f"{base_task}_{axis}{ang:+.0f}",
+                       hole=replace(base.cfg.hole, pose=PoseConfig(base.cfg.hole.pose.position, tuple(rpy))))
+        for i in range(trials):
+            jobs.append({"method": ck.method, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": ang, "seed": seed + i,
+                         "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config})
+    details = _run_jobs(jobs, workers, progress, f"sweep {axis}")
+    by_angle = {ang: {"trials": trials, "successes": sum(d["success"] for d in details if d["angle_deg"] == ang)} for ang in angles}
+    return {"method": ck.method, "axis": axis, "angles_deg": angles, "results": by_angle, "details": details}
+
+
+def sweep_plot(s: dict, path: str | Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    angles = s["angles_deg"]
+    rates = [100.0 * s["results"][a]["successes"] / s["results"][a]["trials"] for a in angles]
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(angles, rates, "o-", label=s["method"])
+    ax.set_xlabel(f"hole tilt about {s['axis']}, deg")
+    ax.set_ylabel("success %")
+    ax.set_ylim(-5, 105)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def write(summary: dict, path: str | None) -> None:
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(summary, indent=2, default=str) + "\n")

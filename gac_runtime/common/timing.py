@@ -1,0 +1,116 @@
+"""Fixed-rate timing in the ur_rtde manner: sleep until shortly before the deadline, then spin.
+
+Deadlines are absolute (t0 + k * period), so lateness does not accumulate into drift; a tick that overran
+a whole period skips the deadlines it missed instead of bursting to catch up.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+class Rate:
+    """``rate.start()``; then each tick ``late_ns = rate.wait()`` returns at the next deadline."""
+
+    def __init__(self, period_s: float, spin_s: float = 0.0003):
+        if not period_s > 0:
+            raise ValueError(f"period_s: must be > 0, got {period_s}")
+        self.period_ns = int(round(period_s * 1e9))
+        self.spin_ns = int(round(spin_s * 1e9))
+        self._next = 0
+        self.overruns = 0  # ticks whose work ended after their deadline
+        self.skipped = 0  # deadlines skipped after overruns
+
+    @property
+    def next_deadline_ns(self) -> int:
+        return self._next
+
+    def start(self) -> int:
+        now = time.perf_counter_ns()
+        self._next = now + self.period_ns
+        return now
+
+    def wait(self) -> int:
+        """Sleep+spin until the next deadline; returns wake-up lateness in ns (negative never)."""
+        now = time.perf_counter_ns()
+        if now >= self._next:  # overran: the work of this tick ended after its deadline
+            self.overruns += 1
+            behind = (now - self._next) // self.period_ns
+            if behind:
+                self.skipped += behind
+                self._next += behind * self.period_ns
+            deadline = self._next
+            self._next += self.period_ns
+            return now - deadline
+        sleep_ns = self._next - now - self.spin_ns
+        if sleep_ns > 0:
+            time.sleep(sleep_ns * 1e-9)
+        deadline = self._next
+        while True:
+            now = time.perf_counter_ns()
+            if now >= deadline:
+                break
+        self._next = deadline + self.period_ns
+        return now - deadline
+
+
+class TickStats:
+    """Per-tick samples in preallocated arrays (a ring when the run is longer than ``capacity``)."""
+
+    def __init__(self, capacity: int):
+        self.capacity = max(1, int(capacity))
+        self.compute_ns = np.zeros(self.capacity, dtype=np.int64)
+        self.late_ns = np.zeros(self.capacity, dtype=np.int64)
+        self.n = 0
+
+    def add(self, compute_ns: int, late_ns: int) -> None:
+        i = self.n % self.capacity
+        self.compute_ns[i] = compute_ns
+        self.late_ns[i] = late_ns
+        self.n += 1
+
+    @staticmethod
+    def _pct(a: np.ndarray) -> dict[str, float]:
+        if a.size == 0:
+            return {"p50": 0.0, "p99": 0.0, "max": 0.0}
+        us = a / 1e3
+        return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        k = min(self.n, self.capacity)
+        return {"tick_compute_us": self._pct(self.compute_ns[:k]), "wake_late_us": self._pct(self.late_ns[:k])}
+
+
+class SectionTimer:
+    """Named, timed sections of a hot loop (LeRobot's cycle timer): ``start()``, then ``lap(i)`` after section i.
+
+    Samples go into preallocated arrays (a ring per section); ``summary()`` gives p50/p99/max per section in µs.
+    """
+
+    def __init__(self, names: tuple[str, ...], capacity: int):
+        self.names = names
+        self.index = {n: i for i, n in enumerate(names)}
+        self.capacity = max(1, int(capacity))
+        self.samples = np.zeros((len(names), self.capacity), dtype=np.int64)
+        self.counts = np.zeros(len(names), dtype=np.int64)
+        self._t = 0
+
+    def start(self, now_ns: int | None = None) -> None:
+        self._t = time.perf_counter_ns() if now_ns is None else now_ns
+
+    def lap(self, i: int) -> None:
+        """Section ``i`` (its index in ``names``) ended now."""
+        now = time.perf_counter_ns()
+        n = self.counts[i]
+        self.samples[i, n % self.capacity] = now - self._t
+        self.counts[i] = n + 1
+        self._t = now
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        out = {}
+        for i, name in enumerate(self.names):
+            k = int(min(self.counts[i], self.capacity))
+            out[name] = TickStats._pct(self.samples[i, :k])
+        return out

@@ -1,0 +1,179 @@
+"""Live gains: the arbiter every gain passes through, and the gain channel's settings.
+
+Each tick the ``GainArbiter`` picks a target stiffness: the base source (schedule or policy) until a valid
+GAIN packet arrives; then the packet's (an operator's hand beats the policy) until DEFAULTS gives control
+back, or the channel goes silent for ``timeout_s`` (then the configured safe gains). Every target, whatever
+its source, is clamped into the configured bounds and approached by a first-order filter (franka_ros style),
+so a jump in a request is no jump in force.
+
+The ``GainServer`` (gac_runtime.runtime.gain_server) owns the socket: it drains at most ``max_packets_per_tick`` datagrams per tick, drops
+(and counts) malformed, unauthenticated, foreign (allow-list), replayed (seq not increasing) and non-finite
+packets, and streams TELEMETRY (what is applied, not what was asked) to subscribers at their rate.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gac_runtime.common.config import ConfigValueError
+from gac_runtime.common.config import positive as _positive
+from gac_runtime.common.log import get_logger
+from gac_runtime.control.schema import FixedGainsConfig, Vec3, Vec6
+from gac_runtime.core.mapping import PAPER_MAPPING, ActionMapping
+from gac_runtime.transport import gain_protocol as GP
+
+_K_LO, _K_HI = (tuple(float(v) for v in b) for b in PAPER_MAPPING.bounds())
+
+log = get_logger(__name__)
+
+
+@dataclass(frozen=True)
+class GainBoundsConfig:
+    """Per-axis bounds every applied gain is clamped into. Defaults: the image of h on [-1, 1]^6."""
+
+    kp_min: Vec3 = _K_LO[:3]  # N/m
+    kp_max: Vec3 = _K_HI[:3]
+    kr_min: Vec3 = _K_LO[3:]  # N m/rad
+    kr_max: Vec3 = _K_HI[3:]
+    kd_min: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # bounds of a damping override
+    kd_max: Vec6 = (1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)
+
+    def __post_init__(self):
+        for lo, hi, name in ((self.kp_min, self.kp_max, "kp_min"), (self.kr_min, self.kr_max, "kr_min"), (self.kd_min, self.kd_max, "kd_min")):
+            _positive(name, lo)
+            if any(a > b for a, b in zip(lo, hi)):
+                raise ConfigValueError(name, f"each minimum must be <= its maximum ({list(lo)} vs {list(hi)})")
+
+    def k_min(self) -> np.ndarray:
+        return np.array(self.kp_min + self.kr_min)
+
+    def k_max(self) -> np.ndarray:
+        return np.array(self.kp_max + self.kr_max)
+
+
+@dataclass(frozen=True)
+class GainChannelConfig:
+    enabled: bool = True
+    host: str = "127.0.0.1"  # loopback unless configured otherwise
+    port: int = 60020
+    allow: tuple[str, ...] = ()  # sender IP addresses accepted; empty = any
+    hmac_key_file: str | None = None  # HMAC-SHA256 key, whole file; or:
+    hmac_key_env: str | None = None  # the name of an environment variable holding it
+    timeout_s: float = 1.0  # no valid GAIN for this long after the last one -> safe gains
+    slew_tau_s: float = 0.1  # time constant of the first-order approach to a new target
+    bounds: GainBoundsConfig = field(default_factory=GainBoundsConfig)
+    safe: FixedGainsConfig = field(default_factory=lambda: FixedGainsConfig(action=(0.0, 0.0, -0.5, 0.3, 0.3, 0.3)))
+    max_packets_per_tick: int = 64
+    max_subscribers: int = 8
+    max_telemetry_hz: float = 1000.0
+    subscription_ttl_s: float = 10.0  # a subscriber renews within this or is dropped
+    wait_for_first_gain_s: float | None = None  # hold still before control until a GAIN arrives (collection); null: don't
+
+    def __post_init__(self):
+        if not 0 <= self.port <= 65535:
+            raise ConfigValueError("port", f"must be a port number, got {self.port}")
+        _positive("timeout_s", self.timeout_s)
+        if self.slew_tau_s < 0:
+            raise ConfigValueError("slew_tau_s", "must be >= 0")
+        _positive("max_telemetry_hz", self.max_telemetry_hz)
+        if self.hmac_key_file and self.hmac_key_env:
+            raise ConfigValueError("hmac_key_file", "give hmac_key_file or hmac_key_env, not both")
+
+
+class GainArbiter:
+    """Target selection, clamping and slew limiting of the stiffness (and damping) applied each tick."""
+
+    def __init__(self, cfg: GainChannelConfig, mapping: ActionMapping, dt: float):
+        self.cfg = cfg
+        self.mapping = mapping
+        self.k_min, self.k_max = cfg.bounds.k_min(), cfg.bounds.k_max()
+        self.d_min, self.d_max = np.array(cfg.bounds.kd_min), np.array(cfg.bounds.kd_max)
+        self.alpha = 1.0 if cfg.slew_tau_s == 0 else dt / (cfg.slew_tau_s + dt)
+        self.safe_k = self.clamp(cfg.safe.stiffness(mapping))[0]
+        self.counters = Counter()
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = None  # applied stiffness (6)
+        self.d_override = None  # applied damping override (6) or None
+        self.source = "base"
+        self.req_k = np.zeros(6)  # the last accepted request, before clamping
+        self.udp_k: np.ndarray | None = None  # the clamped UDP target
+        self.udp_d: np.ndarray | None = None
+        self.last_seq = 0
+        self.last_rx = 0.0
+        self.clamped = False
+        self.timed_out = False
+        self.gains_this_episode = 0
+
+    def new_episode(self) -> None:
+        """A new episode starts from the base source; replay protection (last seq) carries over."""
+        last_seq, last_rx, counters = self.last_seq, self.last_rx, self.counters
+        self.reset()
+        self.last_seq, self.last_rx = last_seq, last_rx
+
+    def clamp(self, k: np.ndarray) -> tuple[np.ndarray, bool]:
+        c = np.clip(k, self.k_min, self.k_max)
+        return c, bool(np.any(c != k))
+
+    def on_gain(self, pkt: GP.Gain, now: float) -> None:
+        """A validated GAIN packet (replay and sender checks done by the server)."""
+        self.last_seq = pkt.seq
+        self.last_rx = now
+        self.timed_out = False
+        self.gains_this_episode += 1
+        self.counters["accepted"] += 1
+        flags = pkt.flags
+        if flags & GP.GainFlags.KEEP:
+            return
+        if flags & GP.GainFlags.DEFAULTS:
+            self.source, self.udp_k, self.udp_d = "base", None, None
+            return
+        if flags & GP.GainFlags.HOLD:
+            if self.k is not None:
+                self.source, self.udp_k = "hold", self.k.copy()
+            return
+        req = np.array(pkt.kp + pkt.kr)
+        self.req_k = req
+        self.udp_k, self.clamped = self.clamp(req)
+        if self.clamped:
+            self.counters["clamped"] += 1
+        self.udp_d = np.clip(np.array(pkt.kd), self.d_min, self.d_max) if flags & GP.GainFlags.DAMPING else None
+        self.source = "udp"
+
+    def step(self, base_k: np.ndarray, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """The (stiffness, damping) to apply this tick."""
+        if self.source in ("udp", "hold") and now - self.last_rx > self.cfg.timeout_s:
+            self.source, self.udp_k, self.udp_d = "safe", None, None
+            self.timed_out = True
+            self.counters["timeouts"] += 1
+            log.warning("gain_channel_timeout", silent_s=round(now - self.last_rx, 3), safe=np.round(self.safe_k, 2).tolist())
+        if self.source == "base":
+            target, _ = self.clamp(base_k)
+        elif self.source == "safe":
+            target = self.safe_k
+        else:
+            target = self.udp_k
+        if self.k is None:
+            self.k = target.copy()
+        else:
+            self.k = self.k + self.alpha * (target - self.k)
+        d = self.mapping.damping(self.k)
+        if self.udp_d is not None and self.source == "udp":
+            self.d_override = self.udp_d if self.d_override is None else self.d_override + self.alpha * (self.udp_d - self.d_override)
+            d = self.d_override
+        else:
+            self.d_override = None
+        return self.k, d
+
+    @property
+    def slewing(self) -> bool:
+        if self.k is None:
+            return False
+        target = self.udp_k if self.source in ("udp", "hold") else (self.safe_k if self.source == "safe" else None)
+        return target is not None and bool(np.any(np.abs(target - self.k) > 1e-3 * np.maximum(1.0, target)))
+
+

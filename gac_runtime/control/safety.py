@@ -1,0 +1,66 @@
+"""The runtime's own safety step: contact-force and workspace stops, and the tool-speed limit.
+
+``Safety.check`` runs after the law, before anything is sent: it returns a stop reason (the tick sends zero
+velocity and the episode ends) or the scale that brings the tool-point speed inside its limit (the law
+rescales its command and its state with it, ``AdmittanceLaw.rescale``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gac_runtime.common.config import ConfigValueError
+from gac_runtime.common.config import positive as _positive
+from gac_runtime.control.schema import Vec3
+from gac_runtime.control.stop import StopReason
+
+
+@dataclass(frozen=True)
+class WorkspaceConfig:
+    """Axis-aligned box (world frame, m) the tool point must stay in."""
+
+    min: Vec3 = (0.15, -0.5, 0.02)
+    max: Vec3 = (0.90, 0.5, 0.90)
+
+    def __post_init__(self):
+        if not (np.all(np.isfinite(self.min)) and np.all(np.isfinite(self.max))):
+            raise ConfigValueError("min", "must be finite")
+        if any(lo >= hi for lo, hi in zip(self.min, self.max)):
+            raise ConfigValueError("min", f"each min must be below its max, got min={self.min} max={self.max}")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    max_force_n: float = 150.0  # contact force (compensated F/T) above this -> stop, fault
+    max_tool_speed_m_s: float = 0.03  # the twist state is scaled down to this tool-point speed
+
+    def __post_init__(self):
+        _positive("max_force_n", self.max_force_n)
+        _positive("max_tool_speed_m_s", self.max_tool_speed_m_s)
+
+
+class Safety:
+    """Checks one tick's command against the configured limits."""
+
+    def __init__(self, cfg: SafetyConfig):
+        self.cfg = cfg
+        self._ws_min = np.array(cfg.workspace.min)
+        self._ws_max = np.array(cfg.workspace.max)
+        self.message = ""
+
+    def check(self, force: float, p: np.ndarray, J_b: np.ndarray, qdot: np.ndarray) -> StopReason | float:
+        """A stop reason (``message`` says why), or the scale s <= 1 to apply to the command."""
+        cfg = self.cfg
+        if force > cfg.max_force_n:
+            self.message = f"contact force {force:.1f} N over the limit {cfg.max_force_n:g} N"
+            return StopReason.FORCE_LIMIT
+        if np.any(p < self._ws_min) or np.any(p > self._ws_max):
+            self.message = f"tool point {np.round(p, 3).tolist()} m left the workspace box"
+            return StopReason.WORKSPACE
+        v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
+        if v_tool > cfg.max_tool_speed_m_s:
+            return cfg.max_tool_speed_m_s / v_tool
+        return 1.0

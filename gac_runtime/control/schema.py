@@ -1,0 +1,143 @@
+"""The configuration schemas: what the YAML files under configs/ may say, with units and checks.
+
+Each dataclass is one YAML section. Types are enforced by ``gac_runtime.config``; the ``__post_init__``
+checks refuse values of the right type that make no sense (negative periods, unstable inertia, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from gac_runtime.common.config import ConfigValueError
+from gac_runtime.common.config import positive as _positive
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import discrete_spectral_radius
+from gac_runtime.core.limits import DlsParams
+from gac_runtime.core.mapping import PAPER_MAPPING, ActionMapping
+
+Vec3 = tuple[float, float, float]
+Vec6 = tuple[float, float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """A rigid transform: position in m, orientation as roll/pitch/yaw in degrees (R = Rz Ry Rx)."""
+
+    position: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if not np.all(np.isfinite(self.position)):
+            raise ConfigValueError("position", "must be finite")
+        if not np.all(np.isfinite(self.rpy_deg)):
+            raise ConfigValueError("rpy_deg", "must be finite")
+
+    def matrix(self) -> np.ndarray:
+        r, p, y = np.deg2rad(self.rpy_deg)
+        return G.make_pose(G.rotation_rpy(r, p, y), self.position)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which arm, and where its tool (control) frame is."""
+
+    model: str
+    tool: PoseConfig | None = None  # tool frame in the flange frame; null = the model's default peg tip
+
+    def __post_init__(self):
+        from gac_runtime.model.registry import ROBOTS
+
+        if self.model not in ROBOTS:
+            raise ConfigValueError("model", f"unknown robot model {self.model!r}; known: {', '.join(sorted(ROBOTS))}")
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """The action-to-gain mapping h(a): log10 k_i = scale_i a_i + offset_i, K_d = damping_factor sqrt(K)."""
+
+    scale: Vec6 = PAPER_MAPPING.scale  # the paper's numbers have one home: gac_runtime.core.mapping
+    offset: Vec6 = PAPER_MAPPING.offset
+    damping_factor: float = PAPER_MAPPING.damping_factor
+
+    def mapping(self) -> ActionMapping:
+        return ActionMapping(self.scale, self.offset, self.damping_factor)
+
+    def __post_init__(self):
+        _positive("scale", self.scale)
+        _positive("damping_factor", self.damping_factor)
+
+
+@dataclass(frozen=True)
+class DlsConfig:
+    sigma_threshold: float = 0.02  # damping starts below this smallest singular value of J
+    lambda_max: float = 0.05  # damping at a singularity
+
+    def __post_init__(self):
+        _positive("sigma_threshold", self.sigma_threshold)
+        _positive("lambda_max", self.lambda_max)
+
+    def params(self) -> DlsParams:
+        return DlsParams(self.sigma_threshold, self.lambda_max)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The admittance law and its fixed parameters."""
+
+    law: Literal["gac", "cac"]  # gac: geometric, body frame; cac: Cartesian baseline, world axes
+    period_s: float  # control period dt, s
+    inertia: Vec6  # desired inertia M diagonal: kg x3, kg m^2 x3
+    joint_speed_scale: float  # fraction of the data-sheet joint speeds the command may use, (0, 1]
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    dls: DlsConfig = field(default_factory=DlsConfig)
+
+    def __post_init__(self):
+        _positive("period_s", self.period_s)
+        _positive("inertia", self.inertia)
+        if not 0.0 < self.joint_speed_scale <= 1.0:
+            raise ConfigValueError("joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
+        # The explicit update must be stable over every gain the mapping can reach.
+        mapping = self.mapping.mapping()
+        _, k_hi = mapping.bounds()
+        d_hi = mapping.damping(k_hi)
+        for i, (m, k, d) in enumerate(zip(self.inertia, k_hi, d_hi)):
+            rho = discrete_spectral_radius(m, k, d, self.period_s)
+            if rho >= 1.0:
+                axis = "xyz"[i % 3] + (" (translation)" if i < 3 else " (rotation)")
+                raise ConfigValueError(
+                    "inertia",
+                    f"the discrete law is unstable on axis {axis} at the top of the gain range "
+                    f"(k={k:.4g}, K_d={d:.4g}, dt={self.period_s}): spectral radius {rho:.3f} >= 1; "
+                    f"raise inertia[{i}] above about {self.period_s * d:.3g} or shorten period_s",
+                )
+
+
+@dataclass(frozen=True)
+class FixedGainsConfig:
+    """Fixed stiffness, as an action a in [-1, 1]^6 through h(a), or as explicit diagonals."""
+
+    action: Vec6 | None = None
+    kp: Vec3 | None = None  # N/m
+    kr: Vec3 | None = None  # N m/rad
+
+    def __post_init__(self):
+        explicit = self.kp is not None or self.kr is not None
+        if self.action is None and not explicit:
+            raise ConfigValueError("", "give either action, or both kp and kr")
+        if self.action is not None and explicit:
+            raise ConfigValueError("", "give either action, or kp and kr, not both")
+        if self.action is not None and not all(-1.0 <= a <= 1.0 for a in self.action):
+            raise ConfigValueError("action", f"every entry must be in [-1, 1], got {list(self.action)}")
+        if explicit:
+            if self.kp is None or self.kr is None:
+                raise ConfigValueError("kp" if self.kp is None else "kr", "missing key (kp and kr go together)")
+            _positive("kp", self.kp)
+            _positive("kr", self.kr)
+
+    def stiffness(self, mapping: ActionMapping) -> np.ndarray:
+        if self.action is not None:
+            return mapping.gains(self.action)
+        return np.array(self.kp + self.kr, dtype=float)

@@ -1,0 +1,134 @@
+"""One control tick, as a pipeline of named, timed sections: kinematics -> task -> F/T -> gains -> law -> safety.
+
+No sockets, no clocks of its own: the loop (gac_runtime.runtime.loop) hands it a ``RobotState``, the control
+time t and the wall time for the gain channel's timeouts, sends what it returns and records it. Like
+franka_ros's ``update()``: pure per-tick compute under comment headers, safety a named step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gac_runtime.common.timing import SectionTimer
+from gac_runtime.control.arbiter import GainArbiter
+from gac_runtime.control.ft import FtProcessor
+from gac_runtime.control.gain_source import GainSource
+from gac_runtime.control.monitor import TaskMonitor
+from gac_runtime.control.safety import Safety
+from gac_runtime.control.stop import StopReason
+from gac_runtime.control.task import Task
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import AdmittanceLaw
+from gac_runtime.model.kinematics import Kinematics
+from gac_runtime.model.state import RobotState
+
+# the sections of one tick, in order; the loop times the last two (sending, recording + telemetry)
+SECTIONS = ("kinematics", "task", "ft", "gains", "law", "safety", "send", "record")
+KINEMATICS, TASK, FT, GAINS, LAW, SAFETY, SEND, RECORD = range(len(SECTIONS))
+
+
+@dataclass(slots=True)
+class TickResult:
+    """What one control tick computed (one instance, rewritten every tick)."""
+
+    depth: float = 0.0  # tool tip along the hole axis, m (> 0 inside)
+    lateral: float = 0.0  # tool tip off the hole axis, m
+    T_e: np.ndarray | None = None  # external wrench on the tool, tool axes
+    force: float = 0.0  # |T_e force|, N
+    e_G: np.ndarray | None = None
+    k: np.ndarray | None = None  # applied stiffness [K_p; K_R] diagonals
+    d: np.ndarray | None = None  # applied damping diagonal
+    qdot: np.ndarray | None = None  # the joint-velocity command, rad/s (before the robot link's own limits)
+    law_scale: float = 1.0  # the law's joint-speed scaling (1: none)
+    stop: StopReason | None = None  # the episode ends at this tick
+    message: str = ""
+
+
+class ControlStep:
+    """Computes a tick's command from the robot state; owns nothing but references to the tick's parts."""
+
+    def __init__(self, kin: Kinematics, ft: FtProcessor, source: GainSource, arbiter: GainArbiter, law: AdmittanceLaw,
+                 safety: Safety, monitor: TaskMonitor, task: Task, timer: SectionTimer):
+        self.kin, self.ft, self.source, self.arbiter, self.law = kin, ft, source, arbiter, law
+        self.safety, self.monitor, self.task, self.timer = safety, monitor, task, timer
+        self.g_d = task.g_d
+        self.g = np.eye(4)
+        self.J_b: np.ndarray | None = None
+        self.result = TickResult()
+        self.peak_force = 0.0
+
+    def reset(self) -> None:
+        """A new episode: the law's twist, the gain source, the F/T bias and filter, the monitor."""
+        self.law.reset()
+        self.source.reset()
+        self.ft.reset()
+        self.monitor.reset()
+        self.peak_force = 0.0
+
+    def observe(self, state: RobotState) -> np.ndarray:
+        """Kinematics at the measured joints: the tool pose g (every tick with a state, whatever the phase)."""
+        self.kin.update(state.q)
+        self.g = self.kin.pose()
+        self.timer.lap(KINEMATICS)
+        return self.g
+
+    def bias_sample(self, state: RobotState) -> None:
+        """One F/T reading at rest towards the bias (the arm holds still meanwhile)."""
+        self.ft.add_bias_sample(state.wrench, self.g[:3, :3])
+
+    def control(self, state: RobotState, t: float, now: float) -> TickResult:
+        """One tick of the law at control time t (s); ``now`` is the wall clock for the gain channel's timeouts."""
+        r, g, timer = self.result, self.g, self.timer
+        R, p = g[:3, :3], g[:3, 3]
+
+        # --- task: a peg inserted deep enough ends the episode before anything else is computed
+        r.depth, r.lateral = self.task.insertion(g)
+        if self.monitor.succeeded(r.depth, r.lateral, t):
+            r.stop, r.message = StopReason.SUCCESS, self.monitor.message
+            timer.lap(TASK)
+            return r
+        timer.lap(TASK)
+
+        # --- F/T: bias and tool weight off, wrench moved to the tool point in tool axes
+        r.T_e = self.ft.process(state.wrench, R)
+        r.force = float(np.linalg.norm(r.T_e[:3]))
+        self.peak_force = max(self.peak_force, r.force)
+        timer.lap(FT)
+
+        # --- gains: the base source reads its error vector; the arbiter bounds, slews and lets UDP override
+        r.e_G = G.gcev(g, self.g_d, check=False)
+        s_in = r.e_G if self.source.input == "gcev" else G.cev(g, self.g_d, check=False)
+        r.k, r.d = self.arbiter.step(self.source.stiffness(s_in, t), now)
+        timer.lap(GAINS)
+
+        # --- law: V(k+1) = V(k) + dt M^-1 (T_e - f - K_d V(k)), qdot_d = J^-1 V(k+1)
+        self.J_b = J_b = self.kin.jacobian_body()
+        out = self.law.step(g, self.g_d, J_b, r.T_e, r.k, r.d)
+        r.law_scale = out.scale
+        timer.lap(LAW)
+
+        # --- safety: force and workspace stop the episode; the tool-speed limit scales command and state
+        verdict = self.safety.check(r.force, p, J_b, out.qdot)
+        if isinstance(verdict, StopReason):
+            r.stop, r.message = verdict, self.safety.message
+        else:
+            r.stop = None
+            r.qdot = out.qdot if verdict >= 1.0 else self.law.rescale(out.qdot, verdict)
+        timer.lap(SAFETY)
+        return r
+
+    def warm_up(self, q) -> None:
+        """One dry tick at q before the link connects, so first-call costs (LAPACK, pinocchio) stay out of the loop."""
+        self.kin.update(np.asarray(q, dtype=float))
+        g = self.kin.pose()
+        T_e = self.ft.process(np.zeros(6), g[:3, :3])
+        e_G = G.gcev(g, self.g_d, check=False)
+        s_in = e_G if self.source.input == "gcev" else G.cev(g, self.g_d, check=False)
+        k = self.source.stiffness(s_in, 0.0)
+        J_b = self.kin.jacobian_body()
+        out = self.law.step(g, self.g_d, J_b, T_e, k, self.arbiter.mapping.damping(k))
+        self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
+        self.task.inserted(g)
+        self.reset()

@@ -1,0 +1,51 @@
+"""Why an episode ended, with its classification: a task outcome, an operator's signal, or a fault."""
+
+from __future__ import annotations
+
+import enum
+
+from gac_runtime.model.state import StopCause
+
+
+class StopReason(enum.StrEnum):
+    """The summary's ``stop_reason`` (its value is the string the JSON carries)."""
+
+    SUCCESS = "success"
+    TIME_LIMIT = "time_limit"
+    STUCK = "stuck"
+    SIGNAL = "signal"
+    NO_ROBOT = "no_robot"
+    NO_GAIN_SOURCE = "no_gain_source"
+    STALE_STATE = "stale_state"
+    ROBOT_WATCHDOG_STOP = "robot_watchdog_stop"
+    ROBOT_PROTECTIVE_STOP = "robot_protective_stop"
+    ROBOT_ERROR = "robot_error"
+    FORCE_LIMIT = "force_limit"
+    WORKSPACE = "workspace"
+
+    @property
+    def is_fault(self) -> bool:
+        """A fault of the system (exit 3), not an outcome of the task or an operator's stop."""
+        return self not in _NOT_FAULTS
+
+    @property
+    def is_task_outcome(self) -> bool:
+        """Decided by the task monitor at the end of a computed tick (that tick counts)."""
+        return self in _TASK_OUTCOMES
+
+
+_TASK_OUTCOMES = frozenset({StopReason.SUCCESS, StopReason.TIME_LIMIT, StopReason.STUCK})
+_NOT_FAULTS = _TASK_OUTCOMES | {StopReason.SIGNAL}
+
+FAULT_REASONS = tuple(r.value for r in StopReason if r.is_fault)
+
+
+def robot_stop_reason(cause: StopCause, detail: str) -> tuple[StopReason, str]:
+    """The episode's stop reason and message when the robot itself stopped."""
+    if cause is StopCause.PROTECTIVE:
+        return StopReason.ROBOT_PROTECTIVE_STOP, f"robot protective stop ({detail})"
+    if cause is StopCause.WATCHDOG:
+        return StopReason.ROBOT_WATCHDOG_STOP, "robot watchdog stop: it saw no valid command for too long"
+    if cause is StopCause.E_STOP:
+        return StopReason.ROBOT_ERROR, "robot emergency stop"
+    return StopReason.ROBOT_ERROR, f"robot stopped with error {detail}"

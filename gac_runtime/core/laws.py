@@ -1,0 +1,140 @@
+"""Discrete admittance laws: the geometric law (GAC) of the hardware section and the Cartesian baseline (CAC).
+
+GAC (eq. desired_admittance, discretized as in the hardware section), body frame:
+    V_b(k+1) = V_b(k) + dt M^-1 (T_e(k) - f_G(k) - K_d V_b(k)),   qdot_d = J_b^-1 V_b(k+1)
+CAC (eq. conventional_impedance written as an admittance), world axes at the tool point:
+    V_s(k+1) = V_s(k) + dt M^-1 (T_e^s(k) - K_C e_C(k) - K_d V_s(k)), qdot_d = J_s^-1 V_s(k+1)
+
+Both take the same inputs each tick: tool pose g, goal g_d, the body Jacobian J_b, the external wrench on
+the tool in tool (body) axes, and the stiffness/damping diagonals. J_b^-1 is a damped least-squares
+inverse that only damps near singularities; joint-velocity limits scale the whole command uniformly
+(direction kept) and the twist state is scaled with it, so the law does not wind up against the limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gac_runtime.core import geometry as G
+from gac_runtime.core.limits import DlsParams, dls_inverse_apply, scale_to_limits
+
+LAWS = ("gac", "cac")
+
+
+@dataclass(slots=True)
+class LawOutput:
+    """What one tick of a law produced."""
+
+    qdot: np.ndarray  # joint-velocity command after limits, rad/s
+    V: np.ndarray  # twist state after the update (body for GAC, world axes for CAC)
+    wrench: np.ndarray  # elastic wrench used: f_G (GAC) or K_C e_C (CAC)
+    scale: float  # joint-velocity scaling applied, 1.0 = none
+    sigma_min: float  # smallest singular value of the Jacobian used
+    damped: bool  # True when the DLS damping was active
+
+
+def discrete_spectral_radius(m: float, k: float, d: float, dt: float) -> float:
+    """Spectral radius of one axis of the discrete law closed through an ideal velocity-tracking arm.
+
+    State [x, V]: V' = V + dt/m (-k x - d V), x' = x + dt V'. The law is stable for radius < 1.
+    """
+    a = dt / m
+    A = np.array(((1.0 - dt * a * k, dt * (1.0 - a * d)), (-a * k, 1.0 - a * d)))
+    return float(np.abs(np.linalg.eigvals(A)).max())
+
+
+class AdmittanceLaw:
+    """State and parameters common to both laws. Use ``make_law`` or a subclass."""
+
+    name = "base"
+
+    def __init__(self, M, dt: float, qdot_max, dls: DlsParams = DlsParams()):
+        M = np.asarray(M, dtype=float)
+        if M.shape != (6,) or not np.all(np.isfinite(M)) or np.any(M <= 0.0):
+            raise ValueError(f"M: expected 6 positive inertia values [kg x3, kg m^2 x3], got {M.tolist()}")
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt: must be > 0 s, got {dt}")
+        qdot_max = np.asarray(qdot_max, dtype=float)
+        if qdot_max.ndim != 1 or np.any(qdot_max <= 0.0):
+            raise ValueError(f"qdot_max: expected positive joint speed limits, got {qdot_max.tolist()}")
+        self.M = M
+        self._dt_Minv = dt / M
+        self.dt = float(dt)
+        self.qdot_max = qdot_max
+        self.dls = dls
+        self.V = np.zeros(6)
+
+    def reset(self, V=None) -> None:
+        """Zero (or set) the twist state, e.g. at the start of an episode."""
+        self.V = np.zeros(6) if V is None else np.array(V, dtype=float)
+
+    def _integrate(self, T_e: np.ndarray, f: np.ndarray, d: np.ndarray) -> None:
+        # V(k+1) = V(k) + dt M^-1 (T_e(k) - f(k) - K_d V(k))
+        self.V = self.V + self._dt_Minv * (T_e - f - d * self.V)
+
+    def _command(self, J: np.ndarray, f: np.ndarray) -> LawOutput:
+        qdot, s_min, damped = dls_inverse_apply(J, self.V, self.dls)
+        qdot, scale = scale_to_limits(qdot, self.qdot_max)
+        if scale < 1.0:
+            self.V = self.V * scale  # anti-windup: the state follows what is actually commanded
+        return LawOutput(qdot=qdot, V=self.V, wrench=f, scale=scale, sigma_min=s_min, damped=damped)
+
+    def rescale(self, qdot: np.ndarray, s: float) -> np.ndarray:
+        """Scale the command just produced by s <= 1 (a safety limit); the twist state follows (no wind-up)."""
+        self.V = self.V * s
+        return qdot * s
+
+    def error(self, g: np.ndarray, g_d: np.ndarray) -> np.ndarray:
+        """The error vector this law's frame goes with (e_G or e_C)."""
+        raise NotImplementedError
+
+    def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
+        """One tick. g, g_d: 4x4; J_b: 6xn; T_e_b: external wrench on the tool, tool axes; k, d: 6-vectors."""
+        raise NotImplementedError
+
+
+class GeometricAdmittance(AdmittanceLaw):
+    """GAC: the geometric admittance law in the end-effector body frame (eq. desired_admittance)."""
+
+    name = "gac"
+
+    def error(self, g, g_d):
+        return G.gcev(g, g_d, check=False)
+
+    def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
+        """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b), qdot_d = J_b^-1 V_b(k+1) (eq. desired_admittance)."""
+        f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
+        self._integrate(T_e_b, f, d)
+        return self._command(J_b, f)
+
+
+class CartesianAdmittance(AdmittanceLaw):
+    """CAC: the same admittance in world axes at the tool point, with e_C and J_s (eq. conventional_impedance)."""
+
+    name = "cac"
+
+    def error(self, g, g_d):
+        return G.cev(g, g_d, check=False)
+
+    def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
+        """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), qdot_d = J_s^-1 V_s(k+1)."""
+        R = g[:3, :3]
+        # J_s = blkdiag(R, R) J_b and T_e^s = blkdiag(R, R) T_e^b: both at the tool point, world axes
+        J_s = np.empty_like(J_b)
+        J_s[:3] = R @ J_b[:3]
+        J_s[3:] = R @ J_b[3:]
+        T_e_s = np.concatenate((R @ T_e_b[:3], R @ T_e_b[3:]))
+        f = G.cartesian_wrench(g, g_d, k, check=False)
+        self._integrate(T_e_s, f, d)
+        return self._command(J_s, f)
+
+
+def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams()) -> AdmittanceLaw:
+    """Build the law named 'gac' (geometric, body frame) or 'cac' (Cartesian baseline, world axes)."""
+    if name == "gac":
+        return GeometricAdmittance(M, dt, qdot_max, dls)
+    if name == "cac":
+        return CartesianAdmittance(M, dt, qdot_max, dls)
+    raise ValueError(f"law: expected one of {LAWS}, got {name!r}")

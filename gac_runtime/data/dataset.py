@@ -1,0 +1,152 @@
+"""Reading recorded episodes: numpy arrays per episode or concatenated, verification, export to .npz."""
+
+from __future__ import annotations
+
+import json
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gac_runtime.common.errors import DatasetError
+from gac_runtime.data.recorder import END, MAGIC, RECORD_DTYPE, RECORD_SIZE
+
+SUFFIX = ".gacrec"
+
+
+@dataclass
+class Episode:
+    path: Path
+    meta: dict
+    outcome: dict | None  # None: no trailer (the recording was cut off)
+    records: np.ndarray  # structured, RECORD_DTYPE; torn/bad-CRC tail dropped
+    torn_bytes: int = 0  # bytes of a partial last record, dropped
+    bad_crc: list[int] = field(default_factory=list)  # indices of records whose CRC failed (dropped)
+
+    @property
+    def complete(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def success(self) -> bool:
+        return bool(self.outcome and self.outcome.get("success"))
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+
+def read_episode(path: str | Path) -> Episode:
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot read: {e.strerror}") from None
+    if len(data) < 12 or data[:8] != MAGIC:
+        raise DatasetError(f"{path}: not a gac recording (bad magic)")
+    hsize = int.from_bytes(data[8:12], "little")
+    if hsize > len(data):
+        raise DatasetError(f"{path}: header of {hsize} B is longer than the file ({len(data)} B)")
+    try:
+        header = json.loads(data[12:hsize].decode().rstrip())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DatasetError(f"{path}: unreadable header: {e}") from None
+    if header.get("schema", {}).get("record_size") != RECORD_SIZE:
+        raise DatasetError(f"{path}: record size {header.get('schema', {}).get('record_size')} B, this version reads {RECORD_SIZE} B")
+    end = len(data)
+    outcome = None
+    if end - hsize >= 20 and data[end - 8 :] == END:
+        jlen = int.from_bytes(data[end - 12 : end - 8], "little")
+        start = end - 12 - jlen - 8
+        if start >= hsize and data[start : start + 8] == END:
+            try:
+                outcome = json.loads(data[start + 8 : end - 12])
+                end = start
+            except json.JSONDecodeError:
+                outcome = None
+    body = data[hsize:end]
+    n = len(body) // RECORD_SIZE
+    torn = len(body) - n * RECORD_SIZE
+    raw = np.frombuffer(body, dtype=np.uint8, count=n * RECORD_SIZE).reshape(n, RECORD_SIZE) if n else np.zeros((0, RECORD_SIZE), np.uint8)
+    recs = np.frombuffer(body, dtype=RECORD_DTYPE, count=n).copy() if n else np.zeros(0, RECORD_DTYPE)
+    ok = np.array([zlib.crc32(raw[i, :-4].tobytes()) == recs["crc"][i] for i in range(n)], dtype=bool)
+    bad = [int(i) for i in np.flatnonzero(~ok)]
+    return Episode(path, header.get("meta", {}), outcome, recs[ok], torn, bad)
+
+
+def episode_files(root: str | Path) -> list[Path]:
+    root = Path(root)
+    if root.is_file():
+        return [root]
+    if not root.is_dir():
+        raise DatasetError(f"{root}: no such dataset directory")
+    return sorted(root.rglob(f"*{SUFFIX}"))
+
+
+class Dataset:
+    """All episodes under one or more directories."""
+
+    def __init__(self, *roots: str | Path):
+        self.paths = [p for r in roots for p in episode_files(r)]
+
+    def episodes(self, success_only: bool = False):
+        for p in self.paths:
+            ep = read_episode(p)
+            if success_only and not ep.success:
+                continue
+            yield ep
+
+    def arrays(self, fields=("e_G", "e_C", "action"), success_only: bool = True) -> dict[str, np.ndarray]:
+        """Concatenated arrays of the given fields, plus ``episode`` (index of each sample's episode)."""
+        parts: dict[str, list] = {f: [] for f in fields}
+        ep_idx = []
+        for i, ep in enumerate(self.episodes(success_only)):
+            for f in fields:
+                parts[f].append(ep.records[f])
+            ep_idx.append(np.full(len(ep), i, dtype=np.int32))
+        if not ep_idx:
+            return {f: np.zeros((0,) + RECORD_DTYPE[f].shape) for f in fields} | {"episode": np.zeros(0, np.int32)}
+        return {f: np.concatenate(v) for f, v in parts.items()} | {"episode": np.concatenate(ep_idx)}
+
+
+def verify(root: str | Path) -> dict:
+    """Per-episode report: records, robot-seq gaps, completeness, dropped bytes/records."""
+    eps = []
+    for p in episode_files(root):
+        try:
+            ep = read_episode(p)
+        except DatasetError as e:
+            eps.append({"path": str(p), "error": str(e)})
+            continue
+        seq = ep.records["robot_seq"].astype(np.int64)
+        gaps = int(np.sum(np.diff(seq) > 1)) if len(seq) > 1 else 0
+        eps.append({
+            "path": str(p), "records": len(ep), "complete": ep.complete, "success": ep.success if ep.complete else None,
+            "seq_gaps": gaps, "torn_bytes": ep.torn_bytes, "bad_crc": len(ep.bad_crc),
+            "duration_s": float(ep.records["t"][-1]) if len(ep) else 0.0,
+        })
+    ok = [e for e in eps if "error" not in e]
+    return {
+        "episodes": len(eps),
+        "records": sum(e["records"] for e in ok),
+        "complete": sum(e["complete"] for e in ok),
+        "incomplete": sum(not e["complete"] for e in ok),
+        "successes": sum(bool(e["success"]) for e in ok),
+        "seq_gaps": sum(e["seq_gaps"] for e in ok),
+        "bad_crc": sum(e["bad_crc"] for e in ok),
+        "unreadable": len(eps) - len(ok),
+        "details": eps,
+    }
+
+
+def export_npz(root: str | Path, out: str | Path, success_only: bool = False) -> dict:
+    """Every field of every episode, concatenated, plus per-episode index and outcome arrays."""
+    fields = [n for n in RECORD_DTYPE.names if n != "crc"]
+    ds = Dataset(root)
+    arrays = ds.arrays(fields, success_only=success_only)
+    eps = list(ds.episodes(success_only))
+    arrays["episode_success"] = np.array([ep.success for ep in eps], dtype=bool)
+    arrays["episode_complete"] = np.array([ep.complete for ep in eps], dtype=bool)
+    arrays["episode_path"] = np.array([str(ep.path) for ep in eps])
+    np.savez_compressed(out, **arrays)
+    return {"episodes": len(eps), "samples": int(len(arrays["episode"])), "out": str(out)}

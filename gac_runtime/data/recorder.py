@@ -1,0 +1,163 @@
+"""The demonstration recorder: one append-only file per episode, fixed-size records, never loses data.
+
+File layout (little-endian, numpy's native order on every platform this runs on):
+
+    header   b"GACREC01" | u32 header_size | JSON (schema + episode metadata), space-padded to header_size
+    records  N x RECORD_DTYPE.itemsize bytes; each record ends in a CRC32 of its other bytes
+    trailer  (closed episodes only) b"GACEND01" | JSON outcome | u32 json_size | b"GACEND01"
+
+The loop fills rows of a preallocated block; every ``flush_s`` (<= 0.1 s) or when the block is full the
+bytes go to a writer thread that appends, flushes and fsyncs them. After a kill -9 everything up to the
+last fsync reads back; a torn last record is detected (size or CRC) and dropped, and the missing trailer
+marks the episode incomplete rather than corrupt.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import threading
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gac_runtime.common.log import get_logger
+
+log = get_logger(__name__)
+
+MAGIC = b"GACREC01"
+END = b"GACEND01"
+FORMAT_VERSION = 1
+HEADER_ALIGN = 4096
+
+RECORD_DTYPE = np.dtype(
+    [
+        ("t", "<f8"),  # s since the control loop started
+        ("tick", "<u4"),
+        ("robot_seq", "<u4"),
+        ("status", "<u4"),  # robot status bits
+        ("source", "u1"),  # gain source index: gain_protocol.SOURCES
+        ("phase", "u1"),  # schedule phase index
+        ("flags", "<u2"),  # bit 0: joint-speed scaling active
+        ("e_G", "<f8", (6,)),
+        ("e_C", "<f8", (6,)),
+        ("kp", "<f8", (3,)),  # applied stiffness, N/m
+        ("kr", "<f8", (3,)),  # N m/rad
+        ("kd", "<f8", (6,)),  # applied damping
+        ("action", "<f8", (6,)),  # h^-1(kp, kr), not clipped
+        ("q", "<f8", (6,)),
+        ("qdot", "<f8", (6,)),
+        ("qdot_cmd", "<f8", (6,)),
+        ("wrench_raw", "<f8", (6,)),  # raw F/T reading, sensor frame
+        ("wrench", "<f8", (6,)),  # T_e: compensated external wrench, tool frame
+        ("g", "<f8", (4, 4)),
+        ("g_d", "<f8", (4, 4)),
+        ("crc", "<u4"),
+    ],
+    align=False,
+)
+RECORD_SIZE = RECORD_DTYPE.itemsize
+
+
+def schema() -> dict:
+    return {"format": FORMAT_VERSION, "record_size": RECORD_SIZE, "dtype": [list(d) if len(d) == 2 else [d[0], d[1], list(d[2])] for d in RECORD_DTYPE.descr]}
+
+
+class _Writer(threading.Thread):
+    """Appends byte blocks to the file and fsyncs after each; exits on None."""
+
+    def __init__(self, f):
+        super().__init__(name="gac-recorder", daemon=True)
+        self.f = f
+        self.q: queue.SimpleQueue = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self.bytes_written = 0
+
+    def run(self):
+        while True:
+            item = self.q.get()
+            if item is None:
+                return
+            try:
+                self.f.write(item)
+                self.f.flush()
+                os.fsync(self.f.fileno())
+                self.bytes_written += len(item)
+            except BaseException as e:  # noqa: BLE001 - reported to the loop, never raised in the thread
+                self.error = e
+                return
+
+
+class EpisodeRecorder:
+    """Records one episode. ``row()`` gives the next record to fill; ``commit()`` makes it count."""
+
+    def __init__(self, path: str | Path, meta: dict, flush_s: float = 0.1, block_rows: int = 256):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.meta = meta
+        self.flush_s = min(flush_s, 0.1)
+        self._f = open(self.path, "xb")  # exclusive: an existing recording is never overwritten
+        header = json.dumps({"schema": schema(), "meta": meta}, default=str).encode()
+        size = -(-(len(MAGIC) + 4 + len(header)) // HEADER_ALIGN) * HEADER_ALIGN
+        self._f.write(MAGIC + size.to_bytes(4, "little") + header.ljust(size - len(MAGIC) - 4, b" "))
+        self._f.flush()
+        os.fsync(self._f.fileno())
+        self._block = np.zeros(block_rows, dtype=RECORD_DTYPE)
+        self._raw = self._block.view(np.uint8).reshape(block_rows, RECORD_SIZE)
+        self._crc = self._block["crc"]
+        self._n = 0
+        self.records = 0
+        self._last_flush = time.monotonic()
+        self._writer = _Writer(self._f)
+        self._writer.start()
+        self.closed = False
+
+    def row(self) -> np.void:
+        return self._block[self._n]
+
+    def commit(self, now: float | None = None) -> None:
+        i = self._n
+        self._crc[i] = zlib.crc32(self._raw[i, :-4])  # ~1 us: straight from the row's buffer, no copy
+        self._n += 1
+        self.records += 1
+        now = time.monotonic() if now is None else now
+        if self._n == len(self._block) or now - self._last_flush >= self.flush_s:
+            self._flush(now)
+
+    def _flush(self, now: float) -> None:
+        if self._writer.error is not None:
+            raise OSError(f"{self.path}: recording failed: {self._writer.error}")
+        n = self._n
+        if n:
+            self._writer.q.put(self._raw[:n].tobytes())  # one copy per flush; the writer thread writes + fsyncs
+            self._n = 0
+        self._last_flush = now
+
+    def close(self, outcome: dict) -> None:
+        """Flush what is left, append the outcome trailer, fsync, close."""
+        if self.closed:
+            return
+        self._flush(time.monotonic())
+        self._writer.q.put(None)
+        self._writer.join()
+        body = json.dumps({**outcome, "records": self.records}, default=str).encode()
+        self._f.write(END + body + len(body).to_bytes(4, "little") + END)
+        self._f.flush()
+        os.fsync(self._f.fileno())
+        self._f.close()
+        self.closed = True
+        log.info("episode_recorded", path=str(self.path), records=self.records, success=outcome.get("success"))
+
+    def abandon(self) -> None:
+        """Flush and close without a trailer (the episode stays marked incomplete)."""
+        if self.closed:
+            return
+        self._flush(time.monotonic())
+        self._writer.q.put(None)
+        self._writer.join()
+        self._f.close()
+        self.closed = True

@@ -1,0 +1,45 @@
+"""The emulated controller's settings (no MuJoCo here: the runtime's in-process link config reads them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gac_runtime.common.config import ConfigValueError
+from gac_runtime.common.config import positive as _positive
+from gac_runtime.control.schema import Vec6
+
+
+@dataclass(frozen=True)
+class FtSensorConfig:
+    """What the emulated F/T sensor adds to the true load: a constant bias and white noise."""
+
+    bias: Vec6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # N x3, N m x3
+    noise_force_n: float = 0.0  # standard deviation
+    noise_torque_nm: float = 0.0
+
+    def __post_init__(self):
+        if self.noise_force_n < 0 or self.noise_torque_nm < 0:
+            raise ConfigValueError("noise_force_n", "noise must be >= 0")
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    cycle_s: float = 0.008  # the robot's cycle (J519: 8 ms, or 4 ms)
+    physics_timestep_s: float = 0.001
+    watchdog_cycles: int = 10  # cycles without a valid command before a watchdog stop
+    stop_decel_rad_s2: float = 40.0  # joint deceleration of a controlled stop
+    force_limit_n: float = 200.0  # protective stop above this contact force
+    lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
+    ft: FtSensorConfig = field(default_factory=FtSensorConfig)
+
+    def __post_init__(self):
+        _positive("cycle_s", self.cycle_s)
+        _positive("physics_timestep_s", self.physics_timestep_s)
+        _positive("stop_decel_rad_s2", self.stop_decel_rad_s2)
+        _positive("force_limit_n", self.force_limit_n)
+        _positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        if self.watchdog_cycles < 1:
+            raise ConfigValueError("watchdog_cycles", f"must be >= 1, got {self.watchdog_cycles}")
+        ratio = self.cycle_s / self.physics_timestep_s
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ConfigValueError("physics_timestep_s", f"cycle_s ({self.cycle_s}) must be a whole multiple of it")

@@ -1,0 +1,174 @@
+"""MuJoCo physics of the arm: the model from the shared MJCF, velocity-servoed joints, F/T sensor, tool wrench.
+
+The servo of each joint is what an industrial drive does with a streamed velocity: a stiff position loop on
+the integral of the command (MuJoCo ``intvelocity``: q_ref = integral of qdot_cmd) plus velocity feedback
+on the command itself (``velocity``). Both actuators of a joint take the same control, qdot_cmd in rad/s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from gac_runtime.core import geometry as G
+from gac_runtime.model.description import RobotDescription
+
+SceneEditor = Callable[[mujoco.MjSpec], None]
+
+
+def _pose_from(pos, mat) -> np.ndarray:
+    g = np.eye(4)
+    g[:3, :3] = np.asarray(mat).reshape(3, 3)
+    g[:3, 3] = pos
+    return g
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(9))
+    return q
+
+
+def add_floor(spec: mujoco.MjSpec) -> None:
+    """A collision floor at z = 0 (the arm base stands on it)."""
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[2.0, 2.0, 0.05],
+        contype=1,
+        conaffinity=1,
+        rgba=[0.8, 0.8, 0.8, 1.0],
+    )
+
+
+class ArmPhysics:
+    """One MuJoCo world holding the arm; advance it with ``step(qdot_cmd, duration)``."""
+
+    def __init__(
+        self,
+        robot: RobotDescription,
+        flange_T_tool=None,
+        *,
+        timestep: float = 0.001,
+        scene: SceneEditor | None = add_floor,
+    ):
+        self.robot = robot
+        spec = mujoco.MjSpec.from_file(str(robot.model_path))
+        spec.option.timestep = timestep
+        if scene is not None:
+            scene(spec)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        n = robot.dof
+        self.joint_ids = np.array([m.joint(j).id for j in robot.joint_names])
+        self.qpos_adr = m.jnt_qposadr[self.joint_ids]
+        self.dof_adr = m.jnt_dofadr[self.joint_ids]
+        if m.nu != 2 * n or m.na != n:
+            raise ValueError(
+                f"{robot.model_path}: expected {n} intvelocity + {n} velocity actuators, "
+                f"found nu={m.nu}, na={m.na}"
+            )
+        self.tool_site = m.site(robot.tool_site).id
+        self.flange_site = m.site(robot.flange_site).id
+        self.ft_site = m.site(robot.ft_site).id
+        self.tool_body = m.site_bodyid[self.ft_site]  # body below the sensor: holder + peg
+        self._ft_force_adr = m.sensor_adr[m.sensor("ft_force").id]
+        self._ft_torque_adr = m.sensor_adr[m.sensor("ft_torque").id]
+        self.set_tool(robot.flange_T_tool if flange_T_tool is None else flange_T_tool)
+        self._wrench_world = None  # external (F, tau) at the tool point, world axes
+        self.reset(robot.q_home)
+
+    # ------------------------------------------------------------------ set-up
+    def set_tool(self, flange_T_tool) -> None:
+        """Place the tool site at flange_T_tool (4x4, in the flange frame)."""
+        flange_T_tool = G.check_se3(flange_T_tool, "flange_T_tool")
+        m = self.model
+        if m.site_bodyid[self.tool_site] != m.site_bodyid[self.flange_site]:
+            raise ValueError("the tool and flange sites must sit in the same body")
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, m.site_quat[self.flange_site])
+        body_T_flange = _pose_from(m.site_pos[self.flange_site], R)
+        body_T_tool = body_T_flange @ flange_T_tool
+        m.site_pos[self.tool_site] = body_T_tool[:3, 3]
+        m.site_quat[self.tool_site] = _quat_from_matrix(body_T_tool[:3, :3])
+
+    def reset(self, q, qdot=None) -> None:
+        """Put the arm at q (rad) at rest, with the servo references at q."""
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[self.qpos_adr] = q
+        if qdot is not None:
+            d.qvel[self.dof_adr] = qdot
+        d.act[:] = q
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, d)
+
+    # ------------------------------------------------------------------ stepping
+    def set_tool_wrench(self, force_world=None, torque_world=None) -> None:
+        """Hold an external wrench on the tool, applied at the tool point, world axes (None clears it)."""
+        if force_world is None and torque_world is None:
+            self._wrench_world = None
+            self.data.xfrc_applied[self.tool_body] = 0.0
+            return
+        F = np.zeros(3) if force_world is None else np.asarray(force_world, dtype=float)
+        tau = np.zeros(3) if torque_world is None else np.asarray(torque_world, dtype=float)
+        self._wrench_world = (F.copy(), tau.copy())
+        self._apply_wrench()
+
+    def _apply_wrench(self) -> None:
+        if self._wrench_world is None:
+            return
+        F, tau = self._wrench_world
+        d = self.data
+        lever = d.site_xpos[self.tool_site] - d.xipos[self.tool_body]  # tool point relative to the COM
+        d.xfrc_applied[self.tool_body, :3] = F
+        d.xfrc_applied[self.tool_body, 3:] = tau + np.cross(lever, F)
+
+    def step(self, qdot_cmd, duration: float) -> None:
+        """Hold qdot_cmd (rad/s) for ``duration`` seconds of physics."""
+        d = self.data
+        d.ctrl[: self.robot.dof] = qdot_cmd
+        d.ctrl[self.robot.dof :] = qdot_cmd
+        n = max(1, int(round(duration / self.model.opt.timestep)))
+        if self._wrench_world is None:
+            mujoco.mj_step(self.model, d, nstep=n)
+        else:
+            for _ in range(n):  # the lever arm moves with the tool
+                self._apply_wrench()
+                mujoco.mj_step(self.model, d)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.qpos_adr].copy()
+
+    @property
+    def qdot(self) -> np.ndarray:
+        return self.data.qvel[self.dof_adr].copy()
+
+    def tool_pose(self) -> np.ndarray:
+        d = self.data
+        return _pose_from(d.site_xpos[self.tool_site], d.site_xmat[self.tool_site])
+
+    def site_pose(self, site_id: int) -> np.ndarray:
+        d = self.data
+        return _pose_from(d.site_xpos[site_id], d.site_xmat[site_id])
+
+    def ft_reading(self) -> np.ndarray:
+        """Raw 6-axis reading [force; torque] in the sensor frame: what the tool side exerts on the sensor."""
+        s = self.data.sensordata
+        return np.concatenate((s[self._ft_force_adr : self._ft_force_adr + 3], s[self._ft_torque_adr : self._ft_torque_adr + 3]))
+
+    def jacobians(self) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's (jacp, jacr) at the tool site, joint columns only: world-axes velocity of the tool point."""
+        jacp = np.zeros((3, self.model.nv))
+        jacr = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.tool_site)
+        return jacp[:, self.dof_adr], jacr[:, self.dof_adr]

@@ -1,0 +1,60 @@
+"""The peg-in-hole scene: a square hole (four walls and a bottom) at a given pose, added to the arm's MJCF.
+
+Hole frame: origin at the centre of the hole's entrance, z along the hole axis pointing *out* of the
+hole (up for an upright hole). The hole occupies -depth <= z <= 0.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from gac_runtime.control.task import HoleGeometry
+from gac_runtime.core import geometry as G
+from gac_runtime.emulator.physics import add_floor
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(9))
+    return q
+
+
+def add_hole(spec: mujoco.MjSpec, hole_pose: np.ndarray, geom: HoleGeometry = HoleGeometry()) -> None:
+    """Add a fixed hole block at hole_pose (4x4, world) to the spec."""
+    hole_pose = G.check_se3(hole_pose, "hole_pose")
+    body = spec.worldbody.add_body(name="hole", pos=hole_pose[:3, 3], quat=_quat(hole_pose[:3, :3]))
+    body.add_site(name="hole_entrance", pos=[0, 0, 0])
+    half = geom.side / 2.0
+    w = geom.wall
+    hz = geom.depth / 2.0
+    common = dict(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        contype=1,
+        conaffinity=1,
+        condim=3,
+        friction=[geom.friction, 0.005, 0.0001],
+        rgba=[0.35, 0.45, 0.75, 1.0],
+    )
+    # two long walls along x, two short walls along y, so the corners are closed
+    body.add_geom(name="hole_wall_px", size=[w / 2, half + w, hz], pos=[half + w / 2, 0, -hz], **common)
+    body.add_geom(name="hole_wall_nx", size=[w / 2, half + w, hz], pos=[-half - w / 2, 0, -hz], **common)
+    body.add_geom(name="hole_wall_py", size=[half, w / 2, hz], pos=[0, half + w / 2, -hz], **common)
+    body.add_geom(name="hole_wall_ny", size=[half, w / 2, hz], pos=[0, -half - w / 2, -hz], **common)
+    body.add_geom(
+        name="hole_bottom",
+        size=[half + w, half + w, geom.bottom / 2],
+        pos=[0, 0, -geom.depth - geom.bottom / 2],
+        **common,
+    )
+
+
+def peg_in_hole_scene(hole_pose: np.ndarray, geom: HoleGeometry = HoleGeometry(), floor: bool = True):
+    """A scene editor for ArmPhysics: floor (optional) and the hole at hole_pose."""
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        if floor:
+            add_floor(spec)
+        add_hole(spec, hole_pose, geom)
+
+    return edit

@@ -1,0 +1,116 @@
+"""Arm kinematics on pinocchio: tool pose g, body Jacobian J_b, world-axes Jacobian J_s, gravity, IK.
+
+Model/data split as in pinocchio: one ``Kinematics`` owns a ``pin.Model`` and its ``pin.Data``;
+``update(q)`` runs forward kinematics and the joint Jacobians once, the getters read the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from gac_runtime.common.errors import IKError, ModelError
+from gac_runtime.core import geometry as G
+from gac_runtime.model.description import RobotDescription
+
+TOOL_FRAME = "gac_tool"
+
+__all__ = ["Kinematics", "IKError", "TOOL_FRAME"]
+
+
+class Kinematics:
+    """Tool-frame kinematics of one arm; the tool frame is given in the flange frame."""
+
+    def __init__(self, robot: RobotDescription, flange_T_tool=None):
+        self.robot = robot
+        self.model = pin.buildModelFromMJCF(str(robot.model_path))
+        if self.model.nq != robot.dof:
+            raise ModelError(
+                f"{robot.model_path}: pinocchio built {self.model.nq} DoF, description says {robot.dof}"
+            )
+        if not self.model.existFrame(robot.flange_site):
+            raise ModelError(f"{robot.model_path}: no frame {robot.flange_site!r} for the flange")
+        flange_T_tool = G.check_se3(
+            robot.flange_T_tool if flange_T_tool is None else flange_T_tool, "flange_T_tool"
+        )
+        self.flange_T_tool = flange_T_tool
+        flange = self.model.frames[self.model.getFrameId(robot.flange_site)]
+        # The flange site sits directly in the last link's body, where pinocchio's MJCF import
+        # places sites correctly (it drops the rotation of intermediate welded bodies).
+        placement = flange.placement * pin.SE3(flange_T_tool)
+        self.tool_id = self.model.addFrame(
+            pin.Frame(TOOL_FRAME, flange.parentJoint, placement, pin.FrameType.OP_FRAME)
+        )
+        self.data = self.model.createData()
+        self.q_min, self.q_max, self.qdot_max = robot.limits()
+        self._q = np.full(robot.dof, np.nan)
+
+    # ------------------------------------------------------------------ forward
+    def update(self, q) -> None:
+        """Forward kinematics and Jacobians at q (rad)."""
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacement(self.model, self.data, self.tool_id)
+        self._q = q
+
+    def pose(self) -> np.ndarray:
+        """Tool pose g in the world (base) frame, 4x4."""
+        return self.data.oMf[self.tool_id].homogeneous
+
+    def jacobian_body(self) -> np.ndarray:
+        """Body Jacobian J_b (6xn): V^b = J_b qdot, twist [v; w] in the tool frame."""
+        return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL)
+
+    def jacobian_world(self) -> np.ndarray:
+        """World-axes Jacobian J_s (6xn): tool-point velocity and angular velocity in world axes."""
+        return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
+
+    def forward(self, q) -> np.ndarray:
+        """Tool pose g at q."""
+        q = np.asarray(q, dtype=float)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.tool_id].homogeneous
+
+    def gravity(self, q) -> np.ndarray:
+        """Joint torques that hold the arm still against gravity, N m."""
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+
+    def within_limits(self, q, margin: float = 0.0) -> bool:
+        q = np.asarray(q, dtype=float)
+        return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))
+
+    # ------------------------------------------------------------------ inverse
+    def inverse(
+        self,
+        g_target,
+        q0,
+        *,
+        tol_p: float = 1e-6,
+        tol_r: float = 1e-6,
+        max_iter: int = 200,
+        damping: float = 1e-4,
+    ) -> np.ndarray:
+        """Joint angles that put the tool at g_target, by damped Newton steps from q0.
+
+        Raises IKError when it does not converge or the solution leaves the joint limits.
+        """
+        g_target = G.check_se3(g_target, "g_target")
+        q = np.array(q0, dtype=float)
+        for _ in range(max_iter):
+            self.update(q)
+            # body-frame error twist of the target seen from the tool
+            err = G.log_se3(G.se3_inverse(self.pose(), check=False) @ g_target, check=False)
+            if np.linalg.norm(err[:3]) < tol_p and np.linalg.norm(err[3:]) < tol_r:
+                if not self.within_limits(q):
+                    raise IKError(f"IK solution {np.rad2deg(q).round(1).tolist()} deg is outside joint limits")
+                return q
+            J = self.jacobian_body()
+            dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
+            step = np.abs(dq).max()
+            if step > 0.2:
+                dq *= 0.2 / step
+            q = q + dq
+        raise IKError(
+            f"IK did not converge in {max_iter} iterations "
+            f"(position error {np.linalg.norm(err[:3]):.3g} m, rotation error {np.linalg.norm(err[3:]):.3g} rad)"
+        )

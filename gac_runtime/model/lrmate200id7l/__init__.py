@@ -1,0 +1,39 @@
+"""FANUC LR Mate 200iD/7L: published kinematics and limits, approximated inertia (see the MJCF header)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gac_runtime.model.description import RobotDescription
+
+_DEG = np.pi / 180.0
+
+
+def _translation_z(z: float) -> tuple[tuple[float, ...], ...]:
+    return ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
+
+
+LRMATE200ID7L = RobotDescription(
+    name="lrmate200id7l",
+    model_path=Path(__file__).with_name("lrmate200id7l.xml"),
+    joint_names=tuple(f"joint_{i}" for i in range(1, 7)),
+    # data sheet (deg): J1 +-170, J2 -100..145, J3 -70..213, J4 +-190, J5 +-125, J6 +-360
+    q_min=tuple(float(v) for v in np.array([-170, -100, -70, -190, -125, -360]) * _DEG),
+    q_max=tuple(float(v) for v in np.array([170, 145, 213, 190, 125, 360]) * _DEG),
+    # data sheet (deg/s): 370, 310, 410, 550, 545, 1000
+    qdot_max=tuple(float(v) for v in np.array([370, 310, 410, 550, 545, 1000]) * _DEG),
+    flange_site="flange",
+    tool_site="tool",
+    ft_site="ft",
+    # peg tip: sensor 25 mm + holder 30 mm + peg 44 mm along the flange z axis
+    flange_T_tool=_translation_z(0.099),
+    flange_T_ft=_translation_z(0.025),
+    tool_mass=0.5,
+    tool_com_ft=(0.0, 0.0, 0.030),
+    # tool tip at (0.45, 0, 0.30) m, peg pointing straight down (tool z = -world z)
+    q_home=tuple(float(v) for v in np.array([0.0, 11.412, -35.405, 0.0, -43.183, 0.0]) * _DEG),
+)
+
+__all__ = ["LRMATE200ID7L"]

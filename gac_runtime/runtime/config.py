@@ -1,0 +1,102 @@
+"""``RunConfig``: what configs/runtime.yaml may say, and ``load_run_config`` (file + flags + ``--set`` overrides)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from gac_runtime.common import resources
+from gac_runtime.common.config import ConfigValueError, Override, load_with
+from gac_runtime.control.arbiter import GainChannelConfig
+from gac_runtime.control.ft import FtConfig
+from gac_runtime.control.gain_source import PhaseConfig
+from gac_runtime.control.safety import SafetyConfig
+from gac_runtime.control.schema import ControllerConfig, RobotConfig
+from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.robots.udp.config import UdpRobotConfig
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    kind: Literal["udp", "sim"]  # udp: the protocol (emulator or relay); sim: in-process emulated robot
+    udp: UdpRobotConfig = field(default_factory=UdpRobotConfig)
+    sim: SimRobotConfig = field(default_factory=SimRobotConfig)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The loop's timing; its period is ``controller.period_s`` (the law's dt, the robot's cycle)."""
+
+    pacing: Literal["fixed_rate", "robot"] = "fixed_rate"
+    spin_s: float = 0.0003  # spin this long before each deadline instead of sleeping
+    stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
+    disable_gc: bool = True  # keep the garbage collector out of the loop
+    progress_s: float = 0.5  # progress callback interval
+
+    def __post_init__(self):
+        if not 0 <= self.spin_s < 0.1:
+            raise ConfigValueError("spin_s", f"must be in [0, 0.1) s, got {self.spin_s}")
+        if self.stale_ticks < 1:
+            raise ConfigValueError("stale_ticks", f"must be >= 1, got {self.stale_ticks}")
+        if not self.progress_s > 0:
+            raise ConfigValueError("progress_s", f"must be > 0, got {self.progress_s}")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """A learned gain schedule as the base gain source (instead of ``schedule``)."""
+
+    checkpoint: str | None = None  # path of a `gac train` checkpoint; null: use the phase schedule
+    input: Literal["gcev", "cev"] = "gcev"  # what this runtime feeds the policy; must match the checkpoint
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """Demonstration recording: one file per episode under ``dir``."""
+
+    dir: str | None = None  # null: no recording
+    auto: bool = False  # record every episode from its first control tick (collection); else on RECORD_START
+    flush_s: float = 0.1  # fsync at least this often (<= 0.1 s)
+
+    def __post_init__(self):
+        if not 0 < self.flush_s <= 0.1:
+            raise ConfigValueError("flush_s", f"must be in (0, 0.1] s, got {self.flush_s}")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    robot: RobotConfig
+    link: LinkConfig
+    task: str  # shipped task name or path to a task YAML
+    controller: ControllerConfig
+    loop: LoopConfig
+    ft: FtConfig
+    schedule: tuple[PhaseConfig, ...]
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+
+    def __post_init__(self):
+        if not self.schedule:
+            raise ConfigValueError("schedule", "needs at least one phase")
+        if self.loop.spin_s >= self.controller.period_s:
+            raise ConfigValueError("loop.spin_s", f"must be below controller.period_s ({self.controller.period_s}), "
+                                                  f"got {self.loop.spin_s}")
+
+
+def load_run_config(path: str | Path | None = None, overrides: Sequence[Override] | Mapping[str, Any] = (), *,
+                    task: str | None = None) -> RunConfig:
+    """The run config from ``path`` (default: the shipped runtime.yaml) with overrides, checked as one file.
+
+    ``overrides``: ``Override``s (what flags and ``--set`` give) or a mapping of dotted keys to values,
+    e.g. ``load_run_config(task="case1", overrides={"controller.law": "cac"})``.
+    """
+    if isinstance(overrides, Mapping):
+        overrides = [Override(k, v, k) for k, v in overrides.items()]
+    overrides = list(overrides)
+    if task is not None:
+        overrides.insert(0, Override("task", task, "task"))
+    return load_with(path or resources.config_path("runtime.yaml"), RunConfig, overrides)

@@ -1,0 +1,104 @@
+"""The runtime's UDP endpoint of the gain channel: bounded drain, checks, telemetry to subscribers.
+
+It drains at most ``max_packets_per_tick`` datagrams per tick, drops (and counts) malformed, unauthenticated,
+foreign (allow-list), replayed (seq not increasing) and non-finite packets, hands valid GAINs to the
+``GainArbiter`` and streams TELEMETRY (what is applied, not what was asked) to subscribers at their rate.
+"""
+
+from __future__ import annotations
+
+from gac_runtime.common.errors import ConfigError, ProtocolError
+from gac_runtime.common.log import get_logger
+from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig
+from gac_runtime.transport import gain_protocol as GP
+from gac_runtime.transport.protocol import NonFiniteValueError
+from gac_runtime.transport.udp import drain, open_udp
+
+log = get_logger(__name__)
+
+
+class GainServer:
+    """The runtime's UDP endpoint of the gain channel."""
+
+    def __init__(self, cfg: GainChannelConfig, arbiter: GainArbiter):
+        self.cfg = cfg
+        self.arbiter = arbiter
+        self.key = GP.load_key(cfg.hmac_key_file, cfg.hmac_key_env)
+        if (cfg.hmac_key_file or cfg.hmac_key_env) and self.key is None:
+            raise ConfigError("gain_channel.hmac_key_env", "", f"environment variable {cfg.hmac_key_env!r} is not set")
+        self.sock = open_udp(cfg.host, cfg.port)  # OSError when the port is taken: the caller says "cannot bind"
+        self.address = self.sock.getsockname()
+        self.allow = set(cfg.allow)
+        self.counters = arbiter.counters
+        self.subscribers: dict[tuple[str, int], list] = {}  # addr -> [period_s, next_due, expires, last_seq]
+        self._buf = bytearray(GP.MAX_PACKET + 64)
+        self._tx = bytearray(GP.SIZES[GP.GainPacketType.TELEMETRY])
+        self.controls: list[GP.GainFlags] = []  # recording controls received this tick
+        log.info("gain_channel_listening", host=self.address[0], port=self.address[1], hmac=self.key is not None,
+                 allow=sorted(self.allow) or "any")
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def _reject(self, what: str, addr, detail: str = "") -> None:
+        self.counters[what] += 1
+        if self.counters[what] <= 3:
+            log.warning("gain_packet_rejected", reason=what, source=f"{addr[0]}:{addr[1]}", detail=detail)
+
+    def poll(self, now: float) -> None:
+        """Drain pending datagrams (bounded), apply the valid ones."""
+        self.controls.clear()
+        for data, addr in drain(self.sock, self._buf, self.counters, self.cfg.max_packets_per_tick):
+            if self.allow and addr[0] not in self.allow:
+                self._reject("sender", addr)
+                continue
+            pkt = GP.try_decode(data, self.key)
+            if isinstance(pkt, GP.AuthError):
+                self._reject("auth", addr, str(pkt))
+                continue
+            if isinstance(pkt, NonFiniteValueError):
+                self._reject("nonfinite", addr, str(pkt))
+                continue
+            if isinstance(pkt, ProtocolError) or isinstance(pkt, GP.Telemetry):
+                self._reject("malformed", addr, str(pkt) if isinstance(pkt, ProtocolError) else "TELEMETRY sent to the runtime")
+                continue
+            if isinstance(pkt, GP.Subscribe):
+                self._subscribe(pkt, addr, now)
+                continue
+            if pkt.seq <= self.arbiter.last_seq:
+                self._reject("replay", addr, f"seq {pkt.seq} <= last accepted {self.arbiter.last_seq}")
+                continue
+            self.arbiter.on_gain(pkt, now)
+            rec = pkt.flags & (GP.GainFlags.RECORD_START | GP.GainFlags.RECORD_STOP | GP.GainFlags.MARK_SUCCESS | GP.GainFlags.MARK_FAILURE)
+            if rec:
+                self.controls.append(GP.GainFlags(rec))
+
+    def _subscribe(self, pkt: GP.Subscribe, addr, now: float) -> None:
+        if pkt.unsubscribe:
+            self.subscribers.pop(addr, None)
+            return
+        if addr not in self.subscribers and len(self.subscribers) >= self.cfg.max_subscribers:
+            self._reject("subscribers_full", addr)
+            return
+        period = 1.0 / min(pkt.rate_hz, self.cfg.max_telemetry_hz)
+        self.subscribers[addr] = [period, now, now + self.cfg.subscription_ttl_s]
+
+    def publish(self, now: float, make) -> None:
+        """Send telemetry to every subscriber that is due; ``make()`` builds it only when someone is."""
+        if not self.subscribers:
+            return
+        built = False
+        for addr, sub in list(self.subscribers.items()):
+            if now > sub[2]:
+                del self.subscribers[addr]
+                continue
+            if now + 1e-9 < sub[1]:
+                continue
+            if not built:
+                GP.encode_telemetry_into(self._tx, make())
+                built = True
+            sub[1] = max(sub[1] + sub[0], now)
+            try:
+                self.sock.sendto(self._tx, addr)
+            except OSError:
+                self.counters["telemetry_send_errors"] += 1

@@ -1,0 +1,463 @@
+"""The fixed-rate GAC loop (`gac run`): explicit phases over one ``ControlStep`` per tick, one epilogue.
+
+Phases of an episode:  BIAS (hold still, zero the F/T sensor) -> WAIT_GAINS (hold still until a gain source
+talks, when configured) -> CONTROL (the law) -> stop (a last command and a stop packet, always, in ``finally``).
+
+Pacing ``robot`` (default): the robot is the clock; the loop sleeps until shortly before the next status is
+due, spins until it arrives and answers at once. ``fixed_rate``: the local clock, sleep then spin.
+"""
+
+from __future__ import annotations
+
+import enum
+import gc
+import hashlib
+import json
+import os
+import signal
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from gac_runtime.common.config import to_dict
+from gac_runtime.common.log import get_logger
+from gac_runtime.common.timing import Rate, SectionTimer, TickStats
+from gac_runtime.control.arbiter import GainArbiter
+from gac_runtime.control.ft import FtProcessor
+from gac_runtime.control.gain_source import GainSource, PhaseSchedule
+from gac_runtime.control.monitor import TaskMonitor
+from gac_runtime.control.safety import Safety
+from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, TickResult
+from gac_runtime.control.stop import StopReason, robot_stop_reason
+from gac_runtime.control.task import Task, load_task
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import make_law
+from gac_runtime.data.recorder import EpisodeRecorder
+from gac_runtime.model.kinematics import Kinematics
+from gac_runtime.model.registry import get_robot
+from gac_runtime.model.state import RobotState
+from gac_runtime.robots.base import Robot, RobotError
+from gac_runtime.robots.factory import make_robot as _make_link
+from gac_runtime.runtime.config import RunConfig
+from gac_runtime.runtime.gain_server import GainServer
+from gac_runtime.runtime.summary import Progress, RunSummary
+from gac_runtime.transport import gain_protocol as GP
+
+log = get_logger(__name__)
+
+
+class Phase(enum.Enum):
+    BIAS = "bias"
+    WAIT_GAINS = "wait_gains"
+    CONTROL = "control"
+
+
+def make_robot(cfg: RunConfig, task: Task | None) -> Robot:
+    """The Robot the run config asks for (only that link's module is imported)."""
+    return _make_link(cfg.robot, cfg.link, cfg.controller.joint_speed_scale, task)
+
+
+def make_gain_source(cfg: RunConfig, mapping) -> GainSource:
+    """The base gain source: the policy checkpoint if one is configured (torch only then), else the phase schedule."""
+    if cfg.policy.checkpoint is not None:
+        from gac_runtime.learning.policy import PolicySchedule, load_checkpoint
+
+        ckpt = load_checkpoint(cfg.policy.checkpoint)
+        ckpt.check(cfg.policy.input, mapping)  # PolicyError: a clear refusal, before any motion
+        return PolicySchedule(ckpt, mapping)
+    return PhaseSchedule(cfg.schedule, mapping)
+
+
+class Runtime:
+    """Runs episodes of a task on a ``Robot``."""
+
+    def __init__(self, cfg: RunConfig, robot: Robot, task: Task | None = None, progress: Callable[[Progress], None] | None = None):
+        self.cfg = cfg
+        self.robot = robot
+        self.task = task or load_task(cfg.task)
+        self.desc = get_robot(cfg.robot.model)
+        c = cfg.controller
+        self.dt = c.period_s
+        flange_T_tool = np.array(self.desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
+        self.kin = Kinematics(self.desc, flange_T_tool)
+        self.mapping = c.mapping.mapping()
+        self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params())
+        self.source = make_gain_source(cfg, self.mapping)
+        self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt)
+        self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt)
+        self.monitor = TaskMonitor(self.task, self.dt)
+        self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety), self.monitor,
+                                self.task, SectionTimer(SECTIONS, 1))
+        self.progress = progress
+        self.gain_server: GainServer | None = None
+        self.recorder: EpisodeRecorder | None = None
+        self.episode_index = 0
+        self.extra_meta: dict = {}
+        self._operator_mark: bool | None = None
+        self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
+        self._stop_signal: int | None = None
+        self._period_ns = int(round(self.dt * 1e9))
+        self._zero = np.zeros(robot.qdot_max.shape)
+
+    # ------------------------------------------------------------------ gain channel, recording
+    def open_gain_channel(self) -> GainServer | None:
+        """Bind the gain channel (once; it serves every episode of this runtime)."""
+        if self.gain_server is None and self.cfg.gain_channel.enabled:
+            self.gain_server = GainServer(self.cfg.gain_channel, self.arbiter)
+        return self.gain_server
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.abandon()
+            self.recorder = None
+        if self.gain_server is not None:
+            self.gain_server.close()
+            self.gain_server = None
+
+    def _start_recording(self) -> None:
+        rc = self.cfg.record
+        if rc.dir is None or self.recorder is not None:
+            return
+        from gac_runtime import __version__
+
+        # unique per episode, whatever runs in parallel: never overwrite a recording (the file opens with "xb")
+        name = f"{self.task.name}_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}_{self.episode_index:05d}_{uuid.uuid4().hex[:8]}.gacrec"
+        meta = {
+            "task": self.task.name, "task_source": self.task.source, "law": self.law.name, "period_s": self.dt,
+            "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
+            "mapping": self.mapping.to_dict(), "started_unix": time.time(), "link": self.cfg.link.kind,
+            "gain_source": self.source.name, **self.extra_meta,
+        }
+        for k, v in self.robot.episode_info().items():  # e.g. the in-process robot's start seed
+            meta.setdefault(k, v)
+        self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
+        self._operator_mark = None
+
+    def _stop_recording(self, outcome: dict) -> None:
+        if self.recorder is not None:
+            self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+            self.recorder = None
+
+    def _handle_controls(self, server: GainServer) -> None:
+        for f in server.controls:
+            if f & GP.GainFlags.MARK_SUCCESS:
+                self._operator_mark = True
+            if f & GP.GainFlags.MARK_FAILURE:
+                self._operator_mark = False
+            if f & GP.GainFlags.RECORD_START:
+                self._start_recording()
+            if f & GP.GainFlags.RECORD_STOP:
+                self._stop_recording({"success": None, "stop_reason": "operator_stopped_recording"})
+
+    # ------------------------------------------------------------------ signals
+    def request_stop(self, signum: int = signal.SIGINT) -> None:
+        self._stop_signal = signum
+
+    @property
+    def stop_signal(self) -> int | None:
+        return self._stop_signal
+
+    def _install_signals(self):
+        old = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[s] = signal.signal(s, lambda signum, frame: self.request_stop(signum))
+            except ValueError:  # not the main thread
+                pass
+        return old
+
+    # ------------------------------------------------------------------ episodes
+    def run(self) -> RunSummary:
+        """One episode. A gain channel opened here is closed here (``run_episodes`` keeps one open)."""
+        old_handlers = self._install_signals()
+        gc_was_enabled = gc.isenabled()
+        opened_here = self.gain_server is None
+        try:
+            return self._run()
+        finally:
+            if opened_here:
+                self.close()
+            for s, h in old_handlers.items():
+                signal.signal(s, h)
+            if gc_was_enabled:
+                gc.enable()
+
+    def run_episodes(self, n: int | None, on_episode: Callable[[int, RunSummary], None] | None = None) -> list[RunSummary]:
+        """Run ``n`` episodes (None: until a signal); each is a new session with the robot."""
+        out = []
+        self.open_gain_channel()
+        try:
+            while n is None or len(out) < n:
+                s = self.run()
+                out.append(s)
+                if on_episode is not None:
+                    on_episode(self.episode_index, s)
+                self.episode_index += 1
+                if s.stop_reason in (StopReason.SIGNAL, StopReason.NO_ROBOT):
+                    break
+                self.robot.disconnect()
+        finally:
+            self.close()
+        return out
+
+    # ------------------------------------------------------------------ the loop
+    def _next_state(self, rate: Rate | None, timeout_s: float, last: RobotState) -> tuple[RobotState | None, int]:
+        """The next status and the wake-up lateness (ns): on the local clock, or the robot's."""
+        if rate is not None:
+            return self.robot.read_state(0.0), 0
+        due = last.received_ns + self._period_ns
+        state = self.robot.read_state(timeout_s, due_ns=due, spin_s=self.cfg.loop.spin_s)
+        if state is None:
+            return None, 0
+        if state.seq - last.seq > 1:  # a status came and went without an answer from us
+            self._robot_misses += 1
+        return state, max(0, state.received_ns - due)
+
+    def _send(self, seq: int, qdot: np.ndarray) -> np.ndarray:
+        sent = self.robot.send_velocity(seq, qdot)
+        self._t_sent = time.perf_counter_ns()
+        return sent
+
+    def _run(self) -> RunSummary:
+        cfg, robot, task, dt = self.cfg, self.robot, self.task, self.dt
+        self.step.warm_up(self.desc.q_home)
+        bias_ticks = int(round(cfg.ft.bias_duration_s / dt))
+        max_ticks = int(np.ceil(task.cfg.time_limit_s / dt)) + bias_ticks + 10
+        stats = TickStats(max_ticks)
+        self.step.timer = timer = SectionTimer(SECTIONS, max_ticks)
+        self.step.reset()
+        self.arbiter.new_episode()
+        server = self.open_gain_channel()
+        self._robot_misses = 0
+        self._bias_ticks = bias_ticks
+        self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
+        self._ticks = self._control_ticks = self._stale = self._stale_total = 0
+        self._t_success: float | None = None
+        self._wait_since: float | None = None
+        self._last_state: RobotState | None = None
+        self._every = max(1, int(round(cfg.loop.progress_s / dt)))
+        if cfg.loop.disable_gc:  # before the first status: nothing slow may sit between it and the first command
+            gc.collect()
+            gc.disable()
+        try:
+            state = robot.connect() if not robot.is_connected else robot.read_state(dt * cfg.loop.stale_ticks)
+        except RobotError as e:
+            return self._summary(StopReason.NO_ROBOT, str(e), stats, 0, None)
+        if state is None:
+            return self._summary(StopReason.NO_ROBOT, "no status from the robot", stats, 0, None)
+        log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
+        self._last_state = state
+        self.step.observe(state)  # g for the summary, even if nothing else happens
+        paced_by_robot = cfg.loop.pacing == "robot"
+        rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
+        if rate is not None:
+            rate.start()
+        late = 0
+        reason, message = StopReason.TIME_LIMIT, f"time limit {task.cfg.time_limit_s:g} s reached"
+        try:
+            while True:
+                if self._stop_signal is not None:
+                    reason, message = StopReason.SIGNAL, f"stopped by signal {signal.Signals(self._stop_signal).name}"
+                    break
+                if self._ticks > 0:
+                    state, robot_late = self._next_state(rate, dt * cfg.loop.stale_ticks, self._last_state)
+                    if rate is None:
+                        late = robot_late
+                t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
+                self._t_sent = 0
+                timer.start(t0)
+                stop = self._tick(state, server, paced_by_robot)
+                # --- epilogue: a tick counts unless a fault or a signal cut it short
+                if stop is None or stop[0].is_task_outcome:
+                    self._ticks += 1
+                    stats.add((self._t_sent or time.perf_counter_ns()) - t0, late)
+                if stop is not None:
+                    reason, message = stop
+                    break
+                if rate is not None:
+                    late = rate.wait()
+        finally:
+            if cfg.loop.disable_gc:
+                gc.enable()
+            try:
+                robot.stop()
+            except Exception as e:  # noqa: BLE001 - the stop must not mask the outcome
+                log.error("robot_stop_failed", error=str(e))
+        summary = self._summary(reason, message, stats, self._ticks, rate)
+        self._stop_recording({"success": summary.success, "stop_reason": str(reason), "message": message,
+                              "time_to_success_s": self._t_success, "peak_force_n": self.step.peak_force, "ticks": self._ticks})
+        log.info("run_done", success=summary.success, stop_reason=str(reason), message=message, ticks=self._ticks,
+                 deadline_misses=summary.deadline_misses)
+        return summary
+
+    def _tick(self, state: RobotState | None, server: GainServer | None, paced_by_robot: bool) -> tuple[StopReason, str] | None:
+        """One tick: the state's checks, kinematics, the gain channel, then the current phase's handler."""
+        if state is None:
+            self._stale += 1
+            self._stale_total += 1
+            n = self.cfg.loop.stale_ticks
+            if self._stale >= n or paced_by_robot:  # robot pacing waited stale_ticks already
+                self._send(self._last_state.seq, self._zero)
+                return StopReason.STALE_STATE, (f"robot link lost: no new status for {n} ticks ({n * self.dt * 1e3:.0f} ms); "
+                                                "commanded zero velocity")
+            return None
+        self._stale = 0
+        self._last_state = state
+        if state.status.stopped:
+            return robot_stop_reason(state.status.stop, state.status.detail)
+        self.step.observe(state)
+        if server is not None:
+            server.poll(time.monotonic())
+            if server.controls:
+                self._handle_controls(server)
+        if self._phase is Phase.BIAS:
+            return self._bias(state)
+        if self._phase is Phase.WAIT_GAINS:
+            stop = self._wait_gains(state, server)
+            if stop is not None or self._phase is Phase.WAIT_GAINS:
+                return stop
+        return self._control(state, server)
+
+    def _bias(self, state: RobotState) -> None:
+        """Hold still and average the F/T reading (the sensor is zeroed at rest)."""
+        self.step.bias_sample(state)
+        self._send(state.seq, self._zero)
+        if self._ticks >= self._bias_ticks - 1:
+            bias = self.ft.finish_bias()
+            log.info("ft_bias_zeroed", samples=self._bias_ticks, bias=np.round(bias, 3).tolist())
+            self._phase = Phase.WAIT_GAINS
+        return None
+
+    def _wait_gains(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
+        """Hold still until the gain source (an expert, a person's tuner) talks, when configured; else go on."""
+        wait_s = self.cfg.gain_channel.wait_for_first_gain_s
+        if wait_s is None or server is None or self.arbiter.gains_this_episode > 0:
+            self._phase = Phase.CONTROL
+            return None
+        # wall-clock time: in lockstep, simulated seconds pass far faster than a process starts
+        now = time.monotonic()
+        if self._wait_since is None:
+            self._wait_since = now
+        self._send(state.seq, self._zero)
+        if now - self._wait_since > wait_s:
+            return StopReason.NO_GAIN_SOURCE, f"no gain packet within {wait_s:g} s (gain_channel.wait_for_first_gain_s)"
+        if server.subscribers:
+            e_hold = G.gcev(self.step.g, self.task.g_d, check=False)
+            server.publish(now, lambda: self._telemetry(state, 0.0, e_hold, self.arbiter.safe_k, self._zero, self._zero))
+        return None
+
+    def _control(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
+        """The law's tick: compute, send, record; then the task monitor's verdict."""
+        cfg, timer = self.cfg, self.step.timer
+        if self._control_ticks == 0 and cfg.record.auto:
+            self._start_recording()
+        t = self._control_ticks * self.dt
+        r: TickResult = self.step.control(state, t, time.monotonic())
+        if r.stop is not None:
+            self._send(state.seq, self._zero)
+            if r.stop is StopReason.SUCCESS:
+                self._t_success = t
+                self._control_ticks += 1
+            return r.stop, r.message
+
+        # --- send: what leaves is what the robot link limited and sent
+        qdot = self._send(state.seq, r.qdot)
+        if cfg.loop.pacing == "robot" and self._t_sent - state.received_ns > self._period_ns:
+            self._robot_misses += 1  # the answer left after the robot's next cycle began
+        timer.lap(SEND)
+
+        # --- record and telemetry
+        if self.recorder is not None:
+            self._record(t, state, r, qdot)
+        if server is not None and server.subscribers:
+            server.publish(time.monotonic(), lambda: self._telemetry(state, t, r.e_G, r.k, r.d, r.T_e))
+        timer.lap(RECORD)
+
+        # --- task monitor: stuck, progress, time limit
+        if self.monitor.stuck(self.step.g[:3, 3], t, r.depth):
+            self._control_ticks += 1
+            return StopReason.STUCK, self.monitor.message
+        if self.progress is not None and self._control_ticks % self._every == 0:
+            self.progress(Progress(t, self.source.phase, r.depth, r.lateral, r.force, r.e_G))
+        self._control_ticks += 1
+        if self.monitor.out_of_time(t):
+            return StopReason.TIME_LIMIT, self.monitor.message
+        return None
+
+    # ------------------------------------------------------------------ outputs
+    def _record(self, t: float, state: RobotState, r: TickResult, qdot: np.ndarray) -> None:
+        g = self.step.g
+        row = self.recorder.row()
+        row["t"] = t
+        row["tick"] = self._ticks
+        row["robot_seq"] = state.seq
+        row["status"] = state.status.code
+        row["source"] = GP.SOURCES.index(self.arbiter.source)
+        row["phase"] = self.source.index
+        row["flags"] = 1 if r.law_scale < 1.0 else 0
+        row["e_G"] = r.e_G
+        row["e_C"] = G.cev(g, self.task.g_d, check=False)
+        row["kp"] = r.k[:3]
+        row["kr"] = r.k[3:]
+        row["kd"] = r.d
+        row["action"] = self.mapping.action(r.k)
+        row["q"] = state.q
+        row["qdot"] = state.qdot
+        row["qdot_cmd"] = qdot
+        row["wrench_raw"] = state.wrench
+        row["wrench"] = r.T_e
+        row["g"] = g
+        row["g_d"] = self.task.g_d
+        self.recorder.commit()
+
+    def _telemetry(self, state: RobotState, t, e_G, k, d, T_e) -> GP.Telemetry:
+        a = self.arbiter
+        flags = GP.TelemetryFlags(0)
+        if a.clamped:
+            flags |= GP.TelemetryFlags.CLAMPED
+        if a.slewing:
+            flags |= GP.TelemetryFlags.SLEWING
+        if self.recorder is not None:
+            flags |= GP.TelemetryFlags.RECORDING
+        if a.timed_out:
+            flags |= GP.TelemetryFlags.TIMED_OUT
+        return GP.Telemetry(
+            self._ticks, state.seq, t, state.status.code, a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
+            tuple(d), tuple(a.req_k[:3]), tuple(a.req_k[3:]), tuple(T_e), dict(a.counters),
+        )
+
+    def _summary(self, reason: StopReason, message: str, stats: TickStats, ticks: int, rate: Rate | None) -> RunSummary:
+        timing = stats.summary()
+        depth = lateral = float("nan")
+        e_G = [float("nan")] * 6
+        last = self._last_state
+        if last is not None:
+            g = self.step.g
+            depth, lateral = self.task.insertion(g)
+            e_G = G.gcev(g, self.task.g_d, check=False).tolist()
+        return RunSummary(
+            success=reason is StopReason.SUCCESS,
+            stop_reason=reason,
+            message=message,
+            task=self.task.name,
+            law=self.law.name,
+            ticks=ticks,
+            duration_s=ticks * self.dt,
+            time_to_success_s=self._t_success if reason is StopReason.SUCCESS else None,
+            deadline_misses=self._robot_misses if rate is None else rate.overruns,
+            stale_ticks=self._stale_total,
+            tick_compute_us=timing["tick_compute_us"],
+            wake_late_us=timing["wake_late_us"],
+            peak_force_n=self.step.peak_force if last is not None else 0.0,
+            final_depth_m=depth,
+            final_lateral_m=lateral,
+            final_e_G=e_G,
+            phase=self.source.phase,
+            robot_cmd_missed=0 if last is None else last.cmd_missed,
+            robot_cmd_stale=0 if last is None else last.cmd_stale,
+            link=self.robot.counters(),
+            sections_us=self.step.timer.summary(),
+        )

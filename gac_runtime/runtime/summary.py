@@ -1,0 +1,53 @@
+"""What a run reports: progress lines while it runs, the summary (``gac run --summary-json``) when it ends."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gac_runtime.control.stop import StopReason
+
+
+@dataclass
+class Progress:
+    t: float
+    phase: str
+    depth_m: float
+    lateral_m: float
+    force_n: float
+    e_G: np.ndarray
+
+
+@dataclass
+class RunSummary:
+    success: bool
+    stop_reason: StopReason
+    message: str
+    task: str
+    law: str
+    ticks: int
+    duration_s: float
+    time_to_success_s: float | None
+    deadline_misses: int
+    stale_ticks: int
+    tick_compute_us: dict[str, float]
+    wake_late_us: dict[str, float]
+    peak_force_n: float
+    final_depth_m: float
+    final_lateral_m: float
+    final_e_G: list[float]
+    phase: str
+    robot_cmd_missed: int
+    robot_cmd_stale: int
+    link: dict[str, int] = field(default_factory=dict)
+    sections_us: dict[str, dict[str, float]] = field(default_factory=dict)  # per section of the tick: p50/p99/max
+
+    @property
+    def is_fault(self) -> bool:
+        return StopReason(self.stop_reason).is_fault
+
+    def to_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["stop_reason"] = str(self.stop_reason)
+        return d
