@@ -12,7 +12,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 def gac(*args, timeout=120):
     return subprocess.run(
-        [sys.executable, "-m", "gac_runtime.cli", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=timeout
     )
 
 

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from gac_runtime.common.config import ConfigError, load, to_dict
-from gac_runtime.control.schema import DemoConfig
+from gac_runtime.apps.freespace import DemoConfig
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

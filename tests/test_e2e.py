@@ -22,7 +22,7 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 def gac(*args):
     if args and args[0] == "run":  # each runtime on its own ephemeral gain-channel port
         args = ("run", "--gain-port", "0", *args[1:])
-    return [sys.executable, "-m", "gac_runtime.cli", *args]
+    return [sys.executable, "-m", "gac_runtime", *args]
 
 
 def start_emulator(tmp_path, port, mode, *extra):

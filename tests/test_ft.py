@@ -1,6 +1,7 @@
 """F/T processing recovers the external wrench on the tool from a raw reading with weight and bias."""
 
 import numpy as np
+from gac_runtime.robots import LRMATE200ID7L
 import pytest
 
 from gac_runtime.core import geometry as G
@@ -26,7 +27,7 @@ def test_processed_wrench_equals_applied_wrench(robot, q_offset):
     c = EmulatedController(robot, EmulatorConfig(ft=FtSensorConfig(bias=bias)))
     kin = Kinematics(robot)
     c.start_session(np.array(robot.q_home))
-    proc = FtProcessor(FT, np.array(robot.flange_T_tool), 0.008)
+    proc = FtProcessor(FT, robot, np.array(robot.flange_T_tool), 0.008)
     s = settle(c)
     for _ in range(20):  # zero at rest, at home
         s = settle(c, 1)
@@ -46,7 +47,7 @@ def test_processed_wrench_equals_applied_wrench(robot, q_offset):
 def test_without_contact_the_compensated_wrench_is_zero_in_any_orientation(robot):
     c = EmulatedController(robot, EmulatorConfig(ft=FtSensorConfig(bias=(0.3, 0.1, -0.2, 0.0, 0.01, 0.0))))
     kin = Kinematics(robot)
-    proc = FtProcessor(FT, np.array(robot.flange_T_tool), 0.008)
+    proc = FtProcessor(FT, robot, np.array(robot.flange_T_tool), 0.008)
     c.start_session(np.array(robot.q_home))
     s = settle(c)
     proc.add_bias_sample(np.array(s.wrench), kin.forward(s.q)[:3, :3])
@@ -63,7 +64,7 @@ def test_without_contact_the_compensated_wrench_is_zero_in_any_orientation(robot
 
 def test_lowpass_filters_a_step():
     cfg = FtConfig(tool_mass_kg=0.0, tool_com_m=(0, 0, 0), sensor_in_flange=PoseConfig(), lowpass_tau_s=0.05)
-    proc = FtProcessor(cfg, np.eye(4), 0.008)
+    proc = FtProcessor(cfg, LRMATE200ID7L, np.eye(4), 0.008)
     out = [proc.process(np.array([10.0, 0, 0, 0, 0, 0]), np.eye(3))[0] for _ in range(100)]
     assert out[0] == pytest.approx(10.0 * 0.008 / 0.058)
     assert out[5] < out[20] < out[99] and out[99] == pytest.approx(10.0, abs=0.01)

@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from gac_runtime.control.arbiter import GainArbiter, GainBoundsConfig, GainChannelConfig, GainServer
+from gac_runtime.control.arbiter import GainArbiter, GainBoundsConfig, GainChannelConfig
+from gac_runtime.runtime.gain_server import GainServer
 from gac_runtime.transport.gain_client import GainClient
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.apps.procs import free_udp_port
@@ -196,12 +197,12 @@ def test_a_flood_cannot_starve_the_tick(channel):
 
 def test_gac_gains_set_against_a_running_runtime(tmp_path):
     gain_port = free_udp_port()
-    run = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--link", "sim",
+    run = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim",
                             "--pacing", "fixed_rate", "--gain-port", str(gain_port), "--summary-json", str(tmp_path / "r.json")],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert "gains udp://127.0.0.1:%d" % gain_port in run.stdout.readline()
-        out = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "gains", "set", "--port", str(gain_port),
+        out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(gain_port),
                               "--kp", "9000", "800", "300", "--kr", "150", "150", "150"], capture_output=True, text=True, timeout=30)
         assert out.returncode == 0, out.stderr
         assert "source udp" in out.stdout and "(clamped)" in out.stdout
@@ -209,6 +210,6 @@ def test_gac_gains_set_against_a_running_runtime(tmp_path):
     finally:
         run.wait(timeout=60)
     # nobody listening: a clear error, not a hang or a traceback
-    out = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "gains", "set", "--port", str(free_udp_port()), "--kp", "1", "1", "1",
+    out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(free_udp_port()), "--kp", "1", "1", "1",
                           "--kr", "1", "1", "1", "--timeout", "0.5"], capture_output=True, text=True, timeout=30)
     assert out.returncode == 3 and "no telemetry confirming" in out.stderr and "Traceback" not in out.stderr

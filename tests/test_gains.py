@@ -40,7 +40,9 @@ def test_bounds_are_the_image_of_the_action_box():
     [({"scale": (1, 1, 1)}, "scale: expected 6"), ({"scale": (1, 1, 1, 1, 1, 0)}, "> 0"), ({"damping_factor": -1}, "damping_factor")],
 )
 def test_bad_mapping_raises(kwargs, words):
-    with pytest.raises(ValueError, match=words):
+    from gac_runtime.common.errors import ConfigValueError
+
+    with pytest.raises(ConfigValueError, match=words):
         ActionMapping(**kwargs)
 
 

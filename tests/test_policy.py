@@ -90,10 +90,10 @@ def test_mismatched_checkpoints_are_refused(trained):
     cfg2 = replace(cfg, controller=other, policy=PolicyConfig(checkpoint=str(path), input="gcev"))
     with pytest.raises(PolicyError, match="action mapping"):
         Runtime(cfg2, make_robot(cfg2, task), task)
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "run", "--link", "sim", "--gains", f"policy:{path}",
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "run", "--link", "sim", "--gains", f"policy:{path}",
                         "--policy-input", "cev"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "policy input is 'gcev'" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "run", "--link", "sim", "--gains", "policy:/nonexistent.pt"],
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "run", "--link", "sim", "--gains", "policy:/nonexistent.pt"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "no such checkpoint" in r.stderr
 
@@ -101,10 +101,10 @@ def test_mismatched_checkpoints_are_refused(trained):
 def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
     path, _ = trained
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "emulator", "--mode", "lockstep",
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "lockstep",
                             "--port", str(port), "--sessions", "1", "--seed", "77"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
     emu.stdout.readline()
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--port", str(port), "--gain-port", "0",
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--port", str(port), "--gain-port", "0",
                         "--gains", f"policy:{path}", "--quiet", "--stale-ticks", "625", "--summary-json", str(tmp_path / "r.json")],
                        capture_output=True, text=True, timeout=120, env=ENV)
     emu.wait(timeout=20)
@@ -115,7 +115,7 @@ def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
 
 def test_gac_eval_writes_a_well_formed_summary(trained, tmp_path):
     path, _ = trained
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),
                         "--tasks", "default,case1", "--trials", "2", "--workers", "2", "--plot", str(tmp_path / "e.png"),
                         "--summary-json", str(tmp_path / "e.json")], capture_output=True, text=True, timeout=300, env=ENV)
     assert r.returncode == 0, r.stderr
@@ -132,7 +132,8 @@ def test_a_udp_gain_command_overrides_the_policy(trained):
     """A person's hand beats the policy: same arbiter, same clamps and slew."""
     import time as _time
 
-    from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig, GainServer
+    from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig
+    from gac_runtime.runtime.gain_server import GainServer
     from gac_runtime.transport.gain_client import GainClient
     from gac_runtime.core.mapping import PAPER_MAPPING
     from gac_runtime.learning.policy import PolicySchedule
@@ -164,20 +165,20 @@ def test_a_udp_gain_command_overrides_the_policy(trained):
 
 def test_eval_trial_plots_and_tilt_sweep(trained, tmp_path):
     path, _ = trained
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),
                         "--tasks", "default", "--trials", "1", "--workers", "1", "--plot", str(tmp_path / "e.png"),
                         "--plot-trials", str(tmp_path / "trials"), "--summary-json", str(tmp_path / "e.json")],
                        capture_output=True, text=True, timeout=300, env=ENV)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "e.json").read_text())
     assert len(s["trial_plots"]) == 1 and Path(s["trial_plots"][0]).stat().st_size > 1000
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "eval", "--policy", str(path),
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),
                         "--sweep", "x:0:30:30", "--trials", "1", "--workers", "2", "--plot", str(tmp_path / "s.png"),
                         "--summary-json", str(tmp_path / "s.json")], capture_output=True, text=True, timeout=300, env=ENV)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["angles_deg"] == [0.0, 30.0] and s["method"] == "GAC+GCEV" and (tmp_path / "s.png").stat().st_size > 1000
     assert len(s["results"]) == 2 and all(v["trials"] == 1 for v in s["results"].values())  # JSON keys: the angles
-    r = subprocess.run([sys.executable, "-m", "gac_runtime.cli", "eval", "--policy", str(path), "--sweep", "w:0:1"],
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "eval", "--policy", str(path), "--sweep", "w:0:1"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--sweep: expected AXIS:START:STOP:STEP" in r.stderr

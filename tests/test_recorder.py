@@ -16,7 +16,7 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def gac(*args):
-    return [sys.executable, "-m", "gac_runtime.cli", *args]
+    return [sys.executable, "-m", "gac_runtime", *args]
 
 
 def write(path, n, outcome=None, flush_s=0.1):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gac_runtime.common.config import ConfigError, load
-from gac_runtime.robots.base import limit_velocity
+from gac_runtime.core.limits import scale_to_limits as limit_velocity
 from gac_runtime.robots.sim import SimRobot, SimRobotConfig
 from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, SafetyConfig, WorkspaceConfig, make_robot
 from gac_runtime.control.task import load_task
@@ -101,14 +101,15 @@ def test_send_returns_what_was_sent_after_limits(robot):
     assert scale == 0.0 and not bad.any()
 
 
-def test_config_mismatch_between_loop_and_law_period(tmp_path):
+def test_the_period_has_one_home(tmp_path):
+    """controller.period_s is the period; a second one under loop: is refused, not checked for equality."""
     import yaml
 
     d = yaml.safe_load((CONFIGS / "runtime.yaml").read_text())
     d["loop"]["period_s"] = 0.004
     p = tmp_path / "r.yaml"
     p.write_text(yaml.safe_dump(d))
-    with pytest.raises(ConfigError, match=r"loop.period_s: must equal controller.period_s"):
+    with pytest.raises(ConfigError, match=r"loop.period_s: unknown key"):
         load(p, RunConfig)
 
 
@@ -128,7 +129,7 @@ def test_the_loop_runs_at_shorter_periods(base_cfg, period):
     cfg = replace(
         base_cfg,
         controller=replace(base_cfg.controller, period_s=period),
-        loop=replace(base_cfg.loop, period_s=period, stale_ticks=stale),
+        loop=replace(base_cfg.loop, stale_ticks=stale),
         link=LinkConfig(kind="sim", sim=SimRobotConfig(emulator=EmulatorConfig(cycle_s=period, watchdog_cycles=stale))),
     )
     t = load_task("default")

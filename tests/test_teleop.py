@@ -34,7 +34,7 @@ def runtime(tmp_path):
     task = tmp_path / "hover.yaml"
     task.write_text(yaml.safe_dump(d))
     port = free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "warning", "run", "--link", "sim",
+    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim",
                              "--pacing", "fixed_rate", "--task", str(task), "--gain-port", str(port), "--quiet",
                              "--record", str(tmp_path / "rec")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     assert "gains udp://" in proc.stdout.readline()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gac_runtime.apps.procs import free_udp_port, gac_command
+from gac_runtime.common import resources
 
 
 @dataclass
@@ -34,51 +35,76 @@ def _split(n: int, w: int) -> list[int]:
     return [n // w + (1 if i < n % w else 0) for i in range(w)]
 
 
+def _events_pipe() -> tuple[int, int]:
+    r, w = os.pipe()
+    os.set_inheritable(w, True)
+    return r, w
+
+
+def _json_lines(fd: int):
+    """The JSON events a child writes to its end of a pipe, until it closes it."""
+    with os.fdopen(fd, "r") as f:
+        for line in f:
+            try:
+                yield json.loads(line)
+            except ValueError:
+                continue
+
+
 def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_config: str, law: str | None,
                period: float | None, on_episode) -> WorkerResult:
-    emu_port, gain_port = free_udp_port(), free_udp_port()
+    """One worker: emulator, runtime and expert processes; the runtime's JSON events say how each episode ended."""
+    emu_port = free_udp_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    emu_r, emu_w = _events_pipe()
     emu_args = ["--log-level", "error", "emulator", "--mode", "lockstep", "--task", task, "--port", str(emu_port),
-                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5"]
+                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5", "--events", f"/dev/fd/{emu_w}"]
     if period:
         emu_args += ["--cycle", str(period)]
-    emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
-    emu.stdout.readline()  # bound
+    emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, env=env,
+                           pass_fds=(emu_w,))
+    os.close(emu_w)
+    next(_json_lines(emu_r), None)  # "listening": the emulator is bound
+    run_r, run_w = _events_pipe()
     run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, "--port", str(emu_port),
-                "--pacing", "robot", "--gain-port", str(gain_port), "--episodes", str(episodes), "--record", str(out),
+                "--pacing", "robot", "--gain-port", "0", "--episodes", str(episodes), "--record", str(out),
                 "--record-auto", "--quiet", "--wait-for-gains", "10", "--summary-json", str(out / f".worker{i}_run.json"),
                 # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this shared VM must not
                 # end an episode; 5 s instead of the realtime 80 ms
-                "--stale-ticks", str(int(5.0 / (period or 0.008))), "--meta", f"seed={seed}", "--meta", f"worker={i}", "--meta", "gains=scripted_expert"]
+                "--stale-ticks", str(int(5.0 / (period or 0.008))), "--meta", f"seed={seed}", "--meta", f"worker={i}",
+                "--meta", "gains=scripted_expert", "--events", f"/dev/fd/{run_w}"]
     if law:
         run_args += ["--law", law]
     if period:
         run_args += ["--period", str(period)]
-    run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    run.stdout.readline()  # "gac run: ..." is printed once the gain channel is bound
-    expert = subprocess.Popen(gac_command("--log-level", "error", "expert", "--port", str(gain_port), "--seed", str(seed),
-                                          "--idle-exit", "5"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                           pass_fds=(run_w,))
+    os.close(run_w)
+    events = _json_lines(run_r)
+    expert = None
     done = ok = 0
-    for line in run.stdout:
-        if line.startswith("episode "):
+    reasons: dict = {}
+    for ev in events:
+        if ev.get("event") == "ready" and expert is None:  # the gain channel is bound: start the expert on its port
+            expert = subprocess.Popen(gac_command("--log-level", "error", "expert", "--port", str(ev["gain_port"]),
+                                                  "--seed", str(seed), "--idle-exit", "5"),
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        elif ev.get("event") == "episode":
             done += 1
-            ok += " success " in line
-            on_episode(" success " in line)
+            ok += bool(ev["success"])
+            reasons[ev["stop_reason"]] = reasons.get(ev["stop_reason"], 0) + 1
+            on_episode(bool(ev["success"]))
     rc = run.wait()
     err = run.stderr.read()
-    expert.terminate()
+    if expert is not None:
+        expert.terminate()
     for p in (expert, emu):
+        if p is None:
+            continue
         try:
             p.wait(timeout=10)
         except subprocess.TimeoutExpired:
             p.kill()
-    reasons: dict = {}
-    try:
-        summ = json.loads((out / f".worker{i}_run.json").read_text())
-        for ep in summ.get("episodes", [summ]):
-            reasons[ep["stop_reason"]] = reasons.get(ep["stop_reason"], 0) + 1
-    except (OSError, ValueError):
-        pass
     return WorkerResult(i, done, ok, rc, err[-2000:], reasons)
 
 
@@ -88,7 +114,7 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runtime_config = runtime_config or str(Path(__file__).resolve().parents[1] / "configs" / "runtime.yaml")
+    runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     t0 = time.monotonic()
     bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
     lock = threading.Lock()

@@ -13,12 +13,12 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from gac_runtime.common.errors import UsageError
+from gac_runtime.common import resources
+from gac_runtime.common.errors import IKError, UsageError
 from gac_runtime.common.log import get_logger
 
 log = get_logger(__name__)
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 METHOD_ORDER = ["GAC+GCEV", "CAC+CEV", "GAC+CEV", "CAC+GCEV"]
 
 _cache: dict = {}
@@ -27,25 +27,19 @@ _cache: dict = {}
 def _trial(job: dict) -> dict:
     """One episode (runs in a worker process)."""
     from gac_runtime.common import log as gac_log
-    from gac_runtime.common.config import load
-    from gac_runtime.robots.sim.config import SimRobotConfig
-    from gac_runtime.runtime import LinkConfig, PolicyConfig, RecordConfig, RunConfig, Runtime, make_robot
     from gac_runtime.control.task import Task, load_task
+    from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
-    if "cfg" not in _cache:
+    if not _cache:
         gac_log.configure("error")
-        _cache["cfg"] = load(job["runtime_config"], RunConfig)
-    base = _cache["cfg"]
+        _cache["ok"] = True
     task = Task(job["task_cfg"]) if job.get("task_cfg") is not None else load_task(job["task"])
-    cfg = replace(
-        base,
-        controller=replace(base.controller, law=job["law"]),
-        loop=replace(base.loop, pacing="robot"),
-        gain_channel=replace(base.gain_channel, enabled=False),
-        policy=PolicyConfig(checkpoint=job["checkpoint"], input=job["input"]),
-        link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=job["seed"])),
-        record=RecordConfig(dir=job["record_dir"], auto=True) if job.get("record_dir") else RecordConfig(),
-    )
+    overrides = {"controller.law": job["law"], "loop.pacing": "robot", "gain_channel.enabled": False,
+                 "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
+                 "link.sim.seed": job["seed"]}
+    if job.get("record_dir"):
+        overrides.update({"record.dir": job["record_dir"], "record.auto": True})
+    cfg = load_run_config(job["runtime_config"], overrides)
     out = {k: job[k] for k in ("method", "task", "seed")}
     if "angle_deg" in job:
         out["angle_deg"] = job["angle_deg"]
@@ -53,9 +47,9 @@ def _trial(job: dict) -> dict:
         rt = Runtime(cfg, make_robot(cfg, task), task)
         rt.extra_meta = {"method": job["method"], "seed": job["seed"]}
         s = rt.run()
-    except Exception as e:  # noqa: BLE001 - e.g. a hole pose the arm cannot reach: counted as a failed trial
-        return {**out, "success": False, "stop_reason": "error", "message": f"{type(e).__name__}: {e}"}
-    return {**out, "success": s.success, "stop_reason": s.stop_reason, "message": s.message,
+    except IKError as e:  # a hole pose the arm cannot reach: counted as a failed trial
+        return {**out, "success": False, "stop_reason": "unreachable", "message": str(e)}
+    return {**out, "success": s.success, "stop_reason": str(s.stop_reason), "message": s.message,
             "time_to_success_s": s.time_to_success_s, "peak_force_n": s.peak_force_n, "final_depth_m": s.final_depth_m,
             "final_lateral_m": s.final_lateral_m, "ticks": s.ticks}
 
@@ -76,7 +70,7 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
              runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True) -> dict:
     from gac_runtime.learning.policy import load_checkpoint
 
-    runtime_config = runtime_config or str(CONFIGS / "runtime.yaml")
+    runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     methods = {}
     for path in checkpoints:
         ck = load_checkpoint(path)
@@ -187,7 +181,7 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
         raise UsageError(f"--sweep: need STEP > 0 and STOP >= START, got {spec!r}")
     ck = load_checkpoint(checkpoint)
     base = load_task(base_task)
-    runtime_config = runtime_config or str(CONFIGS / "runtime.yaml")
+    runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     angles = [a0 + k * step for k in range(int(round((a1 - a0) / step)) + 1)]
     jobs = []
     for ang in angles:

@@ -13,4 +13,4 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 def gac_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "gac_runtime.cli", *args]
+    return [sys.executable, "-m", "gac_runtime", *args]

@@ -10,7 +10,11 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from gac_runtime.common.errors import ConfigError
+from gac_runtime.common.errors import GacError
+
+
+class UnknownTaskError(GacError):
+    """A task name that is neither a shipped task nor a file."""
 
 
 def config_dir() -> Path:
@@ -35,8 +39,8 @@ def task_path(name_or_path: str | Path) -> Path:
     candidate = config_dir() / "tasks" / f"{name_or_path}.yaml"
     if candidate.exists():
         return candidate
-    raise ConfigError("task", "", f"unknown task {str(name_or_path)!r}: expected a path to a task YAML or one of "
-                                  f"{', '.join(shipped_tasks())}")
+    raise UnknownTaskError(f"unknown task {str(name_or_path)!r}: expected a path to a task YAML or one of "
+                           f"{', '.join(shipped_tasks())}")
 
 
 def dump(dest: str | Path) -> list[Path]:

@@ -1,0 +1,44 @@
+"""`gac collect`: expert demonstrations in parallel workers (lockstep emulator + recording runtime + expert each)."""
+
+from __future__ import annotations
+
+import sys
+
+from gac_runtime.cli.common import EXIT_FAULT, EXIT_OK, check_tasks, positive_float, positive_int, write_json
+
+NAME = "collect"
+HELP = "collect expert demonstrations: lockstep emulators, recording runtimes"
+EXAMPLE = """example:
+  gac collect --task default --episodes 300 --workers 2 --out data/default --summary-json collect.json
+"""
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--task", default="default", help="task name or YAML path")
+    p.add_argument("--episodes", type=positive_int, default=10, help="episodes in all")
+    p.add_argument("--workers", type=positive_int, default=2, help="parallel workers (three processes each)")
+    p.add_argument("--out", required=True, help="dataset directory")
+    p.add_argument("--seed", type=int, default=0, help="worker w uses seed + 1000 w")
+    p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
+    p.add_argument("--period", type=positive_float, metavar="S", help="control period and robot cycle, s (default: the config's)")
+    p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
+    p.add_argument("--summary-json", metavar="PATH", help="write the collection summary as JSON")
+
+
+def run(args) -> int:
+    from gac_runtime.apps.collect import collect
+    from gac_runtime.cli.common import shipped
+    from gac_runtime.runtime.config import load_run_config
+
+    check_tasks([args.task])
+    load_run_config(args.config)  # a bad runtime config is one line here, not an error in every worker
+    s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
+                args.law, args.period)
+    write_json(args.summary_json, s)
+    print(f"collected {s['episodes']} episodes ({s['successes']} successful, {s['incomplete']} incomplete), "
+          f"{s['samples']} samples in {s['wall_time_s']:.1f} s with {s['workers']} workers -> {s['out']}")
+    if s.get("worker_errors"):
+        for w, err in s["worker_errors"].items():
+            print(f"worker {w} failed:\n{err}", file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK

@@ -1,0 +1,44 @@
+"""`gac demo`: the main job: the emulator (realtime) and the runtime against it, as two processes."""
+
+from __future__ import annotations
+
+from gac_runtime.cli.common import nonneg_float, shipped, write_json
+
+NAME = "demo"
+HELP = "the main job: emulator (realtime) + runtime on a task, two processes"
+EXAMPLE = """examples:
+  gac demo                                  GAC on the default hole; exits 0 when the peg is in
+  gac demo --task case1 --law cac           the Cartesian baseline on the tilted hole
+  gac demo --mode lockstep                  deterministic, faster than real time
+"""
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--task", default="default", help="task name or YAML path")
+    p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
+    p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime", help="the emulator's mode")
+    p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
+    p.add_argument("--emulator-config", metavar="PATH", help="emulator config (default: the shipped emulator.yaml)")
+    p.add_argument("--summary-json", metavar="PATH", help="write both processes' summaries as JSON")
+    p.add_argument("--link-timeout-ms", type=nonneg_float, default=200.0,
+                   help="runtime stale-state and emulator watchdog timeout (a shared VM freezes processes for up to "
+                        "~150 ms; the configs keep J519's 80 ms; 0: the configs' values)")
+
+
+def run(args) -> int:
+    from gac_runtime.apps.demo import run_two_processes
+    from gac_runtime.cli.common import check_tasks
+
+    check_tasks([args.task])
+    print(f"gac demo: starting the emulator ({args.mode}) and the runtime against it, task {args.task}", flush=True)
+    cycles = max(1, int(round(args.link_timeout_ms / 8.0))) if args.link_timeout_ms else None
+    rc, run_s, emu = run_two_processes(args.task, str(shipped(args.config, "runtime.yaml")),
+                                       str(shipped(args.emulator_config, "emulator.yaml")), args.law,
+                                       lambda s: print(s, flush=True), mode=args.mode, link_timeout_cycles=cycles)
+    if emu is not None:
+        c = emu["controller"]
+        print(f"  emulator: {c['cycles']} cycles, commands valid {c['commands_valid']}, missed cycles {c['cycles_missed']}, "
+              f"peak contact force (true) {c['peak_force_n']:.1f} N, protective stops {c['protective_stops']}", flush=True)
+    write_json(args.summary_json, {"run": run_s, "emulator": emu})
+    print("RESULT:", "INSERTED" if run_s and run_s["success"] else "NOT INSERTED", flush=True)
+    return rc

@@ -1,0 +1,63 @@
+"""`gac emulator`: the emulated robot (MuJoCo arm, F/T sensor, peg and hole) behind the UDP protocol."""
+
+from __future__ import annotations
+
+from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, overrides, port,
+                                    positive_float, positive_int, shipped, write_json)
+
+NAME = "emulator"
+HELP = "the emulated robot behind the UDP protocol (a separate process)"
+EXAMPLE = """examples:
+  gac emulator --task default --mode realtime        the robot for `gac run`, on udp://127.0.0.1:60015
+  gac emulator --mode lockstep --port 0 --sessions 1 --summary-json emu.json
+"""
+
+
+def add_arguments(p) -> None:
+    config_arg(p, "emulator.yaml", "emulator config")
+    config_flag(p, "--task", "task", "task name or YAML path ('none': no hole)")
+    config_flag(p, "--mode", "server.mode", "realtime (wall-clock cycles) or lockstep (a cycle per command)", choices=["realtime", "lockstep"])
+    config_flag(p, "--host", "server.host", "address to bind")
+    config_flag(p, "--port", "server.port", "UDP port to bind (0: any free port)", type=port)
+    config_flag(p, "--cycle", "controller.cycle_s", "controller cycle, s (0.008 or 0.004 as J519)", type=float, metavar="S")
+    config_flag(p, "--seed", "seed", "session i starts from a pose drawn with (seed, i)", type=int)
+    config_flag(p, "--watchdog-cycles", "controller.watchdog_cycles", "watchdog stop after N cycles without a valid command",
+                type=int, metavar="N")
+    config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
+                type=float, metavar="S")
+    add_set(p)
+    p.add_argument("--sessions", type=positive_int, metavar="N", help="exit after N sessions")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="exit after S seconds")
+    p.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
+    p.add_argument("--summary-json", metavar="PATH", help="write the counters as JSON at exit")
+    p.add_argument("--events", metavar="PATH", help="JSON lines for a driving process: listening (address)")
+
+
+def run(args) -> int:
+    from gac_runtime.common.config import load_with
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.emulator.server import EmulatorProcessConfig, EmulatorServer
+    from gac_runtime.model.registry import get_robot
+
+    cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig,
+                    overrides(args, {"task": lambda t: None if t == "none" else t}))
+    task = None if cfg.task is None else load_task(cfg.task)
+    controller = EmulatedController(get_robot(cfg.robot), cfg.controller, task, seed=cfg.seed)
+    try:
+        emu = EmulatorServer(controller, cfg.server, viewer=args.viewer)
+    except OSError as e:
+        return fail(f"cannot bind UDP {cfg.server.host}:{cfg.server.port}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
+    print(f"gac emulator: {cfg.robot} on udp://{emu.address[0]}:{emu.address[1]}, {cfg.server.mode}, "
+          f"cycle {cfg.controller.cycle_s * 1e3:g} ms, task {cfg.task}", flush=True)
+    events = Events(args.events)
+    events.emit("listening", host=emu.address[0], port=emu.address[1])
+    events.close()
+    summary = emu.serve(max_sessions=args.sessions, max_duration_s=args.duration)
+    write_json(args.summary_json, summary)
+    c = summary["controller"]
+    print(f"gac emulator: exit after {c['cycles']} cycles, {summary['sessions_done']} sessions; "
+          f"commands valid {c['commands_valid']}, stale {c['commands_stale']}, missed cycles {c['cycles_missed']}; "
+          f"watchdog stops {c['watchdog_stops']}, protective stops {c['protective_stops']}, error stops {c['error_stops']}; "
+          f"bad packets {sum(v for k, v in summary['rx'].items() if k.endswith('Error'))}", flush=True)
+    return EXIT_OK

@@ -1,0 +1,145 @@
+"""`gac run`: the fixed-rate GAC loop on a task against a robot link, for one or more episodes."""
+
+from __future__ import annotations
+
+import sys
+
+from gac_runtime.cli.common import (EXIT_FAILED, EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, nonneg_int,
+                                    overrides, port, write_json)
+from gac_runtime.common.config import Override
+from gac_runtime.common.errors import UsageError
+
+NAME = "run"
+HELP = "the fixed-rate GAC loop on task episodes against a robot link"
+EXAMPLE = """examples:
+  gac run --task case1 --summary-json run.json          against `gac emulator` on 127.0.0.1:60015
+  gac run --link sim --task case1 --seed 3              the in-process emulated robot, no sockets
+  gac run --gains policy:gac_gcev.pt --set loop.pacing=robot --episodes 10
+"""
+
+
+def add_arguments(p) -> None:
+    config_arg(p, "runtime.yaml", "runtime config")
+    config_flag(p, "--task", "task", "task name or YAML path")
+    config_flag(p, "--law", "controller.law", "gac (geometric, body frame) or cac (Cartesian baseline)", choices=["gac", "cac"])
+    config_flag(p, "--link", "link.kind", "udp: the protocol (emulator or relay); sim: the in-process robot", choices=["udp", "sim"])
+    config_flag(p, "--host", "link.udp.robot_host", "robot host")
+    config_flag(p, "--port", "link.udp.robot_port", "robot UDP port", type=port)
+    config_flag(p, "--local-port", "link.udp.local_port", "local UDP port to bind (0: any)", type=port)
+    config_flag(p, "--pacing", "loop.pacing", "robot: the robot is the clock; fixed_rate: the local clock", choices=["fixed_rate", "robot"])
+    config_flag(p, "--stale-ticks", "loop.stale_ticks", "fault after N ticks without a new status", type=int, metavar="N")
+    config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick)",
+                type=float, metavar="S")
+    config_flag(p, "--seed", "link.sim.seed", "start-pose seed of the in-process robot", type=int)
+    config_flag(p, "--gains", "policy.checkpoint", "base gain source: 'schedule' (the config's phases) or 'policy:PATH'", metavar="SOURCE")
+    config_flag(p, "--policy-input", "policy.input", "what the runtime feeds the policy (must match it)", choices=["gcev", "cev"])
+    config_flag(p, "--gain-port", "gain_channel.port", "gain channel UDP port (0: any free port)", type=int)
+    config_flag(p, "--wait-for-gains", "gain_channel.wait_for_first_gain_s", "hold still before control until a gain packet arrives (up to S s)",
+                type=float, metavar="S")
+    config_flag(p, "--hmac-key-file", "gain_channel.hmac_key_file", "require HMAC-SHA256 with this key on gain packets", metavar="PATH")
+    config_flag(p, "--record", "record.dir", "record episodes under DIR", metavar="DIR")
+    p.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
+    p.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
+    add_set(p)
+    p.add_argument("--episodes", type=nonneg_int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes (repeatable)")
+    p.add_argument("--summary-json", metavar="PATH", help="write the outcome and loop timing as JSON at exit")
+    p.add_argument("--events", metavar="PATH", help="JSON lines for a driving process: ready (gain port), one per episode")
+
+
+def _gains(value: str):
+    if value == "schedule":
+        return None
+    if value.startswith("policy:") and len(value) > len("policy:"):
+        return value[len("policy:"):]
+    raise UsageError(f"--gains: expected 'schedule' or 'policy:PATH', got {value!r}")
+
+
+def load_config(args):
+    """The run config: file, then the flags, then --set; each checked by the schema as if written in the file."""
+    from gac_runtime.runtime.config import load_run_config
+
+    ov = overrides(args, {"gains": _gains})
+    if getattr(args, "no_gain_channel", False):
+        ov.append(Override("gain_channel.enabled", False, "--no-gain-channel"))
+    if getattr(args, "hmac_key_file", None):
+        ov.append(Override("gain_channel.hmac_key_env", None, "--hmac-key-file"))
+    if getattr(args, "record_auto", False):
+        ov.append(Override("record.auto", True, "--record-auto"))
+    cfg = load_run_config(args.config, ov)
+    if getattr(args, "period", None) is not None:  # a shorter period keeps J519's 80 ms link timeout and one bias tick
+        derived = [Override("ft.bias_duration_s", max(cfg.ft.bias_duration_s, args.period), "--period")]
+        if getattr(args, "stale_ticks", None) is None:
+            derived.append(Override("loop.stale_ticks", max(cfg.loop.stale_ticks, int(round(0.08 / args.period))), "--period"))
+        cfg = load_run_config(args.config, ov + derived)
+    return cfg
+
+
+def _meta(items) -> dict:
+    out = {}
+    for kv in items or []:
+        k, sep, v = kv.partition("=")
+        if not sep or not k:
+            raise UsageError(f"--meta: expected KEY=VALUE, got {kv!r}")
+        out[k] = v
+    return out
+
+
+def run(args) -> int:
+    from gac_runtime.control.task import load_task
+    from gac_runtime.runtime import Progress, Runtime, make_robot
+
+    cfg = load_config(args)
+    task = load_task(cfg.task)
+    meta = _meta(args.meta)
+
+    def show(p: Progress) -> None:
+        print(f"t={p.t:5.2f}s  phase={p.phase:<9} depth={p.depth_m * 1e3:6.1f} mm  off-axis={p.lateral_m * 1e3:6.2f} mm  "
+              f"|F|={p.force_n:6.1f} N  |e_G|=({abs(p.e_G[:3]).max() * 1e3:.1f} mm, {abs(p.e_G[3:]).max():.3f})", flush=True)
+
+    robot = make_robot(cfg, task)
+    runtime = Runtime(cfg, robot, task, progress=None if args.quiet else show)
+    runtime.extra_meta = meta
+    events = Events(args.events)
+    try:
+        server = runtime.open_gain_channel()
+    except OSError as e:
+        return fail(f"cannot bind the gain channel on {cfg.gain_channel.host}:{cfg.gain_channel.port}: {e.strerror}", EXIT_FAULT)
+    where = f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}" if cfg.link.kind == "udp" else "in-process robot"
+    gains = f", gains udp://{server.address[0]}:{server.address[1]}" if server is not None else ""
+    print(f"gac run: {cfg.controller.law.upper()} on task {task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, "
+          f"pacing {cfg.loop.pacing}{gains}", flush=True)
+    events.emit("ready", gain_port=None if server is None else server.address[1])
+
+    def episode_done(i, ep) -> None:
+        events.emit("episode", index=i, **ep.to_dict())
+        if args.episodes != 1:
+            print(f"episode {i}: {'success' if ep.success else 'failure'} ({ep.stop_reason}) {ep.message}; "
+                  f"{ep.ticks} ticks, peak force {ep.peak_force_n:.1f} N", flush=True)
+
+    try:
+        summaries = runtime.run_episodes(None if args.episodes == 0 else args.episodes, episode_done)
+    finally:
+        robot.disconnect()
+        events.close()
+    s = summaries[-1]
+    if len(summaries) > 1:
+        print(f"episodes: {len(summaries)}, inserted {sum(x.success for x in summaries)}", flush=True)
+    write_json(args.summary_json, s.to_dict() if len(summaries) == 1 else {**s.to_dict(), "episodes": [x.to_dict() for x in summaries]})
+    t = f"{s.time_to_success_s:.2f} s" if s.time_to_success_s is not None else "-"
+    print(
+        f"{'INSERTED' if s.success else 'NOT INSERTED'} ({s.stop_reason}): {s.message}\n"
+        f"  time to insert {t}, depth {s.final_depth_m * 1e3:.1f} mm, off axis {s.final_lateral_m * 1e3:.2f} mm, "
+        f"peak contact force {s.peak_force_n:.1f} N\n"
+        f"  loop: {s.ticks} ticks, {s.deadline_misses} deadline misses, tick compute p50/p99/max "
+        f"{s.tick_compute_us['p50']:.0f}/{s.tick_compute_us['p99']:.0f}/{s.tick_compute_us['max']:.0f} us, "
+        f"wake-up lateness p50/p99/max {s.wake_late_us['p50']:.0f}/{s.wake_late_us['p99']:.0f}/{s.wake_late_us['max']:.0f} us",
+        flush=True,
+    )
+    if s.stop_reason == "signal" and runtime.stop_signal is not None:
+        return 128 + int(runtime.stop_signal)  # the shell convention: 130 for SIGINT, 143 for SIGTERM
+    if s.is_fault:
+        print(f"gac run: fault: {s.message}", file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK if s.success else EXIT_FAILED
