@@ -12,6 +12,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from gac_runtime.common.errors import ModelError
 from gac_runtime.core import geometry as G
 from gac_runtime.model.description import RobotDescription
 
@@ -67,7 +68,7 @@ class ArmPhysics:
         self.qpos_adr = m.jnt_qposadr[self.joint_ids]
         self.dof_adr = m.jnt_dofadr[self.joint_ids]
         if m.nu != 2 * n or m.na != n:
-            raise ValueError(
+            raise ModelError(
                 f"{robot.model_path}: expected {n} intvelocity + {n} velocity actuators, "
                 f"found nu={m.nu}, na={m.na}"
             )
@@ -87,7 +88,7 @@ class ArmPhysics:
         flange_T_tool = G.check_se3(flange_T_tool, "flange_T_tool")
         m = self.model
         if m.site_bodyid[self.tool_site] != m.site_bodyid[self.flange_site]:
-            raise ValueError("the tool and flange sites must sit in the same body")
+            raise ModelError("the tool and flange sites must sit in the same body")
         R = np.empty(9)
         mujoco.mju_quat2Mat(R, m.site_quat[self.flange_site])
         body_T_flange = _pose_from(m.site_pos[self.flange_site], R)

@@ -1,0 +1,86 @@
+"""The package outside its clone: no simulator on the control path, and a non-editable install that runs anywhere."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from gac_runtime.apps.procs import free_udp_port
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+# the runtime's process: `import mujoco` and `import torch` fail in it, as on a cell PC with neither installed
+BLOCKED = textwrap.dedent("""
+    import sys
+    sys.modules["mujoco"] = None
+    sys.modules["torch"] = None
+    from gac_runtime.cli import main
+    rc = main(sys.argv[1:])
+    sys.exit(rc)
+""")
+
+
+def test_gac_run_over_udp_needs_neither_mujoco_nor_torch(tmp_path):
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
+                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                           text=True, env=ENV)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        run = subprocess.run([sys.executable, "-c", BLOCKED, "--log-level", "warning", "run", "--port", str(port),
+                              "--pacing", "robot", "--quiet", "--no-gain-channel", "--stale-ticks", "625",
+                              "--summary-json", str(tmp_path / "run.json")],
+                             capture_output=True, text=True, timeout=120, env=ENV)
+        assert run.returncode == 0, run.stdout + run.stderr
+        assert json.loads((tmp_path / "run.json").read_text())["success"] is True
+    finally:
+        emu.wait(timeout=20)
+
+
+def test_blocking_mujoco_really_breaks_the_emulator():
+    """The block above is real: the same interpreter set-up cannot start the emulated robot."""
+    r = subprocess.run([sys.executable, "-c", BLOCKED, "run", "--link", "sim", "--quiet", "--no-gain-channel"],
+                       capture_output=True, text=True, timeout=60, env=ENV)
+    assert r.returncode != 0 and "mujoco" in r.stderr
+
+
+@pytest.mark.slow
+def test_a_built_wheel_carries_configs_and_runs_from_another_folder(tmp_path):
+    """pip wheel (not editable) -> installed into a bare folder -> `gac run --link sim --task case1` from elsewhere."""
+    root = Path(__file__).resolve().parents[1]
+    src = tmp_path / "src"  # a copy: a build/ folder left in the clone could smuggle stale modules into the wheel
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info")
+    for part in ("gac_runtime", "configs"):
+        shutil.copytree(root / part, src / part, ignore=ignore)
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy(root / f, src / f)
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(src)],
+                   check=True, capture_output=True, timeout=300, cwd=tmp_path)
+    (whl,) = wheels.glob("*.whl")
+    names = zipfile.ZipFile(whl).namelist()
+    assert "gac_runtime/configs/runtime.yaml" in names and "gac_runtime/configs/tasks/case1.yaml" in names
+    assert "gac_runtime/model/lrmate200id7l/lrmate200id7l.xml" in names
+    site = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(whl)],
+                   check=True, capture_output=True, timeout=300)
+    away = tmp_path / "elsewhere"
+    away.mkdir()
+    env = {**ENV, "PYTHONPATH": str(site)}  # ahead of the editable install of the clone
+    probe = subprocess.run([sys.executable, "-c", "import gac_runtime, sys; print(gac_runtime.__file__)"],
+                           capture_output=True, text=True, cwd=away, env=env, check=True)
+    assert probe.stdout.startswith(str(site))
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim", "--task", "case1",
+                        "--quiet", "--no-gain-channel", "--summary-json", "s.json"],
+                       capture_output=True, text=True, cwd=away, env=env, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert json.loads((away / "s.json").read_text())["success"] is True
+    d = subprocess.run([sys.executable, "-m", "gac_runtime", "config", "dump", "mine"], capture_output=True, text=True,
+                       cwd=away, env=env, check=True)
+    assert (away / "mine" / "runtime.yaml").exists() and (away / "mine" / "tasks" / "default.yaml").exists(), d.stdout
