@@ -13,23 +13,16 @@ import argparse
 import gc
 import json
 import time
-from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
+from gac_runtime.common.timing import Rate
+from gac_runtime.control.task import load_task
 from gac_runtime.core.laws import make_law
-from gac_runtime.common.config import load
-from gac_runtime.emulator.controller import EmulatorConfig
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L as robot
-from gac_runtime.robots.sim.config import SimRobotConfig
-from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, make_robot
-from gac_runtime.control.task import load_task
-from gac_runtime.common.timing import Rate
-
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
 
 def pct(a):
@@ -62,14 +55,10 @@ def timer(period: float, seconds: float) -> dict:
 
 
 def runtime(period: float) -> dict:
-    cfg = load(CONFIGS / "runtime.yaml", RunConfig)
     stale = max(10, int(round(0.08 / period)))
-    cfg = replace(
-        cfg,
-        controller=replace(cfg.controller, period_s=period),
-        loop=replace(cfg.loop, period_s=period, pacing="fixed_rate", stale_ticks=stale),
-        link=LinkConfig(kind="sim", sim=SimRobotConfig(emulator=EmulatorConfig(cycle_s=period, watchdog_cycles=stale))),
-    )
+    cfg = load_run_config(overrides={"controller.period_s": period, "loop.pacing": "fixed_rate", "loop.stale_ticks": stale,
+                                     "link.kind": "sim", "link.sim.emulator.cycle_s": period,
+                                     "link.sim.emulator.watchdog_cycles": stale})
     task = load_task("default")
     s = Runtime(cfg, make_robot(cfg, task), task).run()
     return {"success": s.success, "ticks": s.ticks, "deadline_misses": s.deadline_misses,

@@ -11,21 +11,17 @@ import gc
 import json
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from gac_runtime.common import log
-from gac_runtime.common.config import load
-from gac_runtime.robots import LRMATE200ID7L
-from gac_runtime.robots.base import RobotState
-from gac_runtime.robots.sim import SimRobot
-from gac_runtime.runtime import RunConfig, RecordConfig, Runtime
+from gac_runtime.control.step import TickResult
 from gac_runtime.control.task import load_task
-from gac_runtime.transport.protocol import ErrorCode, StatusBits
-
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+from gac_runtime.model.state import RobotState, RobotStatus
+from gac_runtime.robots import LRMATE200ID7L
+from gac_runtime.robots.sim import SimRobot
+from gac_runtime.runtime import Runtime, load_run_config
 
 
 def main() -> None:
@@ -34,24 +30,22 @@ def main() -> None:
     args = ap.parse_args()
     log.configure("error")
     tmp = tempfile.mkdtemp(prefix="gac_bench_rec_")
-    cfg = load(CONFIGS / "runtime.yaml", RunConfig)
-    cfg = replace(cfg, record=RecordConfig(dir=tmp, auto=True), gain_channel=replace(cfg.gain_channel, enabled=False))
+    cfg = load_run_config(overrides={"record.dir": tmp, "record.auto": True, "gain_channel.enabled": False})
     task = load_task("default")
     rt = Runtime(cfg, SimRobot(LRMATE200ID7L), task)
     rt._start_recording()
     q = np.array(LRMATE200ID7L.q_home)
-    st = RobotState(0, 0.0, StatusBits.READY, ErrorCode.NONE, q, np.zeros(6), np.zeros(6), 0, 0, 0)
-    rt.kin.update(q)
-    g = rt.kin.pose()
-    e_G = np.zeros(6)
+    st = RobotState(0, 0.0, RobotStatus(ready=True, code=1), q, np.zeros(6), np.zeros(6), 0)
+    rt.step.observe(st)
     k = rt.mapping.gains(np.zeros(6))
-    d = rt.mapping.damping(k)
+    r = TickResult(T_e=np.zeros(6), e_G=np.zeros(6), k=k, d=rt.mapping.damping(k))
+    rt._ticks = 0
     samples = np.empty(args.ticks, dtype=np.int64)
     gc.disable()
     for i in range(args.ticks):
         st.seq = i
         t0 = time.perf_counter_ns()
-        rt._record(i * 0.008, i, st, e_G, g, k, d, np.zeros(6), np.zeros(6), 1.0)
+        rt._record(i * 0.008, st, r, np.zeros(6))
         samples[i] = time.perf_counter_ns() - t0
     gc.enable()
     rt._stop_recording({"success": True})

@@ -6,16 +6,12 @@ Run: .venv/bin/python tools/fixed_schedule_transfer.py [--trials N] [--json PATH
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 from gac_runtime.common import log
-from gac_runtime.common.config import load
-from gac_runtime.robots.sim.config import SimRobotConfig
-from gac_runtime.runtime import LinkConfig, RunConfig, Runtime, make_robot
 from gac_runtime.control.task import load_task
+from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 TASKS = ["default", "case1", "case2", "case3", "hw_case1", "hw_case2"]
 
 
@@ -25,16 +21,14 @@ def main() -> None:
     ap.add_argument("--json")
     args = ap.parse_args()
     log.configure("error")
-    base = load(CONFIGS / "runtime.yaml", RunConfig)
-    base = replace(base, loop=replace(base.loop, pacing="robot"))
     results: dict = {}
     for law in ("gac", "cac"):
         for name in TASKS:
             task = load_task(name)
             ok = 0
             for seed in range(args.trials):
-                cfg = replace(base, task=name, controller=replace(base.controller, law=law),
-                              link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=seed)))
+                cfg = load_run_config(task=name, overrides={"loop.pacing": "robot", "controller.law": law,
+                                                            "link.kind": "sim", "link.sim.seed": seed})
                 ok += Runtime(cfg, make_robot(cfg, task), task).run().success
             results.setdefault(law, {})[name] = {"trials": args.trials, "successes": ok}
     print("| law | " + " | ".join(TASKS) + " |")

@@ -11,17 +11,17 @@ import importlib
 import sys
 
 from gac_runtime import __version__
-from gac_runtime.cli.common import Formatter, fail, global_flags
+from gac_runtime.cli.common import Formatter, Parser, fail, global_flags
 
 COMMANDS = ("demo", "emulator", "run", "freespace", "gains", "expert", "teleop", "collect", "train", "eval", "dataset",
             "config", "model")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gac", description="Geometric admittance control runtime.", formatter_class=Formatter)
+    p = Parser(prog="gac", description="Geometric admittance control runtime.", formatter_class=Formatter)
     p.add_argument("--version", action="version", version=f"gac_runtime {__version__}")
     global_flags(p, top=True)
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for name in COMMANDS:
         mod = importlib.import_module(f"gac_runtime.cli.{name}")
         sp = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP[:1].upper() + mod.HELP[1:] + ".",

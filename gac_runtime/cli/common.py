@@ -40,6 +40,13 @@ class Events:
             self.f.close()
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (what was wrong, where to look), exit 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 class Formatter(argparse.RawDescriptionHelpFormatter):
     """Every flag's help ends in its default (config-backed flags say which key they set)."""
 
@@ -87,8 +94,17 @@ def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 
 
+def _set(text: str) -> Override:
+    from gac_runtime.common.errors import ConfigError
+
+    try:
+        return parse_set(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(e.message) from None
+
+
 def add_set(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--set", dest="set_", action="append", metavar="KEY.PATH=VALUE", type=parse_set, default=[],
+    p.add_argument("--set", dest="set_", action="append", metavar="KEY.PATH=VALUE", type=_set, default=[],
                    help="set any config key (repeatable; VALUE is YAML), e.g. --set loop.pacing=robot")
 
 

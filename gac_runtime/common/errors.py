@@ -18,9 +18,9 @@ class ConfigError(GacError):
 
     def __init__(self, file, key: str, message: str):
         self.file = str(file)
-        self.key = key or "<root>"
+        self.key = key
         self.message = message
-        super().__init__(f"{self.file}: {self.key}: {message}")
+        super().__init__(f"{self.file}: {key}: {message}" if key else f"{self.file}: {message}")
 
 
 class ConfigValueError(GacError):

@@ -9,6 +9,7 @@ from collections import Counter
 
 import numpy as np
 
+from gac_runtime.common.errors import ConfigError
 from gac_runtime.common.log import get_logger
 from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.udp.config import UdpRobotConfig
@@ -27,7 +28,8 @@ class UdpRobot(Robot):
         try:
             self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
         except OSError:
-            raise RobotError(f"unknown robot host {cfg.robot_host!r}: expected an IP address or a resolvable name") from None
+            raise ConfigError("link.udp.robot_host", "", f"unknown host {cfg.robot_host!r}: expected an IP address or a "
+                                                         "resolvable name") from None
         self.sock: socket.socket | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
         self._cmd = P.command_buffer()

@@ -1,0 +1,91 @@
+"""Every flag is documented and typed: a bad value is one line naming the flag and what it accepts, exit 2."""
+
+import argparse
+import subprocess
+import sys
+
+import pytest
+
+from gac_runtime.cli import COMMANDS, build_parser
+
+
+def _subparsers(p):
+    for a in p._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sp in a.choices.items():
+                yield name, sp
+                yield from ((f"{name} {n}", s) for n, s in _subparsers(sp))
+
+
+def test_every_flag_has_help_and_every_command_an_example():
+    parser = build_parser()
+    subs = dict(_subparsers(parser))
+    assert set(COMMANDS) <= set(subs)
+    for name, sp in subs.items():
+        for a in sp._actions:
+            if a.option_strings and a.dest != "help":
+                assert a.help, f"gac {name} {a.option_strings[0]} has no help"
+        if " " not in name and name not in ("gains", "config"):
+            assert sp.epilog and "example" in sp.epilog, f"gac {name} --help shows no example"
+    assert "default: 1" in subs["run"].format_help()  # defaults are shown
+
+
+def gac(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=timeout)
+
+
+BAD = [
+    (("run", "--port", "99999"), "--port"),
+    (("run", "--port", "0"), "robot_port"),
+    (("run", "--gain-port", "-1"), "--gain-port"),
+    (("run", "--period", "-0.008"), "--period"),
+    (("run", "--period", "0"), "--period"),
+    (("run", "--stale-ticks", "-1"), "--stale-ticks"),
+    (("run", "--episodes", "-1"), "--episodes"),
+    (("run", "--host", "no-such-host.invalid"), "unknown host"),
+    (("run", "--task", "case9"), "unknown task 'case9'"),
+    (("run", "--gains", "nonsense"), "--gains"),
+    (("run", "--meta", "novalue"), "--meta"),
+    (("run", "--set", "loop.pacing"), "--set"),
+    (("run", "--set", "loop.nosuch=1"), "unknown key"),
+    (("run", "--set", "controller.inertia=[1, 2]"), "controller.inertia"),
+    (("emulator", "--cycle", "0"), "--cycle"),
+    (("emulator", "--watchdog-cycles", "0"), "--watchdog-cycles"),
+    (("emulator", "--port", "99999"), "--port"),
+    (("collect", "--out", "x", "--episodes", "-1"), "--episodes"),
+    (("collect", "--out", "x", "--workers", "0"), "--workers"),
+    (("collect", "--out", "x", "--task", "case9"), "unknown task"),
+    (("eval", "--policy", "p.pt", "--trials", "-3"), "--trials"),
+    (("eval", "--policy", "p.pt", "--tasks", "default,case9"), "unknown task 'case9'"),
+    (("model", "--name", "ur5e"), "unknown robot model 'ur5e'"),
+    (("config", "check", "/no/such.yaml"), "cannot read"),
+]
+
+
+@pytest.mark.parametrize("args, words", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_a_bad_value_is_one_line_and_exit_2(args, words, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and words in lines[0], r.stderr
+    assert not (tmp_path / "x").exists()  # refused before any folder or worker was made
+
+
+def test_global_flags_work_after_the_command_too(tmp_path):
+    log = tmp_path / "log.jsonl"
+    r = gac("model", "--log-level", "debug", "--log-json", str(log))
+    assert r.returncode == 0, r.stderr
+    r = gac("--log-level", "error", "model")
+    assert r.returncode == 0, r.stderr
+
+
+def test_set_and_flags_reach_the_config_and_the_flag_wins_over_the_file(tmp_path):
+    from gac_runtime.cli.run import load_config
+
+    parser = build_parser()
+    args = parser.parse_args(["run", "--law", "cac", "--set", "loop.pacing=fixed_rate", "--set", "safety.max_force_n=90",
+                              "--period", "0.004"])
+    cfg = load_config(args)
+    assert cfg.controller.law == "cac" and cfg.loop.pacing == "fixed_rate" and cfg.safety.max_force_n == 90.0
+    assert cfg.controller.period_s == 0.004 and cfg.loop.stale_ticks == 20  # 80 ms kept at the shorter period
