@@ -49,7 +49,7 @@ class ReplayRobot(Robot):
             self.sent.append((seq, np.array(qdot)))
             self.i += 1
 
-    def stop(self):
+    def _finish(self):
         self._send(0, np.zeros(6), True)
 
     def disconnect(self):

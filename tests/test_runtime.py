@@ -47,10 +47,10 @@ def test_gac_inserts_the_peg_on_default(base_cfg):
 
 
 def test_runtime_force_limit_stops_the_arm(base_cfg):
-    cfg = replace(base_cfg, safety=replace(base_cfg.safety, max_force_n=0.5))
+    cfg = replace(base_cfg, safety=replace(base_cfg.safety, max_force_n=0.2))  # the peg touches the rim at ~0.5 N
     rt, robot, s = run(cfg, seed=2)
     assert not s.success and s.stop_reason == "force_limit"
-    assert "over the limit 0.5 N" in s.message
+    assert "over the limit 0.2 N" in s.message
 
 
 def test_workspace_violation_stops(base_cfg):

@@ -86,6 +86,10 @@ class AdmittanceLaw:
         self.V = self.V * s
         return qdot * s
 
+    def follow(self, J_b: np.ndarray, g: np.ndarray, qdot: np.ndarray) -> None:
+        """The twist state becomes what the joints were actually commanded (V = J qdot in this law's frame)."""
+        raise NotImplementedError
+
     def error(self, g: np.ndarray, g_d: np.ndarray) -> np.ndarray:
         """The error vector this law's frame goes with (e_G or e_C)."""
         raise NotImplementedError
@@ -103,6 +107,9 @@ class GeometricAdmittance(AdmittanceLaw):
     def error(self, g, g_d):
         return G.gcev(g, g_d, check=False)
 
+    def follow(self, J_b, g, qdot) -> None:
+        self.V = J_b @ qdot
+
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b), qdot_d = J_b^-1 V_b(k+1) (eq. desired_admittance)."""
         f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
@@ -117,6 +124,11 @@ class CartesianAdmittance(AdmittanceLaw):
 
     def error(self, g, g_d):
         return G.cev(g, g_d, check=False)
+
+    def follow(self, J_b, g, qdot) -> None:
+        R = g[:3, :3]
+        V_b = J_b @ qdot
+        self.V = np.concatenate((R @ V_b[:3], R @ V_b[3:]))
 
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), qdot_d = J_s^-1 V_s(k+1)."""

@@ -45,3 +45,96 @@ def scale_to_limits(qdot, qdot_max: np.ndarray) -> tuple[np.ndarray, float]:
         return qdot, 1.0
     s = 1.0 / ratio
     return qdot * s, s
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Per-axis limits of a joint-velocity stream: velocity (rad/s), acceleration (rad/s²), jerk (rad/s³)."""
+
+    velocity: tuple[float, ...]
+    acceleration: tuple[float, ...]
+    jerk: tuple[float, ...]
+
+    def __post_init__(self):
+        n = len(self.velocity)
+        for name in ("velocity", "acceleration", "jerk"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f"{name}: expected {n} finite limits > 0, got {list(getattr(self, name))}")
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> JointLimits:
+        return JointLimits(tuple(v * velocity for v in self.velocity), tuple(a * acceleration for a in self.acceleration),
+                           tuple(j * jerk for j in self.jerk))
+
+
+class JointLimiter:
+    """Shapes a joint-velocity command stream into velocity, acceleration and jerk limits, from rest to rest.
+
+    Each tick the desired velocity is first scaled uniformly into the velocity limits (direction kept). The
+    acceleration then heads for the one that closes the remaining velocity error e along e itself, as fast
+    as the limits allow: a_t = g e with one gain g for all axes, g <= 1/dt, g|e_i| <= A_i and small enough that
+    a jerk-limited ramp-down from a_t ends at the target (no overshoot). The step towards a_t is itself one
+    scale sigma for all axes, so that no axis changes its acceleration by more than J_i dt. Every command
+    therefore keeps |v_i| <= V_i, |a_i| <= A_i and |a_i - a_prev_i| <= J_i dt; a stop (target 0) decelerates
+    along the same rules, and ``at_rest`` says when a last command of zero may follow without a step.
+    """
+
+    # the velocity target stays this far inside V: the shared step sigma can lag one axis's ramp-down a little
+    VELOCITY_MARGIN = 0.95
+    _TIGHT = 1.0 - 1e-9  # floating-point headroom on the acceleration and jerk bounds
+
+    def __init__(self, limits: JointLimits, dt: float):
+        self.limits = limits
+        self.dt = float(dt)
+        self.V_hard = np.asarray(limits.velocity, dtype=float) * self._TIGHT
+        self.V = self.V_hard * self.VELOCITY_MARGIN
+        self.A = np.asarray(limits.acceleration, dtype=float) * self._TIGHT
+        self.J = np.asarray(limits.jerk, dtype=float) * self._TIGHT
+        self.Jdt = self.J * self.dt
+        self.reset()
+
+    def reset(self, v=None) -> None:
+        """At rest (or at velocity v with zero acceleration): where the stream starts."""
+        self.v = np.zeros_like(self.V) if v is None else np.asarray(v, dtype=float).copy()
+        self.a = np.zeros_like(self.V)
+        self.limited = False
+
+    @property
+    def at_rest(self) -> bool:
+        """Standing still, with an acceleration a zero command can follow within the jerk limit."""
+        return bool(np.all(np.abs(self.v) <= 1e-9) and np.all(np.abs(self.a) <= self.Jdt))
+
+    def __call__(self, v_desired) -> np.ndarray:
+        """The velocity to send this tick for the desired one (non-finite desires are a stop)."""
+        v_t, _ = scale_to_limits(v_desired, self.V)
+        dt = self.dt
+        e = v_t - self.v
+        mag = np.abs(e)
+        moving = mag > 1e-12
+        g = 1.0 / dt
+        if np.any(moving):
+            m = mag[moving]
+            J = self.J[moving]
+            # the largest |a| from which a jerk-limited ramp to zero acceleration still stops at the target:
+            # a^2 / (2J) + a dt / 2 = |e|, i.e. a = 2|e| / (sqrt(dt^2/4 + 2|e|/J) + dt/2) (no cancellation at small |e|)
+            g_brake = 2.0 / (np.sqrt(0.25 * dt * dt + 2.0 * m / J) + 0.5 * dt)
+            g = min(g, float(np.min(self.A[moving] / m)), float(np.min(g_brake)))
+        a_t = g * e
+        step = np.abs(a_t - self.a)
+        need = step > self.Jdt
+        sigma = float(np.min(self.Jdt[need] / step[need])) if np.any(need) else 1.0
+        a = self.a + sigma * (a_t - self.a)
+        # velocity guard, per axis: keep every axis able to ramp its acceleration to zero (at full jerk) before
+        # |v| reaches V; only binds when the shared sigma has left an axis's ramp-down behind
+        J, v0 = self.J, self.v
+        room_up = np.maximum(self.V_hard - v0, 0.0)
+        room_dn = np.maximum(self.V_hard + v0, 0.0)
+        a_hi = 2.0 * room_up / (np.sqrt(dt * dt + 2.0 * room_up / J) + dt)
+        a_lo = -2.0 * room_dn / (np.sqrt(dt * dt + 2.0 * room_dn / J) + dt)
+        lo = np.maximum(a_lo, self.a - self.Jdt)
+        hi = np.minimum(a_hi, self.a + self.Jdt)
+        a = np.minimum(np.maximum(a, lo), hi)  # if the interval were empty (never, from a reachable state): jerk wins
+        v = self.v + a * dt
+        self.limited = bool(np.any(v != v_desired)) if np.all(np.isfinite(v_desired)) else True
+        self.a, self.v = a, v
+        return v

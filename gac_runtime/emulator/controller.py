@@ -27,6 +27,7 @@ from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
 from gac_runtime.emulator.config import EmulatorConfig, FtSensorConfig
 from gac_runtime.emulator.physics import ArmPhysics, add_floor
 from gac_runtime.emulator.scene import peg_in_hole_scene
+from gac_runtime.emulator.stream_check import StreamCheck
 from gac_runtime.model.description import RobotDescription
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits
@@ -50,7 +51,10 @@ class Counters:
     watchdog_stops: int = 0
     protective_stops: int = 0
     error_stops: int = 0
+    limit_violations: int = 0  # valid commands whose velocity, acceleration or jerk broke the robot's limits
     peak_force_n: float = 0.0
+    peak_accel_ratio: float = 0.0  # the largest commanded |acceleration| / limit of any axis
+    peak_jerk_ratio: float = 0.0
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -82,6 +86,7 @@ class EmulatedController:
         # mass below the sensor, for the true contact force behind the protective stop
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
+        self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
         self.episode = -1
         self.active = False
         self._reset_session_state()
@@ -103,6 +108,7 @@ class EmulatedController:
         self._stopping = False
         self._end_after_stop = False
         self.last_valid_cycle = -1
+        self._last_checked_cycle = -1
         self._standstill_logged = True
 
     def start_session(self, q0=None) -> Status:
@@ -113,6 +119,7 @@ class EmulatedController:
         if q0 is None:
             q0 = self._sample_start_configuration()
         self.physics.reset(q0)
+        self.stream_check.reset()
         self.active = True
         self.bits = StatusBits.READY
         log.info("emulator_session_start", episode=self.episode, q0_deg=np.rad2deg(q0).round(2).tolist())
@@ -146,6 +153,7 @@ class EmulatedController:
         cmd_received = False
         if command is not None:
             if command.seq == self.seq:
+                self._check_stream(command)
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
                 self.consecutive_missing = 0
@@ -188,6 +196,21 @@ class EmulatedController:
         if self._end_after_stop and not np.any(self.qdot_cmd):
             self.end_session()
         return self.status()
+
+    def _check_stream(self, command: Command) -> None:
+        """Velocity, acceleration and jerk of the command stream (from the commands, with their cycle spacing)."""
+        if self._stopping:
+            return
+        gap = 1 if self._last_checked_cycle < 0 else self.cycle_index - self._last_checked_cycle
+        self._last_checked_cycle = self.cycle_index
+        broke = self.stream_check.feed(command.qdot, gap)
+        pk = self.stream_check.peak
+        self.counters.peak_accel_ratio = pk["acceleration"]
+        self.counters.peak_jerk_ratio = pk["jerk"]
+        if broke is not None:
+            self.counters.limit_violations += 1
+            if self.counters.limit_violations <= 3:
+                log.warning("emulator_command_beyond_limits", episode=self.episode, cycle=self.cycle_index, detail=broke)
 
     def _apply(self, command: Command) -> None:
         if self._stopping:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gac_runtime.core.limits import JointLimits
+
 
 @dataclass(frozen=True)
 class RobotDescription:
@@ -18,6 +20,8 @@ class RobotDescription:
     q_min: tuple[float, ...]  # rad
     q_max: tuple[float, ...]  # rad
     qdot_max: tuple[float, ...]  # rad/s, the manufacturer's joint speed limits
+    qddot_max: tuple[float, ...]  # rad/s^2, joint acceleration limits (an estimate where the manufacturer gives none)
+    qdddot_max: tuple[float, ...]  # rad/s^3, joint jerk limits (likewise)
     flange_site: str  # site whose frame is the flange (z out of the flange)
     tool_site: str  # site the loader re-places at the configured tool frame
     ft_site: str  # site of the F/T sensor's measuring frame
@@ -33,3 +37,7 @@ class RobotDescription:
 
     def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.array(self.q_min), np.array(self.q_max), np.array(self.qdot_max)
+
+    def joint_limits(self, scale: float = 1.0) -> JointLimits:
+        """Velocity, acceleration and jerk limits of every axis, all scaled by ``scale``."""
+        return JointLimits(self.qdot_max, self.qddot_max, self.qdddot_max).scaled(scale, scale, scale)

@@ -8,21 +8,37 @@ The runtime loop cannot tell which implementation it has: every link reports a p
 from __future__ import annotations
 
 import abc
+import time
 
 import numpy as np
 
 from gac_runtime.common.errors import RobotError
-from gac_runtime.core.limits import scale_to_limits
+from gac_runtime.core.limits import JointLimiter, JointLimits, scale_to_limits
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
 
 __all__ = ["Robot", "RobotError", "RobotState", "RobotStatus", "StopCause", "WrenchSource"]
 
 
 class Robot(abc.ABC):
-    """A joint-velocity-commanded arm that streams its state."""
+    """A joint-velocity-commanded arm that streams its state.
 
-    def __init__(self, qdot_max):
-        self.qdot_max = np.asarray(qdot_max, dtype=float)
+    Every command passes the same ``JointLimiter`` (velocity, acceleration and jerk of every axis, from the
+    first command at rest to the last): no link can command a step in velocity. ``stop`` decelerates to rest
+    within those limits before the last command. A robot built with ``qdot_max`` alone (a test double) only
+    scales into the velocity limits.
+    """
+
+    def __init__(self, qdot_max=None, limits: JointLimits | None = None, dt: float | None = None):
+        if limits is not None:
+            if dt is None:
+                raise ValueError("dt: a limited robot needs its command period")
+            self.limiter: JointLimiter | None = JointLimiter(limits, dt)
+            self.qdot_max = np.asarray(limits.velocity, dtype=float)
+        else:
+            self.limiter = None
+            self.qdot_max = np.asarray(qdot_max, dtype=float)
+        self.dt = dt
+        self._zero = np.zeros(self.qdot_max.shape)
 
     @property
     @abc.abstractmethod
@@ -47,13 +63,43 @@ class Robot(abc.ABC):
         """Command joint velocities (rad/s) answering status ``seq``; returns what was sent after limits."""
         if not self.is_connected:
             raise RobotError("send_velocity: not connected")
-        sent, _ = scale_to_limits(qdot, self.qdot_max)
+        if self.limiter is not None:
+            sent = self.limiter(qdot)
+        else:
+            sent, _ = scale_to_limits(qdot, self.qdot_max)
         self._send(seq, sent, last)
         return sent
 
+    @property
+    def limited(self) -> bool:
+        """The last command was changed by the acceleration or jerk limits (the law's state must follow it)."""
+        return self.limiter is not None and self.limiter.limited
+
+    def _start_stream(self) -> None:
+        """A new stream starts at rest (links call this when they connect)."""
+        if self.limiter is not None:
+            self.limiter.reset()
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """End the stream: decelerate to rest within the limits, one command per status, then ``_finish``.
+
+        Stops decelerating early when the link goes silent or the robot stopped itself. Safe to call twice.
+        """
+        if not self.is_connected:
+            return
+        if self.limiter is not None and not self.limiter.at_rest:
+            end = time.monotonic() + timeout_s
+            wait = 3.0 * (self.dt or 0.008)
+            while not self.limiter.at_rest and time.monotonic() < end:
+                state = self.read_state(wait)
+                if state is None or state.status.stopped:
+                    break
+                self.send_velocity(state.seq, self._zero)
+        self._finish()
+
     @abc.abstractmethod
-    def stop(self) -> None:
-        """End the stream: a zero last-command, then a stop packet. Safe to call twice."""
+    def _finish(self) -> None:
+        """The link's end of a stream: a zero last command, then its stop packet. Safe to call twice."""
 
     @abc.abstractmethod
     def disconnect(self) -> None: ...

@@ -57,7 +57,7 @@ class Phase(enum.Enum):
 
 def make_robot(cfg: RunConfig, task: Task | None) -> Robot:
     """The Robot the run config asks for (only that link's module is imported)."""
-    return _make_link(cfg.robot, cfg.link, cfg.controller.joint_speed_scale, task)
+    return _make_link(cfg.robot, cfg.link, cfg.controller.joint_speed_scale, task, cfg.controller.period_s)
 
 
 def make_gain_source(cfg: RunConfig, mapping) -> GainSource:
@@ -363,8 +363,10 @@ class Runtime:
                 self._control_ticks += 1
             return r.stop, r.message
 
-        # --- send: what leaves is what the robot link limited and sent
+        # --- send: what leaves is what the robot link limited and sent; the law's state follows it (no wind-up)
         qdot = self._send(state.seq, r.qdot)
+        if self.robot.limited:
+            self.law.follow(self.step.J_b, self.step.g, qdot)
         if cfg.loop.pacing == "robot" and self._t_sent - state.received_ns > self._period_ns:
             self._robot_misses += 1  # the answer left after the robot's next cycle began
         timer.lap(SEND)

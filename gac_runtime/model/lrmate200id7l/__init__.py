@@ -24,6 +24,10 @@ LRMATE200ID7L = RobotDescription(
     q_max=tuple(float(v) for v in np.array([170, 145, 213, 190, 125, 360]) * _DEG),
     # data sheet (deg/s): 370, 310, 410, 550, 545, 1000
     qdot_max=tuple(float(v) for v in np.array([370, 310, 410, 550, 545, 1000]) * _DEG),
+    # FANUC publishes no acceleration or jerk limits (a J519 controller serves its own tables): estimates, full
+    # speed in 0.25 s and full acceleration in 0.05 s (6 cycles of 8 ms); the emulator serves the same numbers
+    qddot_max=tuple(float(v) for v in np.array([370, 310, 410, 550, 545, 1000]) * _DEG / 0.25),
+    qdddot_max=tuple(float(v) for v in np.array([370, 310, 410, 550, 545, 1000]) * _DEG / 0.25 / 0.05),
     flange_site="flange",
     tool_site="tool",
     ft_site="ft",

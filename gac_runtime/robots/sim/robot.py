@@ -17,8 +17,9 @@ from gac_runtime.transport.protocol import Command, CommandFlags, robot_state
 class SimRobot(Robot):
     """Each ``send_velocity`` advances the emulated robot by one cycle; ``read_state`` returns the new status."""
 
-    def __init__(self, robot: RobotDescription, cfg: SimRobotConfig = SimRobotConfig(), task: Task | None = None, flange_T_tool=None):
-        super().__init__(robot.qdot_max)
+    def __init__(self, robot: RobotDescription, cfg: SimRobotConfig = SimRobotConfig(), task: Task | None = None, flange_T_tool=None,
+                 *, limits=None, dt=None):
+        super().__init__(robot.qdot_max, limits, dt)
         self.controller = EmulatedController(robot, cfg.emulator, task, seed=cfg.seed, flange_T_tool=flange_T_tool)
         self._connected = False
         self._pending = None
@@ -31,6 +32,7 @@ class SimRobot(Robot):
         self._pending = None
         status = self.controller.start_session()
         self._connected = True
+        self._start_stream()
         return robot_state(status, time.perf_counter_ns())
 
     def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
@@ -43,7 +45,7 @@ class SimRobot(Robot):
         flags = CommandFlags.LAST if last else CommandFlags(0)
         self._pending = self.controller.cycle(Command(seq, flags, tuple(qdot.tolist())))
 
-    def stop(self) -> None:
+    def _finish(self) -> None:
         if not self._connected:
             return
         c = self.controller

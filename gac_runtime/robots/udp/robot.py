@@ -22,8 +22,8 @@ log = get_logger(__name__)
 class UdpRobot(Robot):
     """Talks to an emulator (``gac emulator``) or a controller relay that speaks docs/protocol.md."""
 
-    def __init__(self, qdot_max, cfg: UdpRobotConfig = UdpRobotConfig()):
-        super().__init__(qdot_max)
+    def __init__(self, qdot_max=None, cfg: UdpRobotConfig = UdpRobotConfig(), *, limits=None, dt=None):
+        super().__init__(qdot_max, limits, dt)
         self.cfg = cfg
         try:
             self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
@@ -55,6 +55,7 @@ class UdpRobot(Robot):
             raise RobotError(f"cannot bind {self.cfg.local_host}:{self.cfg.local_port}: {e.strerror}") from None
         self.sock = sock
         self._last_seq = -1
+        self._start_stream()
         deadline = time.monotonic() + timeout_s
         start = P.encode_start()
         while time.monotonic() < deadline:
@@ -131,7 +132,7 @@ class UdpRobot(Robot):
         except OSError as e:
             self.rx[f"send_error_{e.errno}"] += 1
 
-    def stop(self) -> None:
+    def _finish(self) -> None:
         if self.sock is None:
             return
         seq = max(self._last_seq, 0)
