@@ -41,7 +41,7 @@ class ReplayRobot(Robot):
         self._on = True
         return self._state(0)
 
-    def read_state(self, timeout_s=0.0, due_ns=None, spin_s=0.0003):
+    def _read_state(self, timeout_s=0.0, due_ns=None, spin_s=0.0003):
         return self._state(self.i) if self.i < len(self.rec["q"]) else None
 
     def _send(self, seq, qdot, last):

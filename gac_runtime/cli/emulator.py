@@ -25,6 +25,13 @@ def add_arguments(p) -> None:
                 type=int, metavar="N")
     config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
                 type=float, metavar="S")
+    config_flag(p, "--protocol", "protocol", "the robot link it speaks: gac (the project's) or stream-motion (FANUC J519)",
+                choices=["gac", "stream-motion"])
+    config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
+                choices=["none", "rdt", "status"])
+    config_flag(p, "--ft-port", "netft.port", "the Net F/T box's RDT port", type=port)
+    config_flag(p, "--delay-ms", "stream_motion.delay_s", "stream-motion: command-to-motion delay, ms", type=float,
+                metavar="MS")
     add_set(p)
     p.add_argument("--sessions", type=positive_int, metavar="N", help="exit after N sessions")
     p.add_argument("--duration", type=positive_float, metavar="S", help="exit after S seconds")
@@ -40,22 +47,41 @@ def run(args) -> int:
     from gac_runtime.emulator.server import EmulatorProcessConfig, EmulatorServer
     from gac_runtime.model.registry import get_robot
 
+    from dataclasses import replace
+
+    from gac_runtime.emulator.netft_server import NetFtServer
+    from gac_runtime.emulator.stream_motion_server import StreamMotionServer
+
     cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig,
-                    overrides(args, {"task": lambda t: None if t == "none" else t}))
+                    overrides(args, {"task": lambda t: None if t == "none" else t, "delay_ms": lambda ms: ms / 1000.0}))
     task = None if cfg.task is None else load_task(cfg.task)
     controller = EmulatedController(get_robot(cfg.robot), cfg.controller, task, seed=cfg.seed)
+    netft = None
     try:
-        emu = EmulatorServer(controller, cfg.server, viewer=args.viewer)
+        if cfg.ft == "rdt":
+            netft = NetFtServer(cfg.netft, lambda: controller.last_wrench)
+        if cfg.protocol == "stream-motion":
+            sm = replace(cfg.stream_motion, ft_in_status=cfg.stream_motion.ft_in_status or cfg.ft == "status")
+            emu = StreamMotionServer(controller, cfg.server.host, cfg.server.port, cfg.server.mode, sm, netft)
+        else:
+            emu = EmulatorServer(controller, cfg.server, viewer=args.viewer, netft=netft)
     except OSError as e:
-        return fail(f"cannot bind UDP {cfg.server.host}:{cfg.server.port}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
-    print(f"gac emulator: {cfg.robot} on udp://{emu.address[0]}:{emu.address[1]}, {cfg.server.mode}, "
-          f"cycle {cfg.controller.cycle_s * 1e3:g} ms, task {cfg.task}", flush=True)
+        if netft is not None:
+            netft.close()
+        which = f"{cfg.netft.host}:{cfg.netft.port}" if netft is None and cfg.ft == "rdt" else f"{cfg.server.host}:{cfg.server.port}"
+        return fail(f"cannot bind UDP {which}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
+    ft = f", F/T as a Net F/T box on udp://{netft.address[0]}:{netft.address[1]}" if netft is not None else ""
+    print(f"gac emulator: {cfg.robot} on udp://{emu.address[0]}:{emu.address[1]} ({cfg.protocol}), {cfg.server.mode}, "
+          f"cycle {cfg.controller.cycle_s * 1e3:g} ms, task {cfg.task}{ft}", flush=True)
     events = Events(args.events)
-    events.emit("listening", host=emu.address[0], port=emu.address[1])
+    events.emit("listening", host=emu.address[0], port=emu.address[1], protocol=cfg.protocol,
+                ft_port=None if netft is None else netft.address[1])
     events.close()
     summary = emu.serve(max_sessions=args.sessions, max_duration_s=args.duration)
     write_json(args.summary_json, summary)
     c = summary["controller"]
+    if summary.get("alarms"):
+        print(f"gac emulator: {summary['alarms']} alarm(s): a command broke the threshold tables", flush=True)
     print(f"gac emulator: exit after {c['cycles']} cycles, {summary['sessions_done']} sessions; "
           f"commands valid {c['commands_valid']}, stale {c['commands_stale']}, missed cycles {c['cycles_missed']}; "
           f"watchdog stops {c['watchdog_stops']}, protective stops {c['protective_stops']}, error stops {c['error_stops']}; "

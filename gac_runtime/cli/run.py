@@ -22,9 +22,15 @@ def add_arguments(p) -> None:
     config_arg(p, "runtime.yaml", "runtime config")
     config_flag(p, "--task", "task", "task name or YAML path")
     config_flag(p, "--law", "controller.law", "gac (geometric, body frame) or cac (Cartesian baseline)", choices=["gac", "cac"])
-    config_flag(p, "--link", "link.kind", "udp: the protocol (emulator or relay); sim: the in-process robot", choices=["udp", "sim"])
-    config_flag(p, "--host", "link.udp.robot_host", "robot host")
-    config_flag(p, "--port", "link.udp.robot_port", "robot UDP port", type=port)
+    config_flag(p, "--link", "link.kind", "gac: the project's protocol (emulator or relay; 'udp' is its old name); "
+                "stream-motion: a FANUC controller's J519; sim: the in-process robot", choices=["gac", "udp", "stream-motion", "sim"])
+    p.add_argument("--host", help="the chosen link's robot host [config: link.udp.robot_host or link.stream_motion.robot_host]")
+    p.add_argument("--port", type=port, help="the chosen link's robot UDP port [config: link.udp.robot_port or "
+                                               "link.stream_motion.robot_port]")
+    config_flag(p, "--ft", "link.ft.source", "F/T source: robot (the gac status), status (the J519 v4 status), rdt (a Net F/T box)",
+                choices=["robot", "status", "rdt"])
+    config_flag(p, "--ft-host", "link.ft.host", "the Net F/T box's host")
+    config_flag(p, "--ft-port", "link.ft.port", "the Net F/T box's RDT port", type=port)
     config_flag(p, "--local-port", "link.udp.local_port", "local UDP port to bind (0: any)", type=port)
     config_flag(p, "--pacing", "loop.pacing", "robot: the robot is the clock; fixed_rate: the local clock", choices=["fixed_rate", "robot"])
     config_flag(p, "--stale-ticks", "loop.stale_ticks", "fault after N ticks without a new status", type=int, metavar="N")
@@ -39,6 +45,8 @@ def add_arguments(p) -> None:
     config_flag(p, "--hmac-key-file", "gain_channel.hmac_key_file", "require HMAC-SHA256 with this key on gain packets", metavar="PATH")
     config_flag(p, "--record", "record.dir", "record episodes under DIR", metavar="DIR")
     p.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
+    p.add_argument("--dry-run", action="store_true", help="stream-motion: run the whole loop with do_motn_ctrl = 0 (nothing "
+                                                          "moves) and report what would have been sent against the limits")
     p.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
     add_set(p)
     p.add_argument("--episodes", type=nonneg_int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
@@ -67,7 +75,15 @@ def load_config(args):
         ov.append(Override("gain_channel.hmac_key_env", None, "--hmac-key-file"))
     if getattr(args, "record_auto", False):
         ov.append(Override("record.auto", True, "--record-auto"))
+    if getattr(args, "dry_run", False):
+        ov.append(Override("link.stream_motion.dry_run", True, "--dry-run"))
     cfg = load_run_config(args.config, ov)
+    section = "stream_motion" if cfg.link.kind == "stream-motion" else "udp"  # --host/--port: the chosen link's
+    link_ov = [Override(f"link.{section}.robot_{name}", getattr(args, name), f"--{name}")
+               for name in ("host", "port") if getattr(args, name, None) is not None]
+    if link_ov:
+        ov += link_ov
+        cfg = load_run_config(args.config, ov)
     if getattr(args, "period", None) is not None:  # a shorter period keeps J519's 80 ms link timeout and one bias tick
         derived = [Override("ft.bias_duration_s", max(cfg.ft.bias_duration_s, args.period), "--period")]
         if getattr(args, "stale_ticks", None) is None:
@@ -106,7 +122,10 @@ def run(args) -> int:
         server = runtime.open_gain_channel()
     except OSError as e:
         return fail(f"cannot bind the gain channel on {cfg.gain_channel.host}:{cfg.gain_channel.port}: {e.strerror}", EXIT_FAULT)
-    where = f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}" if cfg.link.kind == "udp" else "in-process robot"
+    where = {"stream-motion": f"stream-motion://{cfg.link.stream_motion.robot_host}:{cfg.link.stream_motion.robot_port}",
+             "sim": "in-process robot"}.get(cfg.link.kind, f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}")
+    if cfg.link.ft.source == "rdt":
+        where += f", F/T rdt://{cfg.link.ft.host}:{cfg.link.ft.port}"
     gains = f", gains udp://{server.address[0]}:{server.address[1]}" if server is not None else ""
     print(f"gac run: {cfg.controller.law.upper()} on task {task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, "
           f"pacing {cfg.loop.pacing}{gains}", flush=True)

@@ -42,6 +42,10 @@ class RobotError(GacError):
     exit_code = 3
 
 
+class PreflightError(RobotError):
+    """The controller is not fit to start: in error, e-stopped, teach pendant enabled, wrong version or cycle."""
+
+
 class PolicyError(GacError):
     """A checkpoint that cannot be read, or cannot be used with this runtime configuration."""
 

@@ -22,6 +22,8 @@ class StopReason(enum.StrEnum):
     ROBOT_ERROR = "robot_error"
     FORCE_LIMIT = "force_limit"
     WORKSPACE = "workspace"
+    FT_FAULT = "ft_fault"  # the F/T sensor link reported a fault or went silent
+    PREFLIGHT = "preflight"  # the controller refused, or was not fit, to start (e-stop, teach pendant, version, ...)
 
     @property
     def is_fault(self) -> bool:

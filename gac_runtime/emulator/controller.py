@@ -27,7 +27,7 @@ from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
 from gac_runtime.emulator.config import EmulatorConfig, FtSensorConfig
 from gac_runtime.emulator.physics import ArmPhysics, add_floor
 from gac_runtime.emulator.scene import peg_in_hole_scene
-from gac_runtime.emulator.stream_check import StreamCheck
+from gac_runtime.core.limits import StreamCheck
 from gac_runtime.model.description import RobotDescription
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits
@@ -110,12 +110,19 @@ class EmulatedController:
         self.last_valid_cycle = -1
         self._last_checked_cycle = -1
         self._standstill_logged = True
+        self.watchdog_armed = True
+        self.alarm_detail: str | None = None
 
-    def start_session(self, q0=None) -> Status:
-        """A client sent START: reset to a start pose (sampled from the task, seeded), clear faults."""
+    def start_session(self, q0=None, *, arm_watchdog_on_first_command: bool = False) -> Status:
+        """A client sent START: reset to a start pose (sampled from the task, seeded), clear faults.
+
+        ``arm_watchdog_on_first_command``: the watchdog waits for the stream's first command (Stream Motion: a
+        client may read a few statuses before it commands), else it runs from the first cycle.
+        """
         self.episode += 1
         self.counters.sessions += 1
         self._reset_session_state()
+        self.watchdog_armed = not arm_watchdog_on_first_command
         if q0 is None:
             q0 = self._sample_start_configuration()
         self.physics.reset(q0)
@@ -154,6 +161,7 @@ class EmulatedController:
         if command is not None:
             if command.seq == self.seq:
                 self._check_stream(command)
+                self.watchdog_armed = True
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
                 self.consecutive_missing = 0
@@ -172,7 +180,7 @@ class EmulatedController:
             self.session_missed += 1
             self.consecutive_missing += 1
 
-        if not self._stopping and self.consecutive_missing >= self.cfg.watchdog_cycles:
+        if not self._stopping and self.watchdog_armed and self.consecutive_missing >= self.cfg.watchdog_cycles:
             self._enter_stop(StatusBits.WATCHDOG_STOP, ErrorCode.WATCHDOG, "emulator_watchdog_stop")
             self.counters.watchdog_stops += 1
 
@@ -223,6 +231,17 @@ class EmulatedController:
             self._stopping = True
             self._end_after_stop = True
 
+    def alarm(self, detail: str) -> None:
+        """A controller alarm (e.g. a command beyond the limits): a controlled stop that latches until a new session."""
+        if self.alarm_detail is None:
+            self.alarm_detail = detail
+            self.counters.error_stops += 1
+            self._enter_stop(StatusBits.ERROR, ErrorCode.NONE, "emulator_alarm_stop", detail=detail)
+
+    def servo_reference(self) -> np.ndarray:
+        """The joints' position reference (the integral of the applied velocity commands), rad."""
+        return self.physics.data.act[: self.robot.dof].copy()
+
     def _enter_stop(self, bit: StatusBits, error: ErrorCode, event: str, **fields) -> None:
         self._stopping = True
         self._standstill_logged = False
@@ -271,6 +290,7 @@ class EmulatedController:
         wrench = self.true_load() + self._bias
         if np.any(self._noise):
             wrench = wrench + self._ft_rng.normal(size=6) * self._noise
+        self.last_wrench = wrench  # what the sensor read this cycle (also streamed as a Net F/T box)
         return Status(
             seq=self.seq,
             time_us=int(round(self.cycle_index * self.cfg.cycle_s * 1e6)),

@@ -22,6 +22,8 @@ from typing import Literal
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.emulator.config import EmulatorConfig
 from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.emulator.netft_server import NetFtServerConfig
+from gac_runtime.emulator.stream_motion_server import StreamMotionEmulatorConfig
 from gac_runtime.common.log import get_logger
 from gac_runtime.common.timing import Rate, TickStats
 from gac_runtime.transport import protocol as P
@@ -48,14 +50,23 @@ class EmulatorProcessConfig:
     robot: str = "lrmate200id7l"
     task: str | None = "default"  # task whose hole is in the scene and whose start poses are sampled; null: no hole
     seed: int = 0  # start pose of session i is drawn from (seed, i)
+    protocol: Literal["gac", "stream-motion"] = "gac"  # the robot link it speaks
+    ft: Literal["none", "rdt", "status"] = "none"  # also stream the sensor as a Net F/T box (rdt), or in the v4 status
     server: ServerConfig = field(default_factory=ServerConfig)
     controller: EmulatorConfig = field(default_factory=EmulatorConfig)
+    stream_motion: StreamMotionEmulatorConfig = field(default_factory=StreamMotionEmulatorConfig)
+    netft: NetFtServerConfig = field(default_factory=NetFtServerConfig)
+
+    def __post_init__(self):
+        if self.ft == "status" and self.protocol != "stream-motion":
+            raise ConfigValueError("ft", "'status' puts the wrench in the Stream Motion v4 status: needs protocol stream-motion")
 
 
 class EmulatorServer:
-    def __init__(self, controller: EmulatedController, cfg: ServerConfig = ServerConfig(), viewer: bool = False):
+    def __init__(self, controller: EmulatedController, cfg: ServerConfig = ServerConfig(), viewer: bool = False, netft=None):
         self.controller = controller
         self.cfg = cfg
+        self.netft = netft  # an emulated Net F/T box streaming the same sensor, or None
         self.sock = open_udp(cfg.host, cfg.port)  # no SO_REUSEADDR: a port in use fails here ("cannot bind")
         self.address = self.sock.getsockname()
         self.client: tuple[str, int] | None = None
@@ -173,9 +184,14 @@ class EmulatorServer:
             for s, h in old.items():
                 signal.signal(s, h)
             self.sock.close()
+            if self.netft is not None:
+                self.netft.close()
             if self._viewer is not None:
                 self._viewer.close()
-        summary = {"controller": self.controller.counters.as_dict(), "rx": dict(self.rx), "tx_status": self.tx_status, "sessions_done": self.sessions_done}
+        summary = {"protocol": "gac", "controller": self.controller.counters.as_dict(), "rx": dict(self.rx), "tx_status": self.tx_status,
+                   "sessions_done": self.sessions_done}
+        if self.netft is not None:
+            summary["netft"] = dict(self.netft.rx)
         if self._late is not None:
             summary["cycle_late_us"] = self._late.summary()["wake_late_us"]
             summary["cycle_overruns"] = self._overruns
@@ -217,12 +233,19 @@ class EmulatorServer:
                     break
                 select.select([self.sock], [], [], remaining)
             late = rate.wait()
+            if self.netft is not None:
+                self.netft.poll()
+                if not c.active:
+                    c.status()
+                    self.netft.publish()
             if c.active:
                 self._late.add(0, late)
                 if late > rate.period_ns // 2:
                     self._overruns += 1
                 was_active = True
                 c.cycle(cycle_cmd)
+                if self.netft is not None:
+                    self.netft.publish()
                 if was_active and not c.active:  # the last command ended the session
                     self.sessions_done += 1
                     log.info("emulator_session_closed", why="last command", sessions_done=self.sessions_done)
@@ -235,7 +258,13 @@ class EmulatorServer:
             timeout = 0.1
             if c.active:
                 timeout = max(0.0, min(0.1, last_valid + c.cfg.lockstep_timeout_s - time.monotonic()))
-            r, _, _ = select.select([self.sock], [], [], timeout)
+            socks = [self.sock] if self.netft is None else [self.sock, self.netft.sock]
+            r, _, _ = select.select(socks, [], [], timeout)
+            if self.netft is not None and self.netft.sock in r:
+                self.netft.poll()
+                r = [x for x in r if x is not self.netft.sock]
+                if not r:
+                    continue
             if not r:
                 if c.active and time.monotonic() - last_valid >= c.cfg.lockstep_timeout_s:
                     # the client went silent: run the watchdog's cycles, then report the stop
@@ -259,6 +288,9 @@ class EmulatorServer:
                     continue
                 last_valid = time.monotonic()
                 status = c.cycle(pkt)
+                if self.netft is not None:
+                    self.netft.poll()
+                    self.netft.publish()
                 self._send_status(status)
                 if not c.active:
                     self.sessions_done += 1

@@ -61,5 +61,6 @@ class RobotState:
     received_ns: int  # local monotonic time of reception (time.perf_counter_ns)
     wrench_source: WrenchSource = WrenchSource.ROBOT
     wrench_age_s: float = 0.0  # how old the wrench was when this state was received
+    sensor_fault: str | None = None  # the F/T link failed (status, silence): the runtime stops safely
     cmd_missed: int = 0  # the robot's count of cycles without a command answering their status (0: not reported)
     cmd_stale: int = 0  # the robot's count of commands that answered an older status

@@ -39,6 +39,8 @@ class Robot(abc.ABC):
             self.qdot_max = np.asarray(qdot_max, dtype=float)
         self.dt = dt
         self._zero = np.zeros(self.qdot_max.shape)
+        self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
+        self.safety_scale = 1.0  # the controller's own speed override, from its last status
 
     @property
     @abc.abstractmethod
@@ -48,13 +50,38 @@ class Robot(abc.ABC):
     def connect(self, timeout_s: float = 2.0) -> RobotState:
         """Open the link and start streaming; returns the first state. Raises RobotError."""
 
-    @abc.abstractmethod
     def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         """The newest state not returned before (older ones are dropped), or None if none came in time.
 
         With ``due_ns`` (perf_counter_ns when the next status is expected) a waiting read sleeps until
-        ``spin_s`` before it is due, then spins, so the reply leaves as soon as the status is in.
+        ``spin_s`` before it is due, then spins, so the reply leaves as soon as the status is in. With an F/T
+        sensor link attached, the state carries its newest reading (``wrench_source`` SENSOR, its age).
         """
+        return self._deliver(self._read_state(timeout_s, due_ns, spin_s))
+
+    def _deliver(self, state: RobotState | None) -> RobotState | None:
+        """A state on its way out: the controller's speed override noted, the F/T sensor's reading put in."""
+        if state is not None:
+            self.safety_scale = state.status.safety_scale if 0.0 < state.status.safety_scale <= 1.0 else 1.0
+            if self.ft_sensor is not None:
+                if self.ft_sensor.sock is None:
+                    self.ft_sensor.start()  # RobotError when the box does not stream: before any motion
+                self.ft_sensor.fill(state, self.dt or 0.008)
+        return state
+
+    def open_devices(self) -> None:
+        """Start the devices the link holds besides the robot (an attached F/T sensor); RobotError if one is silent."""
+        if self.ft_sensor is not None and self.ft_sensor.sock is None:
+            self.ft_sensor.start()
+
+    def release(self) -> None:
+        """Let go of devices the link holds besides the robot (an attached F/T sensor stops streaming)."""
+        if self.ft_sensor is not None:
+            self.ft_sensor.stop()
+
+    @abc.abstractmethod
+    def _read_state(self, timeout_s: float, due_ns: int | None, spin_s: float) -> RobotState | None:
+        """The link's newest status as a ``RobotState``."""
 
     @abc.abstractmethod
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None: ...
@@ -63,6 +90,8 @@ class Robot(abc.ABC):
         """Command joint velocities (rad/s) answering status ``seq``; returns what was sent after limits."""
         if not self.is_connected:
             raise RobotError("send_velocity: not connected")
+        if self.safety_scale < 1.0:
+            qdot = np.asarray(qdot, dtype=float) * self.safety_scale  # the controller's override, honoured uniformly
         if self.limiter is not None:
             sent = self.limiter(qdot)
         else:
@@ -106,7 +135,7 @@ class Robot(abc.ABC):
 
     def counters(self) -> dict[str, int]:
         """What the link counted (bad packets, drops, ...)."""
-        return {}
+        return self.ft_sensor.counters() if self.ft_sensor is not None else {}
 
     def episode_info(self) -> dict:
         """What the robot knows of the current episode (e.g. the emulator's start seed); recorded as metadata."""

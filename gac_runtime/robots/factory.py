@@ -13,13 +13,24 @@ def make_robot(robot: RobotConfig, link, joint_speed_scale: float, task: Task | 
     ``joint_speed_scale`` of the arm's joint velocity, acceleration and jerk limits, at the control period."""
     desc = get_robot(robot.model)
     limits = desc.joint_limits(joint_speed_scale)
-    if link.kind == "udp":
+    ft = link.ft
+    if link.kind in ("gac", "udp"):
         from gac_runtime.robots.udp import UdpRobot
 
-        return UdpRobot(cfg=link.udp, limits=limits, dt=period_s)
-    if link.kind == "sim":
+        r: Robot = UdpRobot(cfg=link.udp, limits=limits, dt=period_s)
+    elif link.kind == "stream-motion":
+        from gac_runtime.robots.stream_motion.robot import StreamMotionRobot
+
+        r = StreamMotionRobot(link.stream_motion, desc, joint_speed_scale, period_s, wrench_from_status=ft.source == "status")
+    elif link.kind == "sim":
         from gac_runtime.robots.sim.robot import SimRobot
 
         flange_T_tool = None if robot.tool is None else robot.tool.matrix()
-        return SimRobot(desc, link.sim, task, flange_T_tool, limits=limits, dt=period_s)
-    raise ValueError(f"link.kind: {link.kind!r}")  # the config's Literal refuses it first: a bug if reached
+        r = SimRobot(desc, link.sim, task, flange_T_tool, limits=limits, dt=period_s)
+    else:
+        raise ValueError(f"link.kind: {link.kind!r}")  # the config's Literal refuses it first: a bug if reached
+    if ft.source == "rdt":
+        from gac_runtime.robots.netft.sensor import NetFtSensor
+
+        r.ft_sensor = NetFtSensor(ft)
+    return r

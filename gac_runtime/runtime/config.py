@@ -14,15 +14,29 @@ from gac_runtime.control.ft import FtConfig
 from gac_runtime.control.gain_source import PhaseConfig
 from gac_runtime.control.safety import SafetyConfig
 from gac_runtime.control.schema import ControllerConfig, RobotConfig
+from gac_runtime.robots.netft.config import FtLinkConfig
 from gac_runtime.robots.sim.config import SimRobotConfig
+from gac_runtime.robots.stream_motion.config import StreamMotionConfig
 from gac_runtime.robots.udp.config import UdpRobotConfig
 
 
 @dataclass(frozen=True)
 class LinkConfig:
-    kind: Literal["udp", "sim"]  # udp: the protocol (emulator or relay); sim: in-process emulated robot
-    udp: UdpRobotConfig = field(default_factory=UdpRobotConfig)
+    """The robot link and the F/T source. kind: gac (the project's protocol; udp is its old name), stream-motion
+    (a FANUC controller's J519), sim (the emulated robot in-process)."""
+
+    kind: Literal["gac", "udp", "stream-motion", "sim"]
+    udp: UdpRobotConfig = field(default_factory=UdpRobotConfig)  # the gac link's settings
+    stream_motion: StreamMotionConfig = field(default_factory=StreamMotionConfig)
     sim: SimRobotConfig = field(default_factory=SimRobotConfig)
+    ft: FtLinkConfig = field(default_factory=FtLinkConfig)  # where the wrench comes from (the ft: section processes it)
+
+    def __post_init__(self):
+        if self.ft.source == "status" and self.kind != "stream-motion":
+            raise ConfigValueError("ft.source", f"'status' is the force block of a Stream Motion v4 status; link.kind is {self.kind!r}")
+        if self.ft.source == "robot" and self.kind == "stream-motion":
+            raise ConfigValueError("ft.source", "'robot' is the wrench the gac protocol carries: with stream-motion use "
+                                                "'status' (the controller's own F/T) or 'rdt' (a Net F/T box)")
 
 
 @dataclass(frozen=True)

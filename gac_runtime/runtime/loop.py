@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from gac_runtime.common.config import to_dict
+from gac_runtime.common.errors import PreflightError
 from gac_runtime.common.log import get_logger
 from gac_runtime.common.timing import Rate, SectionTimer, TickStats
 from gac_runtime.control.arbiter import GainArbiter
@@ -110,6 +111,7 @@ class Runtime:
         return self.gain_server
 
     def close(self) -> None:
+        self.robot.release()
         if self.recorder is not None:
             self.recorder.abandon()
             self.recorder = None
@@ -196,7 +198,7 @@ class Runtime:
                 if on_episode is not None:
                     on_episode(self.episode_index, s)
                 self.episode_index += 1
-                if s.stop_reason in (StopReason.SIGNAL, StopReason.NO_ROBOT):
+                if s.stop_reason in (StopReason.SIGNAL, StopReason.NO_ROBOT, StopReason.PREFLIGHT):
                     break
                 self.robot.disconnect()
         finally:
@@ -243,7 +245,10 @@ class Runtime:
             gc.collect()
             gc.disable()
         try:
+            robot.open_devices()  # an F/T sensor streams before the robot does: nothing waits between them
             state = robot.connect() if not robot.is_connected else robot.read_state(dt * cfg.loop.stale_ticks)
+        except PreflightError as e:
+            return self._summary(StopReason.PREFLIGHT, str(e), stats, 0, None)
         except RobotError as e:
             return self._summary(StopReason.NO_ROBOT, str(e), stats, 0, None)
         if state is None:
@@ -308,6 +313,9 @@ class Runtime:
         self._last_state = state
         if state.status.stopped:
             return robot_stop_reason(state.status.stop, state.status.detail)
+        if state.sensor_fault is not None:
+            self._send(state.seq, self._zero)
+            return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"
         self.step.observe(state)
         if server is not None:
             server.poll(time.monotonic())

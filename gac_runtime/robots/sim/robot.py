@@ -33,9 +33,9 @@ class SimRobot(Robot):
         status = self.controller.start_session()
         self._connected = True
         self._start_stream()
-        return robot_state(status, time.perf_counter_ns())
+        return self._deliver(robot_state(status, time.perf_counter_ns()))
 
-    def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+    def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         if not self._connected:
             raise RobotError("read_state: not connected")
         s, self._pending = self._pending, None
@@ -61,7 +61,7 @@ class SimRobot(Robot):
         self._connected = False
 
     def counters(self) -> dict[str, int]:
-        return self.controller.counters.as_dict()
+        return {**self.controller.counters.as_dict(), **super().counters()}
 
     def episode_info(self) -> dict:
         return {"seed": self.controller.seed, "robot_episode": self.controller.episode}

@@ -60,17 +60,17 @@ class UdpRobot(Robot):
         start = P.encode_start()
         while time.monotonic() < deadline:
             sock.sendto(start, self.robot_addr)
-            state = self.read_state(min(self.cfg.start_retry_s, max(0.0, deadline - time.monotonic())))
+            state = self._read_state(min(self.cfg.start_retry_s, max(0.0, deadline - time.monotonic())))
             if state is not None:
                 log.info("udp_robot_connected", robot=f"{self.robot_addr[0]}:{self.robot_addr[1]}", local=sock.getsockname()[1], seq=state.seq)
-                return state
+                return self._deliver(state)
         self.disconnect()
         raise RobotError(
             f"no status from the robot at {self.robot_addr[0]}:{self.robot_addr[1]} within {timeout_s:g} s "
             "(is the emulator running?)"
         )
 
-    def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+    def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         """Drain the socket; return the newest status not seen before (None if none within timeout_s).
 
         Waiting: block in select() (a packet wakes it at once) until spin_s before ``due_ns``, then spin
@@ -149,4 +149,4 @@ class UdpRobot(Robot):
             self.sock = None
 
     def counters(self) -> dict[str, int]:
-        return {**dict(self.rx), "tx_commands": self.tx_commands}
+        return {**dict(self.rx), "tx_commands": self.tx_commands, **super().counters()}

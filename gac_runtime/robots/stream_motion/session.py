@@ -1,0 +1,144 @@
+"""A Stream Motion session over an injected transport (FANUC's ``fanuc_client`` over ``StreamMotionInterface``).
+
+The pre-flight: stop packet -> get capability (cycle, version; adopt the controller's) -> the velocity,
+acceleration and jerk tables of every axis -> (set capability) -> start; then one command per status.
+``UdpTransport`` is the real one: a UDP socket connected to the controller, so that only its replies arrive.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import time
+from collections import Counter
+from typing import Protocol
+
+import numpy as np
+
+from gac_runtime.common.errors import ConfigError, RobotError
+from gac_runtime.transport import stream_motion as S
+
+
+class Transport(Protocol):
+    def send(self, data: bytes) -> None: ...
+
+    def recv(self, timeout_s: float) -> bytes | None:
+        """One datagram, waiting at most timeout_s (0: only if one is waiting)."""
+
+    def close(self) -> None: ...
+
+
+class UdpTransport:
+    def __init__(self, host: str, port: int):
+        try:
+            addr = (socket.gethostbyname(host), port)
+        except OSError:
+            raise ConfigError("link.stream_motion.robot_host", "", f"unknown host {host!r}: expected an IP address or a "
+                                                                   "resolvable name") from None
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.connect(addr)
+        self.sock.setblocking(False)
+        self.address = addr
+        self._buf = bytearray(S.MAX_PACKET + 64)
+        self.errors = Counter()
+
+    def send(self, data: bytes) -> None:
+        try:
+            self.sock.send(data)
+        except OSError as e:  # e.g. ECONNREFUSED from an earlier ICMP port unreachable
+            self.errors[f"send_error_{e.errno}"] += 1
+
+    def recv(self, timeout_s: float) -> bytes | None:
+        end = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            try:
+                n = self.sock.recv_into(self._buf)
+                return bytes(self._buf[:n])
+            except (BlockingIOError, InterruptedError):
+                pass
+            except OSError as e:
+                self.errors[f"socket_error_{e.errno}"] += 1
+            remaining = end - time.monotonic()
+            if remaining <= 0:
+                return None
+            select.select([self.sock], [], [], remaining)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class StreamMotionSession:
+    """The protocol's steps, each a method; what the controller said is kept (capability, tables, counters)."""
+
+    def __init__(self, transport: Transport, version: int = 3, timeout_s: float = 5.0):
+        self.t = transport
+        self.version = version
+        self.timeout_s = timeout_s
+        self.capability: S.Capability | None = None
+        self.tables: dict[S.ThresholdKind, S.ThresholdReply] = {}
+        self.rx = Counter()
+        self._cmd = S.command_buffer()
+
+    def _await(self, kind: type, what: str, match=lambda p: True):
+        end = time.monotonic() + self.timeout_s
+        while (remaining := end - time.monotonic()) > 0:
+            data = self.t.recv(remaining)
+            if data is None:
+                break
+            pkt = S.try_decode_from_robot(data)
+            if isinstance(pkt, kind) and match(pkt):
+                return pkt
+            self.rx["unexpected_" + (type(pkt).__name__)] += 1
+        raise RobotError(f"no {what} from the controller within {self.timeout_s:g} s (is it reachable, and J519 installed?)")
+
+    def stop(self) -> None:
+        self.t.send(S.encode_stop(self.version))
+
+    def get_capability(self) -> S.Capability:
+        self.t.send(S.encode_capability(S.Capability(False, self.version)))
+        cap = self._await(S.Capability, "capability reply", lambda c: not c.set)
+        self.capability = cap
+        self.version = cap.available_version  # every later packet speaks the controller's version
+        return cap
+
+    def set_capability(self, start_move: int, use_tcp: int = 0) -> S.Capability:
+        self.t.send(S.encode_capability(S.Capability(True, self.version, 1, 0, start_move, 0, use_tcp)))
+        return self._await(S.Capability, "set-capability reply", lambda c: c.set)
+
+    def thresholds(self, axes: int) -> dict[S.ThresholdKind, np.ndarray]:
+        """The (axes x 2 x 20) tables of each kind: [:, 0] no payload, [:, 1] full payload (FANUC units, deg)."""
+        out = {}
+        for kind in S.ThresholdKind:
+            tab = np.zeros((axes, 2, 20))
+            for axis in range(1, axes + 1):
+                self.t.send(S.encode_threshold_request(self.version, axis, kind))
+                r = self._await(S.ThresholdReply, f"{kind.name.lower()} threshold of axis {axis}",
+                                lambda p, a=axis, k=kind: p.axis == a and p.kind == k)
+                tab[axis - 1, 0], tab[axis - 1, 1] = r.no_payload, r.full_payload
+            out[kind] = tab
+        return out
+
+    def start(self) -> None:
+        self.t.send(S.encode_start(self.version))
+
+    def newest_status(self, timeout_s: float) -> S.RobotStatus | None:
+        """Drain; the newest status (waiting up to timeout_s for one when none is in)."""
+        newest = None
+        data = self.t.recv(timeout_s)
+        while data is not None:
+            pkt = S.try_decode_from_robot(data)
+            if isinstance(pkt, S.RobotStatus):
+                if newest is not None:
+                    self.rx["status_dropped_for_newer"] += 1
+                newest = pkt
+                self.rx["status"] += 1
+            elif isinstance(pkt, S.ProtocolError):
+                self.rx[type(pkt).__name__] += 1
+            else:
+                self.rx["unexpected_" + type(pkt).__name__] += 1
+            data = self.t.recv(0.0)
+        return newest
+
+    def command(self, seq: int, joint_deg, last: bool = False, motion: bool = True) -> None:
+        S.pack_command_into(self._cmd, self.version, seq, joint_deg, last, motion)
+        self.t.send(self._cmd)
