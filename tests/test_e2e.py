@@ -10,6 +10,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from gac_runtime.apps.procs import free_udp_port
@@ -55,6 +56,9 @@ def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
     e = json.loads((tmp_path / "emu.json").read_text())
     assert e["controller"]["commands_valid"] == s["ticks"] or e["controller"]["commands_valid"] >= s["ticks"] - 1
     assert e["controller"]["protective_stops"] == 0 and e["sessions_done"] == 1
+    # every command, from the first at rest to the last, within the arm's acceleration and jerk limits
+    assert e["controller"]["limit_violations"] == 0
+    assert 0 < e["controller"]["peak_accel_ratio"] <= 1.0 and 0 < e["controller"]["peak_jerk_ratio"] <= 1.0
 
 
 # Realtime fault tests keep the timeout under test at its default and raise the other side's: this VM now and
@@ -198,3 +202,67 @@ def test_duplicate_start_does_not_restart_the_session(tmp_path):
     emu.wait(timeout=10)
     summary = json.loads((tmp_path / "emu.json").read_text())
     assert summary["rx"]["start_duplicate"] == 1 and summary["controller"]["sessions"] == 1
+
+
+# ----------------------------------------------------------------------------- FANUC Stream Motion + ATI Net F/T
+
+
+def start_sm_emulator(tmp_path, port, ft_port, mode, *extra):
+    p = subprocess.Popen(
+        gac("--log-level", "info", "--log-json", str(tmp_path / "emu.jsonl"), "emulator", "--protocol", "stream-motion",
+            "--ft", "rdt", "--ft-port", str(ft_port), "--mode", mode, "--port", str(port),
+            "--summary-json", str(tmp_path / "emu.json"), *extra),
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV,
+    )
+    assert "gac emulator:" in p.stdout.readline()
+    return p
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_stream_motion_and_netft_insert_the_peg_with_zero_limit_alarms(tmp_path, mode):
+    port, ft_port = free_udp_port(), free_udp_port()
+    # lockstep cannot be disturbed by wall-clock stalls; realtime keeps J519's cadence, with 200 ms link timeouts
+    # (this VM freezes processes for up to ~150 ms now and then, see above)
+    emu = start_sm_emulator(tmp_path, port, ft_port, mode, "--sessions", "1", "--watchdog-cycles", "25")
+    run = subprocess.run(gac("run", "--link", "stream-motion", "--port", str(port), "--ft", "rdt", "--ft-port", str(ft_port),
+                             "--pacing", "robot", "--quiet", "--stale-ticks", "625" if mode == "lockstep" else "25",
+                             "--set", "link.ft.timeout_s=0.2", "--summary-json", str(tmp_path / "run.json")),
+                         capture_output=True, text=True, timeout=120, env=ENV)
+    emu.wait(timeout=20)
+    assert run.returncode == 0, run.stdout + run.stderr
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["success"] and s["link"]["ft_samples"] >= s["ticks"] - 5
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["protocol"] == "stream-motion" and e["alarms"] == 0 and e["sessions_done"] == 1
+    assert 0 < e["peak_ratio"]["acceleration"] <= 1.0 and 0 < e["peak_ratio"]["jerk"] <= 1.0  # from the commanded positions
+    assert e["netft"]["start_realtime"] >= 1  # the runtime started the box streaming (its STOP may come after the exit)
+    closed = events(tmp_path / "emu.jsonl", "stream_motion_session_closed")
+    assert closed and closed[0]["why"] == "stop packet"
+
+
+def test_a_third_party_netft_client_streams_from_the_emulator(tmp_path):
+    pynetft = pytest.importorskip("pynetft")
+    ft_port = free_udp_port()
+    emu = subprocess.Popen(gac("--log-level", "warning", "emulator", "--mode", "realtime", "--port", str(free_udp_port()),
+                               "--ft", "rdt", "--ft-port", str(ft_port), "--duration", "20"),
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    try:
+        assert "Net F/T box" in emu.stdout.readline()
+        cal = pynetft.Calibration(1_000_000, 1_000_000, pynetft.ForceUnit("N"), pynetft.TorqueUnit("N-m"))
+        client = pynetft.Client(pynetft.Config(sensor_host="127.0.0.1", rdt_port=ft_port, calibration_override=cal))
+        client.start()
+        try:
+            assert client.wait_for_first_sample(5.0)
+            time.sleep(0.5)
+            sample = client.latest_sample()
+            health = client.health()
+        finally:
+            client.stop()
+    finally:
+        emu.terminate()
+        emu.wait(timeout=10)
+    # the emulated sensor carries the tool's weight (0.5 kg + holder) along its axis, plus the configured bias
+    assert sample.status == 0 and sample.rdt_sequence > 10  # it kept streaming for the half second
+    f = np.array(sample.force, dtype=float)
+    assert 3.0 < np.linalg.norm(f) < 12.0, sample  # the tool's weight on the sensor, in N
+    assert health is not None

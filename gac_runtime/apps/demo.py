@@ -24,9 +24,21 @@ def run_two_processes(
     mode: str = "realtime",
     extra_run_args: tuple[str, ...] = (),
     link_timeout_cycles: int | None = None,
+    link: str = "gac",
 ) -> tuple[int, dict | None, dict | None]:
-    """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries)."""
+    """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries).
+
+    ``link`` gac: the project's protocol, the wrench in its status; stream-motion: FANUC's J519 packets and the
+    sensor as an ATI Net F/T box (RDT), as on a real cell.
+    """
     port = free_udp_port()
+    emu_link, run_link = [], []
+    if link == "stream-motion":
+        ft_port = free_udp_port()
+        emu_link = ["--protocol", "stream-motion", "--ft", "rdt", "--ft-port", str(ft_port)]
+        run_link = ["--link", "stream-motion", "--ft", "rdt", "--ft-port", str(ft_port)]
+        if link_timeout_cycles:
+            run_link += ["--set", f"link.ft.timeout_s={link_timeout_cycles * 0.008:g}"]
     with tempfile.TemporaryDirectory(prefix="gac_demo_") as tmp:
         emu_json = Path(tmp) / "emulator.json"
         run_json = Path(tmp) / "run.json"
@@ -34,13 +46,13 @@ def run_two_processes(
         timeouts_run = ["--stale-ticks", str(link_timeout_cycles)] if link_timeout_cycles else []
         emu = subprocess.Popen(
             gac_command("--log-level", "warning", "emulator", "--config", emulator_config, "--task", task, "--mode", mode,
-                        "--port", str(port), "--sessions", "1", "--summary-json", str(emu_json), *timeouts_emu),
+                        "--port", str(port), "--sessions", "1", "--summary-json", str(emu_json), *timeouts_emu, *emu_link),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
         )
         run_args = ["--log-level", "warning", "run", "--config", runtime_config, "--task", task, "--port", str(port),
-                    "--summary-json", str(run_json), *timeouts_run, *extra_run_args]
+                    "--summary-json", str(run_json), *timeouts_run, *run_link, *extra_run_args]
         if law:
             run_args += ["--law", law]
         try:

@@ -10,6 +10,7 @@ EXAMPLE = """examples:
   gac demo                                  GAC on the default hole; exits 0 when the peg is in
   gac demo --task case1 --law cac           the Cartesian baseline on the tilted hole
   gac demo --mode lockstep                  deterministic, faster than real time
+  gac demo --link stream-motion             as on a real cell: J519 to the arm, RDT from the F/T box
 """
 
 
@@ -17,6 +18,8 @@ def add_arguments(p) -> None:
     p.add_argument("--task", default="default", help="task name or YAML path")
     p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
     p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime", help="the emulator's mode")
+    p.add_argument("--link", choices=["gac", "stream-motion"], default="gac",
+                   help="gac: the project's protocol; stream-motion: FANUC J519 packets + the sensor as a Net F/T box")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     p.add_argument("--emulator-config", metavar="PATH", help="emulator config (default: the shipped emulator.yaml)")
     p.add_argument("--summary-json", metavar="PATH", help="write both processes' summaries as JSON")
@@ -34,11 +37,14 @@ def run(args) -> int:
     cycles = max(1, int(round(args.link_timeout_ms / 8.0))) if args.link_timeout_ms else None
     rc, run_s, emu = run_two_processes(args.task, str(shipped(args.config, "runtime.yaml")),
                                        str(shipped(args.emulator_config, "emulator.yaml")), args.law,
-                                       lambda s: print(s, flush=True), mode=args.mode, link_timeout_cycles=cycles)
+                                       lambda s: print(s, flush=True), mode=args.mode, link_timeout_cycles=cycles,
+                                       link=args.link)
     if emu is not None:
         c = emu["controller"]
-        print(f"  emulator: {c['cycles']} cycles, commands valid {c['commands_valid']}, missed cycles {c['cycles_missed']}, "
-              f"peak contact force (true) {c['peak_force_n']:.1f} N, protective stops {c['protective_stops']}", flush=True)
+        limits = (f"limit alarms {emu['alarms']}" if "alarms" in emu else f"commands beyond the limits {c['limit_violations']}")
+        print(f"  emulator ({emu.get('protocol', 'gac')}): {c['cycles']} cycles, commands valid {c['commands_valid']}, missed "
+              f"cycles {c['cycles_missed']}, peak contact force (true) {c['peak_force_n']:.1f} N, protective stops "
+              f"{c['protective_stops']}, {limits}", flush=True)
     write_json(args.summary_json, {"run": run_s, "emulator": emu})
     print("RESULT:", "INSERTED" if run_s and run_s["success"] else "NOT INSERTED", flush=True)
     return rc

@@ -39,6 +39,8 @@ class Robot(abc.ABC):
             self.qdot_max = np.asarray(qdot_max, dtype=float)
         self.dt = dt
         self._zero = np.zeros(self.qdot_max.shape)
+        self._last_read: RobotState | None = None  # the newest state read, and the seq last answered
+        self._answered_seq: int | None = None
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
 
@@ -62,6 +64,7 @@ class Robot(abc.ABC):
     def _deliver(self, state: RobotState | None) -> RobotState | None:
         """A state on its way out: the controller's speed override noted, the F/T sensor's reading put in."""
         if state is not None:
+            self._last_read = state
             self.safety_scale = state.status.safety_scale if 0.0 < state.status.safety_scale <= 1.0 else 1.0
             if self.ft_sensor is not None:
                 if self.ft_sensor.sock is None:
@@ -97,6 +100,7 @@ class Robot(abc.ABC):
         else:
             sent, _ = scale_to_limits(qdot, self.qdot_max)
         self._send(seq, sent, last)
+        self._answered_seq = seq
         return sent
 
     @property
@@ -119,8 +123,9 @@ class Robot(abc.ABC):
         if self.limiter is not None and not self.limiter.at_rest:
             end = time.monotonic() + timeout_s
             wait = 3.0 * (self.dt or 0.008)
+            pending = self._last_read if self._last_read is not None and self._last_read.seq != self._answered_seq else None
             while not self.limiter.at_rest and time.monotonic() < end:
-                state = self.read_state(wait)
+                state, pending = (pending, None) if pending is not None else (self.read_state(wait), None)
                 if state is None or state.status.stopped:
                     break
                 self.send_velocity(state.seq, self._zero)

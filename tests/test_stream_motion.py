@@ -1,0 +1,212 @@
+"""FANUC Stream Motion (J519) and ATI Net F/T: golden bytes, fuzzing, the emulated controller, the runtime's link."""
+
+import struct
+import threading
+
+import numpy as np
+import pytest
+
+from gac_runtime.common.errors import PreflightError, ProtocolError
+from gac_runtime.control.task import load_task
+from gac_runtime.emulator.config import EmulatorConfig
+from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.emulator.stream_motion_server import StreamMotionEmulatorConfig, StreamMotionServer
+from gac_runtime.robots import LRMATE200ID7L
+from gac_runtime.robots.stream_motion import StreamMotionConfig
+from gac_runtime.robots.stream_motion.robot import StreamMotionRobot
+from gac_runtime.robots.stream_motion.session import UdpTransport
+from gac_runtime.transport import netft as N
+from gac_runtime.transport import stream_motion as S
+
+# ----------------------------------------------------------------------------- golden vectors, from the offsets
+
+IO = bytes(range(256))
+# STATUS v4 (416 B): type 204, version 4, seq 7, status 0x05, robot_status 0, contact 0, unused 0, t 16 ms,
+# position 9 x f32, joints 9 x f32, currents 9 x f32, safety_scale, force 6 x f32, fs_type 2, io
+GOLDEN_STATUS_V4 = (
+    bytes.fromhex("000000cc" "00000004" "00000007" "05" "00" "00" "00" "00000010")
+    + b"".join(struct.pack(">f", v) for v in (450.0, 0.0, 300.0, 180.0, 0.0, 0.0, 0, 0, 0))
+    + b"".join(struct.pack(">f", v) for v in (0.0, 11.5, -35.25, 0.0, -43.0, 0.0, 0, 0, 0))
+    + bytes(36) + struct.pack(">f", 1.0)
+    + b"".join(struct.pack(">f", v) for v in (1.0, -2.0, 4.9, 0.125, 0.0, -0.5)) + bytes.fromhex("00000002") + IO
+)
+GOLDEN_STATUS_V3 = GOLDEN_STATUS_V4[:4].replace(b"\xcc", b"\xca") + bytes.fromhex("00000003") + GOLDEN_STATUS_V4[8:132] + IO
+# COMMAND (344 B): type 201, version 4, seq 7, last 1, motion 1, unused 0xffff, 9 x f64 deg, io
+GOLDEN_COMMAND = (bytes.fromhex("000000c9" "00000004" "00000007" "01" "01" "ffff")
+                  + b"".join(struct.pack(">d", v) for v in (0.5, 11.5, -35.25, 0.0, -43.0, 90.0, 0, 0, 0)) + IO)
+GOLDEN_THRESHOLD_REQ = bytes.fromhex("00000003" "00000004" "00000002" "00000001")
+GOLDEN_CAPABILITY = bytes.fromhex("00000007" "00000004" "00000001" "00000008" "00000000" "00000004" "00000000")
+GOLDEN_START = bytes.fromhex("000000c8" "00000003")
+GOLDEN_STOP = bytes.fromhex("00000002" "00000004")
+GOLDEN_RDT_REQUEST = bytes.fromhex("1234" "0002" "00000000")
+GOLDEN_RDT_RECORD = bytes.fromhex("00000001" "00000009" "00000000") + struct.pack(">6i", 1_500_000, -2_000_000, 0, 10, -20, 30)
+
+
+def test_status_golden_vectors_both_versions():
+    s = S.decode_from_robot(GOLDEN_STATUS_V4)
+    assert (s.version, s.seq, s.time_stamp_ms, s.fs_type) == (4, 7, 16, S.FS_EXTERNAL)
+    assert s.status == S.Status.MOTION_POSSIBLE | S.Status.SYSTEM_READY and not s.robot_status
+    assert s.joint_deg[:6] == (0.0, 11.5, -35.25, 0.0, -43.0, 0.0) and s.force == (1.0, -2.0, pytest.approx(4.9), 0.125, 0.0, -0.5)
+    assert s.io == IO and S.encode_status(s) == GOLDEN_STATUS_V4
+    v3 = S.decode_from_robot(GOLDEN_STATUS_V3)
+    assert len(GOLDEN_STATUS_V3) == 388 and v3.version == 3 and v3.force is None and v3.joint_deg == s.joint_deg
+    assert S.encode_status(v3) == GOLDEN_STATUS_V3
+
+
+def test_command_and_control_golden_vectors():
+    c = S.decode_from_client(GOLDEN_COMMAND)
+    assert (c.version, c.seq, c.last, c.motion, c.unused) == (4, 7, True, True, 0xFFFF)
+    assert c.joint_deg[:6] == (0.5, 11.5, -35.25, 0.0, -43.0, 90.0) and c.io == IO
+    assert S.encode_command(c) == GOLDEN_COMMAND
+    buf = S.command_buffer()
+    S.pack_command_into(buf, 4, 7, (0.5, 11.5, -35.25, 0.0, -43.0, 90.0), last=True)
+    assert bytes(buf[:88]) == GOLDEN_COMMAND[:88]
+    assert S.decode_from_client(GOLDEN_THRESHOLD_REQ) == S.ThresholdRequest(4, 2, S.ThresholdKind.ACCELERATION)
+    assert S.encode_threshold_request(4, 2, S.ThresholdKind.ACCELERATION) == GOLDEN_THRESHOLD_REQ
+    cap = S.decode_from_robot(GOLDEN_CAPABILITY)
+    assert (cap.sampling_rate_ms, cap.available_version, cap.set) == (8, 4, False) and S.encode_capability(cap) == GOLDEN_CAPABILITY
+    assert S.encode_start(3) == GOLDEN_START and S.encode_stop(4) == GOLDEN_STOP
+    reply = S.ThresholdReply(4, 1, S.ThresholdKind.JERK, 2000, 0, tuple(float(i) for i in range(20)), (5.0,) * 20)
+    b = S.encode_threshold_reply(reply)
+    assert len(b) == 184 and b[24:28] == struct.pack(">f", 0.0) and b[104:108] == struct.pack(">f", 5.0)
+    assert S.decode_from_robot(b) == reply
+
+
+def test_rdt_golden_vectors():
+    assert N.encode_request(N.Command.START_REALTIME) == GOLDEN_RDT_REQUEST
+    assert N.decode_request(GOLDEN_RDT_REQUEST) == N.Request(N.Command.START_REALTIME, 0)
+    r = N.decode_record(GOLDEN_RDT_RECORD)
+    assert (r.rdt_sequence, r.ft_sequence, r.status) == (1, 9, 0)
+    assert r.wrench() == (1.5, -2.0, 0.0, 1e-5, -2e-5, 3e-5) and N.encode_record(r) == GOLDEN_RDT_RECORD
+    assert N.to_counts((1e9, 0, 0, 0, 0, 0))[0] == 2**31 - 1  # saturates as a converter does
+
+
+@pytest.mark.parametrize("decode, seeds", [
+    (S.decode_from_robot, [GOLDEN_STATUS_V4, GOLDEN_STATUS_V3, GOLDEN_CAPABILITY]),
+    (S.decode_from_client, [GOLDEN_COMMAND, GOLDEN_THRESHOLD_REQ, GOLDEN_START, GOLDEN_STOP]),
+    (N.decode_record, [GOLDEN_RDT_RECORD]),
+    (N.decode_request, [GOLDEN_RDT_REQUEST]),
+])
+def test_fuzzed_datagrams_give_typed_errors_only(decode, seeds):
+    """10 000 datagrams per decoder: random bytes, truncations, bit flips and splices of valid packets."""
+    rng = np.random.default_rng(0)
+    ok = bad = 0
+    for i in range(10_000):
+        kind = i % 4
+        base = bytearray(seeds[i % len(seeds)])
+        if kind == 0:
+            data = rng.bytes(int(rng.integers(0, 500)))
+        elif kind == 1:
+            data = bytes(base[: int(rng.integers(0, len(base) + 1))])
+        elif kind == 2:
+            for _ in range(int(rng.integers(1, 8))):
+                j = int(rng.integers(0, len(base)))
+                base[j] ^= 1 << int(rng.integers(0, 8))
+            data = bytes(base)
+        else:
+            data = bytes(base) + rng.bytes(int(rng.integers(1, 40)))
+        try:
+            decode(data)
+            ok += 1
+        except ProtocolError:
+            bad += 1
+    assert ok + bad == 10_000 and bad > 2_000
+
+
+# ----------------------------------------------------------------------------- the emulated controller and the link
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task("default")
+
+
+def serve(task, **sm):
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(lockstep_timeout_s=5.0), task, seed=1)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "lockstep", StreamMotionEmulatorConfig(**sm))
+    th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
+    th.start()
+    return srv, th
+
+
+def link(srv, **cfg):
+    return StreamMotionRobot(StreamMotionConfig(robot_port=srv.address[1], connect_timeout_s=1.0, **cfg), LRMATE200ID7L, 0.5, 0.008)
+
+
+def test_preflight_reads_the_controllers_tables_and_starts_at_the_measured_position(task):
+    srv, th = serve(task)
+    r = link(srv)
+    st = r.connect()
+    q_start = st.q.copy()
+    assert r.info["version"] == 4 and r.info["cycle_ms"] == 8
+    v = np.radians(r.info["velocity_deg_s"])
+    np.testing.assert_allclose(v, LRMATE200ID7L.qdot_max, rtol=1e-6)  # the emulator serves the description's numbers
+    np.testing.assert_allclose(r.limiter.limits.velocity, np.array(LRMATE200ID7L.qdot_max) * 0.5, rtol=1e-6)
+    np.testing.assert_allclose(r.q_cmd, st.q)
+    for _ in range(50):  # a stream of commands moving J1 within the limits: no alarm, the arm follows
+        r.send_velocity(st.seq, [0.3, 0, 0, 0, 0, 0])
+        st = r.read_state(1.0)
+    assert st.status.ready and not st.status.stopped and srv.alarms == 0
+    assert st.q[0] - q_start[0] > 0.05  # J1 moved as commanded (50 cycles, ramping up to 0.3 rad/s)
+    r.stop()
+    th.join(10)
+    assert srv.sessions_done == 1 and srv.check.peak["acceleration"] <= 1.0 and srv.check.peak["jerk"] <= 1.0
+
+
+@pytest.mark.parametrize("switch, words", [
+    ({"e_stopped": True}, "e-stopped"), ({"teach_pendant_enabled": True}, "teach pendant is enabled"),
+    ({"in_error": True}, "in error"),
+])
+def test_preflight_refuses_an_unfit_controller(task, switch, words):
+    srv, th = serve(task, **switch)
+    with pytest.raises(PreflightError, match=words):
+        link(srv).connect()
+    th.join(10)
+    assert srv.rx["command"] == 0 and srv.sessions_done == 1  # the refusal stopped the stream; nothing was commanded
+
+
+def test_preflight_refuses_another_cycle_time(task):
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(cycle_s=0.004), task)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "lockstep")
+    th = threading.Thread(target=srv.serve, kwargs={"max_duration_s": 3}, daemon=True)
+    th.start()
+    with pytest.raises(PreflightError, match="cycles every 4 ms but controller.period_s is 8 ms"):
+        link(srv).connect()
+    srv.request_stop()
+    th.join(10)
+
+
+def test_a_command_that_jumps_makes_the_controller_alarm(task):
+    srv, th = serve(task)
+    t = UdpTransport("127.0.0.1", srv.address[1])
+    t.send(S.encode_start(4))
+    st = S.decode_from_robot(t.recv(2.0))
+    q = np.array(st.joint_deg)
+    t.send(S.encode_command(S.Command(4, st.seq, False, True, tuple(q))))  # holding still: fine
+    st = S.decode_from_robot(t.recv(2.0))
+    assert not st.robot_status & S.RobotStatusBits.IN_ERROR
+    q[0] += 2.0  # a 2 deg step in one 8 ms cycle: 250 deg/s from rest, far beyond the acceleration table
+    t.send(S.encode_command(S.Command(4, st.seq, False, True, tuple(q))))
+    st = S.decode_from_robot(t.recv(2.0))
+    assert st.robot_status & S.RobotStatusBits.IN_ERROR and not st.status & S.Status.MOTION_POSSIBLE
+    assert srv.alarms == 1 and "acceleration" in srv.controller.alarm_detail
+    t.send(S.encode_stop(4))
+    t.close()
+    th.join(10)
+
+
+def test_dry_run_moves_nothing_and_reports_what_it_would_send(task):
+    srv, th = serve(task)
+    r = link(srv, dry_run=True)
+    st = r.connect()
+    q0 = st.q.copy()
+    for _ in range(60):
+        r.send_velocity(st.seq, [0.5, 0.2, 0, 0, 0, 0])
+        st = r.read_state(1.0)
+    np.testing.assert_allclose(st.q, q0, atol=1e-3)  # do_motn_ctrl = 0: the arm stayed (its servo holds it under gravity)
+    assert np.linalg.norm(r.q_cmd - q0) > 0.05  # while the stream it would have sent moved on
+    peaks = r.counters()
+    assert 0 < peaks["would_send_peak_acceleration_ratio"] <= 0.5 + 1e-6  # joint_speed_scale 0.5 of the tables
+    r.stop()
+    th.join(10)
+    assert srv.alarms == 0
