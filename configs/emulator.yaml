@@ -2,6 +2,8 @@
 robot: lrmate200id7l
 task: default                # hole pose and start-pose randomization; a name under configs/tasks/ or a path
 seed: 0                      # session i starts from a pose drawn with (seed, i)
+protocol: gac                # gac: the project's protocol; stream-motion: FANUC J519 (docs/stream_motion.md)
+ft: none                     # rdt: also stream the sensor as an ATI Net F/T box (netft.port); status: in the J519 v4 status
 server:
   host: 127.0.0.1            # loopback unless you mean it
   port: 60015                # J519's port
@@ -17,3 +19,15 @@ controller:
     bias: [0.8, -0.5, 1.2, 0.02, -0.01, 0.03]   # raw sensor offset the runtime must zero (N, N m)
     noise_force_n: 0.05      # white noise, standard deviation
     noise_torque_nm: 0.002
+stream_motion:               # the emulated J519 controller (protocol: stream-motion)
+  version: 4                 # available_version (4+: status with the F/T block)
+  start_move: 0
+  delay_s: 0.0               # command-to-motion delay (users report ~60 ms on real controllers); gac emulator --delay-ms
+  e_stopped: false           # test switches for the runtime's pre-flight
+  teach_pendant_enabled: false
+  in_error: false
+netft:                       # the emulated Net F/T box (ft: rdt)
+  host: 127.0.0.1
+  port: 49152
+  counts_per_force: 1000000.0
+  counts_per_torque: 1000000.0

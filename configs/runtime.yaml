@@ -4,15 +4,30 @@ robot:
   model: lrmate200id7l
   tool: null                     # tool frame in the flange frame; null = peg tip (0.099 m along flange z)
 link:
-  kind: udp                      # udp: the FANUC-style protocol (gac emulator, or a controller relay); sim: in-process
-  udp:
+  kind: gac                      # gac: the project's protocol (gac emulator, or a relay; 'udp' is its old name);
+                                 # stream-motion: a FANUC controller's J519 (docs/stream_motion.md); sim: in-process
+  udp:                           # the gac link
     robot_host: 127.0.0.1
     robot_port: 60015
     local_host: 127.0.0.1
     local_port: 0                # 0: any free port
     connect_timeout_s: 5.0
+  stream_motion:                 # a FANUC controller (docs/hardware.md)
+    robot_host: 127.0.0.1
+    robot_port: 60015
+    connect_timeout_s: 5.0
+    payload: full                # which column of the controller's threshold tables is in force: full | none
+    start_move: null             # set the controller's start_move (0-9) before starting; null: leave it
+    dry_run: false               # do_motn_ctrl = 0: the law runs, nothing moves (gac run --dry-run)
   sim:
     seed: 0
+  ft:                            # where the wrench comes from (the ft: section below processes it)
+    source: robot                # robot: the gac status; status: the J519 v4 status; rdt: an ATI Net F/T box
+    host: 127.0.0.1              # the Net F/T box (gac run --ft rdt --ft-host H --ft-port P)
+    port: 49152
+    counts_per_force: 1000000.0  # from the box's configuration page
+    counts_per_torque: 1000000.0
+    timeout_s: 0.05              # no new sample for this long (in robot cycles) -> ft_fault, a safe stop
 task: default                    # a name under configs/tasks/, or a path to a task YAML
 controller:
   law: gac                       # gac (geometric, body frame) | cac (Cartesian baseline, world axes)
