@@ -23,6 +23,7 @@ class StopReason(enum.StrEnum):
     FORCE_LIMIT = "force_limit"
     WORKSPACE = "workspace"
     FT_FAULT = "ft_fault"  # the F/T sensor link reported a fault or went silent
+    RESET_FAILED = "reset_failed"  # the move to the episode's start pose did not end in time
     PREFLIGHT = "preflight"  # the controller refused, or was not fit, to start (e-stop, teach pendant, version, ...)
 
     @property

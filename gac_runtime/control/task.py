@@ -140,3 +140,19 @@ def load_task(name_or_path: str | Path) -> Task:
 
 
 shipped_tasks = resources.shipped_tasks
+
+
+def sample_start_configuration(kin, task: Task, rng: np.random.Generator, q_home, tries: int = 20) -> np.ndarray:
+    """Joint angles of a start pose drawn from the task (g_d . offset . noise), by IK from the goal's configuration.
+
+    Redraws up to ``tries`` times when a draw is out of reach; IKError when the goal itself is.
+    """
+    from gac_runtime.common.errors import IKError
+
+    q_goal = kin.inverse(task.g_d, np.asarray(q_home, dtype=float))
+    for _ in range(tries):
+        try:
+            return kin.inverse(task.sample_start(rng), q_goal)
+        except IKError:
+            continue
+    raise IKError(f"task {task.name}: {tries} start poses drawn, none within reach")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.config import positive as _positive
@@ -30,6 +31,7 @@ class EmulatorConfig:
     stop_decel_rad_s2: float = 40.0  # joint deceleration of a controlled stop
     force_limit_n: float = 200.0  # protective stop above this contact force
     lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
+    reset: Literal["place", "move"] = "place"  # a new session: place the arm at a sampled start, or leave it (move)
     ft: FtSensorConfig = field(default_factory=FtSensorConfig)
 
     def __post_init__(self):

@@ -21,7 +21,7 @@ import numpy as np
 
 from gac_runtime.common.errors import IKError
 from gac_runtime.common.log import get_logger
-from gac_runtime.control.task import Task
+from gac_runtime.control.task import Task, sample_start_configuration
 from gac_runtime.core.limits import scale_to_limits
 from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
 from gac_runtime.emulator.config import EmulatorConfig, FtSensorConfig
@@ -134,17 +134,15 @@ class EmulatedController:
 
     def _sample_start_configuration(self) -> np.ndarray:
         q_home = np.array(self.robot.q_home)
+        if self.cfg.reset == "move":  # a real arm: it stays where the last session left it (home at first)
+            return q_home if self.episode == 0 else self.physics.q
         if self.task is None:
             return q_home
-        rng = np.random.default_rng([self.seed, self.episode])
-        q_goal = self.kin.inverse(self.task.g_d, q_home)
-        for _ in range(20):
-            try:
-                return self.kin.inverse(self.task.sample_start(rng), q_goal)
-            except IKError:
-                continue
-        log.warning("emulator_start_unreachable", task=self.task.name, episode=self.episode)
-        return q_goal
+        try:
+            return sample_start_configuration(self.kin, self.task, np.random.default_rng([self.seed, self.episode]), q_home)
+        except IKError as e:
+            log.warning("emulator_start_unreachable", task=self.task.name, episode=self.episode, error=str(e))
+            return self.kin.inverse(self.task.g_d, q_home)
 
     def end_session(self) -> None:
         """STOP received (or the last command applied): stop streaming, hold still."""

@@ -80,6 +80,29 @@ class RecordConfig:
 
 
 @dataclass(frozen=True)
+class EpisodeConfig:
+    """How an episode begins. reset: none (the robot is where it should be: an emulator places it) or move (a real
+    arm: retract along the insertion axis, then a jerk-limited joint motion to the episode's start pose)."""
+
+    reset: Literal["none", "move"] = "none"
+    seed: int = 0  # reset move: episode i starts from a pose drawn with (seed, i), as the emulator draws them
+    retract_m: float = 0.05  # back along the tool axis first (out of the hole)
+    retract_speed_m_s: float = 0.02
+    move_speed_scale: float = 0.2  # of the joint speed limits in force
+    tolerance_rad: float = 1e-3  # every joint this close to the start pose, at rest: the episode begins
+    timeout_s: float = 30.0
+
+    def __post_init__(self):
+        for name in ("retract_speed_m_s", "move_speed_scale", "tolerance_rad", "timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigValueError(name, f"must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.retract_m <= 0.3:
+            raise ConfigValueError("retract_m", f"must be in [0, 0.3] m, got {self.retract_m}")
+        if self.move_speed_scale > 1:
+            raise ConfigValueError("move_speed_scale", f"must be <= 1, got {self.move_speed_scale}")
+
+
+@dataclass(frozen=True)
 class RunConfig:
     robot: RobotConfig
     link: LinkConfig
@@ -92,6 +115,7 @@ class RunConfig:
     gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
 
     def __post_init__(self):
         if not self.schedule:

@@ -33,7 +33,7 @@ from gac_runtime.control.monitor import TaskMonitor
 from gac_runtime.control.safety import Safety
 from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, TickResult
 from gac_runtime.control.stop import StopReason, robot_stop_reason
-from gac_runtime.control.task import Task, load_task
+from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
 from gac_runtime.core.laws import make_law
 from gac_runtime.data.recorder import EpisodeRecorder
@@ -51,6 +51,7 @@ log = get_logger(__name__)
 
 
 class Phase(enum.Enum):
+    RESET = "reset"
     BIAS = "bias"
     WAIT_GAINS = "wait_gains"
     CONTROL = "control"
@@ -228,6 +229,8 @@ class Runtime:
         self.step.warm_up(self.desc.q_home)
         bias_ticks = int(round(cfg.ft.bias_duration_s / dt))
         max_ticks = int(np.ceil(task.cfg.time_limit_s / dt)) + bias_ticks + 10
+        if cfg.episode.reset == "move":
+            max_ticks += int(np.ceil(cfg.episode.timeout_s / dt))
         stats = TickStats(max_ticks)
         self.step.timer = timer = SectionTimer(SECTIONS, max_ticks)
         self.step.reset()
@@ -235,7 +238,12 @@ class Runtime:
         server = self.open_gain_channel()
         self._robot_misses = 0
         self._bias_ticks = bias_ticks
+        self._bias_start = 0
         self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
+        if cfg.episode.reset == "move":
+            self._phase, self._reset_stage, self._reset_ticks = Phase.RESET, "retract", 0
+            self._q_start = sample_start_configuration(self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]),
+                                                       self.desc.q_home)
         self._ticks = self._control_ticks = self._stale = self._stale_total = 0
         self._t_success: float | None = None
         self._wait_since: float | None = None
@@ -321,6 +329,8 @@ class Runtime:
             server.poll(time.monotonic())
             if server.controls:
                 self._handle_controls(server)
+        if self._phase is Phase.RESET:
+            return self._reset(state)
         if self._phase is Phase.BIAS:
             return self._bias(state)
         if self._phase is Phase.WAIT_GAINS:
@@ -329,11 +339,38 @@ class Runtime:
                 return stop
         return self._control(state, server)
 
+    def _reset(self, state: RobotState) -> tuple[StopReason, str] | None:
+        """A real arm to the episode's start: back along the tool axis, then a joint motion, both through the limiter."""
+        e = self.cfg.episode
+        self._reset_ticks += 1
+        if self._reset_ticks * self.dt > e.timeout_s:
+            self._send(state.seq, self._zero)
+            return StopReason.RESET_FAILED, f"the arm did not reach the episode's start pose within {e.timeout_s:g} s"
+        if self._reset_stage == "retract":
+            if self._reset_ticks == 1:
+                self._p_retract0 = self.step.g[:3, 3].copy()
+            if np.linalg.norm(self.step.g[:3, 3] - self._p_retract0) < e.retract_m:
+                V_b = np.array([0.0, 0.0, -e.retract_speed_m_s, 0.0, 0.0, 0.0])  # tool z points into the hole
+                self._send(state.seq, np.linalg.lstsq(self.kin.jacobian_body(), V_b, rcond=None)[0])
+                return None
+            self._reset_stage = "move"
+        err = self._q_start - state.q
+        v_max = self.robot.qdot_max * e.move_speed_scale
+        qdot = 2.0 * err  # 0.5 s time constant, uniformly scaled into the move's speed
+        ratio = float(np.max(np.abs(qdot) / v_max))
+        self._send(state.seq, qdot / ratio if ratio > 1.0 else qdot)
+        if float(np.max(np.abs(err))) < e.tolerance_rad and (self.robot.limiter is None or self.robot.limiter.at_rest
+                                                                  or float(np.max(np.abs(self.robot.limiter.v))) < 1e-3):
+            log.info("episode_reset_done", episode=self.episode_index, ticks=self._reset_ticks)
+            self._phase = Phase.BIAS if self._bias_ticks > 0 else Phase.WAIT_GAINS
+            self._bias_start = self._ticks + 1
+        return None
+
     def _bias(self, state: RobotState) -> None:
         """Hold still and average the F/T reading (the sensor is zeroed at rest)."""
         self.step.bias_sample(state)
         self._send(state.seq, self._zero)
-        if self._ticks >= self._bias_ticks - 1:
+        if self._ticks - self._bias_start >= self._bias_ticks - 1:
             bias = self.ft.finish_bias()
             log.info("ft_bias_zeroed", samples=self._bias_ticks, bias=np.round(bias, 3).tolist())
             self._phase = Phase.WAIT_GAINS

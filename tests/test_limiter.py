@@ -1,0 +1,70 @@
+"""The joint limiter: every command stream it lets out keeps every axis inside its velocity, acceleration and jerk
+limits, from rest to rest, whatever the law asks; and it leaves commands that need no shaping alone."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gac_runtime.core.limits import JointLimiter, JointLimits, StreamCheck
+from gac_runtime.robots import LRMATE200ID7L
+
+
+def stream(limiter, targets, settle=5000):
+    out = [limiter(t) for t in targets]
+    n = 0
+    while not limiter.at_rest and n < settle:
+        out.append(limiter(np.zeros(len(limiter.V))))
+        n += 1
+    out.append(np.zeros(len(limiter.V)))  # the last command: zero, right after at_rest
+    return np.array(out), n
+
+
+def ratios(v, limits, dt):
+    a = np.diff(np.vstack([np.zeros(v.shape[1]), v]), axis=0) / dt
+    j = np.diff(np.vstack([np.zeros(v.shape[1]), a]), axis=0) / dt
+    return (np.max(np.abs(v) / limits.velocity), np.max(np.abs(a) / limits.acceleration), np.max(np.abs(j) / limits.jerk))
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**31), dt=st.sampled_from([0.008, 0.004, 0.002]), hold=st.integers(1, 40),
+       wild=st.floats(0.0, 3.0))
+def test_any_target_stream_stays_within_velocity_acceleration_and_jerk(seed, dt, hold, wild):
+    rng = np.random.default_rng(seed)
+    V = rng.uniform(0.5, 9, 6)
+    limits = JointLimits(tuple(V), tuple(V * rng.uniform(2, 20, 6)), tuple(V * rng.uniform(2, 20, 6) * rng.uniform(5, 60, 6)))
+    lim = JointLimiter(limits, dt)
+    targets, t = [], np.zeros(6)
+    for k in range(400):
+        if k % hold == 0:
+            t = rng.uniform(-1, 1, 6) * V * wild * (rng.random(6) < 0.8)
+            if rng.random() < 0.05:
+                t[int(rng.integers(0, 6))] = np.nan  # a non-finite desire is a stop, not a step
+        targets.append(t.copy())
+    v, n = stream(lim, targets)
+    r = ratios(v, limits, dt)
+    assert max(r) <= 1.0, r
+    assert lim.at_rest and n < 5000
+    check = StreamCheck(limits, dt)  # what a controller would say of the same stream
+    assert all(check.feed(x) is None for x in v)
+
+
+def test_a_step_from_rest_is_ramped_and_direction_is_kept():
+    limits = LRMATE200ID7L.joint_limits(0.5)
+    lim = JointLimiter(limits, 0.008)
+    want = np.array([0.55, -0.3, 0.2, 0.0, 0.1, 0.0])  # what the law asked on its first tick (0.1 main: sent at once)
+    first = lim(want)
+    assert np.all(np.abs(first) < np.abs(want) + 1e-12) and lim.limited
+    cos = first @ want / (np.linalg.norm(first) * np.linalg.norm(want))
+    assert cos > 1 - 1e-9  # from rest, the whole command is scaled: direction kept
+    for _ in range(200):
+        v = lim(want)
+    np.testing.assert_allclose(v, want, rtol=1e-9)  # and it gets there
+    assert not lim.limited
+
+
+def test_small_steady_commands_pass_unchanged():
+    lim = JointLimiter(LRMATE200ID7L.joint_limits(0.5), 0.008)
+    v = np.array([0.01, 0.0, -0.01, 0.0, 0.0, 0.0])
+    for _ in range(50):
+        out = lim(v)
+    np.testing.assert_allclose(out, v, rtol=0, atol=1e-15)
