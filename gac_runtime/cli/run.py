@@ -19,9 +19,15 @@ EXAMPLE = """examples:
 
 
 def add_arguments(p) -> None:
+    add_link_arguments(p)
+    config_flag(p, "--law", "controller.law", "gac (geometric, body frame) or cac (Cartesian baseline)", choices=["gac", "cac"])
+    _add_loop_arguments(p)
+
+
+def add_link_arguments(p) -> None:
+    """The run config and the robot link: what every command that drives the arm takes (run, teach, ft-calibrate)."""
     config_arg(p, "runtime.yaml", "runtime config")
     config_flag(p, "--task", "task", "task name or YAML path")
-    config_flag(p, "--law", "controller.law", "gac (geometric, body frame) or cac (Cartesian baseline)", choices=["gac", "cac"])
     config_flag(p, "--link", "link.kind", "gac: the project's protocol (emulator or relay; 'udp' is its old name); "
                 "stream-motion: a FANUC controller's J519; sim: the in-process robot", choices=["gac", "udp", "stream-motion", "sim"])
     p.add_argument("--host", help="the chosen link's robot host [config: link.udp.robot_host or link.stream_motion.robot_host]")
@@ -31,12 +37,16 @@ def add_arguments(p) -> None:
                 choices=["robot", "status", "rdt"])
     config_flag(p, "--ft-host", "link.ft.host", "the Net F/T box's host")
     config_flag(p, "--ft-port", "link.ft.port", "the Net F/T box's RDT port", type=port)
+    config_flag(p, "--seed", "link.sim.seed", "start-pose seed of the in-process robot", type=int)
+    add_set(p)
+
+
+def _add_loop_arguments(p) -> None:
     config_flag(p, "--local-port", "link.udp.local_port", "local UDP port to bind (0: any)", type=port)
     config_flag(p, "--pacing", "loop.pacing", "robot: the robot is the clock; fixed_rate: the local clock", choices=["fixed_rate", "robot"])
     config_flag(p, "--stale-ticks", "loop.stale_ticks", "fault after N ticks without a new status", type=int, metavar="N")
     config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick)",
                 type=float, metavar="S")
-    config_flag(p, "--seed", "link.sim.seed", "start-pose seed of the in-process robot", type=int)
     config_flag(p, "--gains", "policy.checkpoint", "base gain source: 'schedule' (the config's phases) or 'policy:PATH'", metavar="SOURCE")
     config_flag(p, "--policy-input", "policy.input", "what the runtime feeds the policy (must match it)", choices=["gcev", "cev"])
     config_flag(p, "--gain-port", "gain_channel.port", "gain channel UDP port (0: any free port)", type=int)
@@ -48,7 +58,6 @@ def add_arguments(p) -> None:
     p.add_argument("--dry-run", action="store_true", help="stream-motion: run the whole loop with do_motn_ctrl = 0 (nothing "
                                                           "moves) and report what would have been sent against the limits")
     p.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
-    add_set(p)
     p.add_argument("--episodes", type=nonneg_int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes (repeatable)")

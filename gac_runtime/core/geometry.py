@@ -31,6 +31,7 @@ __all__ = [
     "check_se3",
     "rotation_angle",
     "rotation_rpy",
+    "rpy_from_rotation",
 ]
 
 _ORTHO_TOL = 1e-6
@@ -155,6 +156,15 @@ def se3_inverse(g, *, check: bool = True) -> np.ndarray:
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll): fixed-axis x-y-z roll, pitch, yaw in rad."""
     return exp_so3([0.0, 0.0, yaw]) @ exp_so3([0.0, pitch, 0.0]) @ exp_so3([roll, 0.0, 0.0])
+
+
+def rpy_from_rotation(R) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in rad with R = Rz(yaw) Ry(pitch) Rx(roll): the inverse of ``rotation_rpy``."""
+    R = np.asarray(R, dtype=float)
+    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
+    if abs(R[2, 0]) < 1.0 - 1e-12:
+        return float(np.arctan2(R[2, 1], R[2, 2])), pitch, float(np.arctan2(R[1, 0], R[0, 0]))
+    return float(np.arctan2(-R[1, 2], R[1, 1])), pitch, 0.0  # gimbal lock: yaw folded into roll
 
 
 def rotation_angle(R) -> float:

@@ -30,6 +30,7 @@ from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.ft import FtProcessor
 from gac_runtime.control.gain_source import GainSource, PhaseSchedule
 from gac_runtime.control.monitor import TaskMonitor
+from gac_runtime.control.motion import arrived, joint_move_velocity
 from gac_runtime.control.safety import Safety
 from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, TickResult
 from gac_runtime.control.stop import StopReason, robot_stop_reason
@@ -354,13 +355,8 @@ class Runtime:
                 self._send(state.seq, np.linalg.lstsq(self.kin.jacobian_body(), V_b, rcond=None)[0])
                 return None
             self._reset_stage = "move"
-        err = self._q_start - state.q
-        v_max = self.robot.qdot_max * e.move_speed_scale
-        qdot = 2.0 * err  # 0.5 s time constant, uniformly scaled into the move's speed
-        ratio = float(np.max(np.abs(qdot) / v_max))
-        self._send(state.seq, qdot / ratio if ratio > 1.0 else qdot)
-        if float(np.max(np.abs(err))) < e.tolerance_rad and (self.robot.limiter is None or self.robot.limiter.at_rest
-                                                                  or float(np.max(np.abs(self.robot.limiter.v))) < 1e-3):
+        self._send(state.seq, joint_move_velocity(state.q, self._q_start, self.robot.qdot_max * e.move_speed_scale))
+        if arrived(state.q, self._q_start, e.tolerance_rad, self.robot.limiter):
             log.info("episode_reset_done", episode=self.episode_index, ticks=self._reset_ticks)
             self._phase = Phase.BIAS if self._bias_ticks > 0 else Phase.WAIT_GAINS
             self._bias_start = self._ticks + 1
