@@ -20,7 +20,7 @@ def _subparsers(p):
 def test_every_flag_has_help_and_every_command_an_example():
     parser = build_parser()
     subs = dict(_subparsers(parser))
-    assert set(COMMANDS) <= set(subs)
+    assert {c.replace("_", "-") for c in COMMANDS} <= set(subs)
     for name, sp in subs.items():
         for a in sp._actions:
             if a.option_strings and a.dest != "help":

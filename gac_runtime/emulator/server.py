@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import select
-import signal
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -25,6 +24,7 @@ from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.emulator.netft_server import NetFtServerConfig
 from gac_runtime.emulator.stream_motion_server import StreamMotionEmulatorConfig
 from gac_runtime.common.log import get_logger
+from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate, TickStats
 from gac_runtime.transport import protocol as P
 from gac_runtime.transport.udp import drain, open_udp
@@ -165,24 +165,17 @@ class EmulatorServer:
     # ------------------------------------------------------------------ loops
     def serve(self, max_sessions: int | None = None, max_duration_s: float | None = None) -> dict:
         """Run until stopped (signal), ``max_sessions`` sessions ended, or ``max_duration_s`` passed."""
-        old = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                old[s] = signal.signal(s, self.request_stop)
-            except ValueError:
-                pass
         self._max_sessions = max_sessions
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         log.info("emulator_listening", host=self.address[0], port=self.address[1], mode=self.cfg.mode,
                  cycle_s=self.controller.cfg.cycle_s, task=None if self.controller.task is None else self.controller.task.name)
         try:
-            if self.cfg.mode == "realtime":
-                self._serve_realtime(max_sessions, t_end)
-            else:
-                self._serve_lockstep(max_sessions, t_end)
+            with stop_signals(self.request_stop):
+                if self.cfg.mode == "realtime":
+                    self._serve_realtime(max_sessions, t_end)
+                else:
+                    self._serve_lockstep(max_sessions, t_end)
         finally:
-            for s, h in old.items():
-                signal.signal(s, h)
             self.sock.close()
             if self.netft is not None:
                 self.netft.close()

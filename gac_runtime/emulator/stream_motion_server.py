@@ -23,6 +23,7 @@ import numpy as np
 
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.log import get_logger
+from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.core.limits import StreamCheck
@@ -90,6 +91,7 @@ class StreamMotionServer:
         self.check = StreamCheck(self.limits, controller.cfg.cycle_s)
         self._streaming = False
         self._last_at: float | None = None
+        self._idle_t, self._idle_n = time.monotonic(), -1
         self._reset_stream()
 
     # ------------------------------------------------------------------ helpers
@@ -272,14 +274,6 @@ class StreamMotionServer:
             self.netft.poll()
 
     def serve(self, max_sessions: int | None = None, max_duration_s: float | None = None) -> dict:
-        import signal
-
-        old = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                old[s] = signal.signal(s, self.request_stop)
-            except ValueError:
-                pass
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         c = self.controller
         log.info("emulator_listening", protocol="stream-motion", host=self.address[0], port=self.address[1], mode=self.mode,
@@ -287,40 +281,9 @@ class StreamMotionServer:
         rate = Rate(c.cfg.cycle_s, spin_s=0.0)
         rate.start()
         try:
-            while not self._stop and not (max_sessions is not None and self.sessions_done >= max_sessions and not self._streaming) \
-                    and not (t_end is not None and time.monotonic() >= t_end):
-                if self.mode == "lockstep":
-                    r, _, _ = select.select(self._socks(), [], [], 0.1)
-                    if r:
-                        self._drain()
-                    elif self._streaming and self._last_seen and time.monotonic() - (self._last_at or 0) > self.cfg.after_last_s:
-                        self._end("no stop packet after the last command")
-                    elif self._streaming and not self._last_seen and time.monotonic() - self._idle_since() > c.cfg.lockstep_timeout_s:
-                        for _ in range(c.cfg.watchdog_cycles + int(1.0 / c.cfg.cycle_s)):
-                            self._cycle()
-                            if c.bits.stopped and not c.physics.qdot.any():
-                                break
-                        self._send_status()
-                        self._end("lockstep timeout")
-                    continue
-                if self._streaming:
-                    self._send_status()
-                deadline = rate.next_deadline_ns
-                while True:
-                    self._drain()
-                    remaining = (deadline - time.perf_counter_ns()) * 1e-9
-                    if remaining <= 0:
-                        break
-                    select.select(self._socks(), [], [], remaining)
-                rate.wait()
-                if self._streaming:
-                    self._cycle()
-                elif self.netft is not None:
-                    c.status()  # the sensor streams while no arm session runs, too
-                    self.netft.publish()
+            with stop_signals(self.request_stop):
+                self._loop(rate, max_sessions, t_end)
         finally:
-            for s, h in old.items():
-                signal.signal(s, h)
             self.sock.close()
             if self.netft is not None:
                 self.netft.close()
@@ -331,10 +294,46 @@ class StreamMotionServer:
         log.info("emulator_exit", **summary)
         return summary
 
+    def _loop(self, rate: Rate, max_sessions, t_end) -> None:
+        """Lockstep: a cycle per command; realtime: a status every cycle, the commands that came by its end."""
+        c = self.controller
+        while not self._stop and not (max_sessions is not None and self.sessions_done >= max_sessions and not self._streaming) \
+                and not (t_end is not None and time.monotonic() >= t_end):
+            if self.mode == "lockstep":
+                r, _, _ = select.select(self._socks(), [], [], 0.1)
+                if r:
+                    self._drain()
+                elif self._streaming and self._last_seen and time.monotonic() - (self._last_at or 0) > self.cfg.after_last_s:
+                    self._end("no stop packet after the last command")
+                elif self._streaming and not self._last_seen and time.monotonic() - self._idle_since() > c.cfg.lockstep_timeout_s:
+                    for _ in range(c.cfg.watchdog_cycles + int(1.0 / c.cfg.cycle_s)):
+                        self._cycle()
+                        if c.bits.stopped and not c.physics.qdot.any():
+                            break
+                    self._send_status()
+                    self._end("lockstep timeout")
+                continue
+            if self._streaming:
+                self._send_status()
+            deadline = rate.next_deadline_ns
+            while True:
+                self._drain()
+                remaining = (deadline - time.perf_counter_ns()) * 1e-9
+                if remaining <= 0:
+                    break
+                select.select(self._socks(), [], [], remaining)
+            rate.wait()
+            if self._streaming:
+                self._cycle()
+            elif self.netft is not None:
+                c.status()  # the sensor streams while no arm session runs, too
+                self.netft.publish()
+
     def _socks(self):
         return [self.sock] if self.netft is None else [self.sock, self.netft.sock]
 
     def _idle_since(self) -> float:
-        if not hasattr(self, "_idle_t") or self.rx["command"] != getattr(self, "_idle_n", -1):
+        """When the last command came (lockstep: no command for lockstep_timeout_s is a silent client)."""
+        if self.rx["command"] != self._idle_n:
             self._idle_t, self._idle_n = time.monotonic(), self.rx["command"]
         return self._idle_t

@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from gac_runtime.common.config import to_dict
-from gac_runtime.common.errors import PreflightError
+from gac_runtime.common.errors import IKError, PreflightError
 from gac_runtime.common.log import get_logger
+from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate, SectionTimer, TickStats
 from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.ft import FtProcessor
@@ -164,28 +165,17 @@ class Runtime:
     def stop_signal(self) -> int | None:
         return self._stop_signal
 
-    def _install_signals(self):
-        old = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                old[s] = signal.signal(s, lambda signum, frame: self.request_stop(signum))
-            except ValueError:  # not the main thread
-                pass
-        return old
-
     # ------------------------------------------------------------------ episodes
     def run(self) -> RunSummary:
         """One episode. A gain channel opened here is closed here (``run_episodes`` keeps one open)."""
-        old_handlers = self._install_signals()
         gc_was_enabled = gc.isenabled()
         opened_here = self.gain_server is None
         try:
-            return self._run()
+            with stop_signals(self.request_stop):
+                return self._run()
         finally:
             if opened_here:
                 self.close()
-            for s, h in old_handlers.items():
-                signal.signal(s, h)
             if gc_was_enabled:
                 gc.enable()
 
@@ -241,10 +231,14 @@ class Runtime:
         self._bias_ticks = bias_ticks
         self._bias_start = 0
         self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
-        if cfg.episode.reset == "move":
-            self._phase, self._reset_stage, self._reset_ticks = Phase.RESET, "retract", 0
-            self._q_start = sample_start_configuration(self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]),
-                                                       self.desc.q_home)
+        try:  # pre-flight: the goal (and a real arm's next start pose) must be within reach before anything moves
+            q_goal = self.kin.inverse(task.g_d, np.array(self.desc.q_home))
+            if cfg.episode.reset == "move":
+                self._phase, self._reset_stage, self._reset_ticks = Phase.RESET, "retract", 0
+                self._q_start = sample_start_configuration(
+                    self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]), q_goal)
+        except IKError as e:
+            return self._summary(StopReason.PREFLIGHT, f"task {task.name}: out of reach: {e}", stats, 0, None)
         self._ticks = self._control_ticks = self._stale = self._stale_total = 0
         self._t_success: float | None = None
         self._wait_since: float | None = None

@@ -15,6 +15,7 @@ import struct
 from dataclasses import dataclass
 
 from gac_runtime.common.errors import ConfigError
+from gac_runtime.transport.datagram import try_decode as _try_decode
 from gac_runtime.transport.protocol import FieldValueError, NonFiniteValueError, ProtocolError, decode_header
 
 VERSION = 1
@@ -188,12 +189,8 @@ def decode(data: bytes, key: bytes | None = None):
 
 
 def try_decode(data: bytes, key: bytes | None = None):
-    try:
-        return decode(data, key)
-    except ProtocolError as e:
-        return e
-    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
-        return ProtocolError(f"undecodable datagram: {type(e).__name__}: {e}")
+    """``decode`` that returns the error instead of raising it (for receive loops)."""
+    return _try_decode(decode, data, key)
 
 
 def load_key(path: str | None = None, env: str | None = None) -> bytes | None:

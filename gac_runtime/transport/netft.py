@@ -14,6 +14,7 @@ import struct
 from dataclasses import dataclass
 
 from gac_runtime.common.errors import ProtocolError
+from gac_runtime.transport.datagram import length, try_decode
 
 PORT = 49152
 HEADER = 0x1234
@@ -75,13 +76,14 @@ def to_counts(wrench, counts_per_force: float = COUNTS_DEFAULT, counts_per_torqu
     return tuple(out)
 
 
+def _sized(data, want: int, what: str) -> None:
+    n = length(data, RdtError)
+    if n != want:
+        raise RdtError(f"RDT {what}: {n} B, expected {want} B")
+
+
 def decode_request(data) -> Request:
-    try:
-        n = len(data)
-    except TypeError:
-        raise RdtError(f"expected bytes, got {type(data).__name__}") from None
-    if n != REQUEST_SIZE:
-        raise RdtError(f"RDT request: {n} B, expected {REQUEST_SIZE} B")
+    _sized(data, REQUEST_SIZE, "request")
     header, command, count = _REQUEST.unpack_from(data, 0)
     if header != HEADER:
         raise RdtError(f"RDT request: header 0x{header:04x}, expected 0x{HEADER:04x}")
@@ -92,29 +94,14 @@ def decode_request(data) -> Request:
 
 
 def decode_record(data) -> Record:
-    try:
-        n = len(data)
-    except TypeError:
-        raise RdtError(f"expected bytes, got {type(data).__name__}") from None
-    if n != RECORD_SIZE:
-        raise RdtError(f"RDT record: {n} B, expected {RECORD_SIZE} B")
+    _sized(data, RECORD_SIZE, "record")
     f = _RECORD.unpack_from(data, 0)
     return Record(f[0], f[1], f[2], tuple(f[3:9]))
 
 
 def try_decode_record(data) -> Record | ProtocolError:
-    try:
-        return decode_record(data)
-    except ProtocolError as e:
-        return e
-    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
-        return RdtError(f"undecodable datagram: {type(e).__name__}: {e}")
+    return try_decode(decode_record, data, error=RdtError)
 
 
 def try_decode_request(data) -> Request | ProtocolError:
-    try:
-        return decode_request(data)
-    except ProtocolError as e:
-        return e
-    except Exception as e:  # noqa: BLE001
-        return RdtError(f"undecodable datagram: {type(e).__name__}: {e}")
+    return try_decode(decode_request, data, error=RdtError)

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gac_runtime.common.errors import ProtocolError
+from gac_runtime.transport.datagram import length
+from gac_runtime.transport.datagram import try_decode as _try_decode
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
 
 VERSION = 1
@@ -206,10 +208,7 @@ def _check_finite(vals: tuple[float, ...], what: str) -> None:
 
 def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, family: str = ""):
     """The (type, length) of a datagram after the checks every packet of these protocols shares."""
-    try:
-        n = len(data)
-    except TypeError:
-        raise ProtocolError(f"expected bytes, got {type(data).__name__}") from None
+    n = length(data)
     if n < _HEADER.size:
         raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
     ptype_raw, got_version = _HEADER.unpack_from(data, 0)
@@ -256,13 +255,7 @@ def decode(data: bytes) -> Packet:
 
 def try_decode(data: bytes) -> Packet | ProtocolError:
     """``decode`` that returns the error instead of raising it (for receive loops)."""
-    try:
-        return decode(data)
-    except ProtocolError as e:
-        return e
-    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
-        return ProtocolError(f"undecodable datagram: {type(e).__name__}: {e}")
-
+    return _try_decode(decode, data)
 
 
 # ----------------------------------------------------------------------------- onto the neutral robot state

@@ -28,6 +28,7 @@ import struct
 from dataclasses import dataclass, field
 
 from gac_runtime.common.errors import ProtocolError
+from gac_runtime.transport.datagram import length, try_decode
 
 AXES = 9  # every joint array carries 9 axes (6 arm axes + up to 3 extended)
 IO_SIZE = 256
@@ -345,10 +346,7 @@ def encode_force_sensor_config(c: ForceSensorConfig) -> bytes:
 
 
 def _header(data) -> tuple[int, int, int]:
-    try:
-        n = len(data)
-    except TypeError:
-        raise StreamMotionError(f"expected bytes, got {type(data).__name__}") from None
+    n = length(data, StreamMotionError)
     if n < _HEADER.size:
         raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
     t, v = _HEADER.unpack_from(data, 0)
@@ -467,18 +465,9 @@ def decode_from_robot(data) -> FromRobot:
     raise UnknownPacketTypeError(f"unknown Stream Motion packet type {t} from a robot ({n} B)")
 
 
-def _try(decode, data):
-    try:
-        return decode(data)
-    except ProtocolError as e:
-        return e
-    except Exception as e:  # noqa: BLE001 - nothing received may raise out of a receive path
-        return StreamMotionError(f"undecodable datagram: {type(e).__name__}: {e}")
-
-
 def try_decode_from_client(data) -> FromClient | ProtocolError:
-    return _try(decode_from_client, data)
+    return try_decode(decode_from_client, data, error=StreamMotionError)
 
 
 def try_decode_from_robot(data) -> FromRobot | ProtocolError:
-    return _try(decode_from_robot, data)
+    return try_decode(decode_from_robot, data, error=StreamMotionError)
