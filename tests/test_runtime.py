@@ -136,3 +136,21 @@ def test_the_loop_runs_at_shorter_periods(base_cfg, period):
     s = Runtime(cfg, make_robot(cfg, t), t).run()
     assert s.success, s.message
     assert s.ticks * period == pytest.approx(s.duration_s)
+
+
+def test_an_unreachable_hole_is_refused_before_anything_moves(tmp_path):
+    import subprocess
+    import sys
+
+    far = tmp_path / "far.yaml"
+    far.write_text("name: far\nhole:\n  pose: {position: [2.0, 0.0, 0.3], rpy_deg: [0, 0, 0]}\n"
+                   "goal: {position: [0, 0, -0.04], rpy_deg: [0, 180, 0]}\nstart:\n  offset: {position: [0, 0, -0.1]}\n")
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--task", str(far),
+                        "--quiet", "--no-gain-channel", "--summary-json", str(tmp_path / "s.json")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3 and "Traceback" not in r.stderr
+    assert "task far: out of reach" in r.stderr
+    import json
+
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["stop_reason"] == "preflight" and s["ticks"] == 0

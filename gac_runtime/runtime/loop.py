@@ -228,6 +228,11 @@ class Runtime:
         self.arbiter.new_episode()
         server = self.open_gain_channel()
         self._robot_misses = 0
+        self._ticks = self._control_ticks = self._stale = self._stale_total = 0
+        self._t_success: float | None = None
+        self._wait_since: float | None = None
+        self._last_state: RobotState | None = None
+        self._every = max(1, int(round(cfg.loop.progress_s / dt)))
         self._bias_ticks = bias_ticks
         self._bias_start = 0
         self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
@@ -239,11 +244,6 @@ class Runtime:
                     self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]), q_goal)
         except IKError as e:
             return self._summary(StopReason.PREFLIGHT, f"task {task.name}: out of reach: {e}", stats, 0, None)
-        self._ticks = self._control_ticks = self._stale = self._stale_total = 0
-        self._t_success: float | None = None
-        self._wait_since: float | None = None
-        self._last_state: RobotState | None = None
-        self._every = max(1, int(round(cfg.loop.progress_s / dt)))
         if cfg.loop.disable_gc:  # before the first status: nothing slow may sit between it and the first command
             gc.collect()
             gc.disable()
