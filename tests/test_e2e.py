@@ -266,3 +266,22 @@ def test_a_third_party_netft_client_streams_from_the_emulator(tmp_path):
     f = np.array(sample.force, dtype=float)
     assert 3.0 < np.linalg.norm(f) < 12.0, sample  # the tool's weight on the sensor, in N
     assert health is not None
+
+
+def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
+    """A client that vanishes without LAST or STOP: after the watchdog stop and its expiry, a new client is served."""
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "2", "--set", "controller.session_expiry_s=0.5")
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(5)
+    s.sendto(P.encode_start(), ("127.0.0.1", port))
+    st = P.decode(s.recv(256))
+    s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port))
+    s.close()  # gone: no LAST, no STOP
+    time.sleep(1.2)  # the watchdog stops the arm (80 ms), the session expires (0.5 s)
+    run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--stale-ticks", "50",
+                             "--summary-json", str(tmp_path / "run.json")), capture_output=True, text=True, timeout=60, env=ENV)
+    emu.wait(timeout=20)
+    assert run.returncode == 0, run.stdout + run.stderr
+    closed = events(tmp_path / "emu.jsonl", "emulator_session_closed")
+    assert closed[0]["why"].startswith("expired")

@@ -31,6 +31,7 @@ class EmulatorConfig:
     stop_decel_rad_s2: float = 40.0  # joint deceleration of a controlled stop
     force_limit_n: float = 200.0  # protective stop above this contact force
     lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
+    session_expiry_s: float = 2.0  # a stopped session without valid commands for this long ends (a lost STOP wedges nothing)
     reset: Literal["place", "move"] = "place"  # a new session: place the arm at a sampled start, or leave it (move)
     ft: FtSensorConfig = field(default_factory=FtSensorConfig)
 
@@ -40,6 +41,7 @@ class EmulatorConfig:
         _positive("stop_decel_rad_s2", self.stop_decel_rad_s2)
         _positive("force_limit_n", self.force_limit_n)
         _positive("lockstep_timeout_s", self.lockstep_timeout_s)
+        _positive("session_expiry_s", self.session_expiry_s)
         if self.watchdog_cycles < 1:
             raise ConfigValueError("watchdog_cycles", f"must be >= 1, got {self.watchdog_cycles}")
         ratio = self.cycle_s / self.physics_timestep_s

@@ -236,6 +236,13 @@ class EmulatedController:
             self.counters.error_stops += 1
             self._enter_stop(StatusBits.ERROR, ErrorCode.NONE, "emulator_alarm_stop", detail=detail)
 
+    def session_expired(self) -> bool:
+        """A stopped session whose client has sent no valid command for ``session_expiry_s``: it may be ended."""
+        if not (self.active and self.bits.stopped):
+            return False
+        since = self.cycle_index - max(self.last_valid_cycle, 0)
+        return since * self.cfg.cycle_s > self.cfg.session_expiry_s
+
     def servo_reference(self) -> np.ndarray:
         """The joints' position reference (the integral of the applied velocity commands), rad."""
         return self.physics.data.act[: self.robot.dof].copy()

@@ -242,6 +242,8 @@ class EmulatorServer:
                 if was_active and not c.active:  # the last command ended the session
                     self.sessions_done += 1
                     log.info("emulator_session_closed", why="last command", sessions_done=self.sessions_done)
+                elif c.session_expired():  # stopped, and its client silent: a lost STOP must not wedge the robot
+                    self._end_session("expired: stopped and no command")
                 self._sync_viewer()
 
     def _serve_lockstep(self, max_sessions, t_end) -> None:

@@ -254,6 +254,8 @@ class StreamMotionServer:
         if self._last_seen and (c.bits.stopped or np.all(np.abs(c.physics.qdot) < 1e-4)) and not self._pending:
             if time.monotonic() - (self._last_at or 0.0) > self.cfg.after_last_s:
                 self._end("no stop packet after the last command")
+        elif self._streaming and c.session_expired():  # stopped, its client silent: a lost STOP wedges nothing
+            self._end("expired: stopped and no command")
 
     # ------------------------------------------------------------------ loops
     def _drain(self) -> None:
