@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from gac_runtime.core.mapping import PAPER_MAPPING
 import torch
 
 from gac_runtime.common.config import load
@@ -39,9 +41,11 @@ def demo_data(tmp_path_factory):
     task = load_task("default")
     for seed in range(12):
         c = replace(cfg, link=LinkConfig(kind="sim", sim=SimRobotConfig(seed=seed)))
-        rt = Runtime(c, make_robot(c, task), task)
-        rt.schedule = ExpertSchedule(ScriptedExpert(seed=seed), rt.mapping)
-        rt.run()
+        rt = Runtime(c, make_robot(c, task), task, source=ExpertSchedule(ScriptedExpert(seed=seed), PAPER_MAPPING))
+        assert rt.run().success
+    from gac_runtime.data.dataset import Dataset
+
+    assert {ep.meta["gain_source"] for ep in Dataset(out).episodes()} == {"ExpertSchedule"}
     return out
 
 
@@ -182,3 +186,45 @@ def test_eval_trial_plots_and_tilt_sweep(trained, tmp_path):
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "eval", "--policy", str(path), "--sweep", "w:0:1"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--sweep: expected AXIS:START:STOP:STEP" in r.stderr
+
+
+def test_a_corrupted_or_malformed_checkpoint_is_refused_at_load(trained, tmp_path):
+    import torch
+
+    from gac_runtime.common.errors import PolicyError
+    from gac_runtime.learning.policy import load_checkpoint
+
+    path = trained[0]
+    blob = torch.load(str(path), weights_only=True)
+    edited = {**blob, "state_dict": dict(blob["state_dict"])}
+    w = edited["state_dict"]["0.weight"].clone()
+    w[0, 0] += 1e-3  # one weight changed, the digest kept
+    edited["state_dict"]["0.weight"] = w
+    torch.save(edited, tmp_path / "edited.pt")
+    with pytest.raises(PolicyError, match="SHA-256"):
+        load_checkpoint(tmp_path / "edited.pt")
+    nan = {**blob, "state_dict": dict(blob["state_dict"])}
+    nan["state_dict"]["0.bias"] = torch.full_like(blob["state_dict"]["0.bias"], float("nan"))
+    torch.save(nan, tmp_path / "nan.pt")
+    with pytest.raises(PolicyError, match="non-finite"):
+        load_checkpoint(tmp_path / "nan.pt")
+    v1 = {k: v for k, v in blob.items() if k != "weights_sha256"}
+    v1["format"] = "gac-policy-1"
+    torch.save(v1, tmp_path / "v1.pt")
+    assert load_checkpoint(tmp_path / "v1.pt").input == blob["input"]  # the previous format is still read
+    import struct
+    import zipfile
+
+    raw = bytearray(Path(path).read_bytes())  # format 2: one flipped byte anywhere in the weights is caught
+    offsets = []
+    for info in zipfile.ZipFile(path).infolist():  # the tensors' storages, stored uncompressed
+        if "/data/" in info.filename and info.file_size > 64:
+            n_name, n_extra = struct.unpack_from("<HH", raw, info.header_offset + 26)
+            offsets.append(info.header_offset + 30 + n_name + n_extra + info.file_size // 2)
+    assert len(offsets) >= 3
+    for off in offsets:
+        flipped = bytearray(raw)
+        flipped[off] ^= 0x40
+        (tmp_path / "flipped.pt").write_bytes(bytes(flipped))
+        with pytest.raises(PolicyError):
+            load_checkpoint(tmp_path / "flipped.pt")

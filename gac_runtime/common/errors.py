@@ -22,6 +22,9 @@ class ConfigError(GacError):
         self.message = message
         super().__init__(f"{self.file}: {key}: {message}" if key else f"{self.file}: {message}")
 
+    def __reduce__(self):  # survives a process boundary (a worker's error reaches the parent whole)
+        return type(self), (self.file, self.key, self.message)
+
 
 class ConfigValueError(GacError):
     """Raised by a schema's ``__post_init__`` for a value of the right type that is not acceptable."""
@@ -30,6 +33,9 @@ class ConfigValueError(GacError):
         self.field = field
         self.message = message
         super().__init__(f"{field}: {message}" if field else message)
+
+    def __reduce__(self):
+        return type(self), (self.field, self.message)
 
 
 class ProtocolError(GacError):

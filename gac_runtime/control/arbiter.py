@@ -44,6 +44,7 @@ class GainBoundsConfig:
     def __post_init__(self):
         for lo, hi, name in ((self.kp_min, self.kp_max, "kp_min"), (self.kr_min, self.kr_max, "kr_min"), (self.kd_min, self.kd_max, "kd_min")):
             _positive(name, lo)
+            _positive(name.replace("min", "max"), hi)  # finite too: a NaN bound would make every gain NaN
             if any(a > b for a, b in zip(lo, hi)):
                 raise ConfigValueError(name, f"each minimum must be <= its maximum ({list(lo)} vs {list(hi)})")
 

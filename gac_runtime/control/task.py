@@ -96,6 +96,12 @@ class TaskConfig:
 
     def __post_init__(self):
         _positive("time_limit_s", self.time_limit_s)
+        hole = self.hole.pose.matrix()
+        for what, depth in (("its bottom", self.hole.depth_m), ("its entrance", 0.0)):
+            z = float((hole @ np.array([0.0, 0.0, -depth, 1.0]))[2])
+            if z < 0.0:
+                raise ConfigValueError("hole.pose", f"the hole's {what.split()[1]} is {-z * 1e3:.1f} mm below the floor (z = 0): "
+                                                    "the arm cannot reach it")
 
 
 class Task:

@@ -16,7 +16,19 @@ from gac_runtime.common.errors import PolicyError
 from gac_runtime.core.mapping import ActionMapping
 
 INPUTS = ("gcev", "cev")
-FORMAT = "gac-policy-1"
+FORMAT = "gac-policy-2"  # 2: a SHA-256 of the weights, checked at load (1 is still read, without it)
+FORMATS_READ = ("gac-policy-1", FORMAT)
+
+
+def weights_digest(weights) -> str:
+    """SHA-256 over every layer's weights and biases (float64, in order): what a checkpoint promises to hold."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for W, b in weights:
+        h.update(np.ascontiguousarray(W, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(b, dtype=np.float64).tobytes())
+    return h.hexdigest()
 
 
 def build_mlp(hidden: tuple[int, ...] = (128, 128, 128), n_in: int = 6, n_out: int = 6):
@@ -65,10 +77,14 @@ def save_checkpoint(path: str | Path, model, input_kind: str, law: str, hidden, 
 
     if input_kind not in INPUTS:
         raise ValueError(f"input: expected one of {INPUTS}, got {input_kind!r}")
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    keys = sorted({k.split(".")[0] for k in state}, key=int)
+    digest = weights_digest([(state[f"{k}.weight"].numpy().astype(np.float64), state[f"{k}.bias"].numpy().astype(np.float64)) for k in keys])
     torch.save(
         {
             "format": FORMAT,
-            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+            "weights_sha256": digest,
+            "state_dict": state,
             "input": input_kind,
             "law": law,
             "hidden": list(hidden),
@@ -90,16 +106,36 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raise PolicyError(f"{path}: no such checkpoint") from None
     except Exception as e:  # noqa: BLE001 - any unreadable file is a PolicyError with its name
         raise PolicyError(f"{path}: not a readable policy checkpoint ({type(e).__name__}: {e})") from None
-    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-        raise PolicyError(f"{path}: not a gac policy checkpoint (format {blob.get('format') if isinstance(blob, dict) else None!r})")
-    sd = blob["state_dict"]
-    n = len(blob["hidden"]) + 1
-    keys = sorted({k.split(".")[0] for k in sd}, key=int)
-    if len(keys) != n:
-        raise PolicyError(f"{path}: {len(keys)} linear layers in the weights, {n} expected from hidden={blob['hidden']}")
-    weights = [(sd[f"{k}.weight"].numpy().astype(np.float64), sd[f"{k}.bias"].numpy().astype(np.float64)) for k in keys]
+    if not isinstance(blob, dict) or blob.get("format") not in FORMATS_READ:
+        raise PolicyError(f"{path}: not a gac policy checkpoint (format {blob.get('format') if isinstance(blob, dict) else None!r}; "
+                          f"this runtime reads {', '.join(FORMATS_READ)})")
+    try:
+        sd = blob["state_dict"]
+        n = len(blob["hidden"]) + 1
+        keys = sorted({k.split(".")[0] for k in sd}, key=int)
+        if len(keys) != n:
+            raise PolicyError(f"{path}: {len(keys)} linear layers in the weights, {n} expected from hidden={blob['hidden']}")
+        weights = [(sd[f"{k}.weight"].numpy().astype(np.float64), sd[f"{k}.bias"].numpy().astype(np.float64)) for k in keys]
+    except (KeyError, AttributeError, TypeError, ValueError) as e:
+        raise PolicyError(f"{path}: malformed checkpoint ({type(e).__name__}: {e})") from None
+    _check_weights(path, weights, blob)
     return Checkpoint(str(path), blob["input"], blob.get("law", "gac"), tuple(blob["hidden"]), blob["mapping"], weights,
                       {**blob.get("meta", {}), "versions": blob.get("versions")})
+
+
+def _check_weights(path, weights, blob: dict) -> None:
+    """Before any motion: the layers chain 6 -> ... -> 6, every number is finite, the digest (format 2) matches."""
+    n_in = 6
+    for i, (W, b) in enumerate(weights):
+        if W.ndim != 2 or b.shape != (W.shape[0],) or W.shape[1] != n_in:
+            raise PolicyError(f"{path}: layer {i} has weights {W.shape} and bias {b.shape}; its input is {n_in} wide")
+        n_in = W.shape[0]
+        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
+            raise PolicyError(f"{path}: layer {i} holds non-finite weights")
+    if n_in != 6:
+        raise PolicyError(f"{path}: the network outputs {n_in} values; an action has 6")
+    if blob.get("format") == FORMAT and blob.get("weights_sha256") != weights_digest(weights):
+        raise PolicyError(f"{path}: the weights do not match the checkpoint's SHA-256 (corrupted or edited): refused")
 
 
 class NumpyPolicy:

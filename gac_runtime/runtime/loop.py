@@ -78,7 +78,9 @@ def make_gain_source(cfg: RunConfig, mapping) -> GainSource:
 class Runtime:
     """Runs episodes of a task on a ``Robot``."""
 
-    def __init__(self, cfg: RunConfig, robot: Robot, task: Task | None = None, progress: Callable[[Progress], None] | None = None):
+    def __init__(self, cfg: RunConfig, robot: Robot, task: Task | None = None, progress: Callable[[Progress], None] | None = None,
+                 source: GainSource | None = None):
+        """``source``: the base gain source (default: the config's policy checkpoint, else its phase schedule)."""
         self.cfg = cfg
         self.robot = robot
         self.task = task or load_task(cfg.task)
@@ -89,7 +91,7 @@ class Runtime:
         self.kin = Kinematics(self.desc, flange_T_tool)
         self.mapping = c.mapping.mapping()
         self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params())
-        self.source = make_gain_source(cfg, self.mapping)
+        self.source = make_gain_source(cfg, self.mapping) if source is None else source
         self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt)
         self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt)
         self.monitor = TaskMonitor(self.task, self.dt)
