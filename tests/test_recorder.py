@@ -128,3 +128,43 @@ def test_collect_produces_a_dataset_the_reader_loads(tmp_path):
     rep = export_npz(out, tmp_path / "demo.npz")
     z = np.load(tmp_path / "demo.npz")
     assert z["e_G"].shape == (rep["samples"], 6) and z["episode_success"].shape == (4,)
+
+
+@pytest.mark.parametrize("where", ["file", "under_file", "proc"])
+def test_a_bad_record_path_is_refused_before_any_motion(tmp_path, where):
+    import subprocess
+    import sys
+
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    path = {"file": str(f), "under_file": str(f / "sub"), "proc": "/proc/gac_no_such/rec"}[where]
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--quiet",
+                        "--no-gain-channel", "--record", path, "--record-auto"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "cannot write recordings to" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_write_error_mid_run_stops_recording_not_the_loop(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    from gac_runtime.control.task import load_task
+    from gac_runtime.runtime import Runtime, load_run_config, make_robot
+
+    calls = {"n": 0}
+    real_fsync = os.fsync
+
+    def full_disk(fd):
+        calls["n"] += 1
+        if calls["n"] > 1:  # the header went out; then the disk is full
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full_disk)
+    cfg = load_run_config(overrides={"link.kind": "sim", "gain_channel.enabled": False, "record.dir": str(tmp_path / "rec"),
+                                     "record.auto": True})
+    task = load_task("default")
+    s = Runtime(cfg, make_robot(cfg, task), task).run()
+    assert s.success  # the episode went on to the end, safely
+    assert s.recording_error is not None and "No space left" in s.recording_error
+    assert s.to_dict()["recording_error"] == s.recording_error

@@ -20,9 +20,13 @@ def fail(message: str, code: int = EXIT_USAGE) -> int:
 
 
 def write_json(path: str | None, payload: dict) -> None:
+    """The summary file; a write error is one line on stderr (the outcome stands: the caller's exit code is kept)."""
     if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(payload, indent=2, default=str) + "\n")
+        try:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(json.dumps(payload, indent=2, default=str) + "\n")
+        except OSError as e:
+            print(f"gac: error: cannot write {path}: {e.strerror or e}", file=sys.stderr)
 
 
 class Events:

@@ -161,3 +161,19 @@ class EpisodeRecorder:
         self._writer.join()
         self._f.close()
         self.closed = True
+
+
+def check_writable_dir(path: str | Path) -> Path:
+    """The folder recordings go to, made if need be; ConfigError (before any motion) if it cannot take files."""
+    import tempfile
+
+    from gac_runtime.common.errors import ConfigError
+
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=p, prefix=".gac_write_test_"):
+            pass
+    except OSError as e:
+        raise ConfigError("record.dir", "", f"cannot write recordings to {str(p)!r}: {e.strerror or e}") from None
+    return p

@@ -38,7 +38,7 @@ from gac_runtime.control.stop import StopReason, robot_stop_reason
 from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
 from gac_runtime.core.laws import make_law
-from gac_runtime.data.recorder import EpisodeRecorder
+from gac_runtime.data.recorder import EpisodeRecorder, check_writable_dir
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.registry import get_robot
 from gac_runtime.model.state import RobotState
@@ -105,6 +105,9 @@ class Runtime:
         self._operator_mark: bool | None = None
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
+        self.recording_error: str | None = None
+        if cfg.record.dir is not None:
+            check_writable_dir(cfg.record.dir)  # a bad record path is refused before anything moves
         self._period_ns = int(round(self.dt * 1e9))
         self._zero = np.zeros(robot.qdot_max.shape)
 
@@ -140,12 +143,30 @@ class Runtime:
         }
         for k, v in self.robot.episode_info().items():  # e.g. the in-process robot's start seed
             meta.setdefault(k, v)
-        self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
+        try:
+            self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
+        except OSError as e:
+            self._recording_failed(e)
+            return
         self._operator_mark = None
+
+    def _recording_failed(self, e: OSError) -> None:
+        """A write error: recording stops, the loop goes on safely, the summary says so."""
+        self.recording_error = f"recording stopped: {e}"
+        log.error("recording_failed", error=str(e))
+        if self.recorder is not None:
+            try:
+                self.recorder.abandon()
+            except OSError:
+                pass
+            self.recorder = None
 
     def _stop_recording(self, outcome: dict) -> None:
         if self.recorder is not None:
-            self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+            try:
+                self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+            except OSError as e:
+                self._recording_failed(e)
             self.recorder = None
 
     def _handle_controls(self, server: GainServer) -> None:
@@ -450,7 +471,10 @@ class Runtime:
         row["wrench"] = r.T_e
         row["g"] = g
         row["g_d"] = self.task.g_d
-        self.recorder.commit()
+        try:
+            self.recorder.commit()
+        except OSError as e:
+            self._recording_failed(e)
 
     def _telemetry(self, state: RobotState, t, e_G, k, d, T_e) -> GP.Telemetry:
         a = self.arbiter
@@ -499,4 +523,5 @@ class Runtime:
             robot_cmd_stale=0 if last is None else last.cmd_stale,
             link=self.robot.counters(),
             sections_us=self.step.timer.summary(),
+            recording_error=self.recording_error,
         )
