@@ -128,6 +128,31 @@ def test_collect_produces_a_dataset_the_reader_loads(tmp_path):
     rep = export_npz(out, tmp_path / "demo.npz")
     z = np.load(tmp_path / "demo.npz")
     assert z["e_G"].shape == (rep["samples"], 6) and z["episode_success"].shape == (4,)
+    assert {ep.meta["seed"] for ep in eps} == {0, 1000}  # numbers stay numbers in --meta
+    # the same folder again: refused (it would reuse the seeds), unless --continue, which moves the seeds on
+    again = subprocess.run(gac("collect", "--episodes", "2", "--workers", "1", "--out", str(out)), capture_output=True,
+                           text=True, timeout=60, env=ENV)
+    assert again.returncode == 2 and "already holds 4 episodes" in again.stderr
+    more = subprocess.run(gac("collect", "--episodes", "2", "--workers", "1", "--out", str(out), "--continue",
+                              "--summary-json", str(tmp_path / "c2.json")), capture_output=True, text=True, timeout=300, env=ENV)
+    assert more.returncode == 0, more.stderr
+    assert json.loads((tmp_path / "c2.json").read_text())["first_seed"] == 2000
+    starts = {tuple(np.round(ep.records["q"][0], 6)) for ep in Dataset(out).episodes()}
+    assert len(starts) == 6  # six episodes, six different start poses
+
+
+def test_evaluation_never_starts_from_a_training_start():
+    """Collection draws starts from (seed, i); evaluation from (seed, i, 1): equal seeds, different streams."""
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.config import EmulatorConfig
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.robots import LRMATE200ID7L
+
+    task = load_task("default")
+    train = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1000)  # collect worker 1, episode 0
+    test = EmulatedController(LRMATE200ID7L, EmulatorConfig(seed_stream="test"), task, seed=1000)  # eval trial 0
+    q_train, q_test = train.start_session().q, test.start_session().q
+    assert np.max(np.abs(np.array(q_train) - np.array(q_test))) > 1e-3
 
 
 @pytest.mark.parametrize("where", ["file", "under_file", "proc"])

@@ -19,6 +19,8 @@ from pathlib import Path
 
 from gac_runtime.apps.procs import free_udp_port, gac_command
 from gac_runtime.common import resources
+from gac_runtime.common.errors import UsageError
+from gac_runtime.data.dataset import episode_files, read_episode
 
 
 @dataclass
@@ -109,10 +111,19 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
 
 
 def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int = 0, runtime_config: str | None = None,
-            law: str | None = None, period: float | None = None, progress: bool = True) -> dict:
+            law: str | None = None, period: float | None = None, progress: bool = True, resume: bool = False) -> dict:
+    """``workers`` workers of (emulator, runtime, expert); worker w draws starts with seed + 1000 w (``resume``: after
+    the seeds an existing dataset in ``out`` used)."""
     from tqdm import tqdm
 
     out = Path(out)
+    existing = episode_files(out) if out.exists() else []
+    if existing and not resume:
+        raise UsageError(f"--out: {out} already holds {len(existing)} episodes; give a new folder, or --continue to add "
+                         "episodes with new seeds")
+    if existing:  # continue after the seeds already used: worker seeds stay disjoint from every earlier one
+        used = [read_episode(p).meta.get("seed") for p in existing]
+        seed = max([int(u) for u in used if isinstance(u, (int, float)) or str(u).lstrip("-").isdigit()] + [seed - 1000]) + 1000
     out.mkdir(parents=True, exist_ok=True)
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     t0 = time.monotonic()
@@ -142,7 +153,7 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
 
     rep = verify(out)
     summary = {
-        "task": task, "episodes": rep["episodes"], "successes": rep["successes"], "incomplete": rep["incomplete"],
+        "task": task, "first_seed": seed, "episodes": rep["episodes"], "successes": rep["successes"], "incomplete": rep["incomplete"],
         "samples": rep["records"], "wall_time_s": time.monotonic() - t0, "workers": workers, "out": str(out),
         "worker_returncodes": [r.returncode for r in sorted(results, key=lambda r: r.worker)],
         "runtime_episodes": sum(r.episodes for r in results),

@@ -36,7 +36,7 @@ def _trial(job: dict) -> dict:
     task = Task(job["task_cfg"]) if job.get("task_cfg") is not None else load_task(job["task"])
     overrides = {"controller.law": job["law"], "loop.pacing": "robot", "gain_channel.enabled": False,
                  "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
-                 "link.sim.seed": job["seed"]}
+                 "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test"}  # never a training start
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)

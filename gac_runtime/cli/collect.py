@@ -22,6 +22,8 @@ def add_arguments(p) -> None:
     p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
     p.add_argument("--period", type=positive_float, metavar="S", help="control period and robot cycle, s (default: the config's)")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
+    p.add_argument("--continue", dest="resume", action="store_true",
+                   help="add to a dataset folder that has episodes, with seeds after the ones it used")
     p.add_argument("--summary-json", metavar="PATH", help="write the collection summary as JSON")
 
 
@@ -33,7 +35,7 @@ def run(args) -> int:
     check_tasks([args.task])
     load_run_config(args.config)  # a bad runtime config is one line here, not an error in every worker
     s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
-                args.law, args.period)
+                args.law, args.period, resume=args.resume)
     write_json(args.summary_json, s)
     print(f"collected {s['episodes']} episodes ({s['successes']} successful, {s['incomplete']} incomplete), "
           f"{s['samples']} samples in {s['wall_time_s']:.1f} s with {s['workers']} workers -> {s['out']}")

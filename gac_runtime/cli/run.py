@@ -102,12 +102,20 @@ def load_config(args):
 
 
 def _meta(items) -> dict:
+    """--meta KEY=VALUE: numbers stay numbers (seed=3 is 3), anything else is a string."""
     out = {}
     for kv in items or []:
         k, sep, v = kv.partition("=")
         if not sep or not k:
             raise UsageError(f"--meta: expected KEY=VALUE, got {kv!r}")
-        out[k] = v
+        for kind in (int, float):
+            try:
+                out[k] = kind(v)
+                break
+            except ValueError:
+                continue
+        else:
+            out[k] = v
     return out
 
 

@@ -32,7 +32,8 @@ class EmulatorConfig:
     force_limit_n: float = 200.0  # protective stop above this contact force
     lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
     session_expiry_s: float = 2.0  # a stopped session without valid commands for this long ends (a lost STOP wedges nothing)
-    reset: Literal["place", "move"] = "place"  # a new session: place the arm at a sampled start, or leave it (move)
+    reset: Literal["place", "move"] = "place"
+    seed_stream: Literal["train", "test"] = "train"  # start poses for collection, or a disjoint stream for evaluation  # a new session: place the arm at a sampled start, or leave it (move)
     ft: FtSensorConfig = field(default_factory=FtSensorConfig)
 
     def __post_init__(self):

@@ -139,10 +139,17 @@ class EmulatedController:
         if self.task is None:
             return q_home
         try:
-            return sample_start_configuration(self.kin, self.task, np.random.default_rng([self.seed, self.episode]), q_home)
+            return sample_start_configuration(self.kin, self.task, np.random.default_rng(self.start_entropy()), q_home)
         except IKError as e:
             log.warning("emulator_start_unreachable", task=self.task.name, episode=self.episode, error=str(e))
             return self.kin.inverse(self.task.g_d, q_home)
+
+    def start_entropy(self) -> list[int]:
+        """What seeds episode i's start pose: (seed, i) for training data, (seed, i, 1) for tests (evaluation).
+
+        The two streams never meet, whatever seeds a collection and an evaluation are given.
+        """
+        return [self.seed, self.episode] if self.cfg.seed_stream == "train" else [self.seed, self.episode, 1]
 
     def end_session(self) -> None:
         """STOP received (or the last command applied): stop streaming, hold still."""
