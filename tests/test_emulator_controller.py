@@ -9,7 +9,8 @@ from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Sta
 
 @pytest.fixture
 def ctrl(robot):
-    c = EmulatedController(robot, EmulatorConfig(watchdog_cycles=10))
+    # these tests drive the state machine with step commands: the limits check is tested on its own below
+    c = EmulatedController(robot, EmulatorConfig(watchdog_cycles=10, refuse_beyond_limits=False))
     c.start_session(np.array(robot.q_home))
     return c
 
@@ -78,7 +79,7 @@ def test_protective_stop_on_contact_force(robot):
 
 
 def test_joint_limit_stop(robot):
-    c = EmulatedController(robot)
+    c = EmulatedController(robot, EmulatorConfig(refuse_beyond_limits=False))
     q = np.array(robot.q_home)
     q[0] = robot.q_max[0] - 0.01
     c.start_session(q)
@@ -109,3 +110,18 @@ def test_ft_reading_is_weight_plus_bias_plus_noise(robot):
     assert mean[2] - bias[2] == pytest.approx(0.5 * 9.81, abs=0.05)
     assert np.allclose(mean[[0, 1]], bias[:2], atol=0.05)
     assert std[:3] == pytest.approx([0.1] * 3, rel=0.2)
+
+
+def test_a_command_that_steps_in_velocity_is_refused_and_stops_the_arm(robot):
+    """The 0.1 main applied it (scaled to the speed limit): J1 jumped 6 rad/s in one cycle and the run went on."""
+    c = EmulatedController(robot)
+    c.start_session(np.array(robot.q_home))
+    s = move(c, [0.003, 0, 0, 0, 0, 0], 1)  # from rest: within J1's acceleration and jerk limits
+    assert not s.bits.stopped and c.counters.limit_violations == 0
+    s = c.cycle(Command(s.seq, CommandFlags(0), (1.9e306, 0, 0, 0, 0, 0)))  # qdot[0]'s top exponent bit flipped
+    assert s.bits & StatusBits.ERROR and s.error == ErrorCode.COMMAND_LIMIT
+    assert abs(c.qdot_cmd[0]) <= 0.003 + 1e-12  # the command was never applied; the arm decelerates from 0.003
+    assert c.counters.limit_violations == 1 and "beyond the limits" in c.alarm_detail
+    for _ in range(20):
+        s = c.cycle(None)
+    assert np.abs(s.qdot).max() < 1e-3

@@ -1,7 +1,9 @@
-"""The FANUC-style protocol codec: golden bytes, round trips, typed rejections, fuzzing."""
+"""The gac protocol codec: golden bytes (v1 and v2), round trips, typed rejections, CRC, fuzzing."""
 
 import math
+import re
 import struct
+import zlib
 
 import pytest
 from hypothesis import given
@@ -33,31 +35,64 @@ GOLDEN_STATUS = bytes.fromhex(
 )
 
 
-def golden_status_packet():
+def v2(v1_packet: bytes) -> bytes:
+    """The same packet in version 2: version field 2, then the CRC-32 (zlib) of every byte before it."""
+    body = v1_packet[:4] + b"\0\0\0\x02" + v1_packet[8:]
+    return body + struct.pack(">I", zlib.crc32(body))
+
+
+GOLDEN_BUSY = bytes.fromhex("00000004" "00000002") + struct.pack(">I", zlib.crc32(bytes.fromhex("00000004" "00000002")))
+
+
+def golden_status_packet(version=P.VERSION):
     return P.Status(42, 347192, P.StatusBits.READY | P.StatusBits.IN_MOTION | P.StatusBits.COMMAND_RECEIVED,
-                    P.ErrorCode.NONE, 2, 1, (0.1, 0, 0, 0, 0, 0), (1.0, 0, 0, 0, 0, 0), (0, 0, -4.905, 0, 0, 0))
+                    P.ErrorCode.NONE, 2, 1, (0.1, 0, 0, 0, 0, 0), (1.0, 0, 0, 0, 0, 0), (0, 0, -4.905, 0, 0, 0), version)
 
 
 def test_sizes_match_the_documented_layout():
-    assert P.SIZES == {P.PacketType.START: 8, P.PacketType.STATUS: 180, P.PacketType.COMMAND: 64, P.PacketType.STOP: 8}
+    assert P.SIZES == {P.PacketType.START: 8, P.PacketType.STATUS: 180, P.PacketType.COMMAND: 64, P.PacketType.STOP: 8,
+                       P.PacketType.BUSY: 8}
     assert len(GOLDEN_STATUS) == 180 and len(GOLDEN_COMMAND) == 64
+    assert P.size(P.PacketType.STATUS) == 184 and P.size(P.PacketType.COMMAND) == 68 and P.size(P.PacketType.START, 1) == 8
 
 
-def test_golden_encodings():
-    assert P.encode_start() == GOLDEN_START
-    assert P.encode_stop() == GOLDEN_STOP
-    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST) == GOLDEN_COMMAND
-    assert P.encode_status(golden_status_packet()) == GOLDEN_STATUS
+def test_golden_encodings_version_2_and_1():
+    assert P.VERSION == 2
+    assert P.encode_start() == v2(GOLDEN_START) and P.encode_stop() == v2(GOLDEN_STOP)
+    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST) == v2(GOLDEN_COMMAND)
+    assert P.encode_status(golden_status_packet()) == v2(GOLDEN_STATUS)
+    assert P.encode_busy() == GOLDEN_BUSY
+    buf = P.command_buffer()
+    P.pack_command_into(buf, 7, (0.1, -0.2, 0, 0, 0, 1.5), int(P.CommandFlags.LAST))
+    assert bytes(buf) == v2(GOLDEN_COMMAND)
+    # version 1 is still spoken, byte for byte as before
+    assert P.encode_start(1) == GOLDEN_START and P.encode_stop(1) == GOLDEN_STOP
+    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST, version=1) == GOLDEN_COMMAND
+    assert P.encode_status(golden_status_packet(1)) == GOLDEN_STATUS
 
 
-def test_golden_decodings():
-    assert P.decode(GOLDEN_START) == P.Start()
-    assert P.decode(GOLDEN_STOP) == P.Stop()
-    c = P.decode(GOLDEN_COMMAND)
-    assert c == P.Command(7, P.CommandFlags.LAST, (0.1, -0.2, 0.0, 0.0, 0.0, 1.5))
-    s = P.decode(GOLDEN_STATUS)
-    assert s == golden_status_packet()
-    assert s.bits & P.StatusBits.COMMAND_RECEIVED and not s.bits.stopped
+def test_golden_decodings_version_2_and_1():
+    for version, wrap in ((2, v2), (1, lambda b: b)):
+        assert P.decode(wrap(GOLDEN_START)) == P.Start(version)
+        assert P.decode(wrap(GOLDEN_STOP)) == P.Stop(version)
+        assert P.decode(wrap(GOLDEN_COMMAND)) == P.Command(7, P.CommandFlags.LAST, (0.1, -0.2, 0.0, 0.0, 0.0, 1.5), version)
+        s = P.decode(wrap(GOLDEN_STATUS))
+        assert s == golden_status_packet(version)
+        assert s.bits & P.StatusBits.COMMAND_RECEIVED and not s.bits.stopped
+    assert P.decode(GOLDEN_BUSY) == P.Busy(2)
+
+
+def test_one_flipped_bit_anywhere_in_a_v2_packet_is_caught():
+    """The bit flip of the 0.1 main (qdot[0]'s top exponent bit: 1.9e306 rad/s) now never reaches the robot."""
+    for packet in (v2(GOLDEN_COMMAND), v2(GOLDEN_STATUS)):
+        for bit in range(len(packet) * 8):
+            data = bytearray(packet)
+            data[bit // 8] ^= 1 << (bit % 8)
+            assert isinstance(P.try_decode(bytes(data)), P.ProtocolError), bit
+    flipped = bytearray(v2(GOLDEN_COMMAND))
+    flipped[16] ^= 0x40  # qdot[0]'s exponent
+    with pytest.raises(P.ChecksumError, match="COMMAND: CRC-32"):
+        P.decode(bytes(flipped))
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
@@ -68,6 +103,7 @@ six = st.tuples(*[finite] * 6)
 def test_command_round_trip(seq, qdot, last):
     flags = P.CommandFlags.LAST if last else P.CommandFlags(0)
     assert P.decode(P.encode_command(seq, qdot, flags)) == P.Command(seq, flags, qdot)
+    assert P.decode(P.encode_command(seq, qdot, flags, version=1)) == P.Command(seq, flags, qdot, 1)
 
 
 @given(st.integers(0, 2**32 - 1), st.integers(0, 2**64 - 1), st.integers(0, 63), st.sampled_from(list(P.ErrorCode)), six, six, six)
@@ -83,7 +119,8 @@ def test_status_round_trip(seq, t, bits, err, q, qdot, w):
         (GOLDEN_COMMAND[:-1], P.PacketLengthError, "COMMAND: 63 B, expected 64 B"),
         (GOLDEN_STATUS + b"\0", P.PacketLengthError, "STATUS: 181 B, expected 180 B"),
         (b"\0\0\0\x09" + GOLDEN_START[4:], P.UnknownPacketTypeError, "unknown packet type 9"),
-        (GOLDEN_COMMAND[:4] + b"\0\0\0\x02" + GOLDEN_COMMAND[8:], P.VersionMismatchError, "COMMAND: protocol version 2, expected 1"),
+        (GOLDEN_COMMAND[:4] + b"\0\0\0\x03" + GOLDEN_COMMAND[8:], P.VersionMismatchError, "COMMAND: protocol version 3, expected one of (1, 2)"),
+        (GOLDEN_COMMAND[:4] + b"\0\0\0\x02" + GOLDEN_COMMAND[8:], P.PacketLengthError, "COMMAND: 64 B, expected 68 B (version 2)"),
         (GOLDEN_STATUS[:4] + b"\0\0\0\x00" + GOLDEN_STATUS[8:], P.VersionMismatchError, "STATUS: protocol version 0"),
         (GOLDEN_COMMAND[:16] + struct.pack(">d", math.nan) + GOLDEN_COMMAND[24:], P.NonFiniteValueError, "COMMAND.qdot"),
         (GOLDEN_STATUS[:-8] + struct.pack(">d", math.inf), P.NonFiniteValueError, "STATUS.wrench"),
@@ -93,7 +130,7 @@ def test_status_round_trip(seq, t, bits, err, q, qdot, w):
     ],
 )
 def test_decoder_rejections_are_typed_and_named(data, error, words):
-    with pytest.raises(error, match=words.replace("(", r"\(").replace(".", r"\.")):
+    with pytest.raises(error, match=re.escape(words)):
         P.decode(data)
     assert isinstance(P.try_decode(data), error)
 
@@ -110,7 +147,7 @@ def test_encoder_refuses_bad_values():
 @given(st.binary(max_size=400))
 def test_fuzz_random_bytes_never_raise_anything_else(data):
     r = P.try_decode(data)
-    assert isinstance(r, (P.ProtocolError, P.Start, P.Stop, P.Status, P.Command))
+    assert isinstance(r, (P.ProtocolError, P.Start, P.Stop, P.Busy, P.Status, P.Command))
     try:
         P.decode(data)
     except P.ProtocolError:
@@ -127,7 +164,7 @@ def test_fuzz_mutated_valid_packets(packet, flips):
     if not isinstance(r, P.ProtocolError):
         # whatever decodes is a well-formed packet: it re-encodes to the same bytes
         if isinstance(r, P.Command):
-            assert P.encode_command(r.seq, r.qdot, r.flags) == bytes(data)
+            assert P.encode_command(r.seq, r.qdot, r.flags, r.version) == bytes(data)
         elif isinstance(r, P.Status):
             assert P.encode_status(r) == bytes(data)
 
@@ -135,3 +172,4 @@ def test_fuzz_mutated_valid_packets(packet, flips):
 def test_try_decode_handles_non_bytes():
     assert isinstance(P.try_decode(None), P.ProtocolError)
     assert isinstance(P.try_decode(memoryview(GOLDEN_START)), P.Start)
+    assert isinstance(P.try_decode(memoryview(v2(GOLDEN_START))), P.Start)

@@ -163,12 +163,14 @@ class StreamCheck:
     def feed(self, v, cycles: int = 1) -> str | None:
         v = np.asarray(v, dtype=float)
         h = max(1, int(cycles)) * self.dt
-        a = (v - self.v) / h
-        j = (a - self.a) / h
+        with np.errstate(over="ignore", invalid="ignore"):  # a corrupted command may be ~1e306: it breaks the limits, no more
+            a = (v - self.v) / h
+            j = (a - self.a) / h
         self.v, self.a = v, a
         worst = None
         for name, x, lim in (("velocity", v, self.V), ("acceleration", a, self.A), ("jerk", j, self.J)):
-            r = np.abs(x) / lim
+            with np.errstate(over="ignore", invalid="ignore"):
+                r = np.nan_to_num(np.abs(x) / lim, nan=np.inf)
             i = int(np.argmax(r))
             self.peak[name] = max(self.peak[name], float(r[i]))
             if r[i] > 1.0 and worst is None:

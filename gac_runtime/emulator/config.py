@@ -33,7 +33,8 @@ class EmulatorConfig:
     lockstep_timeout_s: float = 1.0  # lockstep: no command for this long -> watchdog stop
     session_expiry_s: float = 2.0  # a stopped session without valid commands for this long ends (a lost STOP wedges nothing)
     reset: Literal["place", "move"] = "place"
-    seed_stream: Literal["train", "test"] = "train"  # start poses for collection, or a disjoint stream for evaluation  # a new session: place the arm at a sampled start, or leave it (move)
+    seed_stream: Literal["train", "test"] = "train"
+    refuse_beyond_limits: bool = True  # a command implying an acceleration beyond the limits stops the arm (an alarm)  # start poses for collection, or a disjoint stream for evaluation  # a new session: place the arm at a sampled start, or leave it (move)
     ft: FtSensorConfig = field(default_factory=FtSensorConfig)
 
     def __post_init__(self):

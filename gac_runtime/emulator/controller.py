@@ -87,6 +87,7 @@ class EmulatedController:
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
+        self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1
         self.active = False
         self._reset_session_state()
@@ -165,13 +166,14 @@ class EmulatedController:
         cmd_received = False
         if command is not None:
             if command.seq == self.seq:
-                self._check_stream(command)
+                ok = self._check_stream(command)
                 self.watchdog_armed = True
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
                 self.consecutive_missing = 0
-                cmd_received = True
-                self._apply(command)
+                cmd_received = ok
+                if ok:
+                    self._apply(command)
             elif command.seq < self.seq:
                 self.counters.commands_stale += 1
                 self.session_stale += 1
@@ -210,10 +212,13 @@ class EmulatedController:
             self.end_session()
         return self.status()
 
-    def _check_stream(self, command: Command) -> None:
-        """Velocity, acceleration and jerk of the command stream (from the commands, with their cycle spacing)."""
+    def _check_stream(self, command: Command) -> bool:
+        """Velocity, acceleration and jerk of the command stream (from the commands, with their cycle spacing).
+
+        False: the command is refused (it implied an acceleration beyond the limits) and the robot stops.
+        """
         if self._stopping:
-            return
+            return True
         gap = 1 if self._last_checked_cycle < 0 else self.cycle_index - self._last_checked_cycle
         self._last_checked_cycle = self.cycle_index
         broke = self.stream_check.feed(command.qdot, gap)
@@ -224,6 +229,11 @@ class EmulatedController:
             self.counters.limit_violations += 1
             if self.counters.limit_violations <= 3:
                 log.warning("emulator_command_beyond_limits", episode=self.episode, cycle=self.cycle_index, detail=broke)
+            if self.refuse_beyond_limits and "jerk" not in broke:
+                # as a real controller alarms: a command implying a step in velocity is refused, the arm stops
+                self.alarm(f"command beyond the limits: {broke}")
+                return False
+        return True
 
     def _apply(self, command: Command) -> None:
         if self._stopping:
@@ -241,7 +251,7 @@ class EmulatedController:
         if self.alarm_detail is None:
             self.alarm_detail = detail
             self.counters.error_stops += 1
-            self._enter_stop(StatusBits.ERROR, ErrorCode.NONE, "emulator_alarm_stop", detail=detail)
+            self._enter_stop(StatusBits.ERROR, ErrorCode.COMMAND_LIMIT, "emulator_alarm_stop", detail=detail)
 
     def session_expired(self) -> bool:
         """A stopped session whose client has sent no valid command for ``session_expiry_s``: it may be ended."""

@@ -11,6 +11,7 @@ session (a new episode, start pose re-sampled); STOP or a last command ends it.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import select
 import time
@@ -70,6 +71,7 @@ class EmulatorServer:
         self.sock = open_udp(cfg.host, cfg.port)  # no SO_REUSEADDR: a port in use fails here ("cannot bind")
         self.address = self.sock.getsockname()
         self.client: tuple[str, int] | None = None
+        self.client_version = P.VERSION
         self.rx = Counter()
         self.tx_status = 0
         self.sessions_done = 0
@@ -99,9 +101,14 @@ class EmulatorServer:
     def _send_status(self, status: P.Status) -> None:
         if self.client is None:
             return
+        if status.version != self.client_version:
+            status = dataclasses.replace(status, version=self.client_version)
+        self._reply(P.encode_status(status), self.client)
+        self.tx_status += 1
+
+    def _reply(self, data: bytes, addr) -> None:
         try:
-            self.sock.sendto(P.encode_status(status), self.client)
-            self.tx_status += 1
+            self.sock.sendto(data, addr)
         except OSError as e:
             self.rx[f"send_error_{e.errno}"] += 1
 
@@ -128,6 +135,8 @@ class EmulatorServer:
                 self.rx["start_refused_busy"] += 1  # one client at a time: a second one cannot take over
                 if self.rx["start_refused_busy"] <= 3:
                     log.warning("emulator_start_refused", source=f"{addr[0]}:{addr[1]}", reason="a session is active")
+                if pkt.version >= 2:
+                    self._reply(P.encode_busy(pkt.version), addr)
                 return True
             if self.controller.active:
                 # the client's START retries can cross the first status: never restart a live session
@@ -135,6 +144,7 @@ class EmulatorServer:
                 self.rx["start_duplicate"] += 1
                 return True
             self.client = addr
+            self.client_version = pkt.version  # every reply of the session speaks the client's version
             status = self.controller.start_session()
             log.info("emulator_client", client=f"{addr[0]}:{addr[1]}", mode=self.cfg.mode)
             if self.cfg.mode == "lockstep":

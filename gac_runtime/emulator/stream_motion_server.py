@@ -73,6 +73,7 @@ class StreamMotionServer:
     def __init__(self, controller: EmulatedController, host: str, port: int, mode: str = "realtime",
                  cfg: StreamMotionEmulatorConfig = StreamMotionEmulatorConfig(), netft=None):
         self.controller = controller
+        controller.refuse_beyond_limits = False  # the J519 check below is the authority (on the commanded positions)
         self.cfg = cfg
         self.mode = mode
         self.sock = open_udp(host, port)

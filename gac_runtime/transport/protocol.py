@@ -1,11 +1,14 @@
-"""Codec of the FANUC-style joint-velocity protocol (modeled on Stream Motion / J519). See docs/protocol.md.
+"""Codec of the project's joint-velocity robot protocol ("gac", modeled on Stream Motion / J519). See docs/protocol.md.
 
-UDP, big-endian, fixed-size packets; every packet starts with ``type`` (u32) and ``version`` (u32).
+UDP, big-endian, fixed-size packets; every packet starts with ``type`` (u32) and ``version`` (u32). Version 2
+(this one's) ends every packet in a CRC-32 (zlib) of all its other bytes: a corrupted datagram is detected,
+counted and treated as a missed cycle. Version 1 packets (no CRC, no BUSY) are still read and answered.
 
-  START    client -> robot   8 B   begin streaming status to the sender's address
-  STATUS   robot  -> client 180 B  every cycle: seq, robot time, status bits, error, q, qdot, F/T, counters
-  COMMAND  client -> robot  64 B   seq of the status it answers, flags (bit 0: last command), qdot
-  STOP     client -> robot   8 B   end the session; the robot holds still
+  START    client -> robot   8 B (+4)  begin streaming status to the sender's address
+  STATUS   robot  -> client 180 B (+4) every cycle: seq, robot time, status bits, error, q, qdot, F/T, counters
+  COMMAND  client -> robot  64 B (+4)  seq of the status it answers, flags (bit 0: last command), qdot
+  STOP     client -> robot   8 B (+4)  end the session; the robot holds still
+  BUSY     robot  -> client  12 B      v2: the START was refused, another client holds the session
 
 The one codec is used by both ends. ``decode`` never raises anything but ``ProtocolError`` subclasses,
 whatever bytes it is given; ``try_decode`` returns the error instead of raising.
@@ -16,6 +19,7 @@ from __future__ import annotations
 import enum
 import math
 import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +29,8 @@ from gac_runtime.transport.datagram import length
 from gac_runtime.transport.datagram import try_decode as _try_decode
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
 
-VERSION = 1
+VERSION = 2
+VERSIONS = (1, 2)
 DOF = 6
 
 
@@ -34,6 +39,7 @@ class PacketType(enum.IntEnum):
     STATUS = 1
     COMMAND = 2
     STOP = 3
+    BUSY = 4  # v2
 
 
 class StatusBits(enum.IntFlag):
@@ -56,6 +62,7 @@ class ErrorCode(enum.IntEnum):
     JOINT_LIMIT = 1
     FORCE_LIMIT = 2
     WATCHDOG = 3
+    COMMAND_LIMIT = 4  # v2: a command implied an acceleration beyond the robot's limits: refused, the robot stopped
 
 
 class CommandFlags(enum.IntFlag):
@@ -85,6 +92,10 @@ class FieldValueError(ProtocolError):
     pass
 
 
+class ChecksumError(ProtocolError):
+    """A v2 packet whose CRC-32 does not match its bytes (corrupted on the way)."""
+
+
 # ----------------------------------------------------------------------------- layouts
 
 _HEADER = struct.Struct(">II")  # type, version
@@ -97,23 +108,39 @@ _COMMAND = struct.Struct(">IIII6d")
 
 _ALL_BITS = int(sum(StatusBits))
 
-SIZES = {
+_CRC = struct.Struct(">I")
+
+SIZES = {  # version 1 sizes; a version 2 packet adds the 4 B CRC
     PacketType.START: _START.size,
     PacketType.STATUS: _STATUS.size,
     PacketType.COMMAND: _COMMAND.size,
     PacketType.STOP: _STOP.size,
+    PacketType.BUSY: _HEADER.size,
 }
-MAX_PACKET = max(SIZES.values())
+MAX_PACKET = max(SIZES.values()) + _CRC.size
+
+
+def size(ptype: PacketType, version: int = VERSION) -> int:
+    return SIZES[ptype] + (_CRC.size if version >= 2 else 0)
+
+
+def _seal(body: bytes, version: int) -> bytes:
+    return body + _CRC.pack(zlib.crc32(body)) if version >= 2 else body
 
 
 @dataclass(frozen=True, slots=True)
 class Start:
-    pass
+    version: int = VERSION
 
 
 @dataclass(frozen=True, slots=True)
 class Stop:
-    pass
+    version: int = VERSION
+
+
+@dataclass(frozen=True, slots=True)
+class Busy:
+    version: int = VERSION
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,6 +154,7 @@ class Status:
     q: tuple[float, ...]  # rad
     qdot: tuple[float, ...]  # rad/s
     wrench: tuple[float, ...]  # raw F/T reading [N x3, N m x3]: load of the tool on the sensor, sensor frame
+    version: int = VERSION
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,20 +162,25 @@ class Command:
     seq: int  # sequence number of the status this answers
     flags: CommandFlags
     qdot: tuple[float, ...]  # rad/s
+    version: int = VERSION
 
 
-Packet = Start | Stop | Status | Command
+Packet = Start | Stop | Busy | Status | Command
 
 
 # ----------------------------------------------------------------------------- encode
 
 
-def encode_start() -> bytes:
-    return _START.pack(PacketType.START, VERSION)
+def encode_start(version: int = VERSION) -> bytes:
+    return _seal(_START.pack(PacketType.START, version), version)
 
 
-def encode_stop() -> bytes:
-    return _STOP.pack(PacketType.STOP, VERSION)
+def encode_stop(version: int = VERSION) -> bytes:
+    return _seal(_STOP.pack(PacketType.STOP, version), version)
+
+
+def encode_busy(version: int = VERSION) -> bytes:
+    return _seal(_HEADER.pack(PacketType.BUSY, version), version)
 
 
 def _u32(name: str, v: int, ptype: str) -> int:
@@ -163,38 +196,40 @@ def encode_status(s: Status) -> bytes:
             raise FieldValueError(f"STATUS.{name}: expected {DOF} values, got {len(vals)}")
         if not all(math.isfinite(v) for v in vals):
             raise NonFiniteValueError(f"STATUS.{name}: non-finite value in {list(vals)}")
-    return _STATUS.pack(
+    return _seal(_STATUS.pack(
         PacketType.STATUS,
-        VERSION,
+        s.version,
         _u32("seq", s.seq, "STATUS"),
         int(s.time_us) & 0xFFFFFFFFFFFFFFFF,
         int(s.bits),
-        int(s.error),
+        int(s.error) if s.version >= 2 or s.error is not ErrorCode.COMMAND_LIMIT else int(ErrorCode.NONE),
         _u32("cmd_missed", s.cmd_missed, "STATUS"),
         _u32("cmd_stale", s.cmd_stale, "STATUS"),
         *s.q,
         *s.qdot,
         *s.wrench,
-    )
+    ), s.version)
 
 
-def command_buffer() -> bytearray:
+def command_buffer(version: int = VERSION) -> bytearray:
     """A reusable buffer for ``pack_command_into`` (the hot path sends without allocating)."""
-    return bytearray(_COMMAND.size)
+    return bytearray(size(PacketType.COMMAND, version))
 
 
-def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0) -> None:
-    """COMMAND into ``buf``; qdot must already be finite and limited (the robot link's job)."""
-    _COMMAND.pack_into(buf, 0, PacketType.COMMAND, VERSION, seq & 0xFFFFFFFF, flags, *qdot)
+def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0, version: int = VERSION) -> None:
+    """COMMAND into ``buf`` (sized by ``command_buffer``); qdot must already be finite and limited (the link's job)."""
+    _COMMAND.pack_into(buf, 0, PacketType.COMMAND, version, seq & 0xFFFFFFFF, flags, *qdot)
+    if version >= 2:
+        _CRC.pack_into(buf, _COMMAND.size, zlib.crc32(memoryview(buf)[: _COMMAND.size]))
 
 
-def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0)) -> bytes:
+def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0), version: int = VERSION) -> bytes:
     vals = [float(v) for v in qdot]
     if len(vals) != DOF:
         raise FieldValueError(f"COMMAND.qdot: expected {DOF} values, got {len(vals)}")
     if not all(math.isfinite(v) for v in vals):
         raise NonFiniteValueError(f"COMMAND.qdot: non-finite value in {vals}")
-    return _COMMAND.pack(PacketType.COMMAND, VERSION, _u32("seq", seq, "COMMAND"), int(flags), *vals)
+    return _seal(_COMMAND.pack(PacketType.COMMAND, version, _u32("seq", seq, "COMMAND"), int(flags), *vals), version)
 
 
 # ----------------------------------------------------------------------------- decode
@@ -225,20 +260,39 @@ def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, fa
 
 def decode(data: bytes) -> Packet:
     """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
-    ptype, n = decode_header(data, PacketType, SIZES, VERSION)
+    n = length(data)
+    if n < _HEADER.size:
+        raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
+    ptype_raw, version = _HEADER.unpack_from(data, 0)
+    try:
+        ptype = PacketType(ptype_raw)
+    except ValueError:
+        raise UnknownPacketTypeError(f"unknown packet type {ptype_raw} ({n} B)") from None
+    if version not in VERSIONS or (ptype is PacketType.BUSY and version < 2):
+        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected one of {VERSIONS}")
+    want = size(ptype, version)
+    if n != want:
+        raise PacketLengthError(f"{ptype.name}: {n} B, expected {want} B (version {version})")
+    if version >= 2:
+        body = _CRC.size
+        (crc,) = _CRC.unpack_from(data, n - body)
+        if crc != zlib.crc32(memoryview(data)[: n - body]):
+            raise ChecksumError(f"{ptype.name}: CRC-32 0x{crc:08x} does not match its bytes (corrupted)")
     if ptype is PacketType.START:
-        return Start()
+        return Start(version)
     if ptype is PacketType.STOP:
-        return Stop()
+        return Stop(version)
+    if ptype is PacketType.BUSY:
+        return Busy(version)
     if ptype is PacketType.COMMAND:
-        _, _, seq, flags, *qdot = _COMMAND.unpack(data)
+        _, _, seq, flags, *qdot = _COMMAND.unpack_from(data, 0)
         qdot_t = tuple(qdot)
         _check_finite(qdot_t, "COMMAND.qdot")
         if flags & ~int(CommandFlags.LAST):
             raise FieldValueError(f"COMMAND.flags: unknown bits 0x{flags:08x}")
-        return Command(seq=seq, flags=CommandFlags(flags), qdot=qdot_t)
+        return Command(seq=seq, flags=CommandFlags(flags), qdot=qdot_t, version=version)
     # STATUS
-    f = _STATUS.unpack(data)
+    f = _STATUS.unpack_from(data, 0)
     seq, time_us, bits, error, missed, stale = f[2:8]
     q, qdot, wrench = tuple(f[8:14]), tuple(f[14:20]), tuple(f[20:26])
     _check_finite(q, "STATUS.q")
@@ -248,9 +302,11 @@ def decode(data: bytes) -> Packet:
         raise FieldValueError(f"STATUS.bits: unknown bits 0x{bits:08x}")
     try:
         err = ErrorCode(error)
+        if version < 2 and err is ErrorCode.COMMAND_LIMIT:
+            raise ValueError
     except ValueError:
         raise FieldValueError(f"STATUS.error: unknown error code {error}") from None
-    return Status(seq, time_us, StatusBits(bits), err, missed, stale, q, qdot, wrench)
+    return Status(seq, time_us, StatusBits(bits), err, missed, stale, q, qdot, wrench, version)
 
 
 def try_decode(data: bytes) -> Packet | ProtocolError:
@@ -261,7 +317,7 @@ def try_decode(data: bytes) -> Packet | ProtocolError:
 # ----------------------------------------------------------------------------- onto the neutral robot state
 
 _STOP_CAUSE = {ErrorCode.WATCHDOG: StopCause.WATCHDOG, ErrorCode.FORCE_LIMIT: StopCause.PROTECTIVE,
-               ErrorCode.JOINT_LIMIT: StopCause.JOINT_LIMIT}
+               ErrorCode.JOINT_LIMIT: StopCause.JOINT_LIMIT, ErrorCode.COMMAND_LIMIT: StopCause.ERROR}
 
 
 def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:

@@ -76,6 +76,7 @@ class StreamMotionRobot(Robot):
         self._q_step_max = np.array(robot.qdot_max) * dt * 1.5  # a joint step no real status can show in one cycle
         self.rx_implausible = 0
         self._rx_kept: dict = {}
+        self._v_sent = np.zeros(robot.dof)
 
     @property
     def is_connected(self) -> bool:
@@ -117,6 +118,7 @@ class StreamMotionRobot(Robot):
             raise
         self._streaming = True
         self._start_stream()
+        self._answered_seq, self._v_sent = None, np.zeros(self.desc.dof)
         self.q_cmd = first.q.copy()  # the commanded position starts at the measured one
         return self._deliver(first)
 
@@ -188,6 +190,10 @@ class StreamMotionRobot(Robot):
         return self._state(st)
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
+        gap = 1 if self._answered_seq is None else (seq - self._answered_seq) & 0xFFFFFFFF
+        if 1 < gap < 100:  # statuses went by unanswered: the controller went on at the last velocity meanwhile
+            self.q_cmd = self.q_cmd + self._v_sent * self.dt * (gap - 1)
+        self._v_sent = qdot
         self.q_cmd = self.q_cmd + qdot * self.dt
         self.dry.feed(qdot)
         self.session.command(seq, np.degrees(self.q_cmd).tolist(), last=last, motion=not self.cfg.dry_run)

@@ -13,6 +13,7 @@ class UdpRobotConfig:
     local_port: int = 0  # 0: any free port
     connect_timeout_s: float = 2.0
     start_retry_s: float = 0.2  # resend START this often until the first status arrives
+    max_seq_jump: int = 1000  # a status this many sequence numbers ahead of the last is not believed (8 s at 8 ms)
 
     def __post_init__(self):
         for name in ("robot_port", "local_port"):

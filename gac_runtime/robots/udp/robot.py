@@ -55,12 +55,17 @@ class UdpRobot(Robot):
             raise RobotError(f"cannot bind {self.cfg.local_host}:{self.cfg.local_port}: {e.strerror}") from None
         self.sock = sock
         self._last_seq = -1
+        self._busy = False
         self._start_stream()
         deadline = time.monotonic() + timeout_s
         start = P.encode_start()
         while time.monotonic() < deadline:
             sock.sendto(start, self.robot_addr)
             state = self._read_state(min(self.cfg.start_retry_s, max(0.0, deadline - time.monotonic())))
+            if self._busy:
+                self.disconnect()
+                raise RobotError(f"the robot at {self.robot_addr[0]}:{self.robot_addr[1]} is busy: another client holds its "
+                                 "session (BUSY); stop that client, or wait for its session to expire")
             if state is not None:
                 log.info("udp_robot_connected", robot=f"{self.robot_addr[0]}:{self.robot_addr[1]}", local=sock.getsockname()[1], seq=state.seq)
                 return self._deliver(state)
@@ -110,11 +115,20 @@ class UdpRobot(Robot):
                 if self.rx[type(pkt).__name__] <= 3:
                     log.warning("udp_robot_bad_packet", error=str(pkt), bytes=len(data))
                 continue
+            if isinstance(pkt, P.Busy):
+                self.rx["busy"] += 1
+                self._busy = True
+                continue
             if not isinstance(pkt, P.Status):
                 self.rx[f"unexpected_{type(pkt).__name__}"] += 1
                 continue
             if pkt.seq <= self._last_seq and self._last_seq - pkt.seq < (1 << 31):
                 self.rx["stale_status"] += 1
+                continue
+            if self._last_seq >= 0 and pkt.seq - self._last_seq > self.cfg.max_seq_jump:
+                # one corrupted sequence number is a fault of one packet, not of the session (a restarted robot
+                # starts again from 0, a new session: its statuses are stale here, and the link ends as stale)
+                self.rx["implausible_seq"] += 1
                 continue
             if newest is not None:
                 self.rx["status_dropped_for_newer"] += 1
