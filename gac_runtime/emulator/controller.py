@@ -55,6 +55,8 @@ class Counters:
     peak_force_n: float = 0.0
     peak_accel_ratio: float = 0.0  # the largest commanded |acceleration| / limit of any axis
     peak_jerk_ratio: float = 0.0
+    peak_applied_accel_ratio: float = 0.0  # the largest step of the servo's velocity in a cycle / what the limit allows
+    peak_requested_step_ratio: float = 0.0  # the largest step the commands asked of it (late or stale ones included)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -87,6 +89,7 @@ class EmulatedController:
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
+        self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1
         self.active = False
@@ -103,6 +106,8 @@ class EmulatedController:
         self.bits = StatusBits(0)
         self.error = ErrorCode.NONE
         self.qdot_cmd = np.zeros(self.robot.dof)
+        self._applied = np.zeros(self.robot.dof)
+        self._applied_prev = np.zeros(self.robot.dof)
         self.consecutive_missing = 0
         self.session_missed = 0
         self.session_stale = 0
@@ -191,12 +196,21 @@ class EmulatedController:
             self._enter_stop(StatusBits.WATCHDOG_STOP, ErrorCode.WATCHDOG, "emulator_watchdog_stop")
             self.counters.watchdog_stops += 1
 
-        if self._stopping:
-            dv = self.cfg.stop_decel_rad_s2 * self.cfg.cycle_s
+        if self._stopping:  # a controlled stop, never harder than the arm's own acceleration limits
+            dv = np.minimum(self.cfg.stop_decel_rad_s2, self._accel_max) * self.cfg.cycle_s
             mag = np.abs(self.qdot_cmd)
             self.qdot_cmd = np.sign(self.qdot_cmd) * np.maximum(mag - dv, 0.0)
 
-        self.physics.step(self.qdot_cmd, self.cfg.cycle_s)
+        # what the servo executes: like a drive, it never steps its velocity by more than the acceleration limit allows
+        # in a cycle, whatever order late and stale commands arrive in (the requested step is counted, not executed)
+        room = self._accel_max * self.cfg.cycle_s
+        want = self.qdot_cmd - self._applied
+        self.counters.peak_requested_step_ratio = max(self.counters.peak_requested_step_ratio, float(np.max(np.abs(want) / room)))
+        self._applied = self._applied + np.clip(want, -room, room)
+        self.counters.peak_applied_accel_ratio = max(self.counters.peak_applied_accel_ratio,
+                                                     float(np.max(np.abs(self._applied - self._applied_prev) / room)))
+        self._applied_prev = self._applied.copy()
+        self.physics.step(self._applied, self.cfg.cycle_s)
         self.cycle_index += 1
         self.counters.cycles += 1
         self.seq = (self.seq + 1) & 0xFFFFFFFF

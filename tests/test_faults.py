@@ -1,0 +1,99 @@
+"""Fault injection between `gac run` and `gac emulator` (realtime, over the gac protocol): loss, jitter, duplication,
+reordering, bit flips, a blackout, an emulator restart. Each run ends in success or in a named safe fault, no
+process hangs, and no joint's commanded or executed velocity steps by more than its acceleration limit allows."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from gac_runtime.apps.faultproxy import FaultProxy, Faults
+from gac_runtime.apps.procs import free_udp_port
+from gac_runtime.control.stop import FAULT_REASONS
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+SAFE = set(FAULT_REASONS) | {"success"}
+
+
+def emulator(tmp_path, port, name="emu", *extra):
+    p = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "realtime",
+                          "--port", str(port), "--watchdog-cycles", "25", "--summary-json", str(tmp_path / f"{name}.json"), *extra],
+                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    assert "gac emulator:" in p.stdout.readline()
+    return p
+
+
+def run(tmp_path, port, *extra, timeout=60):
+    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), "--quiet",
+                           "--no-gain-channel", "--stale-ticks", "25", "--summary-json", str(tmp_path / "run.json"), *extra],
+                          capture_output=True, text=True, timeout=timeout, env=ENV)
+
+
+def check_limits(c: dict) -> None:
+    assert c["peak_accel_ratio"] <= 1.0 and c["peak_applied_accel_ratio"] <= 1.0, c
+
+
+SCENARIOS = {
+    "loss 1%": Faults(loss=0.01, seed=1),
+    "loss 5%": Faults(loss=0.05, seed=2),
+    "loss 20%": Faults(loss=0.20, seed=3),
+    "jitter 0-3 ms": Faults(jitter_s=0.003, seed=4),
+    "jitter 0-10 ms": Faults(jitter_s=0.010, seed=9),  # each way: round trips beyond the 8 ms cycle, stale commands
+    "duplication 10%": Faults(duplicate=0.10, seed=5),
+    "reordering 10%": Faults(reorder=0.10, seed=6),
+    "bit flips 5%": Faults(bitflip=0.05, seed=7),
+    "blackout 0.4 s": Faults(blackout=(1.5, 0.4), seed=8),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_a_faulty_link_ends_in_success_or_a_named_safe_fault(tmp_path, name):
+    port = free_udp_port()
+    emu = emulator(tmp_path, port, "emu", "--sessions", "1")
+    proxy = FaultProxy(("127.0.0.1", port), SCENARIOS[name])
+    proxy.start()
+    try:
+        r = run(tmp_path, proxy.address[1])
+    finally:
+        time.sleep(0.3)
+        emu.terminate()
+        emu.wait(timeout=10)
+        proxy.stop()
+    assert "Traceback" not in r.stderr, r.stderr
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] in SAFE, s
+    assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
+    c = json.loads((tmp_path / "emu.json").read_text())["controller"]
+    check_limits(c)
+    if name.startswith("bit flips"):
+        assert s["link"].get("ChecksumError", 0) > 0  # corrupted statuses were caught, not believed
+        assert json.loads((tmp_path / "emu.json").read_text())["rx"].get("ChecksumError", 0) > 0
+    if name.startswith("blackout"):
+        assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop"), s
+    if name in ("loss 1%", "jitter 0-3 ms", "duplication 10%", "reordering 10%", "bit flips 5%"):
+        assert s["success"], s
+
+
+@pytest.mark.slow
+def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path):
+    port = free_udp_port()
+    emu = emulator(tmp_path, port, "emu1")
+    runner = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
+                               "--no-gain-channel", "--stale-ticks", "25", "--summary-json", str(tmp_path / "run.json")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    for line in runner.stdout:
+        if line.startswith("t=") and float(line[2:7]) >= 0.5:
+            break
+    emu.kill()  # the robot goes away mid-motion, and comes back on the same port
+    emu.wait()
+    emu2 = emulator(tmp_path, port, "emu2", "--duration", "3")
+    out, err = runner.communicate(timeout=20)
+    emu2.wait(timeout=10)  # it ends by itself (a signal before its loop starts would skip the summary)
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert runner.returncode == 3 and s["stop_reason"] == "stale_state", (s, err)
+    c = json.loads((tmp_path / "emu2.json").read_text())["controller"]
+    assert c["sessions"] == 0  # the restarted robot did not take the old stream as a session
