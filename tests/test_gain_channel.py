@@ -186,13 +186,83 @@ def test_non_finite_malformed_and_foreign_senders_are_counted(channel):
 
 def test_a_flood_cannot_starve_the_tick(channel):
     cfg, arb, srv, client = channel
-    for _ in range(500):
+    for _ in range(cfg.max_packets_per_tick + 200):
         client.sock.sendto(b"x" * 20, client.addr)
-    time.sleep(0.05)
+    time.sleep(0.1)
     t0 = time.perf_counter()
     srv.poll(time.monotonic())
-    assert arb.counters["malformed"] == cfg.max_packets_per_tick  # bounded per tick
+    assert srv.work["read"] == cfg.max_packets_per_tick  # bounded per tick
+    assert srv.work["decoded"] == arb.counters["malformed"] == cfg.per_sender_per_tick  # one sender: its budget
+    assert arb.counters["over_budget"] == cfg.max_packets_per_tick - cfg.per_sender_per_tick
     assert time.perf_counter() - t0 < 0.05
+
+
+FLOODER = """
+import socket, sys, time
+from gac_runtime.transport import gain_protocol as GP
+port, rate, seconds = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+pkt = GP.encode_gain(1, [800] * 3, [150] * 3, key=b"not-the-key")
+t0 = time.monotonic(); n = 0
+while (t := time.monotonic() - t0) < seconds:
+    while n < rate * t:
+        s.sendto(pkt, ("127.0.0.1", port)); n += 1
+    time.sleep(0.0005)
+print(n)
+"""
+
+
+def test_under_a_50k_packet_flood_a_legitimate_client_gets_through(tmp_path):
+    """50 000 wrong-HMAC packets/s from one process; a signed 50 Hz client still gets >= 90 % applied."""
+    key_file = tmp_path / "key"
+    key_file.write_bytes(b"s3cret-key")
+    cfg, arb, srv = make(slew_tau_s=0.0, hmac_key_file=str(key_file))
+    flood = subprocess.Popen([sys.executable, "-c", FLOODER, str(srv.address[1]), "50000", "3.0"], stdout=subprocess.PIPE, text=True)
+    legit = GainClient("127.0.0.1", srv.address[1], key=b"s3cret-key")
+    sent, work = 0, []
+    try:
+        time.sleep(0.3)  # the flood is on
+        t_end = time.monotonic() + 2.0
+        next_send = time.monotonic()
+        while time.monotonic() < t_end:  # the loop: poll every 8 ms; the client sends every 20 ms
+            now = time.monotonic()
+            if now >= next_send:
+                legit.set([800 + sent, 800, 300], [150] * 3)
+                sent += 1
+                next_send += 0.02
+            srv.poll(now)
+            work.append(dict(srv.work))
+            arb.step(BASE, now)
+            time.sleep(0.008)
+        flooded = int(flood.communicate(timeout=10)[0])
+    finally:
+        legit.close()
+        srv.close()
+    assert flooded > 100_000  # the flood really ran (~50k/s for 3 s)
+    assert arb.counters["auth"] > 0 and arb.counters["over_budget"] > 1000
+    assert arb.counters["accepted"] >= 0.9 * sent, (arb.counters, sent)  # only the signed client's packets pass
+    assert max(w["read"] for w in work) <= cfg.max_packets_per_tick  # the gain work per tick stays bounded
+    assert max(w["decoded"] for w in work) <= 2 * cfg.per_sender_per_tick  # two senders, each at most its budget
+
+
+def test_one_clients_sequence_numbers_do_not_lock_out_another(channel):
+    cfg, arb, srv, client = channel
+    other = GainClient("127.0.0.1", srv.address[1], seq_start=5)
+    try:
+        client.sock.sendto(GP.encode_gain(2**32 - 1, [800, 800, 300], [150] * 3), client.addr)  # the highest seq there is
+        pump(srv, arb)
+        seq = other.set([900, 900, 300], [150] * 3)
+        other.subscribe(200)
+        k, _ = pump(srv, arb, 0.1)
+        assert np.allclose(k[:3], [900, 900, 300]) and arb.counters["replay"] == 0
+        for _ in range(5):
+            srv.publish(time.monotonic() + 1.0, lambda: GP.Telemetry(0, 0, 0.0, 0, "udp", arb.last_seq, GP.TelemetryFlags(0),
+                                                                     (0,) * 6, (1,) * 3, (1,) * 3, (1,) * 6, (1,) * 3, (1,) * 3,
+                                                                     (0,) * 6, {}))
+        t = other.telemetry(0.5)
+        assert t is not None and t.last_gain_seq == seq  # its telemetry confirms its own packet, not the other's
+    finally:
+        other.close()
 
 
 def test_gac_gains_set_against_a_running_runtime(tmp_path):

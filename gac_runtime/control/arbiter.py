@@ -67,7 +67,9 @@ class GainChannelConfig:
     slew_tau_s: float = 0.1  # time constant of the first-order approach to a new target
     bounds: GainBoundsConfig = field(default_factory=GainBoundsConfig)
     safe: FixedGainsConfig = field(default_factory=lambda: FixedGainsConfig(action=(0.0, 0.0, -0.5, 0.3, 0.3, 0.3)))
-    max_packets_per_tick: int = 64
+    max_packets_per_tick: int = 2048  # datagrams read per tick at most (a flood is drained, not left to crowd the socket)
+    per_sender_per_tick: int = 4  # of them, decoded and checked per sender at most; a sender's surplus is dropped unread
+    receive_buffer_bytes: int = 1 << 21
     max_subscribers: int = 8
     max_telemetry_hz: float = 1000.0
     subscription_ttl_s: float = 10.0  # a subscriber renews within this or is dropped
@@ -80,6 +82,8 @@ class GainChannelConfig:
         if self.slew_tau_s < 0:
             raise ConfigValueError("slew_tau_s", "must be >= 0")
         _positive("max_telemetry_hz", self.max_telemetry_hz)
+        if self.max_packets_per_tick < 1 or self.per_sender_per_tick < 1:
+            raise ConfigValueError("max_packets_per_tick", "budgets must be >= 1")
         if self.hmac_key_file and self.hmac_key_env:
             raise ConfigValueError("hmac_key_file", "give hmac_key_file or hmac_key_env, not both")
 

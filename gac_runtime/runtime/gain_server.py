@@ -26,7 +26,7 @@ class GainServer:
         self.key = GP.load_key(cfg.hmac_key_file, cfg.hmac_key_env)
         if (cfg.hmac_key_file or cfg.hmac_key_env) and self.key is None:
             raise ConfigError("gain_channel.hmac_key_env", "", f"environment variable {cfg.hmac_key_env!r} is not set")
-        self.sock = open_udp(cfg.host, cfg.port)  # OSError when the port is taken: the caller says "cannot bind"
+        self.sock = open_udp(cfg.host, cfg.port, rcvbuf=cfg.receive_buffer_bytes)  # OSError when the port is taken
         self.address = self.sock.getsockname()
         self.allow = set(cfg.allow)
         self.counters = arbiter.counters
@@ -34,6 +34,8 @@ class GainServer:
         self._buf = bytearray(GP.MAX_PACKET + 64)
         self._tx = bytearray(GP.SIZES[GP.GainPacketType.TELEMETRY])
         self.controls: list[GP.GainFlags] = []  # recording controls received this tick
+        self.last_seq: dict[tuple, int] = {}  # per sender: one client's sequence numbers never lock another out
+        self.work = {"read": 0, "decoded": 0}  # this tick's work (bounded by the budgets), for tests and benchmarks
         log.info("gain_channel_listening", host=self.address[0], port=self.address[1], hmac=self.key is not None,
                  allow=sorted(self.allow) or "any")
 
@@ -46,12 +48,27 @@ class GainServer:
             log.warning("gain_packet_rejected", reason=what, source=f"{addr[0]}:{addr[1]}", detail=detail)
 
     def poll(self, now: float) -> None:
-        """Drain pending datagrams (bounded), apply the valid ones."""
+        """Drain pending datagrams (bounded, fairly: a per-sender budget), apply the valid ones."""
         self.controls.clear()
-        for data, addr in drain(self.sock, self._buf, self.counters, self.cfg.max_packets_per_tick):
+        per_sender: dict[tuple, int] = {}
+        counts = {"read": 0, "dropped": 0}
+        budget = self.cfg.per_sender_per_tick
+
+        def admit(addr) -> bool:  # a flooding sender costs a read, never a copy, a decode or an HMAC
+            counts["read"] += 1
+            n = per_sender.get(addr, 0)
+            per_sender[addr] = n + 1
+            if n >= budget:
+                counts["dropped"] += 1
+                return False
+            return True
+
+        decoded = 0
+        for data, addr in drain(self.sock, self._buf, self.counters, self.cfg.max_packets_per_tick, admit):
             if self.allow and addr[0] not in self.allow:
                 self._reject("sender", addr)
                 continue
+            decoded += 1
             pkt = GP.try_decode(data, self.key)
             if isinstance(pkt, GP.AuthError):
                 self._reject("auth", addr, str(pkt))
@@ -65,13 +82,17 @@ class GainServer:
             if isinstance(pkt, GP.Subscribe):
                 self._subscribe(pkt, addr, now)
                 continue
-            if pkt.seq <= self.arbiter.last_seq:
-                self._reject("replay", addr, f"seq {pkt.seq} <= last accepted {self.arbiter.last_seq}")
+            last = self.last_seq.get(addr, 0)
+            if pkt.seq <= last:
+                self._reject("replay", addr, f"seq {pkt.seq} <= its last accepted {last}")
                 continue
+            self.last_seq[addr] = pkt.seq
             self.arbiter.on_gain(pkt, now)
             rec = pkt.flags & (GP.GainFlags.RECORD_START | GP.GainFlags.RECORD_STOP | GP.GainFlags.MARK_SUCCESS | GP.GainFlags.MARK_FAILURE)
             if rec:
                 self.controls.append(GP.GainFlags(rec))
+        self.counters["over_budget"] += counts["dropped"]
+        self.work["read"], self.work["decoded"] = counts["read"], decoded
 
     def _subscribe(self, pkt: GP.Subscribe, addr, now: float) -> None:
         if pkt.unsubscribe:
@@ -97,6 +118,8 @@ class GainServer:
             if not built:
                 GP.encode_telemetry_into(self._tx, make())
                 built = True
+            # last_gain_seq, per subscriber: the last of *its own* packets accepted (a client confirms only its own)
+            GP.pack_last_gain_seq_into(self._tx, self.last_seq.get(addr, 0))
             sub[1] = max(sub[1] + sub[0], now)
             try:
                 self.sock.sendto(self._tx, addr)

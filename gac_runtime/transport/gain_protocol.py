@@ -146,6 +146,15 @@ def encode_telemetry_into(buf, t: Telemetry) -> None:
     )
 
 
+_LAST_GAIN_SEQ = struct.Struct(">I")
+_LAST_GAIN_SEQ_OFFSET = 32  # after type, version, tick, robot_seq, time_s, status, source
+
+
+def pack_last_gain_seq_into(buf, seq: int) -> None:
+    """Rewrite TELEMETRY's last_gain_seq in place (the runtime sends each subscriber the last seq it accepted from it)."""
+    _LAST_GAIN_SEQ.pack_into(buf, _LAST_GAIN_SEQ_OFFSET, seq & 0xFFFFFFFF)
+
+
 def encode_telemetry(t: Telemetry) -> bytes:
     buf = bytearray(_TELEMETRY.size)
     encode_telemetry_into(buf, t)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import socket
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 
 def open_udp(host: str, port: int, *, rcvbuf: int | None = None) -> socket.socket:
@@ -25,16 +25,23 @@ def open_udp(host: str, port: int, *, rcvbuf: int | None = None) -> socket.socke
     return sock
 
 
-def drain(sock: socket.socket, buf: bytearray, errors: Counter, limit: int | None = None) -> Iterator[tuple[bytes, tuple]]:
-    """Each datagram waiting on ``sock`` (at most ``limit``), read into ``buf``, as (bytes, source address)."""
+def drain(sock: socket.socket, buf: bytearray, errors: Counter, limit: int | None = None,
+          admit: Callable[[tuple], bool] | None = None) -> Iterator[tuple[bytes, tuple]]:
+    """Each datagram waiting on ``sock`` (at most ``limit``), read into ``buf``, as (bytes, source address).
+
+    ``admit(addr)`` False: the datagram is read and dropped without being copied (a flood costs a read, no more).
+    """
     n_read = 0
+    recv = sock.recvfrom_into
     while limit is None or n_read < limit:
         try:
-            n, addr = sock.recvfrom_into(buf)
+            n, addr = recv(buf)
         except (BlockingIOError, InterruptedError):
             return
         except OSError as e:
             errors[f"socket_error_{e.errno}"] += 1
             return
         n_read += 1
+        if admit is not None and not admit(addr):
+            continue
         yield bytes(buf[:n]), addr
