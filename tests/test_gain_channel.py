@@ -102,6 +102,7 @@ def test_with_a_key_an_unsigned_packet_changes_nothing(tmp_path):
         plain = GainClient("127.0.0.1", srv.address[1])
         wrong = GainClient("127.0.0.1", srv.address[1], key=b"not-the-key")
         signed = GainClient("127.0.0.1", srv.address[1], key=b"s3cret-key")
+        signed.session = wrong.session = plain.session = srv.session  # as learned from its telemetry (GainClient.join)
         plain.set([900, 900, 900], [300] * 3)
         wrong.set([900, 900, 900], [300] * 3)
         k, _ = pump(srv, arb)
@@ -219,6 +220,7 @@ def test_under_a_50k_packet_flood_a_legitimate_client_gets_through(tmp_path):
     cfg, arb, srv = make(slew_tau_s=0.0, hmac_key_file=str(key_file))
     flood = subprocess.Popen([sys.executable, "-c", FLOODER, str(srv.address[1]), "50000", "3.0"], stdout=subprocess.PIPE, text=True)
     legit = GainClient("127.0.0.1", srv.address[1], key=b"s3cret-key")
+    legit.session = srv.session  # as learned from its telemetry
     sent, work = 0, []
     try:
         time.sleep(0.3)  # the flood is on
@@ -283,3 +285,32 @@ def test_gac_gains_set_against_a_running_runtime(tmp_path):
     out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(free_udp_port()), "--kp", "1", "1", "1",
                           "--kr", "1", "1", "1", "--timeout", "0.5"], capture_output=True, text=True, timeout=30)
     assert out.returncode == 3 and "no telemetry confirming" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_signed_packet_captured_from_one_run_is_refused_by_the_next(tmp_path):
+    """With a key, GAIN carries the runtime's session inside its MAC: replaying it to a restarted runtime fails."""
+    key_file = tmp_path / "key"
+    key_file.write_bytes(b"s3cret-key")
+    cfg, arb, srv = make(slew_tau_s=0.0, hmac_key_file=str(key_file))
+    client = GainClient("127.0.0.1", srv.address[1], key=b"s3cret-key")
+    try:
+        client.subscribe(200)
+        pump(srv, arb)
+        srv.publish(time.monotonic(), lambda: GP.Telemetry(0, 0, 0.0, 0, "base", 0, GP.TelemetryFlags(0), (0,) * 6, (1,) * 3,
+                                                           (1,) * 3, (1,) * 6, (1,) * 3, (1,) * 3, (0,) * 6, {}, srv.session))
+        assert client.telemetry(1.0) is not None and client.session == srv.session  # learned from the telemetry
+        captured = GP.encode_gain(client._next(), [800, 800, 300], [150] * 3, key=b"s3cret-key", session=client.session)
+        client.sock.sendto(captured, client.addr)
+        k, _ = pump(srv, arb)
+        assert np.allclose(k[:3], [800, 800, 300]) and arb.counters["accepted"] == 1
+    finally:
+        srv.close()
+    cfg2, arb2, srv2 = make(slew_tau_s=0.0, hmac_key_file=str(key_file))  # the runtime restarted: its seq state is new
+    try:
+        client.sock.sendto(captured, srv2.address)
+        k, _ = pump(srv2, arb2)
+        assert arb2.counters["stale_session"] == 1 and arb2.counters["accepted"] == 0
+        assert np.allclose(k, BASE)
+    finally:
+        client.close()
+        srv2.close()

@@ -9,15 +9,33 @@ from gac_runtime.transport.protocol import FieldValueError, NonFiniteValueError,
 
 
 def test_sizes():
-    assert GP.SIZES[GP.GainPacketType.GAIN] == 8 + 8 + 12 * 8 + 32
+    assert GP.SIZES[GP.GainPacketType.GAIN] == 8 + 8 + 12 * 8 + 32  # version 1
     assert GP.SIZES[GP.GainPacketType.SUBSCRIBE] == 8 + 4 + 8 + 4 + 32
     assert GP.SIZES[GP.GainPacketType.TELEMETRY] == 8 + 4 + 4 + 8 + 4 * 4 + 30 * 8 + 8 * 4
+    assert GP.size(GP.GainPacketType.GAIN) == 152 and GP.size(GP.GainPacketType.TELEMETRY) == 320  # version 2: + session
+    assert GP.size(GP.GainPacketType.SUBSCRIBE) == 56
+
+
+def test_version_2_signs_the_session_and_version_1_is_still_read():
+    g2 = GP.encode_gain(7, [1, 2, 3], [4, 5, 6], key=b"k", session=0x1234)
+    assert len(g2) == 152 and g2[112:120] == (0x1234).to_bytes(8, "big")  # the session, right before the MAC
+    assert GP.decode(g2, key=b"k").session == 0x1234
+    forged = bytearray(g2)
+    forged[119] ^= 1  # another session under the same MAC
+    with pytest.raises(GP.AuthError):
+        GP.decode(bytes(forged), key=b"k")
+    g1 = GP.encode_gain(7, [1, 2, 3], [4, 5, 6], key=b"k", version=1)
+    assert len(g1) == 144 and GP.decode(g1, key=b"k").session is None
+    t = GP.Telemetry(1, 2, 0.5, 3, "udp", 9, GP.TelemetryFlags(0), (0.0,) * 6, (1.0,) * 3, (2.0,) * 3, (3.0,) * 6, (1.0,) * 3,
+                     (2.0,) * 3, (0.0,) * 6, {n: 0 for n in GP.COUNTER_NAMES}, 0xABCD)
+    v2 = GP.encode_telemetry(t)
+    assert GP.decode(v2) == t and GP.decode(GP.as_version_1(v2)) == GP.Telemetry(*[getattr(t, f) for f in t.__dataclass_fields__][:-1])
 
 
 def test_gain_round_trip_and_hmac():
     data = GP.encode_gain(7, [1, 2, 3], [4, 5, 6], GP.GainFlags.DAMPING | GP.GainFlags.RECORD_START, kd=[1, 2, 3, 4, 5, 6], key=b"k")
     g = GP.decode(data, key=b"k")
-    assert g == GP.Gain(7, GP.GainFlags.DAMPING | GP.GainFlags.RECORD_START, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (1.0, 2.0, 3.0, 4.0, 5.0, 6.0))
+    assert g == GP.Gain(7, GP.GainFlags.DAMPING | GP.GainFlags.RECORD_START, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (1.0, 2.0, 3.0, 4.0, 5.0, 6.0), 0)
     with pytest.raises(GP.AuthError, match="GAIN: HMAC"):
         GP.decode(data, key=b"other")
     with pytest.raises(GP.AuthError):
@@ -40,7 +58,7 @@ def test_telemetry_round_trip():
 
 def test_rejections():
     good = GP.encode_gain(1, [1, 1, 1], [1, 1, 1])
-    with pytest.raises(PacketLengthError, match="GAIN: 143 B"):
+    with pytest.raises(PacketLengthError, match="GAIN: 151 B"):
         GP.decode(good[:-1])
     with pytest.raises(VersionMismatchError, match="GAIN: protocol version 3"):
         GP.decode(good[:4] + b"\0\0\0\x03" + good[8:])

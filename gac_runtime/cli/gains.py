@@ -33,7 +33,7 @@ def run(args) -> int:
         return fail("gains set: give --kp and --kr (3 values each), or --hold / --defaults")
     key = hmac_key(args)
     with GainClient(args.host, args.port, key) as c:
-        c.subscribe(50)
+        c.join(args.timeout)  # the runtime's session first: a runtime with a key takes no GAIN without it
         if args.defaults:
             seq = c.defaults()
         elif args.hold:

@@ -7,6 +7,8 @@ foreign (allow-list), replayed (seq not increasing) and non-finite packets, hand
 
 from __future__ import annotations
 
+import secrets
+
 from gac_runtime.common.errors import ConfigError, ProtocolError
 from gac_runtime.common.log import get_logger
 from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig
@@ -32,7 +34,10 @@ class GainServer:
         self.counters = arbiter.counters
         self.subscribers: dict[tuple[str, int], list] = {}  # addr -> [period_s, next_due, expires, last_seq]
         self._buf = bytearray(GP.MAX_PACKET + 64)
-        self._tx = bytearray(GP.SIZES[GP.GainPacketType.TELEMETRY])
+        self._tx = GP.telemetry_buffer()
+        # this run's session number: telemetry carries it, a v2 GAIN must carry it (signed, when there is a key),
+        # so a packet captured from an earlier run of the runtime is refused by this one
+        self.session = secrets.randbits(63) | 1
         self.controls: list[GP.GainFlags] = []  # recording controls received this tick
         self.last_seq: dict[tuple, int] = {}  # per sender: one client's sequence numbers never lock another out
         self.work = {"read": 0, "decoded": 0}  # this tick's work (bounded by the budgets), for tests and benchmarks
@@ -82,6 +87,12 @@ class GainServer:
             if isinstance(pkt, GP.Subscribe):
                 self._subscribe(pkt, addr, now)
                 continue
+            if pkt.session is not None and pkt.session not in (0, self.session) or \
+                    self.key is not None and pkt.session != self.session:
+                # with a key the session is required (learn it from telemetry first); without one a v1 packet or an
+                # unknown session (0) is taken, a wrong one never
+                self._reject("stale_session", addr, f"session {pkt.session} is not this runtime's")
+                continue
             last = self.last_seq.get(addr, 0)
             if pkt.seq <= last:
                 self._reject("replay", addr, f"seq {pkt.seq} <= its last accepted {last}")
@@ -102,7 +113,7 @@ class GainServer:
             self._reject("subscribers_full", addr)
             return
         period = 1.0 / min(pkt.rate_hz, self.cfg.max_telemetry_hz)
-        self.subscribers[addr] = [period, now, now + self.cfg.subscription_ttl_s]
+        self.subscribers[addr] = [period, now, now + self.cfg.subscription_ttl_s, pkt.version]
 
     def publish(self, now: float, make) -> None:
         """Send telemetry to every subscriber that is due; ``make()`` builds it only when someone is."""
@@ -122,6 +133,6 @@ class GainServer:
             GP.pack_last_gain_seq_into(self._tx, self.last_seq.get(addr, 0))
             sub[1] = max(sub[1] + sub[0], now)
             try:
-                self.sock.sendto(self._tx, addr)
+                self.sock.sendto(self._tx if sub[3] >= 2 else GP.as_version_1(self._tx), addr)
             except OSError:
                 self.counters["telemetry_send_errors"] += 1

@@ -490,6 +490,7 @@ class Runtime:
         return GP.Telemetry(
             self._ticks, state.seq, t, state.status.code, a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
             tuple(d), tuple(a.req_k[:3]), tuple(a.req_k[3:]), tuple(T_e), dict(a.counters),
+            self.gain_server.session if self.gain_server is not None else 0,
         )
 
     def _summary(self, reason: StopReason, message: str, stats: TickStats, ticks: int, rate: Rate | None) -> RunSummary:

@@ -34,6 +34,7 @@ class GainClient:
         self._buf = bytearray(GP.MAX_PACKET + 64)
         self.rx_errors: Counter = Counter()
         self.last: GP.Telemetry | None = None
+        self.session = 0  # the runtime's session number, learned from its telemetry
 
     # ------------------------------------------------------------------ commands
     def _next(self) -> int:
@@ -44,8 +45,14 @@ class GainClient:
         seq = self._next()
         if kd is not None:
             flags |= GP.GainFlags.DAMPING
-        self.sock.sendto(GP.encode_gain(seq, kp, kr, flags, kd, self.key), self.addr)
+        self.sock.sendto(GP.encode_gain(seq, kp, kr, flags, kd, self.key, self.session), self.addr)
         return seq
+
+    def join(self, timeout_s: float = 2.0, rate_hz: float = 50.0) -> GP.Telemetry | None:
+        """Subscribe and wait for the first telemetry: the runtime's session, which every GAIN then carries
+        (a runtime with an HMAC key refuses GAIN packets without it). None if no telemetry came."""
+        self.subscribe(rate_hz)
+        return self.telemetry(timeout_s)
 
     def set(self, kp, kr, kd=None) -> int:
         """Request stiffness kp (N/m, 3) and kr (N m/rad, 3); kd (6) overrides the damping rule."""
@@ -90,6 +97,7 @@ class GainClient:
                     newest = pkt
             if newest is not None:
                 self.last = newest
+                self.session = newest.session
                 return newest
             remaining = end - time.monotonic()
             if remaining <= 0:

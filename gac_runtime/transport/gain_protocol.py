@@ -3,6 +3,8 @@
 UDP, big-endian, fixed-size packets starting with type (u32) and version (u32), like the robot protocol
 (docs/protocol.md, "Gain channel"). GAIN and SUBSCRIBE end in a 32-byte HMAC-SHA256 field over every byte
 before it: all zeros when unsigned; a runtime with a key drops any packet whose MAC does not verify.
+Version 2 adds the runtime's session number: TELEMETRY carries it, GAIN carries it inside its signed part, so a
+signed packet captured from one run of the runtime is refused by the next. Version 1 packets are still read.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ from dataclasses import dataclass
 
 from gac_runtime.common.errors import ConfigError
 from gac_runtime.transport.datagram import try_decode as _try_decode
-from gac_runtime.transport.protocol import FieldValueError, NonFiniteValueError, ProtocolError, decode_header
+from gac_runtime.transport.protocol import (FieldValueError, NonFiniteValueError, PacketLengthError, ProtocolError,
+                                            VersionMismatchError, _type_version)
 
-VERSION = 1
+VERSION = 2
+VERSIONS = (1, 2)
 MAC_SIZE = 32
 ZERO_MAC = bytes(MAC_SIZE)
 
@@ -49,18 +53,23 @@ class AuthError(ProtocolError):
 
 # type, version, seq, flags, kp[3], kr[3], kd[6], mac[32]
 _GAIN = struct.Struct(">IIII3d3d6d32s")
+_SESSION = struct.Struct(">Q")  # v2: GAIN's session sits right before its MAC; TELEMETRY's at its end
 # type, version, seq, rate_hz, flags(bit0 unsubscribe), mac[32]
 _SUBSCRIBE = struct.Struct(">IIIdI32s")
 # type, version, tick, robot_seq, time_s, status bits, source, last gain seq, flags,
 # e_G[6], kp[3], kr[3], kd[6], req_kp[3], req_kr[3], wrench[6], counters[8]
 _TELEMETRY = struct.Struct(">IIIIdIIII6d3d3d6d3d3d6d8I")
 
-SIZES = {
+SIZES = {  # version 1; version 2 adds the 8 B session to GAIN and TELEMETRY
     GainPacketType.GAIN: _GAIN.size,
     GainPacketType.SUBSCRIBE: _SUBSCRIBE.size,
     GainPacketType.TELEMETRY: _TELEMETRY.size,
 }
-MAX_PACKET = max(SIZES.values())
+MAX_PACKET = max(SIZES.values()) + _SESSION.size
+
+
+def size(ptype: GainPacketType, version: int = VERSION) -> int:
+    return SIZES[ptype] + (_SESSION.size if version >= 2 and ptype is not GainPacketType.SUBSCRIBE else 0)
 
 # telemetry.source: who set the applied gains
 SOURCES = ("base", "udp", "safe", "hold")
@@ -81,6 +90,7 @@ class Gain:
     kp: tuple[float, float, float]  # N/m
     kr: tuple[float, float, float]  # N m/rad
     kd: tuple[float, ...]  # 6, N s/m x3, N m s/rad x3; used with DAMPING
+    session: int | None = None  # v2: the runtime session it was meant for (None: a v1 packet)
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,6 +98,7 @@ class Subscribe:
     seq: int
     rate_hz: float
     unsubscribe: bool
+    version: int = VERSION
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +118,7 @@ class Telemetry:
     req_kr: tuple[float, ...]
     wrench: tuple[float, ...]
     counters: dict[str, int]
+    session: int = 0  # v2: the runtime's session number (0 from a v1 runtime)
 
 
 def _mac(key: bytes | None, body: bytes) -> bytes:
@@ -122,25 +134,37 @@ def _finite(vals, what: str) -> None:
 # ----------------------------------------------------------------------------- encode
 
 
-def encode_gain(seq: int, kp, kr, flags: GainFlags = GainFlags(0), kd=None, key: bytes | None = None) -> bytes:
+def encode_gain(seq: int, kp, kr, flags: GainFlags = GainFlags(0), kd=None, key: bytes | None = None, session: int | None = 0,
+                version: int = VERSION) -> bytes:
     kp, kr = [float(v) for v in kp], [float(v) for v in kr]
     kd = [0.0] * 6 if kd is None else [float(v) for v in kd]
     if len(kp) != 3 or len(kr) != 3 or len(kd) != 6:
         raise FieldValueError("GAIN: kp and kr need 3 values each, kd 6")
     if not 0 <= seq <= 0xFFFFFFFF:
         raise FieldValueError(f"GAIN.seq: {seq} does not fit in u32")
-    body = _GAIN.pack(GainPacketType.GAIN, VERSION, seq, int(flags), *kp, *kr, *kd, ZERO_MAC)[:-MAC_SIZE]
+    body = _GAIN.pack(GainPacketType.GAIN, version, seq, int(flags), *kp, *kr, *kd, ZERO_MAC)[:-MAC_SIZE]
+    if version >= 2:
+        body += _SESSION.pack((session or 0) & 0xFFFFFFFFFFFFFFFF)
     return body + _mac(key, body)
 
 
-def encode_subscribe(seq: int, rate_hz: float, unsubscribe: bool = False, key: bytes | None = None) -> bytes:
-    body = _SUBSCRIBE.pack(GainPacketType.SUBSCRIBE, VERSION, seq, float(rate_hz), int(unsubscribe), ZERO_MAC)[:-MAC_SIZE]
+def encode_subscribe(seq: int, rate_hz: float, unsubscribe: bool = False, key: bytes | None = None,
+                     version: int = VERSION) -> bytes:
+    body = _SUBSCRIBE.pack(GainPacketType.SUBSCRIBE, version, seq, float(rate_hz), int(unsubscribe), ZERO_MAC)[:-MAC_SIZE]
     return body + _mac(key, body)
+
+
+def telemetry_buffer(version: int = VERSION) -> bytearray:
+    return bytearray(size(GainPacketType.TELEMETRY, version))
 
 
 def encode_telemetry_into(buf, t: Telemetry) -> None:
+    """TELEMETRY into ``buf`` (from ``telemetry_buffer``: its length says the version)."""
+    version = 2 if len(buf) >= size(GainPacketType.TELEMETRY, 2) else 1
+    if version >= 2:
+        _SESSION.pack_into(buf, _TELEMETRY.size, t.session & 0xFFFFFFFFFFFFFFFF)
     _TELEMETRY.pack_into(
-        buf, 0, GainPacketType.TELEMETRY, VERSION, t.tick & 0xFFFFFFFF, t.robot_seq & 0xFFFFFFFF, t.time_s, t.status,
+        buf, 0, GainPacketType.TELEMETRY, version, t.tick & 0xFFFFFFFF, t.robot_seq & 0xFFFFFFFF, t.time_s, t.status,
         SOURCES.index(t.source), t.last_gain_seq & 0xFFFFFFFF, int(t.flags), *t.e_G, *t.kp, *t.kr, *t.kd, *t.req_kp,
         *t.req_kr, *t.wrench, *(min(t.counters.get(n, 0), 0xFFFFFFFF) for n in COUNTER_NAMES),
     )
@@ -155,10 +179,17 @@ def pack_last_gain_seq_into(buf, seq: int) -> None:
     _LAST_GAIN_SEQ.pack_into(buf, _LAST_GAIN_SEQ_OFFSET, seq & 0xFFFFFFFF)
 
 
-def encode_telemetry(t: Telemetry) -> bytes:
-    buf = bytearray(_TELEMETRY.size)
+def encode_telemetry(t: Telemetry, version: int = VERSION) -> bytes:
+    buf = telemetry_buffer(version)
     encode_telemetry_into(buf, t)
     return bytes(buf)
+
+
+def as_version_1(telemetry_v2: bytes | bytearray) -> bytes:
+    """A v2 TELEMETRY as a v1 subscriber reads it: the version field 1, the session dropped."""
+    b = bytearray(telemetry_v2[: _TELEMETRY.size])
+    struct.pack_into(">I", b, 4, 1)
+    return bytes(b)
 
 
 # ----------------------------------------------------------------------------- decode
@@ -166,9 +197,14 @@ def encode_telemetry(t: Telemetry) -> bytes:
 
 def decode(data: bytes, key: bytes | None = None):
     """Decode a gain-channel datagram; with ``key``, GAIN/SUBSCRIBE must carry a valid HMAC (AuthError)."""
-    ptype, _ = decode_header(data, GainPacketType, SIZES, VERSION, "gain-channel ")
+    ptype, version, n = _type_version(data, GainPacketType, "gain-channel ")
+    if version not in VERSIONS:
+        raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected one of {VERSIONS}")
+    if n != size(ptype, version):
+        raise PacketLengthError(f"{ptype.name}: {n} B, expected {size(ptype, version)} B (version {version})")
     if ptype is GainPacketType.TELEMETRY:
-        f = _TELEMETRY.unpack(data)
+        f = _TELEMETRY.unpack_from(data, 0)
+        session = _SESSION.unpack_from(data, _TELEMETRY.size)[0] if version >= 2 else 0
         tick, rseq, t, status, source, last, flags = f[2:9]
         vals = f[9:39]  # e_G 6, kp 3, kr 3, kd 6, req_kp 3, req_kr 3, wrench 6
         _finite(vals, "TELEMETRY")
@@ -176,7 +212,7 @@ def decode(data: bytes, key: bytes | None = None):
             raise FieldValueError(f"TELEMETRY.source: unknown source {source}")
         return Telemetry(tick, rseq, t, status, SOURCES[source], last, TelemetryFlags(flags & 0xF), tuple(vals[0:6]),
                          tuple(vals[6:9]), tuple(vals[9:12]), tuple(vals[12:18]), tuple(vals[18:21]), tuple(vals[21:24]),
-                         tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[39:47])))
+                         tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[39:47])), session)
     body, mac = bytes(data[:-MAC_SIZE]), bytes(data[-MAC_SIZE:])
     if key is not None and not hmac.compare_digest(mac, _mac(key, body)):
         raise AuthError(f"{ptype.name}: HMAC-SHA256 missing or wrong")
@@ -185,8 +221,9 @@ def decode(data: bytes, key: bytes | None = None):
         _finite((rate,), "SUBSCRIBE.rate_hz")
         if rate <= 0 and not flags & 1:
             raise FieldValueError(f"SUBSCRIBE.rate_hz: must be > 0, got {rate}")
-        return Subscribe(seq, rate, bool(flags & 1))
-    f = _GAIN.unpack(data)
+        return Subscribe(seq, rate, bool(flags & 1), version)
+    f = _GAIN.unpack_from(data[:_GAIN.size - MAC_SIZE] + ZERO_MAC, 0)
+    session = _SESSION.unpack_from(data, _GAIN.size - MAC_SIZE)[0] if version >= 2 else None
     seq, flags = f[2], f[3]
     if flags & ~_ALL_FLAGS:
         raise FieldValueError(f"GAIN.flags: unknown bits 0x{flags:08x}")
@@ -194,7 +231,7 @@ def decode(data: bytes, key: bytes | None = None):
     _finite(kp, "GAIN.kp")
     _finite(kr, "GAIN.kr")
     _finite(kd, "GAIN.kd")
-    return Gain(seq, GainFlags(flags), kp, kr, kd)
+    return Gain(seq, GainFlags(flags), kp, kr, kd, session)
 
 
 def try_decode(data: bytes, key: bytes | None = None):

@@ -241,16 +241,21 @@ def _check_finite(vals: tuple[float, ...], what: str) -> None:
             raise NonFiniteValueError(f"{what}: non-finite value in {list(vals)}")
 
 
-def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, family: str = ""):
-    """The (type, length) of a datagram after the checks every packet of these protocols shares."""
+def _type_version(data, types: type[enum.IntEnum], family: str = ""):
+    """(type, version, length) of a datagram: long enough for the header, of a known type."""
     n = length(data)
     if n < _HEADER.size:
         raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
-    ptype_raw, got_version = _HEADER.unpack_from(data, 0)
+    ptype_raw, version = _HEADER.unpack_from(data, 0)
     try:
-        ptype = types(ptype_raw)
+        return types(ptype_raw), version, n
     except ValueError:
         raise UnknownPacketTypeError(f"unknown {family}packet type {ptype_raw} ({n} B)") from None
+
+
+def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, family: str = ""):
+    """The (type, length) of a datagram after the checks every packet of these protocols shares."""
+    ptype, got_version, n = _type_version(data, types, family)
     if got_version != version:
         raise VersionMismatchError(f"{ptype.name}: protocol version {got_version}, expected {version}")
     if n != sizes[ptype]:
@@ -260,14 +265,7 @@ def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, fa
 
 def decode(data: bytes) -> Packet:
     """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
-    n = length(data)
-    if n < _HEADER.size:
-        raise PacketLengthError(f"datagram of {n} B is shorter than the {_HEADER.size} B header")
-    ptype_raw, version = _HEADER.unpack_from(data, 0)
-    try:
-        ptype = PacketType(ptype_raw)
-    except ValueError:
-        raise UnknownPacketTypeError(f"unknown packet type {ptype_raw} ({n} B)") from None
+    ptype, version, n = _type_version(data, PacketType)
     if version not in VERSIONS or (ptype is PacketType.BUSY and version < 2):
         raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected one of {VERSIONS}")
     want = size(ptype, version)
