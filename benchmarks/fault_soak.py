@@ -41,6 +41,8 @@ def main() -> None:
                           "--episodes", str(args.episodes), "--quiet", "--no-gain-channel", "--summary-json", str(tmp / "run.json")],
                          capture_output=True, text=True, env=env)
     wall = time.monotonic() - t0
+    time.sleep(1.0)
+    emu.terminate()  # its session count may fall short of N when a last STOP was lost: it is stopped, not awaited
     emu.wait(timeout=30)
     proxy.stop()
     s = json.loads((tmp / "run.json").read_text())
@@ -56,7 +58,8 @@ def main() -> None:
         "successes": ok, "success_percent": 100.0 * ok / max(1, len(episodes)), "stop_reasons": reasons,
         "failures_not_a_named_fault": unnamed, "runtime_returncode": run.returncode,
         "peak_commanded_accel_ratio": c["peak_accel_ratio"], "peak_executed_accel_ratio": c["peak_applied_accel_ratio"],
-        "commands_beyond_limits": c["limit_violations"], "proxy": dict(proxy.counts), "wall_s": wall,
+        "commands_beyond_limits": c["limit_violations"], "peak_commanded_jerk_ratio": c["peak_jerk_ratio"],
+        "robot_sessions": c["sessions"], "proxy": dict(proxy.counts), "wall_s": wall,
         "target": ">= 99 % success, every failure a named safe fault, no velocity step beyond the acceleration limit",
     }
     result["meets_target"] = (result["success_percent"] >= 99.0 and not unnamed and c["peak_accel_ratio"] <= 1.0

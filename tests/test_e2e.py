@@ -285,3 +285,23 @@ def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     closed = events(tmp_path / "emu.jsonl", "emulator_session_closed")
     assert closed[0]["why"].startswith("expired")
+
+
+def test_a_start_from_the_same_client_after_a_lost_stop_opens_a_new_session(tmp_path):
+    """Through a proxy every episode comes from one address: a START after a lost LAST/STOP is a new episode."""
+    port = free_udp_port()
+    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "2")
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(5)
+    s.sendto(P.encode_start(), ("127.0.0.1", port))
+    st = P.decode(s.recv(256))
+    for _ in range(130):  # more than a second of commanded motion; then no LAST, no STOP
+        st = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
+    s.sendto(P.encode_start(), ("127.0.0.1", port))
+    st2 = P.decode(s.recv(256))
+    assert st2.seq == 0  # a new session, from its first status
+    s.sendto(P.encode_command(st2.seq, [0] * 6, P.CommandFlags.LAST), ("127.0.0.1", port))
+    s.sendto(P.encode_stop(), ("127.0.0.1", port))
+    emu.wait(timeout=10)
+    summary = json.loads((tmp_path / "emu.json").read_text())
+    assert summary["rx"]["start_restarts_session"] == 1 and summary["controller"]["sessions"] == 2

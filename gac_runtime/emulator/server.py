@@ -64,6 +64,8 @@ class EmulatorProcessConfig:
 
 
 class EmulatorServer:
+    RETRY_WINDOW_S = 1.0  # a START from the session's own client within this of the session's start is a late retry
+
     def __init__(self, controller: EmulatedController, cfg: ServerConfig = ServerConfig(), viewer: bool = False, netft=None):
         self.controller = controller
         self.cfg = cfg
@@ -138,11 +140,15 @@ class EmulatorServer:
                 if pkt.version >= 2:
                     self._reply(P.encode_busy(pkt.version), addr)
                 return True
-            if self.controller.active:
-                # the client's START retries can cross the first status: never restart a live session
-                # (seq would go back to 0 under the client's feet); a new episode is STOP, then START
+            c = self.controller
+            if c.active and (c.last_valid_cycle < 0 or c.cycle_index * c.cfg.cycle_s < self.RETRY_WINDOW_S):
+                # the client's START retries can cross the first status (and arrive late): never restart a young
+                # session (seq would go back to 0 under the client's feet)
                 self.rx["start_duplicate"] += 1
                 return True
+            if c.active:  # its client commanded this session for a while and starts anew: its LAST/STOP were lost
+                self.rx["start_restarts_session"] += 1
+                self._end_session("restarted by its client")
             self.client = addr
             self.client_version = pkt.version  # every reply of the session speaks the client's version
             status = self.controller.start_session()

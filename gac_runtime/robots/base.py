@@ -112,6 +112,7 @@ class Robot(abc.ABC):
         """A new stream starts at rest (links call this when they connect)."""
         if self.limiter is not None:
             self.limiter.reset()
+        self._last_read, self._answered_seq = None, None
 
     def stop(self, timeout_s: float = 2.0) -> None:
         """End the stream: decelerate to rest within the limits, one command per status, then ``_finish``.
