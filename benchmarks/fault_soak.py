@@ -26,19 +26,24 @@ def main() -> None:
     ap.add_argument("--loss", type=float, default=0.05)
     ap.add_argument("--jitter-ms", type=float, default=3.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--link-timeout-ms", type=float, default=0.0,
+                    help="runtime stale-state and emulator watchdog timeout (0: the configs' J519 80 ms)")
     args = ap.parse_args()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="gac_soak_"))
     port = free_udp_port()
+    cycles = ["--watchdog-cycles", str(int(round(args.link_timeout_ms / 8)))] if args.link_timeout_ms else []
+    ticks = ["--stale-ticks", str(int(round(args.link_timeout_ms / 8)))] if args.link_timeout_ms else []
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
                             "--port", str(port), "--sessions", str(args.episodes), "--seed", str(args.seed),
-                            "--summary-json", str(tmp / "emu.json")], stdout=subprocess.PIPE, text=True, env=env)
+                            "--summary-json", str(tmp / "emu.json"), *cycles], stdout=subprocess.PIPE, text=True, env=env)
     emu.stdout.readline()
     proxy = FaultProxy(("127.0.0.1", port), Faults(loss=args.loss, jitter_s=args.jitter_ms / 1000.0, seed=args.seed))
     proxy.start()
     t0 = time.monotonic()
     run = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(proxy.address[1]),
-                          "--episodes", str(args.episodes), "--quiet", "--no-gain-channel", "--summary-json", str(tmp / "run.json")],
+                          "--episodes", str(args.episodes), "--quiet", "--no-gain-channel", "--summary-json", str(tmp / "run.json"),
+                          *ticks],
                          capture_output=True, text=True, env=env)
     wall = time.monotonic() - t0
     time.sleep(1.0)
@@ -55,6 +60,7 @@ def main() -> None:
     unnamed = [r for r in reasons if r != "success" and r not in FAULT_REASONS]
     result = {
         "benchmark": "fault_soak", "episodes": len(episodes), "loss": args.loss, "jitter_ms": args.jitter_ms,
+        "link_timeout_ms": args.link_timeout_ms or 80.0,
         "successes": ok, "success_percent": 100.0 * ok / max(1, len(episodes)), "stop_reasons": reasons,
         "failures_not_a_named_fault": unnamed, "runtime_returncode": run.returncode,
         "peak_commanded_accel_ratio": c["peak_accel_ratio"], "peak_executed_accel_ratio": c["peak_applied_accel_ratio"],
