@@ -88,7 +88,11 @@ def test_time_limit(base_cfg):
 
 
 def test_send_returns_what_was_sent_after_limits(robot):
-    sim = SimRobot(robot, SimRobotConfig())
+    from gac_runtime.emulator.config import EmulatorConfig
+
+    # a robot built with speed limits only (no limiter): the step from rest is sent; the emulated controller is told
+    # to take steps here (by default it refuses them: tests/test_emulator_controller.py)
+    sim = SimRobot(robot, SimRobotConfig(emulator=EmulatorConfig(refuse_beyond_limits=False)))
     sim.qdot_max = np.array(robot.qdot_max) * 0.1
     with sim:
         state = sim.connect()
