@@ -152,6 +152,7 @@ class StreamCheck:
         self.A = np.asarray(limits.acceleration, dtype=float) * (1.0 + tolerance)
         self.J = np.asarray(limits.jerk, dtype=float) * (1.0 + tolerance)
         self.dt = dt
+        self._lims = np.stack((self.V, self.A, self.J))
         self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}  # the largest |value| / limit seen
         self.reset()
 
@@ -163,16 +164,23 @@ class StreamCheck:
     def feed(self, v, cycles: int = 1) -> str | None:
         v = np.asarray(v, dtype=float)
         h = max(1, int(cycles)) * self.dt
-        with np.errstate(over="ignore", invalid="ignore"):  # a corrupted command may be ~1e306: it breaks the limits, no more
+        if np.isfinite(v).all() and np.abs(v).max() < 1e6:
             a = (v - self.v) / h
             j = (a - self.a) / h
+            r = np.abs(np.stack((v, a, j))) / self._lims  # 3 x n: velocity, acceleration, jerk over their limits
+        else:  # a corrupted command (~1e306, NaN): it breaks the limits, no more
+            with np.errstate(over="ignore", invalid="ignore"):
+                a = (v - self.v) / h
+                j = (a - self.a) / h
+                r = np.nan_to_num(np.abs(np.stack((v, a, j))) / self._lims, nan=np.inf, posinf=np.inf)
         self.v, self.a = v, a
         worst = None
-        for name, x, lim in (("velocity", v, self.V), ("acceleration", a, self.A), ("jerk", j, self.J)):
-            with np.errstate(over="ignore", invalid="ignore"):
-                r = np.nan_to_num(np.abs(x) / lim, nan=np.inf)
-            i = int(np.argmax(r))
-            self.peak[name] = max(self.peak[name], float(r[i]))
-            if r[i] > 1.0 and worst is None:
-                worst = f"J{i + 1} {name} {abs(float(x[i])):.4g} over its limit {float(lim[i]):.4g}"
+        rows = r.max(axis=1)
+        for k, name in enumerate(("velocity", "acceleration", "jerk")):
+            if rows[k] > self.peak[name]:
+                self.peak[name] = float(rows[k])
+            if rows[k] > 1.0 and worst is None:
+                i = int(np.argmax(r[k]))
+                x = (v, a, j)[k][i]
+                worst = f"J{i + 1} {name} {abs(float(x)):.4g} over its limit {float(self._lims[k, i]):.4g}"
         return worst
