@@ -33,7 +33,8 @@ def run(tmp_path, port, *extra, timeout=60):
 
 
 def check_limits(c: dict) -> None:
-    assert c["peak_accel_ratio"] <= 1.0 and c["peak_applied_accel_ratio"] <= 1.0, c
+    tol = 1e-9  # float rounding of a step taken exactly at the limit (1.0000000000000002), not a step beyond it
+    assert c["peak_accel_ratio"] <= 1.0 + tol and c["peak_applied_accel_ratio"] <= 1.0 + tol, c
 
 
 SCENARIOS = {
@@ -97,3 +98,51 @@ def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path):
     assert runner.returncode == 3 and s["stop_reason"] == "stale_state", (s, err)
     c = json.loads((tmp_path / "emu2.json").read_text())["controller"]
     assert c["sessions"] == 0  # the restarted robot did not take the old stream as a session
+
+
+SM_SCENARIOS = {  # the same faults over Stream Motion (J519 has no checksum: a flipped bit is caught by the
+    # codec's size/version checks, the status plausibility check, or the controller's limit check -- an alarm)
+    "loss 5%": Faults(loss=0.05, seed=12),
+    "loss 20%": Faults(loss=0.20, seed=13),
+    "jitter 0-10 ms": pytest.param(Faults(jitter_s=0.010, seed=19), marks=pytest.mark.xfail(
+        reason="open defect (issue 10): late/reordered commands over Stream Motion make the emulated J519 end the "
+               "session after a few cycles (stale_state) or derive a servo velocity step beyond the limit", strict=False)),
+    "duplication 10%": pytest.param(Faults(duplicate=0.10, seed=15), marks=pytest.mark.xfail(
+        reason="open defect (issue 10): after statuses skipped for newer ones the emulated J519 alarms (acceleration "
+               "1.21 of its table), ends the session and goes silent: the run ends in stale_state, not robot_error",
+        strict=False)),
+    "reordering 10%": pytest.param(Faults(reorder=0.10, seed=16), marks=pytest.mark.xfail(
+        reason="open defect (issue 10): reordered datagrams over Stream Motion end in stale_state: the emulated "
+               "J519 stops streaming statuses (see the jitter case)", strict=False)),
+    "bit flips 5%": Faults(bitflip=0.05, seed=17),
+    "blackout 0.4 s": Faults(blackout=(1.5, 0.4), seed=18),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("faults", list(SM_SCENARIOS.values()), ids=list(SM_SCENARIOS))
+def test_a_faulty_stream_motion_link_ends_in_success_or_a_named_safe_fault(tmp_path, request, faults):
+    name = request.node.callspec.id
+    port = free_udp_port()
+    emu = emulator(tmp_path, port, "emu", "--protocol", "stream-motion", "--ft", "status", "--sessions", "1")
+    proxy = FaultProxy(("127.0.0.1", port), faults)
+    proxy.start()
+    try:
+        r = run(tmp_path, proxy.address[1], "--link", "stream-motion", "--ft", "status")
+    finally:
+        time.sleep(0.3)
+        emu.terminate()
+        emu.wait(timeout=10)
+        proxy.stop()
+    assert "Traceback" not in r.stderr, r.stderr
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] in SAFE, s
+    assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    check_limits(e["controller"])
+    if name.startswith("blackout"):
+        assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop", "robot_alarm"), s
+    if name in ("duplication 10%", "reordering 10%"):
+        assert s["success"], s
+    if name.startswith("loss 5"):
+        assert s["success"], s

@@ -75,6 +75,7 @@ class StreamMotionRobot(Robot):
         self.dry = StreamCheck(robot.joint_limits(1.0), dt)  # what the stream would mean to the controller
         self._q_step_max = np.array(robot.qdot_max) * dt * 1.5  # a joint step no real status can show in one cycle
         self.rx_implausible = 0
+        self.rx_duplicate = 0
         self._rx_kept: dict = {}
         self._v_sent = np.zeros(robot.dof)
 
@@ -184,6 +185,9 @@ class StreamMotionRobot(Robot):
         st = self.session.newest_status(timeout_s)
         if st is None:
             return None
+        if self._prev is not None and st.seq == self._prev[2]:
+            self.rx_duplicate += 1  # the same status twice (a duplicated datagram): answered once already
+            return None
         if not self._plausible(st):
             self.rx_implausible += 1
             return None
@@ -227,5 +231,6 @@ class StreamMotionRobot(Robot):
     def counters(self) -> dict[str, int]:
         out = dict(self.session.rx) if self.session is not None else dict(self._rx_kept)
         out["implausible_status"] = self.rx_implausible
+        out["duplicate_status"] = self.rx_duplicate
         out.update({f"would_send_peak_{k}_ratio": round(v, 4) for k, v in self.dry.peak.items()})
         return {**out, **super().counters()}

@@ -79,12 +79,21 @@ class StreamMotionSession:
         self.rx = Counter()
         self._cmd = S.command_buffer()
 
-    def _await(self, kind: type, what: str, match=lambda p: True):
+    RETRY_S = 0.25  # a request whose reply is lost (or late) on the way is sent again this often
+
+    def _request(self, request: bytes, kind: type, what: str, match=lambda p: True):
+        """Send an idempotent request (capability, threshold) and await its reply, re-sending it every RETRY_S."""
         end = time.monotonic() + self.timeout_s
+        self.t.send(request)
+        resend = time.monotonic() + self.RETRY_S
         while (remaining := end - time.monotonic()) > 0:
-            data = self.t.recv(remaining)
+            data = self.t.recv(min(remaining, max(0.0, resend - time.monotonic())))
             if data is None:
-                break
+                if time.monotonic() >= resend:
+                    self.rx["request_resent"] += 1
+                    self.t.send(request)
+                    resend = time.monotonic() + self.RETRY_S
+                continue
             pkt = S.try_decode_from_robot(data)
             if isinstance(pkt, kind) and match(pkt):
                 return pkt
@@ -95,15 +104,15 @@ class StreamMotionSession:
         self.t.send(S.encode_stop(self.version))
 
     def get_capability(self) -> S.Capability:
-        self.t.send(S.encode_capability(S.Capability(False, self.version)))
-        cap = self._await(S.Capability, "capability reply", lambda c: not c.set)
+        cap = self._request(S.encode_capability(S.Capability(False, self.version)), S.Capability, "capability reply",
+                            lambda c: not c.set)
         self.capability = cap
         self.version = cap.available_version  # every later packet speaks the controller's version
         return cap
 
     def set_capability(self, start_move: int, use_tcp: int = 0) -> S.Capability:
-        self.t.send(S.encode_capability(S.Capability(True, self.version, 1, 0, start_move, 0, use_tcp)))
-        return self._await(S.Capability, "set-capability reply", lambda c: c.set)
+        return self._request(S.encode_capability(S.Capability(True, self.version, 1, 0, start_move, 0, use_tcp)),
+                             S.Capability, "set-capability reply", lambda c: c.set)
 
     def thresholds(self, axes: int) -> dict[S.ThresholdKind, np.ndarray]:
         """The (axes x 2 x 20) tables of each kind: [:, 0] no payload, [:, 1] full payload (FANUC units, deg)."""
@@ -111,8 +120,8 @@ class StreamMotionSession:
         for kind in S.ThresholdKind:
             tab = np.zeros((axes, 2, 20))
             for axis in range(1, axes + 1):
-                self.t.send(S.encode_threshold_request(self.version, axis, kind))
-                r = self._await(S.ThresholdReply, f"{kind.name.lower()} threshold of axis {axis}",
+                r = self._request(S.encode_threshold_request(self.version, axis, kind), S.ThresholdReply,
+                                  f"{kind.name.lower()} threshold of axis {axis}",
                                 lambda p, a=axis, k=kind: p.axis == a and p.kind == k)
                 tab[axis - 1, 0], tab[axis - 1, 1] = r.no_payload, r.full_payload
             out[kind] = tab
