@@ -144,6 +144,10 @@ class EpisodeRecorder:
         self._flush(time.monotonic())
         self._writer.q.put(None)
         self._writer.join()
+        if self._writer.error is not None:  # the last blocks did not reach the disk: no trailer, the caller is told
+            self._f.close()
+            self.closed = True
+            raise OSError(f"{self.path}: recording failed: {self._writer.error}")
         body = json.dumps({**outcome, "records": self.records}, default=str).encode()
         self._f.write(END + body + len(body).to_bytes(4, "little") + END)
         self._f.flush()

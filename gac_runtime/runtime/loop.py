@@ -320,6 +320,7 @@ class Runtime:
         summary = self._summary(reason, message, stats, self._ticks, rate)
         self._stop_recording({"success": summary.success, "stop_reason": str(reason), "message": message,
                               "time_to_success_s": self._t_success, "peak_force_n": self.step.peak_force, "ticks": self._ticks})
+        summary.recording_error = self.recording_error  # a write error at the episode's last flush counts too
         log.info("run_done", success=summary.success, stop_reason=str(reason), message=message, ticks=self._ticks,
                  deadline_misses=summary.deadline_misses)
         return summary
