@@ -37,6 +37,29 @@ def check_limits(c: dict) -> None:
     assert c["peak_accel_ratio"] <= 1.0 + tol and c["peak_applied_accel_ratio"] <= 1.0 + tol, c
 
 
+def faulty_run(tmp_path, faults: Faults, emu_extra=(), run_extra=()) -> tuple[dict, dict]:
+    """`gac run` through a fault proxy to a one-session emulator; the run's and the emulator's summaries, checked for
+    a safe end (no traceback, a named stop reason, its exit code) and for the acceleration limits."""
+    port = free_udp_port()
+    emu = emulator(tmp_path, port, "emu", *emu_extra, "--sessions", "1")
+    proxy = FaultProxy(("127.0.0.1", port), faults)
+    proxy.start()
+    try:
+        r = run(tmp_path, proxy.address[1], *run_extra)
+    finally:
+        time.sleep(0.3)
+        emu.terminate()
+        emu.wait(timeout=10)
+        proxy.stop()
+    assert "Traceback" not in r.stderr, r.stderr
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] in SAFE, s
+    assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    check_limits(e["controller"])
+    return s, e
+
+
 SCENARIOS = {
     "loss 1%": Faults(loss=0.01, seed=1),
     "loss 5%": Faults(loss=0.05, seed=2),
@@ -53,26 +76,10 @@ SCENARIOS = {
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_a_faulty_link_ends_in_success_or_a_named_safe_fault(tmp_path, name):
-    port = free_udp_port()
-    emu = emulator(tmp_path, port, "emu", "--sessions", "1")
-    proxy = FaultProxy(("127.0.0.1", port), SCENARIOS[name])
-    proxy.start()
-    try:
-        r = run(tmp_path, proxy.address[1])
-    finally:
-        time.sleep(0.3)
-        emu.terminate()
-        emu.wait(timeout=10)
-        proxy.stop()
-    assert "Traceback" not in r.stderr, r.stderr
-    s = json.loads((tmp_path / "run.json").read_text())
-    assert s["stop_reason"] in SAFE, s
-    assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
-    c = json.loads((tmp_path / "emu.json").read_text())["controller"]
-    check_limits(c)
+    s, e = faulty_run(tmp_path, SCENARIOS[name])
     if name.startswith("bit flips"):
         assert s["link"].get("ChecksumError", 0) > 0  # corrupted statuses were caught, not believed
-        assert json.loads((tmp_path / "emu.json").read_text())["rx"].get("ChecksumError", 0) > 0
+        assert e["rx"].get("ChecksumError", 0) > 0
     if name.startswith("blackout"):
         assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop"), s
     if name in ("loss 1%", "jitter 0-3 ms", "duplication 10%", "reordering 10%", "bit flips 5%"):
@@ -123,23 +130,8 @@ SM_SCENARIOS = {  # the same faults over Stream Motion (J519 has no checksum: a 
 @pytest.mark.parametrize("faults", list(SM_SCENARIOS.values()), ids=list(SM_SCENARIOS))
 def test_a_faulty_stream_motion_link_ends_in_success_or_a_named_safe_fault(tmp_path, request, faults):
     name = request.node.callspec.id
-    port = free_udp_port()
-    emu = emulator(tmp_path, port, "emu", "--protocol", "stream-motion", "--ft", "status", "--sessions", "1")
-    proxy = FaultProxy(("127.0.0.1", port), faults)
-    proxy.start()
-    try:
-        r = run(tmp_path, proxy.address[1], "--link", "stream-motion", "--ft", "status")
-    finally:
-        time.sleep(0.3)
-        emu.terminate()
-        emu.wait(timeout=10)
-        proxy.stop()
-    assert "Traceback" not in r.stderr, r.stderr
-    s = json.loads((tmp_path / "run.json").read_text())
-    assert s["stop_reason"] in SAFE, s
-    assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
-    e = json.loads((tmp_path / "emu.json").read_text())
-    check_limits(e["controller"])
+    s, _ = faulty_run(tmp_path, faults, emu_extra=("--protocol", "stream-motion", "--ft", "status"),
+                      run_extra=("--link", "stream-motion", "--ft", "status"))
     if name.startswith("blackout"):
         assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop", "robot_alarm"), s
     if name in ("duplication 10%", "reordering 10%"):
