@@ -133,7 +133,8 @@ def test_a_faulty_stream_motion_link_ends_in_success_or_a_named_safe_fault(tmp_p
     s, _ = faulty_run(tmp_path, faults, emu_extra=("--protocol", "stream-motion", "--ft", "status"),
                       run_extra=("--link", "stream-motion", "--ft", "status"))
     if name.startswith("blackout"):
-        assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop", "robot_alarm"), s
+        # silence, the controller's watchdog, or its alarm (the open defect above) when the stream resumes
+        assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop", "robot_error"), s
     if name in ("duplication 10%", "reordering 10%"):
         assert s["success"], s
     if name.startswith("loss 5"):
