@@ -1,5 +1,5 @@
-"""Fault injection between `gac run` and `gac emulator` (realtime, over the gac protocol): loss, jitter, duplication,
-reordering, bit flips, a blackout, an emulator restart. Each run ends in success or in a named safe fault, no
+"""Fault injection between `gac run` and `gac emulator` (realtime, over the gac protocol and over Stream Motion): loss,
+jitter, duplication, reordering, bit flips, a blackout, an emulator restart. Each run ends in success or in a named safe fault, no
 process hangs, and no joint's commanded or executed velocity steps by more than its acceleration limit allows."""
 
 import json
@@ -56,7 +56,14 @@ def faulty_run(tmp_path, faults: Faults, emu_extra=(), run_extra=()) -> tuple[di
     assert s["stop_reason"] in SAFE, s
     assert r.returncode == (0 if s["success"] else 3 if s["stop_reason"] in FAULT_REASONS else 1)
     e = json.loads((tmp_path / "emu.json").read_text())
-    check_limits(e["controller"])
+    if e.get("protocol") == "stream-motion":  # what the arm was sent is the position stream the J519 check judged
+        if e["alarms"] == 0:  # an alarm stops the arm for a command beyond the tables (a flipped bit: no checksum)
+            assert e["peak_ratio"]["acceleration"] <= 1.0 + 1e-9, e
+        else:
+            assert s["stop_reason"] == "robot_error", (s, e)
+        assert e["controller"]["peak_applied_accel_ratio"] <= 1.0 + 1e-9, e
+    else:
+        check_limits(e["controller"])
     return s, e
 
 
@@ -87,10 +94,13 @@ def test_a_faulty_link_ends_in_success_or_a_named_safe_fault(tmp_path, name):
 
 
 @pytest.mark.slow
-def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path):
+@pytest.mark.parametrize("protocol", ["gac", "stream-motion"])
+def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path, protocol):
     port = free_udp_port()
-    emu = emulator(tmp_path, port, "emu1")
-    runner = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
+    sm = ("--protocol", "stream-motion", "--ft", "status") if protocol == "stream-motion" else ()
+    emu = emulator(tmp_path, port, "emu1", *sm)
+    link = ("--link", "stream-motion", "--ft", "status") if protocol == "stream-motion" else ()
+    runner = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), *link,
                                "--no-gain-channel", "--stale-ticks", "25", "--summary-json", str(tmp_path / "run.json")],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     for line in runner.stdout:
@@ -98,7 +108,7 @@ def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path):
             break
     emu.kill()  # the robot goes away mid-motion, and comes back on the same port
     emu.wait()
-    emu2 = emulator(tmp_path, port, "emu2", "--duration", "3")
+    emu2 = emulator(tmp_path, port, "emu2", *sm, "--duration", "3")
     out, err = runner.communicate(timeout=20)
     emu2.wait(timeout=10)  # it ends by itself (a signal before its loop starts would skip the summary)
     s = json.loads((tmp_path / "run.json").read_text())
@@ -109,18 +119,12 @@ def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path):
 
 SM_SCENARIOS = {  # the same faults over Stream Motion (J519 has no checksum: a flipped bit is caught by the
     # codec's size/version checks, the status plausibility check, or the controller's limit check -- an alarm)
+    "loss 1%": Faults(loss=0.01, seed=11),
     "loss 5%": Faults(loss=0.05, seed=12),
     "loss 20%": Faults(loss=0.20, seed=13),
-    "jitter 0-10 ms": pytest.param(Faults(jitter_s=0.010, seed=19), marks=pytest.mark.xfail(
-        reason="open defect (issue 10): late/reordered commands over Stream Motion make the emulated J519 end the "
-               "session after a few cycles (stale_state) or derive a servo velocity step beyond the limit", strict=False)),
-    "duplication 10%": pytest.param(Faults(duplicate=0.10, seed=15), marks=pytest.mark.xfail(
-        reason="open defect (issue 10): after statuses skipped for newer ones the emulated J519 alarms (acceleration "
-               "1.21 of its table), ends the session and goes silent: the run ends in stale_state, not robot_error",
-        strict=False)),
-    "reordering 10%": pytest.param(Faults(reorder=0.10, seed=16), marks=pytest.mark.xfail(
-        reason="open defect (issue 10): reordered datagrams over Stream Motion end in stale_state: the emulated "
-               "J519 stops streaming statuses (see the jitter case)", strict=False)),
+    "jitter 0-10 ms": Faults(jitter_s=0.010, seed=19),  # most commands miss their cycle: the controller coasts
+    "duplication 10%": Faults(duplicate=0.10, seed=15),
+    "reordering 10%": Faults(reorder=0.10, seed=16),
     "bit flips 5%": Faults(bitflip=0.05, seed=17),
     "blackout 0.4 s": Faults(blackout=(1.5, 0.4), seed=18),
 }
@@ -133,9 +137,11 @@ def test_a_faulty_stream_motion_link_ends_in_success_or_a_named_safe_fault(tmp_p
     s, _ = faulty_run(tmp_path, faults, emu_extra=("--protocol", "stream-motion", "--ft", "status"),
                       run_extra=("--link", "stream-motion", "--ft", "status"))
     if name.startswith("blackout"):
-        # silence, the controller's watchdog, or its alarm (the open defect above) when the stream resumes
-        assert s["stop_reason"] in ("stale_state", "robot_watchdog_stop", "robot_error"), s
+        # silence, or the controller's watchdog (J519 reports it as an error) when the stream resumes
+        assert s["stop_reason"] in ("stale_state", "robot_error"), s
     if name in ("duplication 10%", "reordering 10%"):
         assert s["success"], s
-    if name.startswith("loss 5"):
+    if name.startswith("jitter"):  # ~80 % of commands miss their cycle: the arm coasts, or 25 misses in a row trip
+        assert s["success"] or s["stop_reason"] == "robot_error", s  # the watchdog (an error on J519)
+    if name.startswith(("loss 1", "loss 5")):
         assert s["success"], s

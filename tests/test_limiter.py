@@ -2,6 +2,7 @@
 limits, from rest to rest, whatever the law asks; and it leaves commands that need no shaping alone."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -68,3 +69,31 @@ def test_small_steady_commands_pass_unchanged():
     for _ in range(50):
         out = lim(v)
     np.testing.assert_allclose(out, v, rtol=0, atol=1e-15)
+
+
+def test_a_position_stream_missing_samples_keeps_its_derivatives_when_checked_by_samples():
+    """J519 checks positions: a command lost on the way leaves a gap in a smooth stream, not a step (issue 10)."""
+    dt = 0.008
+    limits = LRMATE200ID7L.joint_limits(1.0)
+    lim = JointLimiter(limits.scaled(0.5, 0.5, 0.5), dt)
+    q, qs = np.zeros(6), [np.zeros(6)]
+    for _ in range(120):  # a limited stream accelerating towards 0.3 rad/s on every axis
+        q = q + lim(np.full(6, 0.3)) * dt
+        qs.append(q)
+    full, gappy, naive = (StreamCheck(limits, dt, spacing=s) for s in ("samples", "samples", "interval"))
+    for k in range(1, len(qs)):
+        full.feed((qs[k] - qs[k - 1]) / dt)
+    last = 0
+    for k in range(1, len(qs)):
+        if k % 7 == 3:  # every 7th command missed its cycle
+            continue
+        gap = k - last
+        for chk in (gappy, naive):
+            chk.feed((qs[k] - qs[last]) / (gap * dt), gap)
+        last = k
+    assert full.peak["jerk"] <= 0.5 + 1e-6 and full.peak["acceleration"] <= 0.5 + 1e-6
+    assert gappy.peak["acceleration"] <= full.peak["acceleration"] + 1e-6
+    assert gappy.peak["jerk"] <= 1.0  # within the tables: no false alarm for a lost command
+    assert naive.peak["jerk"] > 1.0  # derivatives over mixed spacings taken as uniform ones: a false alarm
+    with pytest.raises(ValueError, match="spacing"):
+        StreamCheck(limits, dt, spacing="midpoints")

@@ -8,6 +8,7 @@ import pytest
 
 from gac_runtime.common.errors import PreflightError, ProtocolError
 from gac_runtime.control.task import load_task
+from gac_runtime.core.limits import JointLimiter
 from gac_runtime.emulator.config import EmulatorConfig
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.emulator.stream_motion_server import StreamMotionEmulatorConfig, StreamMotionServer
@@ -210,3 +211,93 @@ def test_dry_run_moves_nothing_and_reports_what_it_would_send(task):
     r.stop()
     th.join(10)
     assert srv.alarms == 0
+
+
+class Twice(UdpTransport):
+    """The real socket, with every status delivered twice (the copy on the next read): a duplicating network."""
+
+    def __init__(self, host, port):
+        super().__init__(host, port)
+        self.held = []
+
+    def recv(self, timeout_s):
+        if self.held and timeout_s > 0:  # a read's first recv: the copy arrives late, on its own
+            return self.held.pop(0)
+        data = super().recv(timeout_s)
+        if data is not None and len(data) >= S.SIZES["status_v3"]:
+            self.held.append(data)
+        return data
+
+
+def test_a_duplicated_status_is_answered_once_and_the_wait_goes_on_for_the_next(task):
+    """Issue 10, over J519: a status seen twice got a second command (q_cmd stepped twice in one cycle: an alarm), and
+    a duplicated or older status ended a robot-paced read at once (stale_state)."""
+    srv, th = serve(task)
+    r = StreamMotionRobot(StreamMotionConfig(robot_port=srv.address[1], connect_timeout_s=1.0), LRMATE200ID7L, 0.5, 0.008,
+                          transport=Twice("127.0.0.1", srv.address[1]))
+    st = r.connect()
+    for _ in range(60):
+        r.send_velocity(st.seq, [0.3, -0.2, 0, 0, 0, 0])
+        r.send_velocity(st.seq, [0.3, -0.2, 0, 0, 0, 0])  # the loop's stale path answers its last status again
+        nxt = r.read_state(1.0)
+        assert nxt is not None and nxt.seq == st.seq + 1  # the copy of st was skipped, the wait went on
+        st = nxt
+    assert r.rx_duplicate >= 59 and r.commands_skipped_answered == 60
+    assert srv.rx["command"] == 60 and srv.rx["command_out_of_step"] == 0 and srv.alarms == 0
+    r.stop()
+    th.join(10)
+    assert srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.alarms == 0
+
+
+class Script:
+    def __init__(self, datagrams):
+        self.datagrams = list(datagrams)
+
+    def recv(self, timeout_s):
+        return self.datagrams.pop(0) if self.datagrams else None
+
+    def send(self, data):
+        pass
+
+    def close(self):
+        pass
+
+
+def test_the_newest_status_is_the_latest_in_sequence_not_the_last_to_arrive():
+    def status(seq):
+        return S.encode_status(S.RobotStatus(4, seq, S.Status(1), S.RobotStatusBits(0), S.ContactStop.NONE, 8 * seq,
+                                             (0.0,) * 6, (0.0,) * 6, (0.0,) * 9, 1.0, (0.0,) * 6, S.FS_UNAVAILABLE))
+    from gac_runtime.robots.stream_motion.session import StreamMotionSession
+    s = StreamMotionSession(Script([status(5), status(7), status(6), status(7)]), 4)
+    assert s.newest_status(0.0).seq == 7
+    assert s.rx["status"] == 4 and s.rx["status_dropped_for_newer"] == 1 and s.rx["status_dropped_older"] == 2
+    s = StreamMotionSession(Script([status(0xFFFFFFFF), status(1)]), 4)  # across the wrap
+    assert s.newest_status(0.0).seq == 1
+
+
+def test_a_missed_command_coasts_the_arm_at_the_streams_velocity_and_the_next_is_no_step(task):
+    """As a real J519 (facts.md: it coasts ~120 ms at the last velocity): a command that missed its cycle leaves the
+    reference moving, and the next command on the client's own trajectory is within the tables."""
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime")
+    addr = ("127.0.0.1", srv.address[1])  # statuses go back to the server's own socket: nobody listens to them
+    srv._handle(S.Start(4), addr)
+    q0, dt = np.degrees(c.servo_reference()), 0.008
+    v = np.zeros(9)
+    lim = JointLimiter(LRMATE200ID7L.joint_limits(0.5), dt)
+    q = np.zeros(9)
+    q[:6] = q0
+    for k in range(60):
+        v[:6] = np.degrees(lim(np.array([0.4, 0.3, 0, 0, 0, 0])))
+        q = q + v * dt
+        if k in (4, 5, 9):  # these commands came too late: the controller saw no command in their cycles
+            srv._cycle()
+            assert np.degrees(c.qdot_cmd[0]) > 0.5 * v[0]  # coasting at about the last velocity, not stopping
+            continue
+        srv._handle(S.Command(4, srv._seq(), False, True, tuple(q)), addr)
+        srv._cycle()
+    assert srv.alarms == 0 and srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.check.peak["jerk"] <= 1.0
+    # the stream the client shaped at 0.5 of the tables, judged over its gaps: about as shaped, no alarm
+    assert srv.alarms == 0 and srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.check.peak["jerk"] <= 0.6
+    assert c.session_missed == 3 and not c.bits.stopped
+    srv.sock.close()

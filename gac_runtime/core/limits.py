@@ -145,9 +145,17 @@ class StreamCheck:
 
     ``feed`` takes each command's joint velocity with the number of cycles since the previous one and says what
     it broke (None: nothing); ``peak`` keeps the largest |value| / limit seen of each.
+
+    ``spacing="interval"`` (a velocity stream): a command after a gap of n cycles changes velocity and
+    acceleration over n cycles. ``spacing="samples"`` (a position stream, J519): the velocity is the secant
+    over the gap, each derivative is taken between the midpoints of the previous one's intervals, so a
+    position sample missing from a smooth stream leaves its derivatives as they were.
     """
 
-    def __init__(self, limits: JointLimits, dt: float, tolerance: float = 1e-6):
+    def __init__(self, limits: JointLimits, dt: float, tolerance: float = 1e-6, spacing: str = "interval"):
+        if spacing not in ("interval", "samples"):
+            raise ValueError(f"spacing: expected 'interval' or 'samples', got {spacing!r}")
+        self.samples = spacing == "samples"
         self.V = np.asarray(limits.velocity, dtype=float) * (1.0 + tolerance)
         self.A = np.asarray(limits.acceleration, dtype=float) * (1.0 + tolerance)
         self.J = np.asarray(limits.jerk, dtype=float) * (1.0 + tolerance)
@@ -160,18 +168,26 @@ class StreamCheck:
         """A new stream, at rest."""
         self.v = np.zeros_like(self.V)
         self.a = np.zeros_like(self.V)
+        self._t, self._m, self._n = 0.0, -0.5 * self.dt, -self.dt  # at rest: the last sample, v's and a's midpoints
 
     def feed(self, v, cycles: int = 1) -> str | None:
         v = np.asarray(v, dtype=float)
         h = max(1, int(cycles)) * self.dt
+        h_a = h_j = h
+        if self.samples:  # derivatives between midpoints: uniform spacing gives h_a = h_j = dt, as above
+            t = self._t + h
+            m = t - 0.5 * h
+            n = 0.5 * (m + self._m)
+            h_a, h_j = m - self._m, n - self._n
+            self._t, self._m, self._n = t, m, n
         if np.isfinite(v).all() and np.abs(v).max() < 1e6:
-            a = (v - self.v) / h
-            j = (a - self.a) / h
+            a = (v - self.v) / h_a
+            j = (a - self.a) / h_j
             r = np.abs(np.stack((v, a, j))) / self._lims  # 3 x n: velocity, acceleration, jerk over their limits
         else:  # a corrupted command (~1e306, NaN): it breaks the limits, no more
             with np.errstate(over="ignore", invalid="ignore"):
-                a = (v - self.v) / h
-                j = (a - self.a) / h
+                a = (v - self.v) / h_a
+                j = (a - self.a) / h_j
                 r = np.nan_to_num(np.abs(np.stack((v, a, j))) / self._lims, nan=np.inf, posinf=np.inf)
         self.v, self.a = v, a
         worst = None

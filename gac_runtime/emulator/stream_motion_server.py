@@ -89,7 +89,7 @@ class StreamMotionServer:
         self.start_move = cfg.start_move
         self.use_tcp = cfg.rob_status_use_tcp
         self.limits = controller.robot.joint_limits()
-        self.check = StreamCheck(self.limits, controller.cfg.cycle_s)
+        self.check = StreamCheck(self.limits, controller.cfg.cycle_s, spacing="samples")  # J519 checks positions
         self._streaming = False
         self._last_at: float | None = None
         self._idle_t, self._idle_n = time.monotonic(), -1
@@ -102,6 +102,7 @@ class StreamMotionServer:
     def _reset_stream(self) -> None:
         c = self.controller
         self.q_cmd = c.servo_reference()  # the commanded position: the measured one until a command says otherwise
+        self.q_ref = self.q_cmd.copy()  # the servo's reference: the (delayed) commanded one, coasting through misses
         self._pending: collections.deque = collections.deque()
         n = self.start_move + int(round(self.cfg.delay_s / c.cfg.cycle_s))
         self._delay = n
@@ -239,16 +240,17 @@ class StreamMotionServer:
                 self._last_seen = True
                 self._last_at = time.monotonic()
             gac_cmd = True
-        # the delayed target the servo tracks this cycle
-        target = None
+        # the delayed target the servo tracks this cycle; with none due, the reference coasts at the stream's velocity
         if len(self._pending) > self._delay:
-            target = self._pending.popleft()
-        qdot = np.zeros(c.robot.dof) if target is None else (target - c.servo_reference()) / dt
+            self.q_ref = self._pending.popleft()
+        elif self._pending or self._last_cmd_cycle >= 0:
+            self.q_ref = self.q_ref + self.check.v * dt  # a missed command: coast (a real J519 does, ~120 ms)
+        qdot = (self.q_ref - c.servo_reference()) / dt
         if gac_cmd:
             c.cycle(P.Command(c.seq, P.CommandFlags(0), tuple(qdot.tolist())))
         else:
-            if target is not None:
-                c.qdot_cmd = qdot  # the delayed stream still moves the arm while the client is silent
+            if not c.bits.stopped and not self._last_seen:
+                c.qdot_cmd = qdot  # the reference still moves the arm while the client is silent
             c.cycle(None)
         if self.netft is not None:
             self.netft.publish()

@@ -28,6 +28,8 @@ class Robot(abc.ABC):
     scales into the velocity limits.
     """
 
+    one_command_per_status = False  # True: a status answered once is never answered again (J519: it would replace it)
+
     def __init__(self, qdot_max=None, limits: JointLimits | None = None, dt: float | None = None):
         if limits is not None:
             if dt is None:
@@ -41,6 +43,8 @@ class Robot(abc.ABC):
         self._zero = np.zeros(self.qdot_max.shape)
         self._last_read: RobotState | None = None  # the newest state read, and the seq last answered
         self._answered_seq: int | None = None
+        self._last_sent = self._zero
+        self.commands_skipped_answered = 0  # commands not sent: their status was answered already
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
 
@@ -93,6 +97,9 @@ class Robot(abc.ABC):
         """Command joint velocities (rad/s) answering status ``seq``; returns what was sent after limits."""
         if not self.is_connected:
             raise RobotError("send_velocity: not connected")
+        if self.one_command_per_status and seq == self._answered_seq:
+            self.commands_skipped_answered += 1  # the status has its command: a second one would replace it
+            return self._last_sent
         if self.safety_scale < 1.0:
             qdot = np.asarray(qdot, dtype=float) * self.safety_scale  # the controller's override, honoured uniformly
         if self.limiter is not None:
@@ -100,7 +107,7 @@ class Robot(abc.ABC):
         else:
             sent, _ = scale_to_limits(qdot, self.qdot_max)
         self._send(seq, sent, last)
-        self._answered_seq = seq
+        self._answered_seq, self._last_sent = seq, sent
         return sent
 
     @property
@@ -112,7 +119,7 @@ class Robot(abc.ABC):
         """A new stream starts at rest (links call this when they connect)."""
         if self.limiter is not None:
             self.limiter.reset()
-        self._last_read, self._answered_seq = None, None
+        self._last_read, self._answered_seq, self._last_sent = None, None, self._zero
 
     def stop(self, timeout_s: float = 2.0) -> None:
         """End the stream: decelerate to rest within the limits, one command per status, then ``_finish``.

@@ -59,6 +59,8 @@ def robot_status_of(st: S.RobotStatus, streaming: bool) -> RobotStatus:
 
 
 class StreamMotionRobot(Robot):
+    one_command_per_status = True  # the controller takes one command per status; a second would move q_cmd twice
+
     def __init__(self, cfg: StreamMotionConfig, robot: RobotDescription, joint_speed_scale: float, dt: float, *,
                  wrench_from_status: bool = False, transport: Transport | None = None):
         super().__init__(limits=robot.joint_limits(joint_speed_scale), dt=dt)
@@ -180,18 +182,22 @@ class StreamMotionRobot(Robot):
         return gap < 1 << 16 and bool(np.all(np.abs(q - self._prev[0]) <= self._q_step_max * gap))
 
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+        """The newest new status; a duplicated, older or implausible one is dropped and the wait goes on."""
         if self.session is None:
             raise RobotError("read_state: not connected")
-        st = self.session.newest_status(timeout_s)
-        if st is None:
-            return None
-        if self._prev is not None and st.seq == self._prev[2]:
-            self.rx_duplicate += 1  # the same status twice (a duplicated datagram): answered once already
-            return None
-        if not self._plausible(st):
-            self.rx_implausible += 1
-            return None
-        return self._state(st)
+        end = time.monotonic() + timeout_s
+        while True:
+            st = self.session.newest_status(max(0.0, end - time.monotonic()))
+            if st is None:
+                return None
+            if self._prev is not None and st.seq == self._prev[2]:
+                self.rx_duplicate += 1  # the same status twice (a duplicated datagram): answered once already
+            elif not self._plausible(st):
+                self.rx_implausible += 1  # an older status (reordered) or a corrupted one
+            else:
+                return self._state(st)
+            if time.monotonic() >= end:
+                return None
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
         gap = 1 if self._answered_seq is None else (seq - self._answered_seq) & 0xFFFFFFFF
@@ -208,10 +214,11 @@ class StreamMotionRobot(Robot):
             return
         try:
             if self._streaming and self._prev is not None:
-                st = s.newest_status(3 * self.dt)  # the last command answers a status not answered yet
-                seq = st.seq if st is not None else self._prev[2]
-                s.command(seq, np.degrees(self.q_cmd).tolist(), last=True, motion=not self.cfg.dry_run)
-                s.newest_status(min(1.0, 10 * self.dt))  # the controller acknowledges the last command
+                st = self._read_state(3 * self.dt)  # the last command answers a status not answered yet
+                if st is not None or self._prev[2] != self._answered_seq:
+                    seq = st.seq if st is not None else self._prev[2]
+                    self._send(seq, np.zeros(self.desc.dof), last=True)  # at rest: where the stream stands
+                    s.newest_status(min(1.0, 10 * self.dt))  # the controller acknowledges the last command
             s.stop()
         finally:
             self._rx_kept = dict(s.rx)

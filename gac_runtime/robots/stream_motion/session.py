@@ -137,10 +137,14 @@ class StreamMotionSession:
         while data is not None:
             pkt = S.try_decode_from_robot(data)
             if isinstance(pkt, S.RobotStatus):
-                if newest is not None:
-                    self.rx["status_dropped_for_newer"] += 1
-                newest = pkt
                 self.rx["status"] += 1
+                if newest is None:
+                    newest = pkt
+                elif 0 < (pkt.seq - newest.seq) & 0xFFFFFFFF < 1 << 31:  # later in sequence (arrival order may differ)
+                    self.rx["status_dropped_for_newer"] += 1
+                    newest = pkt
+                else:
+                    self.rx["status_dropped_older"] += 1
             elif isinstance(pkt, S.ProtocolError):
                 self.rx[type(pkt).__name__] += 1
             else:
