@@ -34,6 +34,7 @@ controller:
   period_s: 0.008
   inertia: [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]   # desired inertia M: kg x3, kg m^2 x3
   joint_speed_scale: 0.5
+  fast_path: true                # compiled per-tick math (numba; same commands to 1e-12); false: the reference path
   # mapping: the action-to-gain mapping h(a); default: the paper's (gac_runtime/core/mapping.py), e.g.
   #   mapping: {scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6], offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0], damping_factor: 8.0}
 loop:                            # the loop's period is controller.period_s

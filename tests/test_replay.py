@@ -11,49 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gac_runtime.robots.base import Robot
+from gac_runtime.robots.replay import ReplayRobot
 from gac_runtime.runtime import Runtime, load_run_config
-from gac_runtime.transport.protocol import ErrorCode, StatusBits, robot_state
-from gac_runtime.transport.protocol import Status
 
 DATA = Path(__file__).parent / "data" / "replay"
 OUTCOMES = json.loads((DATA / "outcomes.json").read_text())
-
-
-class ReplayRobot(Robot):
-    """Feeds recorded states, one per command, and keeps what the runtime sends."""
-
-    def __init__(self, qdot_max, rec):
-        super().__init__(qdot_max)
-        self.rec, self.i, self.sent, self._on = rec, 0, [], False
-
-    @property
-    def is_connected(self):
-        return self._on
-
-    def _state(self, i):
-        r = self.rec
-        st = Status(int(r["seq"][i]), 0, StatusBits(int(r["bits"][i])), ErrorCode.NONE, 0, 0,
-                    tuple(r["q"][i]), tuple(r["qdot"][i]), tuple(r["wrench"][i]))
-        return robot_state(st, 0)
-
-    def connect(self, timeout_s=2.0):
-        self._on = True
-        return self._state(0)
-
-    def _read_state(self, timeout_s=0.0, due_ns=None, spin_s=0.0003):
-        return self._state(self.i) if self.i < len(self.rec["q"]) else None
-
-    def _send(self, seq, qdot, last):
-        if not last:
-            self.sent.append((seq, np.array(qdot)))
-            self.i += 1
-
-    def _finish(self):
-        self._send(0, np.zeros(6), True)
-
-    def disconnect(self):
-        self._on = False
 
 
 @pytest.mark.parametrize("name", sorted(OUTCOMES))

@@ -63,12 +63,15 @@ class TickStats:
         self.capacity = max(1, int(capacity))
         self.compute_ns = np.zeros(self.capacity, dtype=np.int64)
         self.late_ns = np.zeros(self.capacity, dtype=np.int64)
+        self.cpu_ns = np.zeros(self.capacity, dtype=np.int64)
         self.n = 0
 
-    def add(self, compute_ns: int, late_ns: int) -> None:
+    def add(self, compute_ns: int, late_ns: int, cpu_ns: int = 0) -> None:
+        """One tick: its wall time, the wake-up lateness before it, and its thread CPU time (thread_time_ns)."""
         i = self.n % self.capacity
         self.compute_ns[i] = compute_ns
         self.late_ns[i] = late_ns
+        self.cpu_ns[i] = cpu_ns
         self.n += 1
 
     @staticmethod
@@ -80,7 +83,8 @@ class TickStats:
 
     def summary(self) -> dict[str, dict[str, float]]:
         k = min(self.n, self.capacity)
-        return {"tick_compute_us": self._pct(self.compute_ns[:k]), "wake_late_us": self._pct(self.late_ns[:k])}
+        return {"tick_compute_us": self._pct(self.compute_ns[:k]), "wake_late_us": self._pct(self.late_ns[:k]),
+                "tick_cpu_us": self._pct(self.cpu_ns[:k])}
 
 
 class SectionTimer:

@@ -22,6 +22,7 @@ from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.config import positive as _positive
 from gac_runtime.common.log import get_logger
 from gac_runtime.control.schema import FixedGainsConfig, Vec3, Vec6
+from gac_runtime.core import kernels as K
 from gac_runtime.core.mapping import PAPER_MAPPING, ActionMapping
 from gac_runtime.transport import gain_protocol as GP
 
@@ -91,8 +92,9 @@ class GainChannelConfig:
 class GainArbiter:
     """Target selection, clamping and slew limiting of the stiffness (and damping) applied each tick."""
 
-    def __init__(self, cfg: GainChannelConfig, mapping: ActionMapping, dt: float):
+    def __init__(self, cfg: GainChannelConfig, mapping: ActionMapping, dt: float, fast: bool = False):
         self.cfg = cfg
+        self.fast = fast and K.AVAILABLE  # clamp, slew and damping in one compiled pass (same numbers)
         self.mapping = mapping
         self.k_min, self.k_max = cfg.bounds.k_min(), cfg.bounds.k_max()
         self.d_min, self.d_max = np.array(cfg.bounds.kd_min), np.array(cfg.bounds.kd_max)
@@ -157,16 +159,18 @@ class GainArbiter:
             self.counters["timeouts"] += 1
             log.warning("gain_channel_timeout", silent_s=round(now - self.last_rx, 3), safe=np.round(self.safe_k, 2).tolist())
         if self.source == "base":
-            target, _ = self.clamp(base_k)
+            target = base_k  # clamped below (the bounds contain safe_k and udp_k already)
         elif self.source == "safe":
             target = self.safe_k
         else:
             target = self.udp_k
-        if self.k is None:
-            self.k = target.copy()
+        if self.fast and self.k is not None:
+            self.k, d = self.k.copy(), np.empty(6)  # new arrays: what earlier ticks returned keeps its values
+            K.slew_into(self.k, target, self.alpha, self.k_min, self.k_max, self.mapping.damping_factor, d)
         else:
-            self.k = self.k + self.alpha * (target - self.k)
-        d = self.mapping.damping(self.k)
+            target, _ = self.clamp(target)
+            self.k = target.copy() if self.k is None else self.k + self.alpha * (target - self.k)
+            d = self.mapping.damping(self.k)
         if self.udp_d is not None and self.source == "udp":
             self.d_override = self.udp_d if self.d_override is None else self.d_override + self.alpha * (self.udp_d - self.d_override)
             d = self.d_override

@@ -54,6 +54,8 @@ class FtProcessor:
         self._AdT = G.adjoint(self.sensor_T_tool).T  # moves a wrench from the sensor frame to the tool frame
         self._mg = mass * np.asarray(cfg.gravity, dtype=float)
         self._com = np.asarray(com, dtype=float)
+        # weight_load(R_wt R_ts) = W R_wt^T m g with W = [R_ts^T; hat(com) R_ts^T]: T_e's weight term is AdT W R_wt^T m g
+        self._AdT_W = self._AdT @ np.vstack((self._R_ts.T, G.hat(self._com) @ self._R_ts.T))
         self.alpha = 1.0 if cfg.lowpass_tau_s == 0.0 else dt / (cfg.lowpass_tau_s + dt)
         self.reset()
 
@@ -62,7 +64,8 @@ class FtProcessor:
         self.bias = np.zeros(6)
         self._bias_sum = np.zeros(6)
         self._bias_n = 0
-        self._filtered = np.zeros(6)  # after zeroing the contact wrench is zero: start the filter there
+        self._filtered = np.zeros(6)  # after zeroing the contact wrench is zero: start the filter there (tool axes)
+        self._AdT_bias = np.zeros(6)
 
     def weight_load(self, R_wt: np.ndarray) -> np.ndarray:
         """The tool weight's load on the sensor in the sensor frame, for tool orientation R_wt."""
@@ -75,16 +78,22 @@ class FtProcessor:
     def finish_bias(self) -> np.ndarray:
         if self._bias_n:
             self.bias = self._bias_sum / self._bias_n
+            self._AdT_bias = self._AdT @ self.bias
         return self.bias
 
     def contact_sensor(self, raw: np.ndarray, R_wt: np.ndarray) -> np.ndarray:
         """External wrench on the tool at the sensor origin, sensor frame (compensated, not filtered)."""
         return raw - self.bias - self.weight_load(R_wt)
 
-    def process(self, raw: np.ndarray, R_wt: np.ndarray) -> np.ndarray:
-        """T_e: external wrench on the tool, tool axes at the tool point (compensated, filtered)."""
-        w = self.contact_sensor(raw, R_wt)
-        if self.alpha < 1.0:
-            self._filtered = self._filtered + self.alpha * (w - self._filtered)
-            w = self._filtered
-        return self._AdT @ w
+    def process(self, raw: np.ndarray, R_wt: np.ndarray, commit: bool = True) -> np.ndarray:
+        """T_e: external wrench on the tool, tool axes at the tool point (compensated, filtered).
+
+        T_e = Ad^T (raw - bias - weight(R_wt)), with Ad^T bias and Ad^T W precomputed (``contact_sensor`` is the
+        same in the sensor frame); the filter is linear, so filtering in tool axes is filtering in sensor axes.
+        ``commit=False``: the filter state stays (a rehearsal).
+        """
+        T = self._AdT @ raw - self._AdT_bias - self._AdT_W @ (R_wt.T @ self._mg)
+        if self.alpha < 1.0 and commit:
+            self._filtered = self._filtered + self.alpha * (T - self._filtered)
+            return self._filtered
+        return T

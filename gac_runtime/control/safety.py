@@ -15,6 +15,7 @@ from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.config import positive as _positive
 from gac_runtime.control.schema import Vec3
 from gac_runtime.control.stop import StopReason
+from gac_runtime.core import kernels as K
 
 
 @dataclass(frozen=True)
@@ -45,11 +46,12 @@ class SafetyConfig:
 class Safety:
     """Checks one tick's command against the configured limits."""
 
-    def __init__(self, cfg: SafetyConfig):
+    def __init__(self, cfg: SafetyConfig, fast: bool = False):
         self.cfg = cfg
         self._ws_min = np.array(cfg.workspace.min)
         self._ws_max = np.array(cfg.workspace.max)
         self.message = ""
+        self.fast = fast and K.AVAILABLE  # the box and the speed in one compiled pass (same numbers)
 
     def check(self, force: float, p: np.ndarray, J_b: np.ndarray, qdot: np.ndarray) -> StopReason | float:
         """A stop reason (``message`` says why), or the scale s <= 1 to apply to the command."""
@@ -57,10 +59,16 @@ class Safety:
         if force > cfg.max_force_n:
             self.message = f"contact force {force:.1f} N over the limit {cfg.max_force_n:g} N"
             return StopReason.FORCE_LIMIT
-        if np.any(p < self._ws_min) or np.any(p > self._ws_max):
+        if self.fast:
+            v_tool = K.tool_speed_or_outside(p, self._ws_min, self._ws_max, J_b, qdot)
+            outside = v_tool < 0.0
+        else:
+            outside = bool(np.any(p < self._ws_min) or np.any(p > self._ws_max))
+        if outside:
             self.message = f"tool point {np.round(p, 3).tolist()} m left the workspace box"
             return StopReason.WORKSPACE
-        v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
+        if not self.fast:
+            v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
         if v_tool > cfg.max_tool_speed_m_s:
             return cfg.max_tool_speed_m_s / v_tool
         return 1.0

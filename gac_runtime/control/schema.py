@@ -93,6 +93,7 @@ class ControllerConfig:
     joint_speed_scale: float  # fraction of the data-sheet joint speeds the command may use, (0, 1]
     mapping: MappingConfig = field(default_factory=MappingConfig)
     dls: DlsConfig = field(default_factory=DlsConfig)
+    fast_path: bool = True  # the compiled kernels (same numbers to 1e-12); false: the readable reference path
 
     def __post_init__(self):
         _positive("period_s", self.period_s)

@@ -20,6 +20,7 @@ from gac_runtime.control.safety import Safety
 from gac_runtime.control.stop import StopReason
 from gac_runtime.control.task import Task
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 from gac_runtime.core.laws import AdmittanceLaw
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
@@ -98,8 +99,15 @@ class ControlStep:
         timer.lap(FT)
 
         # --- gains: the base source reads its error vector; the arbiter bounds, slews and lets UDP override
-        r.e_G = G.gcev(g, self.g_d, check=False)
-        s_in = r.e_G if self.source.input == "gcev" else G.cev(g, self.g_d, check=False)
+        if self.law.fast:
+            r.e_G = e = np.empty(6)
+            K.gcev_into(g, self.g_d, e)
+            if self.source.input != "gcev":
+                K.cev_into(g, self.g_d, e := np.empty(6))
+            s_in = e
+        else:
+            r.e_G = G.gcev(g, self.g_d, check=False)
+            s_in = r.e_G if self.source.input == "gcev" else G.cev(g, self.g_d, check=False)
         r.k, r.d = self.arbiter.step(self.source.stiffness(s_in, t), now)
         timer.lap(GAINS)
 
@@ -119,8 +127,29 @@ class ControlStep:
         timer.lap(SAFETY)
         return r
 
+    def rehearse(self, state: RobotState) -> None:
+        """The tick's computations on the last state, changing nothing, shortly before the next status is due.
+
+        After the idle part of a period this VM runs the first tick's code several times slower than a hot one (cold
+        caches, TLB); running the same code just before keeps it warm (``loop.rehearse_s``, benchmarks/tick_full.py).
+        """
+        self.kin.update(state.q)
+        g = self.kin.pose()
+        J_b = self.kin.jacobian_body()
+        self.task.insertion(g)
+        T_e = self.ft.process(state.wrench, g[:3, :3], commit=False)
+        e = np.empty(6)
+        K.gcev_into(g, self.g_d, e)
+        k = self.arbiter.k if self.arbiter.k is not None else self.arbiter.safe_k
+        K.slew_into(k.copy(), k, self.arbiter.alpha, self.arbiter.k_min, self.arbiter.k_max, 8.0, d := np.empty(6))
+        self.law.rehearse(g, self.g_d, J_b, T_e, k, d)
+        K.tool_speed_or_outside(g[:3, 3], self.safety._ws_min, self.safety._ws_max, J_b, np.zeros(J_b.shape[1]))
+
     def warm_up(self, q) -> None:
-        """One dry tick at q before the link connects, so first-call costs (LAPACK, pinocchio) stay out of the loop."""
+        """One dry tick at q before the link connects, so first-call costs (compiling the kernels, LAPACK, pinocchio)
+        stay out of the loop."""
+        if self.law.fast:
+            K.compile_all()
         self.kin.update(np.asarray(q, dtype=float))
         g = self.kin.pose()
         T_e = self.ft.process(np.zeros(6), g[:3, :3])

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import DlsParams, dls_inverse_apply, scale_to_limits
 
 LAWS = ("gac", "cac")
@@ -46,11 +47,16 @@ def discrete_spectral_radius(m: float, k: float, d: float, dt: float) -> float:
 
 
 class AdmittanceLaw:
-    """State and parameters common to both laws. Use ``make_law`` or a subclass."""
+    """State and parameters common to both laws. Use ``make_law`` or a subclass.
+
+    ``fast``: the compiled kernels (core.kernels) compute the same tick (to 1e-12, tests/test_fast_path.py): an LU
+    solve while Weyl's bound keeps sigma_min above the DLS threshold, the SVD near it and every ``SVD_EVERY`` ticks.
+    """
 
     name = "base"
+    SVD_EVERY = 16
 
-    def __init__(self, M, dt: float, qdot_max, dls: DlsParams = DlsParams()):
+    def __init__(self, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False):
         M = np.asarray(M, dtype=float)
         if M.shape != (6,) or not np.all(np.isfinite(M)) or np.any(M <= 0.0):
             raise ValueError(f"M: expected 6 positive inertia values [kg x3, kg m^2 x3], got {M.tolist()}")
@@ -65,10 +71,16 @@ class AdmittanceLaw:
         self.qdot_max = qdot_max
         self.dls = dls
         self.V = np.zeros(6)
+        self.fast = bool(fast and K.AVAILABLE)
+        n = len(qdot_max)
+        self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
+        self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
+        self.svd_ticks = self.lu_ticks = 0
 
     def reset(self, V=None) -> None:
         """Zero (or set) the twist state, e.g. at the start of an episode."""
         self.V = np.zeros(6) if V is None else np.array(V, dtype=float)
+        self._sigma_ref, self._since_svd = -1.0, 0  # the fast path's first tick takes the SVD
 
     def _integrate(self, T_e: np.ndarray, f: np.ndarray, d: np.ndarray) -> None:
         # V(k+1) = V(k) + dt M^-1 (T_e(k) - f(k) - K_d V(k))
@@ -80,6 +92,38 @@ class AdmittanceLaw:
         if scale < 1.0:
             self.V = self.V * scale  # anti-windup: the state follows what is actually commanded
         return LawOutput(qdot=qdot, V=self.V, wrench=f, scale=scale, sigma_min=s_min, damped=damped)
+
+    def _command_fast(self, J: np.ndarray, J_b: np.ndarray, f: np.ndarray) -> LawOutput:
+        """``_command`` on the kernels: qdot = J^-1 V by LU while provably undamped, else the DLS of the reference."""
+        V, x = self.V, self._x
+        bound = K.weyl_margin(J_b, self._J_ref, self._sigma_ref) if self._since_svd < self.SVD_EVERY else -1.0
+        if bound >= self.dls.sigma_threshold and K.solve_into(J, V, x, self._LU):
+            self._since_svd += 1
+            self.lu_ticks += 1
+            s_min, damped = bound, False  # a lower bound on sigma_min: no damping below it
+        else:
+            qd, s_min, damped = dls_inverse_apply(J, V, self.dls)
+            x[:] = qd
+            self._J_ref[:] = J_b
+            self._sigma_ref, self._since_svd = s_min, 0
+            self.svd_ticks += 1
+        scale = K.scale_into_limits(x, self.qdot_max, V)
+        return LawOutput(qdot=x.copy(), V=V.copy(), wrench=f.copy(), scale=scale, sigma_min=s_min, damped=damped)
+
+    def rehearse(self, g, g_d, J_b, T_e_b, k, d) -> None:
+        """A tick's kernels on scratch copies (nothing of the law's state changes): the caches warm before a tick."""
+        if not self.fast:
+            return
+        V, f, x = self.V.copy(), np.empty(6), np.empty(len(self.qdot_max))
+        if self.name == "gac":
+            K.gac_step(g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, f, np.empty((3, 3)))
+            J = J_b
+        else:
+            J = np.empty_like(self._J)
+            K.cac_step(g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, f, J)
+        K.weyl_margin(J_b, self._J_ref, self._sigma_ref)
+        if K.solve_into(J, V, x, np.empty_like(self._LU)):
+            K.scale_into_limits(x, self.qdot_max, V)
 
     def rescale(self, qdot: np.ndarray, s: float) -> np.ndarray:
         """Scale the command just produced by s <= 1 (a safety limit); the twist state follows (no wind-up)."""
@@ -112,6 +156,9 @@ class GeometricAdmittance(AdmittanceLaw):
 
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b), qdot_d = J_b^-1 V_b(k+1) (eq. desired_admittance)."""
+        if self.fast:
+            K.gac_step(g, g_d, J_b, T_e_b, k, d, self.V, self._dt_Minv, self._f, self._A)  # V in place
+            return self._command_fast(J_b, J_b, self._f)
         f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
         self._integrate(T_e_b, f, d)
         return self._command(J_b, f)
@@ -132,6 +179,9 @@ class CartesianAdmittance(AdmittanceLaw):
 
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), qdot_d = J_s^-1 V_s(k+1)."""
+        if self.fast:  # the same in the kernel; sigma(J_s) = sigma(J_b) (R is orthogonal): Weyl's bound on J_b
+            K.cac_step(g, g_d, J_b, T_e_b, k, d, self.V, self._dt_Minv, self._f, self._J)
+            return self._command_fast(self._J, J_b, self._f)
         R = g[:3, :3]
         # J_s = blkdiag(R, R) J_b and T_e^s = blkdiag(R, R) T_e^b: both at the tool point, world axes
         J_s = np.empty_like(J_b)
@@ -143,10 +193,10 @@ class CartesianAdmittance(AdmittanceLaw):
         return self._command(J_s, f)
 
 
-def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams()) -> AdmittanceLaw:
+def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False) -> AdmittanceLaw:
     """Build the law named 'gac' (geometric, body frame) or 'cac' (Cartesian baseline, world axes)."""
     if name == "gac":
-        return GeometricAdmittance(M, dt, qdot_max, dls)
+        return GeometricAdmittance(M, dt, qdot_max, dls, fast)
     if name == "cac":
-        return CartesianAdmittance(M, dt, qdot_max, dls)
+        return CartesianAdmittance(M, dt, qdot_max, dls, fast)
     raise ValueError(f"law: expected one of {LAWS}, got {name!r}")

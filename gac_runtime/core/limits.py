@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gac_runtime.core import kernels as K
+
 
 @dataclass(frozen=True)
 class DlsParams:
@@ -104,8 +106,21 @@ class JointLimiter:
         """Standing still, with an acceleration a zero command can follow within the jerk limit."""
         return bool(np.all(np.abs(self.v) <= 1e-9) and np.all(np.abs(self.a) <= self.Jdt))
 
+    fast = K.AVAILABLE  # the same step compiled (core.kernels.limiter_step; tests/test_fast_path.py holds them equal)
+
     def __call__(self, v_desired) -> np.ndarray:
         """The velocity to send this tick for the desired one (non-finite desires are a stop)."""
+        if self.fast:
+            vd = np.asarray(v_desired, dtype=float)
+            if vd.shape != self.V.shape:
+                raise ValueError(f"qdot: expected {self.V.shape[0]} values, got shape {vd.shape}")
+            self.v, self.a = self.v.copy(), self.a.copy()  # new arrays: what earlier ticks returned keeps its values
+            self.limited = K.limiter_step(vd, self.V, self.V_hard, self.A, self.J, self.Jdt, self.dt, self.v, self.a)
+            return self.v.copy()
+        return self.reference(v_desired)
+
+    def reference(self, v_desired) -> np.ndarray:
+        """``__call__`` in numpy: the readable statement of the rules above."""
         v_t, _ = scale_to_limits(v_desired, self.V)
         dt = self.dt
         e = v_t - self.v

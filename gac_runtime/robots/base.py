@@ -45,6 +45,8 @@ class Robot(abc.ABC):
         self._answered_seq: int | None = None
         self._last_sent = self._zero
         self.commands_skipped_answered = 0  # commands not sent: their status was answered already
+        self.rehearsal = None  # called once per waiting read, rehearse_s before the status is due (loop.rehearse_s)
+        self.rehearse_s = 0.0
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
 

@@ -90,12 +90,13 @@ class Runtime:
         flange_T_tool = np.array(self.desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
         self.kin = Kinematics(self.desc, flange_T_tool)
         self.mapping = c.mapping.mapping()
-        self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params())
+        self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params(),
+                            fast=c.fast_path)
         self.source = make_gain_source(cfg, self.mapping) if source is None else source
-        self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt)
+        self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt, fast=c.fast_path)
         self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt)
         self.monitor = TaskMonitor(self.task, self.dt)
-        self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety), self.monitor,
+        self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
                                 self.task, SectionTimer(SECTIONS, 1))
         self.progress = progress
         self.gain_server: GainServer | None = None
@@ -236,6 +237,7 @@ class Runtime:
     def _send(self, seq: int, qdot: np.ndarray) -> np.ndarray:
         sent = self.robot.send_velocity(seq, qdot)
         self._t_sent = time.perf_counter_ns()
+        self._c_sent = time.thread_time_ns()
         return sent
 
     def _run(self) -> RunSummary:
@@ -283,6 +285,8 @@ class Runtime:
         self._last_state = state
         self.step.observe(state)  # g for the summary, even if nothing else happens
         paced_by_robot = cfg.loop.pacing == "robot"
+        if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
+            robot.rehearsal, robot.rehearse_s = (lambda: self.step.rehearse(self._last_state)), cfg.loop.rehearse_s
         rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
         if rate is not None:
             rate.start()
@@ -298,13 +302,17 @@ class Runtime:
                     if rate is None:
                         late = robot_late
                 t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
+                c0 = time.thread_time_ns()  # and its CPU time beside: what the hypervisor took shows as the difference
                 self._t_sent = 0
                 timer.start(t0)
                 stop = self._tick(state, server, paced_by_robot)
                 # --- epilogue: a tick counts unless a fault or a signal cut it short
                 if stop is None or stop[0].is_task_outcome:
                     self._ticks += 1
-                    stats.add((self._t_sent or time.perf_counter_ns()) - t0, late)
+                    if self._t_sent:
+                        stats.add(self._t_sent - t0, late, self._c_sent - c0)
+                    else:
+                        stats.add(time.perf_counter_ns() - t0, late, time.thread_time_ns() - c0)
                 if stop is not None:
                     reason, message = stop
                     break
@@ -516,6 +524,7 @@ class Runtime:
             stale_ticks=self._stale_total,
             tick_compute_us=timing["tick_compute_us"],
             wake_late_us=timing["wake_late_us"],
+            tick_cpu_us=timing["tick_cpu_us"],
             peak_force_n=self.step.peak_force if last is not None else 0.0,
             final_depth_m=depth,
             final_lateral_m=lateral,

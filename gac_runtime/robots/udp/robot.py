@@ -90,12 +90,19 @@ class UdpRobot(Robot):
         now = time.perf_counter_ns()
         end = now + int(timeout_s * 1e9)
         spin_from = end if due_ns is None else min(end, due_ns - int(spin_s * 1e9))
+        rehearse_at = end if due_ns is None or self.rehearsal is None else due_ns - int(self.rehearse_s * 1e9)
+        if rehearse_at <= now:
+            rehearse_at = end  # too late to rehearse: the status may come any moment
         while newest is None:
             now = time.perf_counter_ns()
             if now >= end:
                 break
+            if now >= rehearse_at:
+                rehearse_at = end
+                self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
+                continue
             if now < spin_from:
-                select.select([sock], [], [], (spin_from - now) * 1e-9)
+                select.select([sock], [], [], (min(spin_from, rehearse_at) - now) * 1e-9)
             newest = self._drain()
         if newest is None:  # woke past the end (e.g. this process was descheduled): look once more
             newest = self._drain()

@@ -1,0 +1,94 @@
+"""The whole tick, per section: in a tight loop and in the real two-process loop. Prints JSON.
+
+- tight: ``Runtime`` over a ``ReplayRobot`` (recorded states, tests/data/replay), robot pacing: every tick from the
+  state in hand to the command sent (kinematics, task, F/T, gains, law, safety, send, record), back to back, with
+  no sockets or physics. Wall and thread CPU time per tick, p50/p99 per section.
+- real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
+  best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
+Targets (issue 13): full tick p50 <= 50 us in the tight loop; p99 <= 100 us (wall) in the real loop.
+Run: .venv/bin/python benchmarks/tick_full.py [--runs 3] [--episodes 20] [--laws gac,cac]
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from gac_runtime.apps.procs import free_udp_port
+from gac_runtime.common import log
+from gac_runtime.model.registry import get_robot
+from gac_runtime.robots.replay import ReplayRobot
+from gac_runtime.runtime import Runtime, load_run_config
+
+REPLAY = Path(__file__).resolve().parent.parent / "tests" / "data" / "replay"
+
+
+def tight(law: str, episodes: int) -> dict:
+    rec = dict(np.load(REPLAY / f"default_{law}.npz"))
+    cfg = load_run_config(task="default", overrides={"controller.law": law, "loop.pacing": "robot",
+                                                     "gain_channel.enabled": False})
+    qdot_max = np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale
+    walls, cpus, sections = [], [], {}
+    for _ in range(episodes):
+        s = Runtime(cfg, ReplayRobot(qdot_max, rec, keep=False)).run()
+        walls.append(s.tick_compute_us["p50"])
+        cpus.append(s.tick_cpu_us["p50"])
+        for k, v in s.sections_us.items():
+            sections.setdefault(k, []).append(v["p50"])
+    return {"episodes": episodes, "ticks_per_episode": s.ticks, "tick_wall_p50_us": float(np.median(walls)),
+            "tick_cpu_p50_us": float(np.median(cpus)), "last_episode_p99_us": s.tick_compute_us["p99"],
+            "sections_p50_us": {k: round(float(np.median(v)), 2) for k, v in sections.items()}}
+
+
+def real(law: str, runs: int) -> dict:
+    out = []
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(runs):
+            port = free_udp_port()
+            emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode",
+                                    "realtime", "--port", str(port), "--sessions", "1"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+            emu.stdout.readline()
+            summary = Path(d) / f"run{i}.json"
+            r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
+                                "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary)],
+                               capture_output=True, text=True, env=env, timeout=120)
+            emu.wait(timeout=20)
+            if not summary.exists():
+                raise RuntimeError(f"gac run wrote no summary: {r.stderr.strip()[-300:]}")
+            s = json.loads(summary.read_text())
+            out.append({"success": s["success"], "ticks": s["ticks"], "wall_us": s["tick_compute_us"],
+                        "cpu_us": s["tick_cpu_us"], "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
+                        "sections_p99_us": {k: round(v["p99"], 2) for k, v in s["sections_us"].items()}})
+    best = min(out, key=lambda o: o["wall_us"]["p99"])
+    return {"runs": runs, "best_of_runs": best, "wall_p99_us_each": [round(o["wall_us"]["p99"], 1) for o in out],
+            "wall_p50_us_each": [round(o["wall_us"]["p50"], 1) for o in out]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--laws", default="gac,cac")
+    args = ap.parse_args()
+    log.configure("error")
+    laws = args.laws.split(",")
+    result = {"benchmark": "tick_full", "machine": {"python": platform.python_version(), "processor": platform.machine(),
+                                                    "cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
+              "target_tight_p50_us": 50.0, "target_real_p99_us": 100.0,
+              "tight": {law: tight(law, args.episodes) for law in laws},
+              "real": {law: real(law, args.runs) for law in laws}}
+    result["meets_target"] = all(result["tight"][l]["tick_wall_p50_us"] <= 50.0 for l in laws) and all(
+        result["real"][l]["best_of_runs"]["wall_us"]["p99"] <= 100.0 for l in laws)
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

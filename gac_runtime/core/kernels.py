@@ -1,0 +1,259 @@
+"""Compiled per-tick math (numba): the laws' fast path, the same equations as core.geometry / core.laws, written out.
+
+The readable implementations stay the reference (``GeometricAdmittance.step`` and friends); tests hold these kernels
+to them within 1e-12 on recorded and random inputs. Each kernel writes into arrays the caller preallocated and
+allocates nothing. The DLS inverse: while the Jacobian's smallest singular value is provably above the damping
+threshold, J^+ = J^-1 and a 6x6 LU solve gives it; the proof is Weyl's inequality, sigma_min(J) >= sigma_min(J_ref)
+- ||J - J_ref||_F, against the last Jacobian whose SVD was taken. Otherwise the caller takes the SVD (near
+singularities, and every ``SVD_EVERY`` ticks).
+
+``AVAILABLE`` is False when numba cannot be imported: the laws then run their reference path (same numbers).
+``compile_all()`` compiles (or loads from numba's cache) every kernel; the runtime calls it before the link connects.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    from numba import njit
+    AVAILABLE = True
+except ImportError:  # pragma: no cover - exercised by tests/test_install.py with numba blocked
+    AVAILABLE = False
+
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not args or not callable(args[0]) else args[0]
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+
+@njit(**_JIT)
+def gcev_into(g, g_d, e):
+    """e_G = [R^T (p - p_d); (R_d^T R - R^T R_d)^v] (eq. eg), into e."""
+    dx, dy, dz = g[0, 3] - g_d[0, 3], g[1, 3] - g_d[1, 3], g[2, 3] - g_d[2, 3]
+    for i in range(3):
+        e[i] = g[0, i] * dx + g[1, i] * dy + g[2, i] * dz
+    a21 = g_d[0, 2] * g[0, 1] + g_d[1, 2] * g[1, 1] + g_d[2, 2] * g[2, 1]  # A = R_d^T R
+    a12 = g_d[0, 1] * g[0, 2] + g_d[1, 1] * g[1, 2] + g_d[2, 1] * g[2, 2]
+    a02 = g_d[0, 0] * g[0, 2] + g_d[1, 0] * g[1, 2] + g_d[2, 0] * g[2, 2]
+    a20 = g_d[0, 2] * g[0, 0] + g_d[1, 2] * g[1, 0] + g_d[2, 2] * g[2, 0]
+    a10 = g_d[0, 1] * g[0, 0] + g_d[1, 1] * g[1, 0] + g_d[2, 1] * g[2, 0]
+    a01 = g_d[0, 0] * g[0, 1] + g_d[1, 0] * g[1, 1] + g_d[2, 0] * g[2, 1]
+    e[3], e[4], e[5] = a21 - a12, a02 - a20, a10 - a01
+
+
+@njit(**_JIT)
+def cev_into(g, g_d, e):
+    """e_C = [p - p_d; (R R_d^T - R_d R^T)^v], into e."""
+    for i in range(3):
+        e[i] = g[i, 3] - g_d[i, 3]
+    b21 = g[2, 0] * g_d[1, 0] + g[2, 1] * g_d[1, 1] + g[2, 2] * g_d[1, 2]  # B = R R_d^T
+    b12 = g[1, 0] * g_d[2, 0] + g[1, 1] * g_d[2, 1] + g[1, 2] * g_d[2, 2]
+    b02 = g[0, 0] * g_d[2, 0] + g[0, 1] * g_d[2, 1] + g[0, 2] * g_d[2, 2]
+    b20 = g[2, 0] * g_d[0, 0] + g[2, 1] * g_d[0, 1] + g[2, 2] * g_d[0, 2]
+    b10 = g[1, 0] * g_d[0, 0] + g[1, 1] * g_d[0, 1] + g[1, 2] * g_d[0, 2]
+    b01 = g[0, 0] * g_d[1, 0] + g[0, 1] * g_d[1, 1] + g[0, 2] * g_d[1, 2]
+    e[3], e[4], e[5] = b21 - b12, b02 - b20, b10 - b01
+
+
+@njit(**_JIT)
+def elastic_wrench_into(g, g_d, k, f, A):
+    """f_G = [R^T R_d Kp R_d^T (p - p_d); (KR R_d^T R - R^T R_d KR)^v] (eq. geometric_elastic), diagonal gains k."""
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = g_d[0, i] * g[0, j] + g_d[1, i] * g[1, j] + g_d[2, i] * g[2, j]
+    dx, dy, dz = g[0, 3] - g_d[0, 3], g[1, 3] - g_d[1, 3], g[2, 3] - g_d[2, 3]
+    u0 = k[0] * (g_d[0, 0] * dx + g_d[1, 0] * dy + g_d[2, 0] * dz)  # Kp R_d^T (p - p_d)
+    u1 = k[1] * (g_d[0, 1] * dx + g_d[1, 1] * dy + g_d[2, 1] * dz)
+    u2 = k[2] * (g_d[0, 2] * dx + g_d[1, 2] * dy + g_d[2, 2] * dz)
+    for i in range(3):
+        f[i] = A[0, i] * u0 + A[1, i] * u1 + A[2, i] * u2
+    f[3] = k[5] * A[2, 1] - k[4] * A[1, 2]
+    f[4] = k[3] * A[0, 2] - k[5] * A[2, 0]
+    f[5] = k[4] * A[1, 0] - k[3] * A[0, 1]
+
+
+@njit(**_JIT)
+def weyl_margin(J, J_ref, sigma_ref):
+    """A lower bound on sigma_min(J): sigma_min(J_ref) - ||J - J_ref||_F (Weyl)."""
+    s = 0.0
+    for i in range(J.shape[0]):
+        for j in range(J.shape[1]):
+            x = J[i, j] - J_ref[i, j]
+            s += x * x
+    return sigma_ref - math.sqrt(s)
+
+
+@njit(**_JIT)
+def solve_into(J, b, x, LU):
+    """x = J^-1 b for a square J (LU with partial pivoting, in LU); False if J is numerically singular."""
+    n = J.shape[0]
+    for i in range(n):
+        for j in range(n):
+            LU[i, j] = J[i, j]
+        x[i] = b[i]
+    for c in range(n):
+        p, best = c, abs(LU[c, c])
+        for r in range(c + 1, n):
+            if abs(LU[r, c]) > best:
+                p, best = r, abs(LU[r, c])
+        if best == 0.0:
+            return False
+        if p != c:
+            for j in range(n):
+                LU[c, j], LU[p, j] = LU[p, j], LU[c, j]
+            x[c], x[p] = x[p], x[c]
+        inv = 1.0 / LU[c, c]
+        for r in range(c + 1, n):
+            m = LU[r, c] * inv
+            if m != 0.0:
+                for j in range(c + 1, n):
+                    LU[r, j] -= m * LU[c, j]
+                x[r] -= m * x[c]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= LU[i, j] * x[j]
+        x[i] = s / LU[i, i]
+    return True
+
+
+@njit(**_JIT)
+def scale_into_limits(qdot, qdot_max, V):
+    """Uniform scaling of qdot (and the twist state V with it) into |qdot_i| <= qdot_max_i; the scale (0: non-finite)."""
+    ratio = 0.0
+    for i in range(qdot.shape[0]):
+        if not math.isfinite(qdot[i]):  # nothing that is not a number leaves: zero, and the state with it
+            for j in range(qdot.shape[0]):
+                qdot[j] = 0.0
+            for j in range(V.shape[0]):
+                V[j] *= 0.0
+            return 0.0
+        r = abs(qdot[i]) / qdot_max[i]
+        if r > ratio:
+            ratio = r
+    if ratio <= 1.0:
+        return 1.0
+    s = 1.0 / ratio
+    for i in range(qdot.shape[0]):
+        qdot[i] *= s
+    for i in range(V.shape[0]):
+        V[i] *= s
+    return s
+
+
+@njit(**_JIT)
+def gac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A):
+    """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b) (eq. desired_admittance), in place; f_G into f."""
+    elastic_wrench_into(g, g_d, k, f, A)
+    for i in range(6):
+        V[i] = V[i] + dt_Minv[i] * (T_e[i] - f[i] - d[i] * V[i])
+
+
+@njit(**_JIT)
+def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
+    """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), in place; K_C e_C into f, J_s = blkdiag(R, R) J_b."""
+    cev_into(g, g_d, f)
+    for i in range(6):
+        f[i] *= k[i]
+    n = J_b.shape[1]
+    for i in range(3):
+        for j in range(n):
+            J_s[i, j] = g[i, 0] * J_b[0, j] + g[i, 1] * J_b[1, j] + g[i, 2] * J_b[2, j]
+            J_s[i + 3, j] = g[i, 0] * J_b[3, j] + g[i, 1] * J_b[4, j] + g[i, 2] * J_b[5, j]
+    for i in range(3):
+        ts = g[i, 0] * T_e_b[0] + g[i, 1] * T_e_b[1] + g[i, 2] * T_e_b[2]
+        tr = g[i, 0] * T_e_b[3] + g[i, 1] * T_e_b[4] + g[i, 2] * T_e_b[5]
+        V[i] = V[i] + dt_Minv[i] * (ts - f[i] - d[i] * V[i])
+        V[i + 3] = V[i + 3] + dt_Minv[i + 3] * (tr - f[i + 3] - d[i + 3] * V[i + 3])
+
+
+@njit(**_JIT)
+def slew_into(k, target, alpha, lo, hi, damping_factor, d):
+    """k <- k + alpha (clip(target, lo, hi) - k) (the arbiter's first-order approach), d = damping_factor sqrt(k)."""
+    for i in range(k.shape[0]):
+        t = min(max(target[i], lo[i]), hi[i])
+        k[i] = k[i] + alpha * (t - k[i])
+        d[i] = damping_factor * math.sqrt(k[i])
+
+
+@njit(**_JIT)
+def tool_speed_or_outside(p, lo, hi, J, qdot):
+    """-1 if the tool point p left the box [lo, hi], else |J[:3] qdot| (the tool-point speed)."""
+    for i in range(3):
+        if p[i] < lo[i] or p[i] > hi[i]:
+            return -1.0
+    s = 0.0
+    for i in range(3):
+        v = 0.0
+        for j in range(qdot.shape[0]):
+            v += J[i, j] * qdot[j]
+        s += v * v
+    return math.sqrt(s)
+
+
+@njit(**_JIT)
+def limiter_step(v_desired, V, V_hard, A, J, Jdt, dt, v, a):
+    """``JointLimiter.__call__`` (core.limits), written out: v and a updated in place; True if the command was limited."""
+    n = v.shape[0]
+    finite = True
+    ratio = 0.0
+    for i in range(n):
+        if not math.isfinite(v_desired[i]):
+            finite = False
+        else:
+            ratio = max(ratio, abs(v_desired[i]) / V[i])
+    s = 1.0 if ratio <= 1.0 else 1.0 / ratio
+    g = 1.0 / dt
+    for i in range(n):  # the gain g closing the velocity error along itself, within A and the jerk-limited brake
+        vt = (v_desired[i] if ratio <= 1.0 else v_desired[i] * s) if finite else 0.0
+        m = abs(vt - v[i])
+        if m > 1e-12:
+            g = min(g, A[i] / m)
+            g = min(g, 2.0 / (math.sqrt(0.25 * dt * dt + 2.0 * m / J[i]) + 0.5 * dt))
+    sigma = 1.0
+    for i in range(n):
+        vt = (v_desired[i] if ratio <= 1.0 else v_desired[i] * s) if finite else 0.0
+        step = abs(g * (vt - v[i]) - a[i])
+        if step > Jdt[i]:
+            sigma = min(sigma, Jdt[i] / step)
+    limited = not finite
+    for i in range(n):
+        vt = (v_desired[i] if ratio <= 1.0 else v_desired[i] * s) if finite else 0.0
+        a_t = g * (vt - v[i])
+        an = a[i] + sigma * (a_t - a[i])
+        room_up = max(V_hard[i] - v[i], 0.0)
+        room_dn = max(V_hard[i] + v[i], 0.0)
+        a_hi = 2.0 * room_up / (math.sqrt(dt * dt + 2.0 * room_up / J[i]) + dt)
+        a_lo = -2.0 * room_dn / (math.sqrt(dt * dt + 2.0 * room_dn / J[i]) + dt)
+        lo = max(a_lo, a[i] - Jdt[i])
+        hi = min(a_hi, a[i] + Jdt[i])
+        an = min(max(an, lo), hi)
+        a[i] = an
+        v[i] = v[i] + an * dt
+        if finite and v[i] != v_desired[i]:
+            limited = True
+    return limited
+
+
+def compile_all() -> bool:
+    """Compile (or load from cache) every kernel with the runtime's argument types; False without numba."""
+    if not AVAILABLE:
+        return False
+    g = np.eye(4)
+    v6, m6, m3 = np.zeros(6), np.eye(6), np.zeros((3, 3))
+    gcev_into(g, g, v6)
+    cev_into(g, g, v6)
+    elastic_wrench_into(g, g, np.ones(6), v6, m3)
+    weyl_margin(m6, m6, 1.0)
+    solve_into(m6, v6, np.zeros(6), np.zeros((6, 6)))
+    scale_into_limits(np.zeros(6), np.ones(6), np.zeros(6))
+    gac_step(g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), m3)
+    cac_step(g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), np.zeros((6, 6)))
+    slew_into(np.ones(6), np.ones(6), 0.5, np.zeros(6), np.ones(6), 8.0, np.zeros(6))
+    o = np.ones(6)
+    limiter_step(np.zeros(6), o, o, o, o, o, 0.008, np.zeros(6), np.zeros(6))
+    tool_speed_or_outside(np.zeros(3), -np.ones(3), np.ones(3), m6, v6)
+    return True

@@ -1,0 +1,55 @@
+"""``ReplayRobot``: feeds recorded states, one per command, and keeps what the runtime sent.
+
+The recording is a mapping of arrays (an ``.npz`` as tests/data/replay holds): ``seq``, ``bits``, ``q``, ``qdot`` and
+``wrench`` per state. Each command moves the replay on by one state; there is no clock, no socket and no physics,
+so a run over it measures the runtime's own tick (``benchmarks/tick_full.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from gac_runtime.model.state import RobotState
+from gac_runtime.robots.base import Robot
+from gac_runtime.transport.protocol import ErrorCode, Status, StatusBits, robot_state
+
+FIELDS = ("seq", "bits", "q", "qdot", "wrench")
+
+
+class ReplayRobot(Robot):
+    def __init__(self, qdot_max, rec: Mapping[str, np.ndarray], *, keep: bool = True, repeat: int = 1):
+        """``keep``: store every command sent (``sent``); ``repeat``: play the recording this many times over."""
+        super().__init__(qdot_max)
+        missing = [f for f in FIELDS if f not in rec]
+        if missing:
+            raise ValueError(f"replay recording: missing arrays {missing}; expected {list(FIELDS)}")
+        n = len(rec["q"])
+        self._states = [robot_state(Status(int(rec["seq"][i]) + k * n, 0, StatusBits(int(rec["bits"][i])), ErrorCode.NONE, 0, 0,
+                                           tuple(rec["q"][i]), tuple(rec["qdot"][i]), tuple(rec["wrench"][i])), 0)
+                        for k in range(repeat) for i in range(n)]
+        self.keep, self.i, self.sent, self._on = keep, 0, [], False
+
+    @property
+    def is_connected(self) -> bool:
+        return self._on
+
+    def connect(self, timeout_s: float = 2.0) -> RobotState:
+        self._on = True
+        return self._states[0]
+
+    def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+        return self._states[self.i] if self.i < len(self._states) else None
+
+    def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
+        if not last:
+            if self.keep:
+                self.sent.append((seq, np.array(qdot)))
+            self.i += 1
+
+    def _finish(self) -> None:
+        self._send(0, np.zeros(len(self.qdot_max)), True)
+
+    def disconnect(self) -> None:
+        self._on = False

@@ -1,0 +1,118 @@
+"""The compiled fast path (core.kernels) against the readable reference: the same commands to 1e-12.
+
+On recorded runs (tests/data/replay: every shipped task, both laws, replayed through the whole runtime with the fast
+path on and off) and on random inputs: poses, gains, wrenches, Jacobians near and at singularities, commands beyond
+the joint limits, non-finite wrenches.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
+from gac_runtime.core.laws import make_law
+from gac_runtime.core.limits import DlsParams
+from gac_runtime.model.registry import get_robot
+from gac_runtime.robots.replay import ReplayRobot
+from gac_runtime.runtime import Runtime, load_run_config
+
+DATA = Path(__file__).parent / "data" / "replay"
+pytestmark = pytest.mark.skipif(not K.AVAILABLE, reason="numba not installed")
+
+
+def random_pose(rng, scale=0.3):
+    return G.exp_se3(rng.normal(scale=scale, size=6))
+
+
+def test_error_vectors_and_elastic_wrench_match_the_reference():
+    rng = np.random.default_rng(0)
+    e, f, A = np.zeros(6), np.zeros(6), np.zeros((3, 3))
+    for _ in range(2000):
+        g, g_d = random_pose(rng, 1.5), random_pose(rng, 1.5)
+        k = np.exp(rng.uniform(0, 7, 6))
+        K.gcev_into(g, g_d, e)
+        np.testing.assert_allclose(e, G.gcev(g, g_d), rtol=0, atol=1e-12)
+        K.cev_into(g, g_d, e)
+        np.testing.assert_allclose(e, G.cev(g, g_d), rtol=0, atol=1e-12)
+        K.elastic_wrench_into(g, g_d, k, f, A)
+        np.testing.assert_allclose(f, G.elastic_wrench(g, g_d, k[:3], k[3:]), rtol=1e-13, atol=1e-12)
+
+
+def test_lu_solve_matches_numpy_and_reports_a_singular_matrix():
+    rng = np.random.default_rng(1)
+    x, LU = np.zeros(6), np.zeros((6, 6))
+    for _ in range(500):
+        J = rng.normal(size=(6, 6))
+        b = rng.normal(size=6)
+        assert K.solve_into(J, b, x, LU)
+        np.testing.assert_allclose(x, np.linalg.solve(J, b), rtol=1e-9, atol=1e-12)
+    assert not K.solve_into(np.zeros((6, 6)), b, x, LU)
+
+
+@pytest.mark.parametrize("law", ["gac", "cac"])
+def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_singularities(law):
+    rng = np.random.default_rng(2)
+    qdot_max = np.array(get_robot("lrmate200id7l").qdot_max) * 0.5
+    ref = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams())
+    fast = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams(), fast=True)
+    assert fast.fast and not ref.fast
+    g_d = random_pose(rng)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(6, 6)))
+    for i in range(3000):
+        # a Jacobian drifting through the damping threshold: sigma_min from 0.2 down to 0 and back, other values ~1
+        s = np.array([2.0, 1.5, 1.0, 0.7, 0.4, abs(0.2 * np.cos(i / 150.0))])
+        J = U @ np.diag(s) @ Vt + 1e-4 * np.sin(i / 7.0)
+        g = g_d @ random_pose(rng, 0.05)
+        T_e = rng.normal(scale=5.0, size=6)
+        if i % 500 == 499:
+            T_e[2] = np.nan  # a non-finite wrench: both send zero and reset the state alike
+        k = np.exp(rng.uniform(2, 7, 6))
+        d = 8.0 * np.sqrt(k)
+        a, b = ref.step(g, g_d, J, T_e, k, d), fast.step(g, g_d, J, T_e, k, d)
+        np.testing.assert_allclose(b.qdot, a.qdot, rtol=0, atol=1e-12 * max(1.0, np.abs(a.qdot).max()))
+        np.testing.assert_allclose(fast.V, ref.V, rtol=0, atol=1e-12 * max(1.0, np.abs(ref.V).max()), equal_nan=True)
+        assert b.scale == pytest.approx(a.scale, abs=1e-12) and b.damped == a.damped
+        if i % 500 == 499:
+            ref.reset(), fast.reset()
+    assert fast.lu_ticks > 1000 and fast.svd_ticks > 3000 // fast.SVD_EVERY  # both paths ran
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in DATA.glob("*.npz")))
+def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
+    task, law = name.rsplit("_", 1)
+    rec = dict(np.load(DATA / f"{name}.npz"))
+    sent = {}
+    for fast in (False, True):
+        cfg = load_run_config(task=task, overrides={"controller.law": law, "controller.fast_path": fast,
+                                                    "loop.pacing": "robot", "gain_channel.enabled": False})
+        robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec)
+        s = Runtime(cfg, robot).run()
+        sent[fast] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]))
+    assert sent[True][:2] == sent[False][:2]
+    np.testing.assert_allclose(sent[True][2], sent[False][2], rtol=0, atol=1e-12)
+
+
+def test_the_compiled_limiter_shapes_any_stream_as_the_reference_does():
+    from gac_runtime.core.limits import JointLimiter, JointLimits
+
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        dt = [0.002, 0.004, 0.008][trial % 3]
+        V = rng.uniform(0.5, 9, 6)
+        limits = JointLimits(tuple(V), tuple(V * rng.uniform(2, 20, 6)), tuple(V * rng.uniform(2, 20, 6) * rng.uniform(5, 60, 6)))
+        fast, ref = JointLimiter(limits, dt), JointLimiter(limits, dt)
+        assert fast.fast
+        t = np.zeros(6)
+        for k in range(300):
+            if k % int(rng.integers(1, 40)) == 0:
+                t = rng.uniform(-1, 1, 6) * V * rng.uniform(0, 3) * (rng.random(6) < 0.8)
+                if rng.random() < 0.05:
+                    t[int(rng.integers(0, 6))] = np.nan
+            a, b = ref.reference(t), fast(t)
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * max(1.0, np.abs(a).max()))
+            np.testing.assert_allclose(fast.a, ref.a, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.a).max()))
+            assert fast.limited == ref.limited and fast.at_rest == ref.at_rest
+    with pytest.raises(ValueError, match="expected 6 values"):
+        fast(np.zeros(5))
