@@ -6,7 +6,7 @@
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
   best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
 Targets (issue 13): full tick p50 <= 50 us in the tight loop; p99 <= 100 us (wall) in the real loop.
-Run: .venv/bin/python benchmarks/tick_full.py [--runs 3] [--episodes 20] [--laws gac,cac]
+Run: .venv/bin/python benchmarks/tick_full.py [--runs 3] [--episodes 20] [--laws gac,cac] [--run-extra FLAGS]
 """
 
 import argparse
@@ -46,19 +46,19 @@ def tight(law: str, episodes: int) -> dict:
             "sections_p50_us": {k: round(float(np.median(v)), 2) for k, v in sections.items()}}
 
 
-def real(law: str, runs: int) -> dict:
+def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dict:
     out = []
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     with tempfile.TemporaryDirectory() as d:
         for i in range(runs):
             port = free_udp_port()
             emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode",
-                                    "realtime", "--port", str(port), "--sessions", "1"],
+                                    "realtime", "--port", str(port), "--sessions", "1", *emu_extra],
                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
             emu.stdout.readline()
             summary = Path(d) / f"run{i}.json"
             r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
-                                "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary)],
+                                "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary), *run_extra],
                                capture_output=True, text=True, env=env, timeout=120)
             emu.wait(timeout=20)
             if not summary.exists():
@@ -77,15 +77,19 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--laws", default="gac,cac")
+    ap.add_argument("--run-extra", default="", help="more `gac run` flags, e.g. '--rt --rt-cpus 1 --set loop.rehearse_s=0.0012'")
+    ap.add_argument("--emu-extra", default="", help="more `gac emulator` flags")
+    ap.add_argument("--no-tight", action="store_true")
     args = ap.parse_args()
     log.configure("error")
     laws = args.laws.split(",")
     result = {"benchmark": "tick_full", "machine": {"python": platform.python_version(), "processor": platform.machine(),
                                                     "cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
               "target_tight_p50_us": 50.0, "target_real_p99_us": 100.0,
-              "tight": {law: tight(law, args.episodes) for law in laws},
-              "real": {law: real(law, args.runs) for law in laws}}
-    result["meets_target"] = all(result["tight"][l]["tick_wall_p50_us"] <= 50.0 for l in laws) and all(
+              "run_extra": args.run_extra, "emu_extra": args.emu_extra,
+              "tight": {} if args.no_tight else {law: tight(law, args.episodes) for law in laws},
+              "real": {law: real(law, args.runs, args.run_extra.split(), args.emu_extra.split()) for law in laws}}
+    result["meets_target"] = all(result["tight"][l]["tick_wall_p50_us"] <= 50.0 for l in result["tight"]) and all(
         result["real"][l]["best_of_runs"]["wall_us"]["p99"] <= 100.0 for l in laws)
     print(json.dumps(result, indent=2))
 

@@ -45,6 +45,13 @@ loop:                            # the loop's period is controller.period_s
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
   disable_gc: true
   progress_s: 0.5
+  rehearse_s: 0.0                # robot pacing: run the tick's code once this long before a status is due (warm
+                                 #   caches: benchmarks/tick_full.py); 0: off
+  realtime:                      # gac run --rt; docs/realtime.md
+    priority: null               # SCHED_FIFO priority 1..99; null: the normal scheduler
+    cpus: null                   # pin the loop to these CPUs, e.g. [1] (an isolated core)
+    lock_memory: false           # mlockall: no page faults in the loop
+    require: false               # a refusal stops the run before motion (else one warning line, and on without it)
 ft:                              # F/T processing
   tool_mass_kg: null             # holder + peg on the sensor's measuring side; null: the robot model's (0.5 kg)
   tool_com_m: null               # its centre of mass in the sensor frame; null: the robot model's

@@ -116,3 +116,43 @@ def test_the_compiled_limiter_shapes_any_stream_as_the_reference_does():
             assert fast.limited == ref.limited and fast.at_rest == ref.at_rest
     with pytest.raises(ValueError, match="expected 6 values"):
         fast(np.zeros(5))
+
+
+@pytest.mark.parametrize("spacing", ["interval", "samples"])
+def test_the_compiled_stream_check_says_what_the_reference_says(spacing):
+    from gac_runtime.core.limits import JointLimits, StreamCheck
+
+    rng = np.random.default_rng(4)
+    limits = JointLimits((1.0,) * 6, (10.0,) * 6, (200.0,) * 6)
+    fast, ref = StreamCheck(limits, 0.008, spacing=spacing), StreamCheck(limits, 0.008, spacing=spacing)
+    ref.fast = False
+    assert fast.fast
+    v, said = np.zeros(6), 0
+    for k in range(3000):
+        v = v + rng.normal(scale=[0.002, 0.01, 0.05][k % 3], size=6)
+        x = v.copy()
+        if k % 97 == 0:
+            x[k % 6] = [np.nan, 1.9e306, -np.inf][k % 3]  # corrupted commands
+        gap = 1 if rng.random() < 0.8 else int(rng.integers(2, 5))
+        a, b = ref.feed(x, gap), fast.feed(x, gap)
+        assert a == b, (k, a, b)
+        said += a is not None
+        for name in ("velocity", "acceleration", "jerk"):
+            assert fast.peak[name] == pytest.approx(ref.peak[name], rel=1e-12) or fast.peak[name] == ref.peak[name]
+    assert said > 100  # the stream broke the limits often: the messages were compared, not only the silences
+
+
+def test_everything_the_loop_runs_is_compiled_before_the_link_connects():
+    """``compile_all`` covers every kernel signature a run uses: nothing compiles inside the loop (a 1 s stall)."""
+    from gac_runtime.robots.sim import SimRobot  # noqa: F401 - the in-process robot: limiter, checks, F/T, both laws
+    from gac_runtime.runtime import make_robot
+
+    K.compile_all()
+    kernels = {n: getattr(K, n) for n in dir(K) if hasattr(getattr(K, n), "signatures")}
+    before = {n: len(k.signatures) for n, k in kernels.items()}
+    for law in ("gac", "cac"):
+        cfg = load_run_config(task="default", overrides={"controller.law": law, "link.kind": "sim", "gain_channel.enabled": False})
+        s = Runtime(cfg, make_robot(cfg, None)).run()
+        assert s.success, s.message
+    grown = {n: [str(x) for x in k.signatures] for n, k in kernels.items() if len(k.signatures) != before[n]}
+    assert not grown, grown

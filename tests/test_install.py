@@ -26,19 +26,26 @@ BLOCKED = textwrap.dedent("""
 """)
 
 
-def test_gac_run_over_udp_needs_neither_mujoco_nor_torch(tmp_path):
+@pytest.mark.parametrize("numba", [True, False], ids=["with-numba", "without-numba"])
+def test_gac_run_over_udp_needs_neither_mujoco_nor_torch(tmp_path, numba):
+    """Nor numba: without it the laws, the limiter and the checks run their reference path, to the same end."""
     port = free_udp_port()
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
                             "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                            text=True, env=ENV)
     try:
         assert "gac emulator:" in emu.stdout.readline()
-        run = subprocess.run([sys.executable, "-c", BLOCKED, "--log-level", "warning", "run", "--port", str(port),
+        blocked = BLOCKED if numba else BLOCKED.replace('sys.modules["torch"] = None', 'sys.modules["torch"] = None\nsys.modules["numba"] = None')
+        run = subprocess.run([sys.executable, "-c", blocked, "--log-level", "warning", "run", "--port", str(port),
                               "--pacing", "robot", "--quiet", "--no-gain-channel", "--stale-ticks", "625",
                               "--summary-json", str(tmp_path / "run.json")],
                              capture_output=True, text=True, timeout=120, env=ENV)
         assert run.returncode == 0, run.stdout + run.stderr
         assert json.loads((tmp_path / "run.json").read_text())["success"] is True
+        if not numba:  # the block is real: the kernels' module saw no numba
+            probe = subprocess.run([sys.executable, "-c", 'import sys; sys.modules["numba"] = None\n'
+                                    'from gac_runtime.core import kernels; print(kernels.AVAILABLE)'], capture_output=True, text=True)
+            assert probe.stdout.strip() == "False", probe.stderr
     finally:
         emu.wait(timeout=20)
 

@@ -14,7 +14,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "gac_runtime"
 LAYERS = ["common", "core", "model", "transport", "control", "emulator", "robots", "data", "learning", "runtime", "apps", "cli"]
 RANK = {name: i for i, name in enumerate(LAYERS)}
-THIRD_PARTY_HOME = {"mujoco": {"emulator"}, "pinocchio": {"model"}, "torch": {"learning"}}
+THIRD_PARTY_HOME = {"mujoco": {"emulator"}, "pinocchio": {"model"}, "torch": {"learning"}, "numba": {"core"}}
 SHIMS = {"geometry", "kinematics", "admittance", "gains", "dataset", "gain_client"}
 
 

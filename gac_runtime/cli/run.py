@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from gac_runtime.cli.common import (EXIT_FAILED, EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, nonneg_int,
@@ -54,6 +55,10 @@ def _add_loop_arguments(p) -> None:
                 type=float, metavar="S")
     config_flag(p, "--hmac-key-file", "gain_channel.hmac_key_file", "require HMAC-SHA256 with this key on gain packets", metavar="PATH")
     config_flag(p, "--record", "record.dir", "record episodes under DIR", metavar="DIR")
+    p.add_argument("--rt", action="store_true", help="real-time: SCHED_FIFO (priority 80 unless --rt-priority) and locked "
+                                                    "memory; a refusal by the OS is one warning line [config: loop.realtime]")
+    config_flag(p, "--rt-priority", "loop.realtime.priority", "SCHED_FIFO priority 1..99", type=int, metavar="N")
+    config_flag(p, "--rt-cpus", "loop.realtime.cpus", "pin the loop to these CPUs, e.g. 1 or 2,3", type=_cpus, metavar="LIST")
     p.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
     p.add_argument("--dry-run", action="store_true", help="stream-motion: run the whole loop with do_motn_ctrl = 0 (nothing "
                                                           "moves) and report what would have been sent against the limits")
@@ -63,6 +68,13 @@ def _add_loop_arguments(p) -> None:
     p.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes (repeatable)")
     p.add_argument("--summary-json", metavar="PATH", help="write the outcome and loop timing as JSON at exit")
     p.add_argument("--events", metavar="PATH", help="JSON lines for a driving process: ready (gain port), one per episode")
+
+
+def _cpus(value: str) -> list[int]:
+    try:
+        return [int(c) for c in value.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected CPU numbers separated by commas (e.g. 1 or 2,3), got {value!r}") from None
 
 
 def _gains(value: str):
@@ -86,6 +98,10 @@ def load_config(args):
         ov.append(Override("record.auto", True, "--record-auto"))
     if getattr(args, "dry_run", False):
         ov.append(Override("link.stream_motion.dry_run", True, "--dry-run"))
+    if getattr(args, "rt", False):
+        ov.append(Override("loop.realtime.lock_memory", True, "--rt"))
+        if getattr(args, "rt_priority", None) is None:
+            ov.append(Override("loop.realtime.priority", 80, "--rt"))
     cfg = load_run_config(args.config, ov)
     section = "stream_motion" if cfg.link.kind == "stream-motion" else "udp"  # --host/--port: the chosen link's
     link_ov = [Override(f"link.{section}.robot_{name}", getattr(args, name), f"--{name}")

@@ -148,8 +148,7 @@ class ControlStep:
     def warm_up(self, q) -> None:
         """One dry tick at q before the link connects, so first-call costs (compiling the kernels, LAPACK, pinocchio)
         stay out of the loop."""
-        if self.law.fast:
-            K.compile_all()
+        K.compile_all()  # the limiter and the checks use the kernels whatever controller.fast_path says
         self.kin.update(np.asarray(q, dtype=float))
         g = self.kin.pose()
         T_e = self.ft.process(np.zeros(6), g[:3, :3])

@@ -238,6 +238,41 @@ def limiter_step(v_desired, V, V_hard, A, J, Jdt, dt, v, a):
     return limited
 
 
+@njit(**_JIT)
+def stream_check_feed(v, v_prev, a_prev, V, A, J, h_a, h_j, a_out, peaks):
+    """``StreamCheck.feed`` (core.limits), written out: a into a_out, peaks[0..2] raised; (kind, axis, value) of the
+    first limit broken in the order velocity, acceleration, jerk (kind -1: none). A non-finite ratio counts as inf."""
+    n = v.shape[0]
+    m0 = m1 = m2 = 0.0
+    i0 = i1 = i2 = 0
+    x0 = x1 = x2 = 0.0
+    for i in range(n):
+        a = (v[i] - v_prev[i]) / h_a
+        j = (a - a_prev[i]) / h_j
+        a_out[i] = a
+        r0, r1, r2 = abs(v[i]) / V[i], abs(a) / A[i], abs(j) / J[i]
+        if r0 != r0:
+            r0 = math.inf
+        if r1 != r1:
+            r1 = math.inf
+        if r2 != r2:
+            r2 = math.inf
+        if r0 > m0 or i == 0:
+            m0, i0, x0 = r0, i, v[i]
+        if r1 > m1 or i == 0:
+            m1, i1, x1 = r1, i, a
+        if r2 > m2 or i == 0:
+            m2, i2, x2 = r2, i, j
+    peaks[0], peaks[1], peaks[2] = max(peaks[0], m0), max(peaks[1], m1), max(peaks[2], m2)
+    if m0 > 1.0:
+        return 0, i0, x0
+    if m1 > 1.0:
+        return 1, i1, x1
+    if m2 > 1.0:
+        return 2, i2, x2
+    return -1, 0, 0.0
+
+
 def compile_all() -> bool:
     """Compile (or load from cache) every kernel with the runtime's argument types; False without numba."""
     if not AVAILABLE:
@@ -255,5 +290,7 @@ def compile_all() -> bool:
     slew_into(np.ones(6), np.ones(6), 0.5, np.zeros(6), np.ones(6), 8.0, np.zeros(6))
     o = np.ones(6)
     limiter_step(np.zeros(6), o, o, o, o, o, 0.008, np.zeros(6), np.zeros(6))
+    stream_check_feed(np.zeros(6), np.zeros(6), np.zeros(6), o, o, o, 0.008, 0.008, np.zeros(6), np.zeros(3))
     tool_speed_or_outside(np.zeros(3), -np.ones(3), np.ones(3), m6, v6)
+    tool_speed_or_outside(g[:3, 3], -np.ones(3), np.ones(3), m6, v6)  # p as the loop passes it: a column of g
     return True

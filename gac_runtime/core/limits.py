@@ -176,6 +176,7 @@ class StreamCheck:
         self.J = np.asarray(limits.jerk, dtype=float) * (1.0 + tolerance)
         self.dt = dt
         self._lims = np.stack((self.V, self.A, self.J))
+        self._peaks = np.zeros(3)
         self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}  # the largest |value| / limit seen
         self.reset()
 
@@ -184,6 +185,9 @@ class StreamCheck:
         self.v = np.zeros_like(self.V)
         self.a = np.zeros_like(self.V)
         self._t, self._m, self._n = 0.0, -0.5 * self.dt, -self.dt  # at rest: the last sample, v's and a's midpoints
+
+    fast = K.AVAILABLE  # the same check compiled (core.kernels.stream_check_feed; tests/test_fast_path.py)
+    _NAMES = ("velocity", "acceleration", "jerk")
 
     def feed(self, v, cycles: int = 1) -> str | None:
         v = np.asarray(v, dtype=float)
@@ -195,15 +199,21 @@ class StreamCheck:
             n = 0.5 * (m + self._m)
             h_a, h_j = m - self._m, n - self._n
             self._t, self._m, self._n = t, m, n
-        if np.isfinite(v).all() and np.abs(v).max() < 1e6:
+        if self.fast and v.shape == self.V.shape:
+            a, pk = np.empty_like(self.V), self._peaks
+            pk[0], pk[1], pk[2] = self.peak["velocity"], self.peak["acceleration"], self.peak["jerk"]
+            k, i, x = K.stream_check_feed(v, self.v, self.a, self.V, self.A, self.J, h_a, h_j, a, pk)
+            self.peak["velocity"], self.peak["acceleration"], self.peak["jerk"] = float(pk[0]), float(pk[1]), float(pk[2])
+            self.v, self.a = v.copy(), a
+            if k < 0:
+                return None
+            return f"J{i + 1} {self._NAMES[k]} {abs(float(x)):.4g} over its limit {float(self._lims[k, i]):.4g}"
+        # 3 x n: velocity, acceleration, jerk over their limits; a corrupted command (~1e306, NaN), or one after it,
+        # breaks the limits (a NaN ratio counts as infinite), no more
+        with np.errstate(over="ignore", invalid="ignore"):
             a = (v - self.v) / h_a
             j = (a - self.a) / h_j
-            r = np.abs(np.stack((v, a, j))) / self._lims  # 3 x n: velocity, acceleration, jerk over their limits
-        else:  # a corrupted command (~1e306, NaN): it breaks the limits, no more
-            with np.errstate(over="ignore", invalid="ignore"):
-                a = (v - self.v) / h_a
-                j = (a - self.a) / h_j
-                r = np.nan_to_num(np.abs(np.stack((v, a, j))) / self._lims, nan=np.inf, posinf=np.inf)
+            r = np.nan_to_num(np.abs(np.stack((v, a, j))) / self._lims, nan=np.inf, posinf=np.inf)
         self.v, self.a = v, a
         worst = None
         rows = r.max(axis=1)

@@ -22,6 +22,7 @@ import numpy as np
 from gac_runtime.common.errors import IKError
 from gac_runtime.common.log import get_logger
 from gac_runtime.control.task import Task, sample_start_configuration
+from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import scale_to_limits
 from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
 from gac_runtime.emulator.config import EmulatorConfig, FtSensorConfig
@@ -89,6 +90,7 @@ class EmulatedController:
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
+        K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
         self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1

@@ -9,6 +9,7 @@ from typing import Any, Literal
 
 from gac_runtime.common import resources
 from gac_runtime.common.config import ConfigValueError, Override, load_with
+from gac_runtime.common.realtime import RealtimeConfig
 from gac_runtime.control.arbiter import GainChannelConfig
 from gac_runtime.control.ft import FtConfig
 from gac_runtime.control.gain_source import PhaseConfig
@@ -49,6 +50,7 @@ class LoopConfig:
     stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
     disable_gc: bool = True  # keep the garbage collector out of the loop
     progress_s: float = 0.5  # progress callback interval
+    realtime: RealtimeConfig = field(default_factory=RealtimeConfig)  # SCHED_FIFO, CPU affinity, locked memory (gac run --rt)
 
     def __post_init__(self):
         if not 0 <= self.spin_s < 0.1:

@@ -26,6 +26,7 @@ from gac_runtime.common.config import to_dict
 from gac_runtime.common.errors import IKError, PreflightError
 from gac_runtime.common.log import get_logger
 from gac_runtime.common.signals import stop_signals
+from gac_runtime.common.realtime import apply_realtime
 from gac_runtime.common.timing import Rate, SectionTimer, TickStats
 from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.ft import FtProcessor
@@ -106,6 +107,7 @@ class Runtime:
         self._operator_mark: bool | None = None
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
+        self.realtime: dict | None = None  # what loop.realtime got from the OS (applied, refused)
         self.recording_error: str | None = None
         if cfg.record.dir is not None:
             check_writable_dir(cfg.record.dir)  # a bad record path is refused before anything moves
@@ -269,6 +271,11 @@ class Runtime:
                     self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]), q_goal)
         except IKError as e:
             return self._summary(StopReason.PREFLIGHT, f"task {task.name}: out of reach: {e}", stats, 0, None)
+        if cfg.loop.realtime.asked and self.realtime is None:  # once per process, before the link connects
+            try:
+                self.realtime = apply_realtime(cfg.loop.realtime)
+            except PreflightError as e:
+                return self._summary(StopReason.PREFLIGHT, f"loop.realtime: {e}", stats, 0, None)
         if cfg.loop.disable_gc:  # before the first status: nothing slow may sit between it and the first command
             gc.collect()
             gc.disable()
@@ -535,4 +542,5 @@ class Runtime:
             link=self.robot.counters(),
             sections_us=self.step.timer.summary(),
             recording_error=self.recording_error,
+            realtime=self.realtime or {},
         )

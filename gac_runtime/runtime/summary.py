@@ -44,6 +44,7 @@ class RunSummary:
     link: dict[str, int] = field(default_factory=dict)
     sections_us: dict[str, dict[str, float]] = field(default_factory=dict)  # per section of the tick: p50/p99/max
     recording_error: str | None = None  # a write error stopped the recording (the run went on)
+    realtime: dict = field(default_factory=dict)  # loop.realtime: what the OS applied and refused
 
     @property
     def is_fault(self) -> bool:
