@@ -2,7 +2,8 @@
 
 - udp: `gac emulator --mode lockstep` as a subprocess, a UdpRobot client answering each status at once
   (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path.
-- in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets.
+- in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
+  number of mj_steps alone (issue 13: the controller at >= 50 % of it).
 Target (issue: runtime): 20x real time or faster at the 8 ms cycle.
 Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N]
 """
@@ -46,14 +47,27 @@ def udp(cycles: int) -> dict:
     return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall}
 
 
-def in_process(cycles: int) -> dict:
+def in_process(cycles: int, repeats: int = 5) -> dict:
+    """The controller alone, best of ``repeats``; beside it the bound: the same cycles' mj_steps and nothing else."""
+    import mujoco
+
     c = EmulatedController(robot, task=load_task("default"))
-    s = c.start_session()
-    t0 = time.perf_counter()
-    for i in range(cycles):
-        s = c.cycle(Command(s.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
-    wall = time.perf_counter() - t0
-    return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall}
+    n_sub = int(round(CYCLE / c.physics.model.opt.timestep))
+    wall = bound = float("inf")
+    for _ in range(repeats):
+        s = c.start_session()
+        t0 = time.perf_counter()
+        for i in range(cycles):
+            s = c.cycle(Command(s.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
+        wall = min(wall, time.perf_counter() - t0)
+        m, d = c.physics.model, c.physics.data
+        t0 = time.perf_counter()
+        for _ in range(cycles):
+            mujoco.mj_step(m, d, nstep=n_sub)
+        bound = min(bound, time.perf_counter() - t0)
+    return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall,
+            "cycle_us": wall / cycles * 1e6, "mj_step_bound_us": bound / cycles * 1e6, "share_of_bound": bound / wall,
+            "target_share": 0.5}
 
 
 def main() -> None:

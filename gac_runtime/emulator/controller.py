@@ -15,6 +15,7 @@ What a real controller does, and so this one:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,7 @@ from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Sta
 __all__ = ["EmulatedController", "EmulatorConfig", "FtSensorConfig", "Counters"]
 
 log = get_logger(__name__)
+_NO_STATE = np.zeros(0)  # scale_into_limits scales a law's state with the command: the servo has none
 
 
 @dataclass
@@ -86,12 +88,14 @@ class EmulatedController:
         self._ft_rng = np.random.default_rng(seed + 7919)
         self._bias = np.asarray(cfg.ft.bias, dtype=float)
         self._noise = np.r_[[cfg.ft.noise_force_n] * 3, [cfg.ft.noise_torque_nm] * 3]
+        self._noisy = bool(np.any(self._noise))
         # mass below the sensor, for the true contact force behind the protective stop
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
         K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
         self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
+        self._room = self._accel_max * cfg.cycle_s  # the largest velocity step the servo takes in a cycle
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1
         self.active = False
@@ -205,22 +209,19 @@ class EmulatedController:
 
         # what the servo executes: like a drive, it never steps its velocity by more than the acceleration limit allows
         # in a cycle, whatever order late and stale commands arrive in (the requested step is counted, not executed)
-        room = self._accel_max * self.cfg.cycle_s
+        room = self._room
         want = self.qdot_cmd - self._applied
-        self.counters.peak_requested_step_ratio = max(self.counters.peak_requested_step_ratio, float(np.max(np.abs(want) / room)))
+        self.counters.peak_requested_step_ratio = max(self.counters.peak_requested_step_ratio, float((np.abs(want) / room).max()))
         self._applied = self._applied + np.clip(want, -room, room)
         self.counters.peak_applied_accel_ratio = max(self.counters.peak_applied_accel_ratio,
-                                                     float(np.max(np.abs(self._applied - self._applied_prev) / room)))
+                                                     float((np.abs(self._applied - self._applied_prev) / room).max()))
         self._applied_prev = self._applied.copy()
         self.physics.step(self._applied, self.cfg.cycle_s)
         self.cycle_index += 1
         self.counters.cycles += 1
         self.seq = (self.seq + 1) & 0xFFFFFFFF
         self._check_safety()
-        if cmd_received:
-            self.bits |= StatusBits.COMMAND_RECEIVED
-        else:
-            self.bits &= ~StatusBits.COMMAND_RECEIVED
+        self.bits = self.bits.with_bit(StatusBits.COMMAND_RECEIVED, cmd_received)
         if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
             self._standstill_logged = True
             log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
@@ -254,10 +255,14 @@ class EmulatedController:
     def _apply(self, command: Command) -> None:
         if self._stopping:
             return  # a stop latches: commands are ignored until a new session
-        qdot, scale = scale_to_limits(command.qdot, self.qdot_max)
+        qdot = np.array(command.qdot, dtype=float)
+        if K.AVAILABLE and qdot.shape == self.qdot_max.shape:
+            scale = K.scale_into_limits(qdot, self.qdot_max, _NO_STATE)  # scale_to_limits, in place
+        else:
+            qdot, scale = scale_to_limits(qdot, self.qdot_max)
         if scale < 1.0:
             self.counters.speed_clamped += 1
-        self.qdot_cmd = np.array(qdot)
+        self.qdot_cmd = qdot
         if command.flags & CommandFlags.LAST:
             self._stopping = True
             self._end_after_stop = True
@@ -291,13 +296,13 @@ class EmulatedController:
         if self._stopping and self.bits.stopped:
             return
         q = self.physics.q
-        out = (q < self.q_min) | (q > self.q_max)
-        if np.any(out):
+        if float((np.minimum(q - self.q_min, self.q_max - q)).min()) < 0.0:  # some joint beyond a limit
+            out = (q < self.q_min) | (q > self.q_max)
             j = int(np.argmax(out))
             self._enter_stop(StatusBits.ERROR, ErrorCode.JOINT_LIMIT, "emulator_joint_limit_stop", joint=j + 1, q_deg=float(np.rad2deg(q[j])))
             self.counters.error_stops += 1
             return
-        force = float(np.linalg.norm(self.contact_wrench()[:3]))
+        force = self.contact_force()
         self.counters.peak_force_n = max(self.counters.peak_force_n, force)
         if force > self.cfg.force_limit_n:
             self._enter_stop(StatusBits.PROTECTIVE_STOP, ErrorCode.FORCE_LIMIT, "emulator_protective_stop", force_n=force)
@@ -316,17 +321,18 @@ class EmulatedController:
         c_s = R_s.T @ (ph.data.subtree_com[ph.tool_body] - g_s[:3, 3])
         return self.true_load() - weight_load(R_s, self._mg_world, c_s)
 
+    def contact_force(self) -> float:
+        """|contact force| at the sensor: the force part of ``contact_wrench``, load minus weight R_s^T m g (no lever)."""
+        ph = self.physics
+        F = -ph.ft_force() - ph.data.site_xmat[ph.ft_site].reshape(3, 3).T @ self._mg_world
+        return math.sqrt(float(F @ F))
+
     def status(self) -> Status:
         ph = self.physics
         qdot = ph.qdot
-        bits = self.bits
-        if np.max(np.abs(qdot)) > 1e-3:
-            bits |= StatusBits.IN_MOTION
-        else:
-            bits &= ~StatusBits.IN_MOTION
-        self.bits = bits
+        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, float(np.abs(qdot).max()) > 1e-3)
         wrench = self.true_load() + self._bias
-        if np.any(self._noise):
+        if self._noisy:
             wrench = wrench + self._ft_rng.normal(size=6) * self._noise
         self.last_wrench = wrench  # what the sensor read this cycle (also streamed as a Net F/T box)
         return Status(

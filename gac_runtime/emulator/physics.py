@@ -67,6 +67,9 @@ class ArmPhysics:
         self.joint_ids = np.array([m.joint(j).id for j in robot.joint_names])
         self.qpos_adr = m.jnt_qposadr[self.joint_ids]
         self.dof_adr = m.jnt_dofadr[self.joint_ids]
+        # the arm's joints are consecutive in qpos and qvel (one hinge each): slices read them without fancy indexing
+        self._qpos_sl = _as_slice(self.qpos_adr)
+        self._qvel_sl = _as_slice(self.dof_adr)
         if m.nu != 2 * n or m.na != n:
             raise ModelError(
                 f"{robot.model_path}: expected {n} intvelocity + {n} velocity actuators, "
@@ -148,11 +151,11 @@ class ArmPhysics:
 
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[self.qpos_adr].copy()
+        return self.data.qpos[self._qpos_sl].copy()
 
     @property
     def qdot(self) -> np.ndarray:
-        return self.data.qvel[self.dof_adr].copy()
+        return self.data.qvel[self._qvel_sl].copy()
 
     def tool_pose(self) -> np.ndarray:
         d = self.data
@@ -161,6 +164,10 @@ class ArmPhysics:
     def site_pose(self, site_id: int) -> np.ndarray:
         d = self.data
         return _pose_from(d.site_xpos[site_id], d.site_xmat[site_id])
+
+    def ft_force(self) -> np.ndarray:
+        """The force part of ``ft_reading`` (a view: read it, do not keep it)."""
+        return self.data.sensordata[self._ft_force_adr : self._ft_force_adr + 3]
 
     def ft_reading(self) -> np.ndarray:
         """Raw 6-axis reading [force; torque] in the sensor frame: what the tool side exerts on the sensor."""
@@ -173,3 +180,9 @@ class ArmPhysics:
         jacr = np.zeros((3, self.model.nv))
         mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self.tool_site)
         return jacp[:, self.dof_adr], jacr[:, self.dof_adr]
+
+
+def _as_slice(adr: np.ndarray):
+    """A slice for consecutive addresses (the same elements, read without fancy indexing), else the addresses."""
+    a = [int(x) for x in adr]
+    return slice(a[0], a[-1] + 1) if a == list(range(a[0], a[0] + len(a))) else adr

@@ -54,7 +54,16 @@ class StatusBits(enum.IntFlag):
 
     @property
     def stopped(self) -> bool:
-        return bool(self & (StatusBits.WATCHDOG_STOP | StatusBits.PROTECTIVE_STOP | StatusBits.ERROR))
+        return (int(self) & _STOPPED) != 0  # int arithmetic: Flag operators build a member per call
+
+    def with_bit(self, bit: StatusBits, on: bool) -> StatusBits:
+        """These bits with ``bit`` set or cleared (one cached lookup, no Flag arithmetic)."""
+        v = (int(self) | int(bit)) if on else (int(self) & ~int(bit))
+        return _BITS.get(v) or _BITS.setdefault(v, StatusBits(v))
+
+
+_STOPPED = int(StatusBits.WATCHDOG_STOP | StatusBits.PROTECTIVE_STOP | StatusBits.ERROR)
+_BITS: dict[int, StatusBits] = {}
 
 
 class ErrorCode(enum.IntEnum):
