@@ -164,6 +164,41 @@ def test_silence_falls_back_to_safe_gains():
         srv.close()
 
 
+def test_a_persistent_set_stays_until_released_and_a_lease_expires():
+    """Issue 12: `gac gains set` lasted 0.94 s, then safe gains; a set now persists, a stream's lease expires."""
+    cfg, arb, srv = make(slew_tau_s=0.0, timeout_s=0.2)
+    client = GainClient("127.0.0.1", srv.address[1])
+    try:
+        client.set([2000, 2000, 2000], [300] * 3, persist=True)
+        time.sleep(0.05)
+        now = time.monotonic()
+        srv.poll(now)
+        arb.step(BASE, now)
+        k, _ = arb.step(BASE, now + 60.0)  # a minute of silence
+        assert arb.source == "udp" and not arb.lease and not arb.timed_out
+        np.testing.assert_allclose(k, [2000, 2000, 2000, 300, 300, 300])
+        client.hold(persist=True)
+        time.sleep(0.05)
+        srv.poll(now + 61.0)
+        arb.step(BASE, now + 61.0)
+        assert arb.source == "hold" and arb.step(BASE, now + 120.0) is not None and arb.source == "hold"
+        client.defaults()  # released: the base source again
+        time.sleep(0.05)
+        srv.poll(now + 121.0)
+        k, _ = arb.step(BASE, now + 121.0)
+        assert arb.source == "base" and np.allclose(k, BASE)
+        client.set([900, 900, 900], [100] * 3)  # a lease (what a streaming tuner sends): it expires
+        time.sleep(0.05)
+        srv.poll(now + 122.0)
+        arb.step(BASE, now + 122.0)
+        assert arb.source == "udp" and arb.lease
+        arb.step(BASE, now + 122.3)
+        assert arb.source == "safe" and arb.timed_out
+    finally:
+        client.close()
+        srv.close()
+
+
 def test_non_finite_malformed_and_foreign_senders_are_counted(channel):
     cfg, arb, srv, client = channel
     good = GP.encode_gain(10**6, [500] * 3, [100] * 3)
@@ -278,7 +313,23 @@ def test_gac_gains_set_against_a_running_runtime(tmp_path):
                               "--kp", "9000", "800", "300", "--kr", "150", "150", "150"], capture_output=True, text=True, timeout=30)
         assert out.returncode == 0, out.stderr
         assert "source udp" in out.stdout and "(clamped)" in out.stdout
-        assert "requested kp [9000, 800, 300]" in out.stdout
+        assert "requested kp [9000, 800, 300]" in out.stdout and "held until replaced" in out.stdout
+        with GainClient("127.0.0.1", gain_port) as c:
+            t = c.join(2.0)
+            time.sleep(1.5)  # past gain_channel.timeout_s (1 s): a set is no lease
+            t = c.telemetry(1.0)
+            assert t.source == "udp" and not t.flags & GP.TelemetryFlags.LEASE and t.kp[1] == pytest.approx(800, rel=0.01)
+        out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "release", "--port", str(gain_port)],
+                             capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0 and "source base" in out.stdout, out.stdout + out.stderr
+        out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(gain_port), "--lease",
+                              "--kp", "900", "900", "300", "--kr", "150", "150", "150"], capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0 and "on a lease" in out.stdout, out.stdout + out.stderr
+        with GainClient("127.0.0.1", gain_port) as c:
+            c.join(2.0)
+            time.sleep(1.5)
+            t = c.telemetry(1.0)
+            assert t.source == "safe" and t.flags & GP.TelemetryFlags.TIMED_OUT
     finally:
         run.wait(timeout=60)
     # nobody listening: a clear error, not a hang or a traceback

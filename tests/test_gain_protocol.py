@@ -63,7 +63,11 @@ def test_rejections():
     with pytest.raises(VersionMismatchError, match="GAIN: protocol version 3"):
         GP.decode(good[:4] + b"\0\0\0\x03" + good[8:])
     with pytest.raises(FieldValueError, match="GAIN.flags"):
-        GP.decode(good[:12] + b"\0\0\x01\0" + good[16:])
+        GP.decode(good[:12] + b"\0\0\x02\0" + good[16:])
+    persist = GP.encode_gain(1, [1, 1, 1], [1, 1, 1], GP.GainFlags.PERSIST)
+    assert GP.decode(persist).flags == GP.GainFlags.PERSIST
+    with pytest.raises(FieldValueError, match="for version 1"):  # PERSIST is version 2's
+        GP.decode(GP.encode_gain(1, [1, 1, 1], [1, 1, 1], GP.GainFlags.PERSIST, version=1))
     with pytest.raises(NonFiniteValueError):
         GP.decode(good[:16] + b"\x7f\xf8" + b"\0" * 6 + good[24:])
     with pytest.raises(FieldValueError, match="SUBSCRIBE.rate_hz"):

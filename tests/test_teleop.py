@@ -66,11 +66,15 @@ def test_keys_change_applied_gains_and_recording(runtime):
     cfg = load(CONFIGS / "teleop.yaml", TeleopConfig)
     with GainClient("127.0.0.1", port) as c:
         m = TeleopModel(c, PAPER_MAPPING, cfg)
-        wait_for(m, lambda t: t.source == "base")
+        t0 = wait_for(m, lambda t: t.source == "base")
+        applied = np.array(t0.kp + t0.kr)
+        assert not np.allclose(applied, PAPER_MAPPING.gains(np.zeros(6)))  # the schedule's gains are not h(0)
+        np.testing.assert_allclose(m.requested, applied)  # issue 12: the tuner starts from the applied gains
         for _ in range(3):
             m.key("Z")
-        want_z = PAPER_MAPPING.gains(np.zeros(6))[2] * 10 ** 0.3
+        want_z = applied[2] * 10 ** 0.3
         assert m.requested[2] == pytest.approx(want_z)
+        np.testing.assert_allclose(m.requested[[0, 1, 3, 4, 5]], applied[[0, 1, 3, 4, 5]])  # nothing untouched moved
         t = wait_for(m, lambda t: t.source == "udp" and abs(t.kp[2] - want_z) < 0.01 * want_z)  # slewed there
         m.key("2")  # preset "approach"
         want = PAPER_MAPPING.gains([0.5, 0.5, -0.6, 0.6, 0.6, 0.6])

@@ -49,6 +49,7 @@ class TeleopModel:
         self.mapping = mapping
         self.cfg = cfg
         self.requested = np.array(mapping.gains(np.zeros(6)) if initial is None else initial, dtype=float)
+        self._follow_applied = initial is None  # until the operator drives, the requested gains are the applied ones
         self.recording = False
         self.message = "ready: x/X z/Z r/R step gains, 1-9 presets, space record, s/f mark, h hold, d defaults, q quit"
         self.telemetry: GP.Telemetry | None = None
@@ -101,9 +102,9 @@ class TeleopModel:
             self.client.mark(ch == "s")
             self.message = f"episode marked {'SUCCESS' if ch == 's' else 'FAILURE'}"
         elif ch == "h":
-            self.client.hold()
+            self.client.hold(persist=True)  # a hold stays until replaced or released ('d'): no heartbeat renews it
             self.active = False
-            self.message = "holding the applied gains"
+            self.message = "holding the applied gains (until changed, or 'd')"
         elif ch == "d":
             self.client.defaults()
             self.active = False
@@ -125,6 +126,8 @@ class TeleopModel:
         if t is not None:
             self.telemetry = t
             self.recording = bool(t.flags & GP.TelemetryFlags.RECORDING)
+            if self._follow_applied and not self.active:  # the first key press steps from what is applied now
+                self.requested = np.array(t.kp + t.kr, dtype=float)
 
     # ------------------------------------------------------------------ view
     def lines(self) -> list[str]:

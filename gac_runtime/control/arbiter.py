@@ -114,6 +114,7 @@ class GainArbiter:
         self.last_rx = 0.0
         self.clamped = False
         self.timed_out = False
+        self.lease = True  # the UDP gains expire after timeout_s of silence (False: a PERSIST set, until replaced)
         self.gains_this_episode = 0
 
     def new_episode(self) -> None:
@@ -136,6 +137,7 @@ class GainArbiter:
         flags = pkt.flags
         if flags & GP.GainFlags.KEEP:
             return
+        self.lease = not flags & GP.GainFlags.PERSIST
         if flags & GP.GainFlags.DEFAULTS:
             self.source, self.udp_k, self.udp_d = "base", None, None
             return
@@ -153,7 +155,7 @@ class GainArbiter:
 
     def step(self, base_k: np.ndarray, now: float) -> tuple[np.ndarray, np.ndarray]:
         """The (stiffness, damping) to apply this tick."""
-        if self.source in ("udp", "hold") and now - self.last_rx > self.cfg.timeout_s:
+        if self.source in ("udp", "hold") and self.lease and now - self.last_rx > self.cfg.timeout_s:
             self.source, self.udp_k, self.udp_d = "safe", None, None
             self.timed_out = True
             self.counters["timeouts"] += 1

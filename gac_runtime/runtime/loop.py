@@ -503,6 +503,8 @@ class Runtime:
             flags |= GP.TelemetryFlags.RECORDING
         if a.timed_out:
             flags |= GP.TelemetryFlags.TIMED_OUT
+        if a.source in ("udp", "hold") and a.lease:
+            flags |= GP.TelemetryFlags.LEASE
         return GP.Telemetry(
             self._ticks, state.seq, t, state.status.code, a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
             tuple(d), tuple(a.req_k[:3]), tuple(a.req_k[3:]), tuple(T_e), dict(a.counters),

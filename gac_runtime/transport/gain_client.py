@@ -54,15 +54,17 @@ class GainClient:
         self.subscribe(rate_hz)
         return self.telemetry(timeout_s)
 
-    def set(self, kp, kr, kd=None) -> int:
-        """Request stiffness kp (N/m, 3) and kr (N m/rad, 3); kd (6) overrides the damping rule."""
-        return self.send(kp, kr, GP.GainFlags(0), kd)
+    def set(self, kp, kr, kd=None, *, persist: bool = False) -> int:
+        """Request stiffness kp (N/m, 3) and kr (N m/rad, 3); kd (6) overrides the damping rule.
+
+        ``persist``: the gains stay until replaced or released; else a lease, renewed by sending again (a stream)."""
+        return self.send(kp, kr, GP.GainFlags.PERSIST if persist else GP.GainFlags(0), kd)
 
     def _flag(self, flags: GP.GainFlags) -> int:
         return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), flags | GP.GainFlags.KEEP)
 
-    def hold(self) -> int:
-        return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), GP.GainFlags.HOLD)
+    def hold(self, *, persist: bool = False) -> int:
+        return self.send((1.0, 1.0, 1.0), (1.0, 1.0, 1.0), GP.GainFlags.HOLD | (GP.GainFlags.PERSIST if persist else 0))
 
     def defaults(self) -> int:
         """Give the gains back to the runtime's base source (schedule or policy)."""

@@ -42,9 +42,12 @@ class GainFlags(enum.IntFlag):
     MARK_SUCCESS = 1 << 5  # the operator's verdict on the episode being recorded
     MARK_FAILURE = 1 << 6
     KEEP = 1 << 7  # carries no gains (a recording control or mark): the gain state is left as it is
+    PERSIST = 1 << 8  # v2: the gains (or the hold) stay until replaced or released; without it they are a lease that
+    #                   expires to the safe gains when the sender goes silent (a streaming tuner or policy)
 
 
 _ALL_FLAGS = int(sum(GainFlags))
+_V1_FLAGS = _ALL_FLAGS & ~int(GainFlags.PERSIST)  # PERSIST came with version 2
 
 
 class AuthError(ProtocolError):
@@ -81,6 +84,11 @@ class TelemetryFlags(enum.IntFlag):
     SLEWING = 1 << 1  # applied gains still approaching the target
     RECORDING = 1 << 2
     TIMED_OUT = 1 << 3  # the channel went silent: safe gains
+    LEASE = 1 << 4  # the UDP gains applied are a lease (they expire to safe gains when their sender goes silent);
+    #                 source udp/hold without it: a set that persists until replaced or released
+
+
+_ALL_TELEMETRY_FLAGS = int(sum(TelemetryFlags))
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,7 +218,7 @@ def decode(data: bytes, key: bytes | None = None):
         _finite(vals, "TELEMETRY")
         if source >= len(SOURCES):
             raise FieldValueError(f"TELEMETRY.source: unknown source {source}")
-        return Telemetry(tick, rseq, t, status, SOURCES[source], last, TelemetryFlags(flags & 0xF), tuple(vals[0:6]),
+        return Telemetry(tick, rseq, t, status, SOURCES[source], last, TelemetryFlags(flags & _ALL_TELEMETRY_FLAGS), tuple(vals[0:6]),
                          tuple(vals[6:9]), tuple(vals[9:12]), tuple(vals[12:18]), tuple(vals[18:21]), tuple(vals[21:24]),
                          tuple(vals[24:30]), dict(zip(COUNTER_NAMES, f[39:47])), session)
     body, mac = bytes(data[:-MAC_SIZE]), bytes(data[-MAC_SIZE:])
@@ -225,8 +233,8 @@ def decode(data: bytes, key: bytes | None = None):
     f = _GAIN.unpack_from(data[:_GAIN.size - MAC_SIZE] + ZERO_MAC, 0)
     session = _SESSION.unpack_from(data, _GAIN.size - MAC_SIZE)[0] if version >= 2 else None
     seq, flags = f[2], f[3]
-    if flags & ~_ALL_FLAGS:
-        raise FieldValueError(f"GAIN.flags: unknown bits 0x{flags:08x}")
+    if flags & ~(_ALL_FLAGS if version >= 2 else _V1_FLAGS):
+        raise FieldValueError(f"GAIN.flags: unknown bits 0x{flags:08x} for version {version}")
     kp, kr, kd = tuple(f[4:7]), tuple(f[7:10]), tuple(f[10:16])
     _finite(kp, "GAIN.kp")
     _finite(kr, "GAIN.kr")
