@@ -28,11 +28,14 @@ def test_demo_converges_and_writes_summary(tmp_path):
     log = tmp_path / "log.jsonl"
     r = gac("--log-json", str(log), "freespace", "--summary-json", str(out))
     assert r.returncode == 0, r.stderr
-    assert "RESULT: CONVERGED" in r.stdout
+    assert "RESULT: PASS (converged, left-invariant)" in r.stdout and "within the tolerance 0.001" in r.stdout
     s = json.loads(out.read_text())
     assert s["converged"] is True and s["law"] == "gac"
     assert s["task"]["err_p"] < 1e-3 and s["transformed"]["err_p"] < 1e-3
-    assert s["max_gcev_difference"] < 5e-3
+    assert s["max_gcev_difference"] < 1e-3 and s["invariant"] is True and s["passed"] is True
+    # a verdict against a threshold (issue 12): the same run judged at 1e-5 fails on invariance alone
+    r = gac("freespace", "--set", "invariance_tolerance=1e-5")
+    assert r.returncode == 1 and "RESULT: FAIL (not left-invariant)" in r.stdout and "OVER the tolerance 1e-05" in r.stdout
     events = [json.loads(line)["event"] for line in log.read_text().splitlines()]
     assert events[0] == "demo_start" and events.count("demo_run_done") == 2
 
@@ -45,7 +48,7 @@ def test_demo_that_cannot_converge_exits_nonzero(tmp_path):
     p.write_text(yaml.safe_dump(d))
     r = gac("freespace", "--config", str(p))
     assert r.returncode == 1
-    assert "NOT CONVERGED" in r.stdout
+    assert "NOT converged" in r.stdout and "RESULT: FAIL (not converged)" in r.stdout
 
 
 def test_bad_config_is_one_clear_line_not_a_traceback(tmp_path):
@@ -61,3 +64,17 @@ def test_bad_config_is_one_clear_line_not_a_traceback(tmp_path):
     assert r.returncode == 2 and "controller.law" in r.stderr
     r = gac("config", "check", "--schema", "freespace", str(CONFIGS / "freespace.yaml"))
     assert r.returncode == 0 and "valid DemoConfig" in r.stdout
+
+
+def test_config_check_detects_the_schema_of_every_shipped_file(tmp_path):
+    """Issue 12: `gac config check` on a task file assumed the run schema."""
+    for f, name in [("runtime.yaml", "run"), ("tasks/default.yaml", "task"), ("emulator.yaml", "emulator"),
+                    ("teleop.yaml", "teleop"), ("freespace.yaml", "freespace")]:
+        r = gac("config", "check", str(CONFIGS / f))
+        assert r.returncode == 0 and f"({name}, detected)" in r.stdout, (f, r.stdout, r.stderr)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("foo: 1\n")
+    r = gac("config", "check", str(bad))
+    assert r.returncode == 2 and "fit no schema; give --schema" in r.stderr and "Traceback" not in r.stderr
+    r = gac("config", "check", str(CONFIGS / "tasks" / "default.yaml"), "--schema", "run")  # told: checked as told
+    assert r.returncode == 2 and "Traceback" not in r.stderr

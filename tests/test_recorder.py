@@ -19,11 +19,11 @@ def gac(*args):
     return [sys.executable, "-m", "gac_runtime", *args]
 
 
-def write(path, n, outcome=None, flush_s=0.1):
+def write(path, n, outcome=None, flush_s=0.1, t0=0.0):
     rec = EpisodeRecorder(path, {"task": "unit", "seed": 3}, flush_s)
     for i in range(n):
         r = rec.row()
-        r["t"] = i * 0.008
+        r["t"] = t0 + i * 0.008
         r["tick"] = i
         r["robot_seq"] = i + 10
         r["e_G"] = np.arange(6) * i
@@ -35,6 +35,16 @@ def write(path, n, outcome=None, flush_s=0.1):
     else:
         rec.abandon()
     return rec
+
+
+def test_dataset_info_reports_the_recordings_own_duration(tmp_path):
+    """Issue 12: a recording started 5 s into the loop reported 5 s more than it holds."""
+    from gac_runtime.data.dataset import verify
+
+    write(tmp_path / "a.gacrec", 125, {"success": True, "task": "unit"}, t0=5.0)  # 125 records of 8 ms: 1.0 s
+    assert verify(tmp_path)["details"][0]["duration_s"] == pytest.approx(1.0)
+    r = subprocess.run(gac("dataset", "info", str(tmp_path)), capture_output=True, text=True, timeout=60, env=ENV)
+    assert r.returncode == 0 and "125 records, 1.00 s" in r.stdout, r.stdout + r.stderr
 
 
 def test_round_trip(tmp_path):

@@ -41,12 +41,16 @@ class DemoConfig:
     transform: PoseConfig | None = None
     tolerance_m: float = 1e-3
     tolerance_rad: float = 1e-2
+    # the transformed run passes when its e_G stays this close to the task's at every tick (the law is left-invariant;
+    # the arm is not quite: its joint-speed scaling and DLS act in joint space, ~6e-4 on the shipped transform)
+    invariance_tolerance: float = 1e-3
     physics_timestep_s: float = 0.001
 
     def __post_init__(self):
         _positive("duration_s", self.duration_s)
         _positive("tolerance_m", self.tolerance_m)
         _positive("tolerance_rad", self.tolerance_rad)
+        _positive("invariance_tolerance", self.invariance_tolerance)
         _positive("physics_timestep_s", self.physics_timestep_s)
         ratio = self.controller.period_s / self.physics_timestep_s
         if abs(ratio - round(ratio)) > 1e-9:
@@ -86,15 +90,28 @@ class DemoResult:
     transformed: RunResult | None
     transform_rpy_deg: tuple[float, float, float] | None
     max_gcev_difference: float | None  # max over ticks of |e_G(task) - e_G(transformed)|
+    invariance_tolerance: float = 1e-3
 
     @property
     def converged(self) -> bool:
         return self.task.converged and (self.transformed is None or self.transformed.converged)
 
+    @property
+    def invariant(self) -> bool | None:
+        """The transformed run's e_G within ``invariance_tolerance`` of the task's (None: no transformed run)."""
+        return None if self.max_gcev_difference is None else self.max_gcev_difference <= self.invariance_tolerance
+
+    @property
+    def passed(self) -> bool:
+        return self.converged and self.invariant is not False
+
     def to_dict(self) -> dict:
         return {
             "law": self.law,
             "converged": self.converged,
+            "invariant": self.invariant,
+            "invariance_tolerance": self.invariance_tolerance,
+            "passed": self.passed,
             "task": self.task.to_dict(),
             "transformed": None if self.transformed is None else self.transformed.to_dict(),
             "transform_rpy_deg": self.transform_rpy_deg,
@@ -196,4 +213,5 @@ def run_demo(cfg: DemoConfig, progress: Callable[[Progress], None] | None = None
         transformed=transformed,
         transform_rpy_deg=None if cfg.transform is None else cfg.transform.rpy_deg,
         max_gcev_difference=diff,
+        invariance_tolerance=cfg.invariance_tolerance,
     )

@@ -42,7 +42,10 @@ def run(args) -> int:
               f"p50 {r.tick_compute_us['p50']:.0f} us, p99 {r.tick_compute_us['p99']:.0f} us")
     if result.max_gcev_difference is not None:
         print(f"left-invariance: task transformed by rpy {list(result.transform_rpy_deg)} deg about the goal; "
-              f"max |e_G(task) - e_G(transformed)| over the run = {result.max_gcev_difference:.2e}")
-    print("RESULT:", "CONVERGED" if result.converged else "NOT CONVERGED")
+              f"max |e_G(task) - e_G(transformed)| over the run = {result.max_gcev_difference:.2e} "
+              f"({'within' if result.invariant else 'OVER'} the tolerance {cfg.invariance_tolerance:g})")
+    why = [w for w, bad in (("not converged", not result.converged), ("not left-invariant", result.invariant is False)) if bad]
+    print("RESULT: PASS (converged" + (", left-invariant" if result.invariant else "") + ")" if result.passed
+          else "RESULT: FAIL (" + ", ".join(why) + ")")
     write_json(args.summary_json, result.to_dict())
-    return EXIT_OK if result.converged else EXIT_FAILED
+    return EXIT_OK if result.passed else EXIT_FAILED

@@ -109,6 +109,13 @@ class Dataset:
         return {f: np.concatenate(v) for f, v in parts.items()} | {"episode": np.concatenate(ep_idx)}
 
 
+def recording_duration(t: np.ndarray) -> float:
+    """The recording's own duration, s: first record to last plus one period (``t`` counts from the loop's start)."""
+    if len(t) == 0:
+        return 0.0
+    return float(t[-1] - t[0] + (np.median(np.diff(t)) if len(t) > 1 else 0.0))
+
+
 def verify(root: str | Path) -> dict:
     """Per-episode report: records, robot-seq gaps, completeness, dropped bytes/records."""
     eps = []
@@ -123,7 +130,7 @@ def verify(root: str | Path) -> dict:
         eps.append({
             "path": str(p), "records": len(ep), "complete": ep.complete, "success": ep.success if ep.complete else None,
             "seq_gaps": gaps, "torn_bytes": ep.torn_bytes, "bad_crc": len(ep.bad_crc),
-            "duration_s": float(ep.records["t"][-1]) if len(ep) else 0.0,
+            "duration_s": recording_duration(ep.records["t"]),
         })
     ok = [e for e in eps if "error" not in e]
     return {
