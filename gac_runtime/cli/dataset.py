@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from gac_runtime.cli.common import EXIT_FAILED, EXIT_OK
+from gac_runtime.cli.common import EXIT_FAILED, EXIT_OK, fail
 
 NAME = "dataset"
 HELP = "recorded demonstration datasets"
@@ -13,14 +13,21 @@ EXAMPLE = """examples:
   gac dataset info data/default        episodes, records, outcome of each
   gac dataset verify data/default      records, robot-seq gaps, incomplete episodes, CRC failures
   gac dataset export data/default --out default.npz
+  gac dataset export data/default --format lerobot --out default_lerobot     LeRobotDataset v3 (pip install '.[export]')
+  gac dataset export data/default --format hdf5 --out default.hdf5           robomimic's layout
 """
 
 
 def add_arguments(p) -> None:
     p.add_argument("action", choices=["info", "verify", "export"], help="what to do")
     p.add_argument("path", help="dataset directory (or one .gacrec file)")
-    p.add_argument("--out", help="export: .npz path (default: PATH.npz)")
+    p.add_argument("--out", help="export: where to (default: PATH.npz, PATH_lerobot/, PATH.hdf5)")
+    p.add_argument("--format", choices=["npz", "lerobot", "hdf5"], default="npz",
+                   help="export: npz (every field, flat), lerobot (LeRobotDataset v3), hdf5 (robomimic) [default: npz]")
     p.add_argument("--success-only", action="store_true", help="export: successful episodes only")
+    p.add_argument("--val-fraction", type=float, default=0.1, help="export (lerobot, hdf5): validation share of the "
+                                                                  "episodes, split as gac train splits them [default: 0.1]")
+    p.add_argument("--split-seed", type=int, default=0, help="export: the split's seed (gac train's --seed) [default: 0]")
     p.add_argument("--details", action="store_true", help="verify: per-episode details")
 
 
@@ -44,7 +51,22 @@ def run(args) -> int:
         print(json.dumps(head | {"details": rep["details"]} if args.details else head, indent=2))
         return EXIT_OK if rep["unreadable"] == 0 and rep["bad_crc"] == 0 else EXIT_FAILED
     src = Path(args.path)
-    out = args.out or (str(src.with_suffix(".npz")) if src.is_file() else str(src) + ".npz")
-    rep = D.export_npz(args.path, out, success_only=args.success_only)
-    print(f"exported {rep['episodes']} episodes, {rep['samples']} samples to {rep['out']}")
+    if args.format == "npz":
+        out = args.out or (str(src.with_suffix(".npz")) if src.is_file() else str(src) + ".npz")
+        rep = D.export_npz(args.path, out, success_only=args.success_only)
+        print(f"exported {rep['episodes']} episodes, {rep['samples']} samples to {rep['out']}")
+        return EXIT_OK
+    if not 0.0 <= args.val_fraction < 1.0:
+        return fail(f"--val-fraction: expected a share in [0, 1), got {args.val_fraction}")
+    try:
+        from gac_runtime.data import export as X
+
+        fn = X.export_lerobot if args.format == "lerobot" else X.export_hdf5
+        default = str(src.with_suffix("")) + ("_lerobot" if args.format == "lerobot" else ".hdf5")
+        rep = fn(args.path, args.out or default, success_only=args.success_only, val_fraction=args.val_fraction,
+                 seed=args.split_seed)
+    except ImportError as e:
+        return fail(f"--format {args.format} needs {e.name}: pip install 'gac-runtime[export]' (pyarrow, h5py)")
+    print(f"exported {rep['episodes']} episodes ({rep['train']} train, {rep['validation']} validation), "
+          f"{rep['samples']} samples to {rep['out']} ({args.format})")
     return EXIT_OK

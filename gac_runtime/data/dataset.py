@@ -109,6 +109,13 @@ class Dataset:
         return {f: np.concatenate(v) for f, v in parts.items()} | {"episode": np.concatenate(ep_idx)}
 
 
+def split_episodes(n: int, val_fraction: float = 0.1, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(train, validation) episode indices, by episode, seeded: the split ``gac train`` and the exports use."""
+    order = np.random.default_rng(seed).permutation(n)
+    n_val = max(1, int(round(val_fraction * n))) if n > 1 else 0
+    return order[n_val:], order[:n_val]
+
+
 def recording_duration(t: np.ndarray) -> float:
     """The recording's own duration, s: first record to last plus one period (``t`` counts from the loop's start)."""
     if len(t) == 0:

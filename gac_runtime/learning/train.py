@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime.data.dataset import Dataset, DatasetError
+from gac_runtime.data.dataset import Dataset, DatasetError, split_episodes
 from gac_runtime.core.mapping import ActionMapping
 from gac_runtime.common.log import get_logger
 from gac_runtime.learning.policy import INPUTS, build_mlp, save_checkpoint
@@ -67,10 +67,8 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
 
     t0 = time.monotonic()
     X_eps, Y_eps, law, mapping, paths = load_training_data(roots, cfg.input, cfg.success_only)
-    rng = np.random.default_rng(cfg.seed)
-    order = rng.permutation(len(X_eps))
-    n_val = max(1, int(round(cfg.val_fraction * len(X_eps)))) if len(X_eps) > 1 else 0
-    val_ids, train_ids = order[:n_val], order[n_val:]
+    train_ids, val_ids = split_episodes(len(X_eps), cfg.val_fraction, cfg.seed)
+    n_val = len(val_ids)
     if len(train_ids) == 0:
         raise DatasetError("need at least two episodes (one to train on, one to validate)")
     Xtr = np.concatenate([X_eps[i] for i in train_ids]).astype(np.float32)
