@@ -66,3 +66,7 @@ def _drop(logger, method_name, event_dict):
 
 def get_logger(name: str | None = None):
     return structlog.get_logger(name) if name else structlog.get_logger()
+
+
+if not structlog.is_configured():  # used as a library (a script, a notebook): warnings and errors on stderr only;
+    configure("warning")            # the CLI, or the user's own structlog set-up, decides otherwise

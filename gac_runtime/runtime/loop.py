@@ -40,6 +40,7 @@ from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
 from gac_runtime.core.laws import make_law
 from gac_runtime.data.recorder import EpisodeRecorder, check_writable_dir
+from gac_runtime.data.trajectory import Trajectory
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.registry import get_robot
 from gac_runtime.model.state import RobotState
@@ -80,8 +81,13 @@ class Runtime:
     """Runs episodes of a task on a ``Robot``."""
 
     def __init__(self, cfg: RunConfig, robot: Robot, task: Task | None = None, progress: Callable[[Progress], None] | None = None,
-                 source: GainSource | None = None):
-        """``source``: the base gain source (default: the config's policy checkpoint, else its phase schedule)."""
+                 source: GainSource | None = None, *, keep_trajectory: bool = False,
+                 on_tick: Callable[[float, RobotState, TickResult, np.ndarray], None] | None = None):
+        """``source``: the base gain source (default: the config's policy checkpoint, else its phase schedule).
+
+        ``keep_trajectory``: each episode's control ticks as arrays in ``trajectory`` (docs/python.md).
+        ``on_tick(t, state, result, qdot_sent)``: called after each control tick's command has left.
+        """
         self.cfg = cfg
         self.robot = robot
         self.task = task or load_task(cfg.task)
@@ -108,6 +114,8 @@ class Runtime:
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
         self.realtime: dict | None = None  # what loop.realtime got from the OS (applied, refused)
+        self.keep_trajectory, self.on_tick = keep_trajectory, on_tick
+        self._trajectory: Trajectory | None = None
         self.recording_error: str | None = None
         if cfg.record.dir is not None:
             check_writable_dir(cfg.record.dir)  # a bad record path is refused before anything moves
@@ -250,6 +258,7 @@ class Runtime:
         if cfg.episode.reset == "move":
             max_ticks += int(np.ceil(cfg.episode.timeout_s / dt))
         stats = TickStats(max_ticks)
+        self._trajectory = Trajectory(max_ticks) if self.keep_trajectory else None
         self.step.timer = timer = SectionTimer(SECTIONS, max_ticks)
         self.step.reset()
         self.arbiter.new_episode()
@@ -448,6 +457,11 @@ class Runtime:
         # --- record and telemetry
         if self.recorder is not None:
             self._record(t, state, r, qdot)
+        if self._trajectory is not None:
+            self._fill(self._trajectory.row(), t, state, r, qdot)
+            self._trajectory.commit()
+        if self.on_tick is not None:
+            self.on_tick(t, state, r, qdot)
         if server is not None and server.subscribers:
             server.publish(time.monotonic(), lambda: self._telemetry(state, t, r.e_G, r.k, r.d, r.T_e))
         timer.lap(RECORD)
@@ -464,9 +478,21 @@ class Runtime:
         return None
 
     # ------------------------------------------------------------------ outputs
+    @property
+    def trajectory(self) -> dict[str, np.ndarray] | None:
+        """The last episode's control ticks as arrays (``keep_trajectory=True``), one row per tick."""
+        return None if self._trajectory is None else self._trajectory.arrays()
+
     def _record(self, t: float, state: RobotState, r: TickResult, qdot: np.ndarray) -> None:
+        self._fill(self.recorder.row(), t, state, r, qdot)
+        try:
+            self.recorder.commit()
+        except OSError as e:
+            self._recording_failed(e)
+
+    def _fill(self, row, t: float, state: RobotState, r: TickResult, qdot: np.ndarray) -> None:
+        """One record: the recorder's row layout, for the recording and the in-memory trajectory alike."""
         g = self.step.g
-        row = self.recorder.row()
         row["t"] = t
         row["tick"] = self._ticks
         row["robot_seq"] = state.seq
@@ -487,10 +513,6 @@ class Runtime:
         row["wrench"] = r.T_e
         row["g"] = g
         row["g_d"] = self.task.g_d
-        try:
-            self.recorder.commit()
-        except OSError as e:
-            self._recording_failed(e)
 
     def _telemetry(self, state: RobotState, t, e_G, k, d, T_e) -> GP.Telemetry:
         a = self.arbiter
