@@ -47,6 +47,23 @@ def test_dataset_info_reports_the_recordings_own_duration(tmp_path):
     assert r.returncode == 0 and "125 records, 1.00 s" in r.stdout, r.stdout + r.stderr
 
 
+def test_a_closed_episode_takes_a_late_operator_mark_and_keeps_its_records(tmp_path):
+    p = tmp_path / "a.gacrec"
+    write(p, 300, {"success": True, "task": "unit", "operator_mark": None})
+    before = read_episode(p)
+    out = EpisodeRecorder.amend_outcome(p, operator_mark=False)
+    after = read_episode(p)
+    assert out["operator_mark"] is False and after.outcome["operator_mark"] is False and after.outcome["success"] is True
+    assert after.complete and np.array_equal(after.records, before.records)
+    size = p.stat().st_size
+    EpisodeRecorder.amend_outcome(p, operator_mark=True)  # again: the trailer is replaced, not appended
+    assert read_episode(p).outcome["operator_mark"] is True and p.stat().st_size == size - 1  # "false" -> "true"
+    cut = tmp_path / "cut.gacrec"
+    write(cut, 10)  # abandoned: no trailer
+    with pytest.raises(ValueError, match="no outcome trailer"):
+        EpisodeRecorder.amend_outcome(cut, operator_mark=True)
+
+
 def test_round_trip(tmp_path):
     p = tmp_path / "a.gacrec"
     write(p, 1000, {"success": True, "task": "unit"})

@@ -101,6 +101,29 @@ def test_keys_change_applied_gains_and_recording(runtime):
     assert np.all(eps[0].records["source"] == GP.SOURCES.index("udp"))
 
 
+def test_a_mark_after_the_recording_stopped_lands_on_that_episode(runtime):
+    """Issue 12: `s`/`f` with no recording open said "episode marked" and were lost (operator_mark: None)."""
+    port, rec_dir = runtime
+    with GainClient("127.0.0.1", port) as c:
+        m = TeleopModel(c, PAPER_MAPPING, TeleopConfig())
+        wait_for(m, lambda t: t.source == "base")
+        m.key(" ")
+        wait_for(m, lambda t: t.flags & GP.TelemetryFlags.RECORDING)
+        settle(m, 0.2)
+        m.key(" ")
+        wait_for(m, lambda t: not t.flags & GP.TelemetryFlags.RECORDING)
+        m.key("f")
+        assert "recorded last" in m.message
+        end = time.monotonic() + 10
+        while time.monotonic() < end:
+            eps = list(Dataset(rec_dir).episodes())
+            if eps and eps[0].complete and eps[0].outcome.get("operator_mark") is False:
+                break
+            m.tick()
+            time.sleep(0.05)
+        assert len(eps) == 1 and eps[0].outcome["operator_mark"] is False, [ep.outcome for ep in eps]
+
+
 def test_silent_tuner_falls_back_to_safe_gains(runtime):
     port, _ = runtime
     with GainClient("127.0.0.1", port) as c:

@@ -100,7 +100,8 @@ class TeleopModel:
             self.recording = not self.recording
         elif ch in ("s", "f"):
             self.client.mark(ch == "s")
-            self.message = f"episode marked {'SUCCESS' if ch == 's' else 'FAILURE'}"
+            which = "the episode being recorded" if self.recording else "the episode recorded last (if any)"
+            self.message = f"{which} marked {'SUCCESS' if ch == 's' else 'FAILURE'}"
         elif ch == "h":
             self.client.hold(persist=True)  # a hold stays until replaced or released ('d'): no heartbeat renews it
             self.active = False

@@ -156,6 +156,33 @@ class EpisodeRecorder:
         self.closed = True
         log.info("episode_recorded", path=str(self.path), records=self.records, success=outcome.get("success"))
 
+    @staticmethod
+    def amend_outcome(path: str | Path, **updates) -> dict:
+        """Rewrite a closed episode's outcome trailer with ``updates`` (e.g. an operator's mark after the episode
+        ended); the records stay as they are. Returns the new outcome; OSError/ValueError if there is no trailer."""
+        path = Path(path)
+        with open(path, "r+b") as f:
+            size = f.seek(0, os.SEEK_END)
+            if size < 20:
+                raise ValueError(f"{path}: no outcome trailer")
+            f.seek(size - 12)
+            tail = f.read(12)
+            n = int.from_bytes(tail[:4], "little")
+            start = size - 12 - n - 8
+            if tail[4:] != END or start < 0:
+                raise ValueError(f"{path}: no outcome trailer (the recording was cut off)")
+            f.seek(start)
+            if f.read(8) != END:
+                raise ValueError(f"{path}: no outcome trailer")
+            outcome = {**json.loads(f.read(n)), **updates}
+            body = json.dumps(outcome, default=str).encode()
+            f.seek(start)
+            f.truncate()
+            f.write(END + body + len(body).to_bytes(4, "little") + END)
+            f.flush()
+            os.fsync(f.fileno())
+        return outcome
+
     def abandon(self) -> None:
         """Flush and close without a trailer (the episode stays marked incomplete)."""
         if self.closed:

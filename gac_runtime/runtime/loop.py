@@ -111,6 +111,7 @@ class Runtime:
         self.episode_index = 0
         self.extra_meta: dict = {}
         self._operator_mark: bool | None = None
+        self._last_recording: Path | None = None  # the recording that ended last: a late mark goes there
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
         self.realtime: dict | None = None  # what loop.realtime got from the OS (applied, refused)
@@ -176,16 +177,31 @@ class Runtime:
         if self.recorder is not None:
             try:
                 self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+                self._last_recording = self.recorder.path
             except OSError as e:
                 self._recording_failed(e)
             self.recorder = None
 
+    def _mark(self, success: bool) -> None:
+        """The operator's verdict: on the recording open, else on the one that just ended (its trailer rewritten)."""
+        if self.recorder is not None:
+            self._operator_mark = success
+            log.info("operator_mark", success=success, episode=str(self.recorder.path), applied_to="open recording")
+        elif self._last_recording is not None:
+            try:
+                EpisodeRecorder.amend_outcome(self._last_recording, operator_mark=success)
+                log.info("operator_mark", success=success, episode=str(self._last_recording), applied_to="ended recording")
+            except (OSError, ValueError) as e:
+                log.warning("operator_mark_not_applied", success=success, error=str(e))
+        else:
+            log.warning("operator_mark_not_applied", success=success, error="no recording open or ended in this run")
+
     def _handle_controls(self, server: GainServer) -> None:
         for f in server.controls:
             if f & GP.GainFlags.MARK_SUCCESS:
-                self._operator_mark = True
+                self._mark(True)
             if f & GP.GainFlags.MARK_FAILURE:
-                self._operator_mark = False
+                self._mark(False)
             if f & GP.GainFlags.RECORD_START:
                 self._start_recording()
             if f & GP.GainFlags.RECORD_STOP:
