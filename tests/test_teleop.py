@@ -99,6 +99,9 @@ def test_keys_change_applied_gains_and_recording(runtime):
     ticks = eps[0].records["tick"]
     assert len(ticks) >= 10 and np.all(np.diff(ticks) == 1)  # one record per tick, none missing
     assert np.all(eps[0].records["source"] == GP.SOURCES.index("udp"))
+    # issue 12: a tuner's episode was recorded as gain_source PhaseSchedule (the base source)
+    assert eps[0].outcome["gain_source"] == "udp" and eps[0].outcome["gain_sources"] == {"udp": len(ticks)}
+    assert eps[0].meta["gain_source"] == "PhaseSchedule"  # the base source, as configured, stays in the header
 
 
 def test_a_mark_after_the_recording_stopped_lands_on_that_episode(runtime):

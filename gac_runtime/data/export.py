@@ -67,7 +67,8 @@ def _fps(eps: list[Episode]) -> float:
 def _episode_meta(ep: Episode) -> dict:
     m = ep.meta
     return {"task": str(m.get("task", "")), "seed": m.get("seed"), "law": m.get("law"), "mapping": m.get("mapping"),
-            "gain_source": m.get("gain_source"), "success": ep.success, "source_file": ep.path.name}
+            "gain_source": (ep.outcome or {}).get("gain_source", m.get("gain_source")), "success": ep.success,
+            "source_file": ep.path.name}
 
 
 def export_lerobot(root, out, *, success_only: bool = False, val_fraction: float = 0.1, seed: int = 0) -> dict:

@@ -161,6 +161,7 @@ class Runtime:
             self._recording_failed(e)
             return
         self._operator_mark = None
+        self._rec_sources = np.zeros(len(GP.SOURCES), dtype=np.int64)  # ticks recorded per gain source
 
     def _recording_failed(self, e: OSError) -> None:
         """A write error: recording stops, the loop goes on safely, the summary says so."""
@@ -175,8 +176,13 @@ class Runtime:
 
     def _stop_recording(self, outcome: dict) -> None:
         if self.recorder is not None:
+            counts = {name: int(n) for name, n in zip(GP.SOURCES, self._rec_sources) if n}
+            # who set the gains: the base source's name if it did most ticks, else the channel's ("udp": a tuner, an
+            # expert or a policy over UDP; "hold"; "safe")
+            top = max(counts, key=counts.get) if counts else "base"
             try:
-                self.recorder.close({**outcome, "operator_mark": self._operator_mark})
+                self.recorder.close({**outcome, "operator_mark": self._operator_mark, "gain_sources": counts,
+                                     "gain_source": self.source.name if top == "base" else top})
                 self._last_recording = self.recorder.path
             except OSError as e:
                 self._recording_failed(e)
@@ -500,7 +506,9 @@ class Runtime:
         return None if self._trajectory is None else self._trajectory.arrays()
 
     def _record(self, t: float, state: RobotState, r: TickResult, qdot: np.ndarray) -> None:
-        self._fill(self.recorder.row(), t, state, r, qdot)
+        row = self.recorder.row()
+        self._fill(row, t, state, r, qdot)
+        self._rec_sources[row["source"]] += 1
         try:
             self.recorder.commit()
         except OSError as e:
