@@ -233,3 +233,26 @@ def test_bad_vectors_raise_value_error():
         G.velocity_error([np.nan] * 6, np.zeros(6), np.eye(4), np.eye(4))
     with pytest.raises(ValueError, match="K_C"):
         G.cartesian_wrench(np.eye(4), np.eye(4), [1.0, 2.0, 3.0])
+
+
+@given(poses(), poses())
+def test_gcev_translation_is_the_position_error_in_the_end_effector_frame(g, g_d):
+    """e_G[:3] = R^T (p - p_d), pinned against an independent formula: the goal's position seen from the tool frame,
+    negated, -(g^-1 g_d)[:3, 3] (issue 11: R_d^T (p - p_d) passed every test before)."""
+    e = G.gcev(g, g_d)
+    g_inv = np.linalg.inv(g)  # no se3_inverse: an independent route
+    np.testing.assert_allclose(e[:3], -(g_inv @ g_d)[:3, 3], atol=1e-9)
+    # and its rotational part, (R_d^T R - R^T R_d)^v, from the relative rotation R_e = R_d^T R alone
+    R_e = g_d[:3, :3].T @ g[:3, :3]
+    S = R_e - R_e.T
+    np.testing.assert_allclose(e[3:], [S[2, 1], S[0, 2], S[1, 0]], atol=1e-12)
+
+
+def test_gcev_translation_tells_the_two_frames_apart():
+    """A tool rotated 90 deg about z, 1 cm off the goal along world x: R^T (p - p_d) points along the tool's -y."""
+    g = G.make_pose(G.exp_so3([0, 0, np.pi / 2]), [0.01, 0.0, 0.0])
+    g_d = G.make_pose(np.eye(3), [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(G.gcev(g, g_d)[:3], [0.0, -0.01, 0.0], atol=1e-15)
+    g_d2 = G.make_pose(G.exp_so3([np.pi / 2, 0, 0]), [0.0, 0.0, 0.0])  # the goal's orientation does not enter
+    g2 = g_d2 @ np.linalg.inv(g_d2) @ g
+    np.testing.assert_allclose(G.gcev(g2, g_d2)[:3], [0.0, -0.01, 0.0], atol=1e-15)
