@@ -16,6 +16,7 @@ from pathlib import Path
 from gac_runtime.common import resources
 from gac_runtime.common.errors import IKError, UsageError
 from gac_runtime.common.log import get_logger
+from gac_runtime.apps.plots import bar_chart, episode_plot, sweep_plot  # noqa: F401 - the eval charts, one home
 
 log = get_logger(__name__)
 
@@ -106,61 +107,16 @@ def markdown_table(summary: dict) -> str:
     return "\n".join(lines) + f"\n\nSuccess rate in %, {n} trial{'s' if n != 1 else ''} per task and method."
 
 
-def bar_chart(summary: dict, path: str | Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    tasks, methods = summary["tasks"], list(summary["results"])
-    x = np.arange(len(tasks))
-    w = 0.8 / max(1, len(methods))
-    fig, ax = plt.subplots(figsize=(max(6, 1.4 * len(tasks)), 4))
-    for i, m in enumerate(methods):
-        r = summary["results"][m]
-        ax.bar(x + (i - (len(methods) - 1) / 2) * w, [100.0 * r[t]["successes"] / r[t]["trials"] for t in tasks], w, label=m)
-    ax.set_xticks(x, tasks)
-    ax.set_ylabel("success %")
-    ax.set_ylim(0, 105)
-    ax.set_title(f"policies trained on default only, {summary['trials_per_task']} trials each")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
 def plot_recordings(root: Path, out: Path) -> list[str]:
-    """One PNG per recorded trial: e_G, applied gains and the wrench over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """One PNG per recorded trial (apps.plots.episode_plot)."""
     from gac_runtime.data.dataset import Dataset
 
-    paths = []
     if not root.exists():
-        return paths
+        return []
+    paths = []
     for ep in Dataset(root).episodes():
-        r = ep.records
-        fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        axs[0].plot(r["t"], r["e_G"][:, :3] * 1e3)
-        axs[0].set_ylabel("e_G position, mm")
-        axs[0].legend(["x", "y", "z"], fontsize=7)
-        axs[1].semilogy(r["t"], r["kp"])
-        axs[1].semilogy(r["t"], r["kr"][:, 0], "k--")
-        axs[1].set_ylabel("K_p (N/m), K_R --")
-        axs[2].plot(r["t"], r["wrench"][:, :3])
-        axs[2].set_ylabel("T_e force, N")
-        axs[2].set_xlabel("t, s")
-        fig.suptitle(f"{ep.meta.get('method')} {ep.meta.get('task')} seed {ep.meta.get('seed')}: "
-                     f"{'success' if ep.success else ep.outcome.get('stop_reason') if ep.outcome else 'incomplete'}")
-        fig.tight_layout()
         p = out / f"{ep.meta.get('method', 'x').replace('+', '_')}_{ep.meta.get('task')}_{ep.meta.get('seed')}.png"
-        fig.savefig(p, dpi=80)
-        plt.close(fig)
-        paths.append(str(p))
+        paths.append(episode_plot(ep, p))
     return paths
 
 
@@ -195,26 +151,6 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
     details = _run_jobs(jobs, workers, progress, f"sweep {axis}")
     by_angle = {ang: {"trials": trials, "successes": sum(d["success"] for d in details if d["angle_deg"] == ang)} for ang in angles}
     return {"method": ck.method, "axis": axis, "angles_deg": angles, "results": by_angle, "details": details}
-
-
-def sweep_plot(s: dict, path: str | Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    angles = s["angles_deg"]
-    rates = [100.0 * s["results"][a]["successes"] / s["results"][a]["trials"] for a in angles]
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(angles, rates, "o-", label=s["method"])
-    ax.set_xlabel(f"hole tilt about {s['axis']}, deg")
-    ax.set_ylabel("success %")
-    ax.set_ylim(-5, 105)
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def write(summary: dict, path: str | None) -> None:

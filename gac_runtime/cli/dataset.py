@@ -15,13 +15,15 @@ EXAMPLE = """examples:
   gac dataset export data/default --out default.npz
   gac dataset export data/default --format lerobot --out default_lerobot     LeRobotDataset v3 (pip install '.[export]')
   gac dataset export data/default --format hdf5 --out default.hdf5           robomimic's layout
+  gac dataset plot data/default/episode_0003.gacrec --out ep3.png             e_G, wrench, gains, depth, phases
 """
 
 
 def add_arguments(p) -> None:
-    p.add_argument("action", choices=["info", "verify", "export"], help="what to do")
-    p.add_argument("path", help="dataset directory (or one .gacrec file)")
-    p.add_argument("--out", help="export: where to (default: PATH.npz, PATH_lerobot/, PATH.hdf5)")
+    p.add_argument("action", choices=["info", "verify", "export", "plot"], help="what to do")
+    p.add_argument("path", help="dataset directory (or one .gacrec file; plot: the episode)")
+    p.add_argument("--out", help="export: where to (default: PATH.npz, PATH_lerobot/, PATH.hdf5); plot: the PNG "
+                                 "(default: the episode's name .png)")
     p.add_argument("--format", choices=["npz", "lerobot", "hdf5"], default="npz",
                    help="export: npz (every field, flat), lerobot (LeRobotDataset v3), hdf5 (robomimic) [default: npz]")
     p.add_argument("--success-only", action="store_true", help="export: successful episodes only")
@@ -51,6 +53,16 @@ def run(args) -> int:
         print(json.dumps(head | {"details": rep["details"]} if args.details else head, indent=2))
         return EXIT_OK if rep["unreadable"] == 0 and rep["bad_crc"] == 0 else EXIT_FAILED
     src = Path(args.path)
+    if args.action == "plot":
+        from gac_runtime.apps.plots import episode_plot
+
+        if not src.is_file():
+            return fail(f"dataset plot: {src} is not an episode file (give one .gacrec; `gac dataset info DIR` lists them)")
+        ep = D.read_episode(src)
+        if not len(ep):
+            return fail(f"dataset plot: {src} holds no records")
+        print(f"wrote {episode_plot(ep, args.out or str(src.with_suffix('.png')))}")
+        return EXIT_OK
     if args.format == "npz":
         out = args.out or (str(src.with_suffix(".npz")) if src.is_file() else str(src) + ".npz")
         rep = D.export_npz(args.path, out, success_only=args.success_only)
