@@ -24,6 +24,10 @@ def add_arguments(p) -> None:
     p.add_argument("--patience", type=nonneg_int, default=15, help="stop after this many epochs without a better validation loss")
     p.add_argument("--seed", type=int, default=0, help="seed of the split, the initialization and the batches")
     p.add_argument("--all-episodes", action="store_true", help="train on failed episodes too")
+    p.add_argument("--label", choices=["commanded", "applied"], default="commanded",
+                   help="the label: the gain source's commanded action, or h^-1 of the applied (slewed) gains [default: commanded]")
+    p.add_argument("--pairing", choices=["same", "next"], default="same",
+                   help="same: (observation t, action t); next: (observation t+1, action t), as the paper's code [default: same]")
     p.add_argument("--plot", help="loss curves PNG (default: OUT with .png)")
     p.add_argument("--summary-json", metavar="PATH", help="write the training summary as JSON")
 
@@ -32,7 +36,8 @@ def run(args) -> int:
     from gac_runtime.learning.train import TrainConfig, train
 
     cfg = TrainConfig(input=args.input, hidden=tuple(args.hidden), lr=args.lr, batch=args.batch, max_epochs=args.epochs,
-                      patience=args.patience, seed=args.seed, success_only=not args.all_episodes)
+                      patience=args.patience, seed=args.seed, success_only=not args.all_episodes, label=args.label,
+                      pairing=args.pairing)
     plot = args.plot or str(Path(args.out).with_suffix(".png"))
     s = train(args.data, args.out, cfg, plot=plot)
     write_json(args.summary_json, s)

@@ -105,6 +105,7 @@ class GainArbiter:
 
     def reset(self) -> None:
         self.k = None  # applied stiffness (6)
+        self.commanded: np.ndarray | None = None  # this tick's request before bounds and slew
         self.d_override = None  # applied damping override (6) or None
         self.source = "base"
         self.req_k = np.zeros(6)  # the last accepted request, before clamping
@@ -166,6 +167,8 @@ class GainArbiter:
             target = self.safe_k
         else:
             target = self.udp_k
+        # what the source commanded this tick, before the bounds and the slew (recorded as action_cmd)
+        self.commanded = self.req_k if self.source == "udp" else target
         if self.fast and self.k is not None:
             self.k, d = self.k.copy(), np.empty(6)  # new arrays: what earlier ticks returned keeps its values
             K.slew_into(self.k, target, self.alpha, self.k_min, self.k_max, self.mapping.damping_factor, d)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gac_runtime.common.errors import DatasetError
-from gac_runtime.data.recorder import END, MAGIC, RECORD_DTYPE, RECORD_SIZE
+from gac_runtime.data.recorder import END, FORMAT_VERSION, FORMAT_VERSIONS, MAGIC, RECORD_DTYPE, RECORD_DTYPES
 
 SUFFIX = ".gacrec"
 
@@ -20,9 +20,10 @@ class Episode:
     path: Path
     meta: dict
     outcome: dict | None  # None: no trailer (the recording was cut off)
-    records: np.ndarray  # structured, RECORD_DTYPE; torn/bad-CRC tail dropped
+    records: np.ndarray  # structured, RECORD_DTYPE (a format-1 file's converted); torn/bad-CRC tail dropped
     torn_bytes: int = 0  # bytes of a partial last record, dropped
     bad_crc: list[int] = field(default_factory=list)  # indices of records whose CRC failed (dropped)
+    format: int = FORMAT_VERSION  # the file's recording format (1: no action_cmd recorded)
 
     @property
     def complete(self) -> bool:
@@ -51,8 +52,14 @@ def read_episode(path: str | Path) -> Episode:
         header = json.loads(data[12:hsize].decode().rstrip())
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise DatasetError(f"{path}: unreadable header: {e}") from None
-    if header.get("schema", {}).get("record_size") != RECORD_SIZE:
-        raise DatasetError(f"{path}: record size {header.get('schema', {}).get('record_size')} B, this version reads {RECORD_SIZE} B")
+    schema = header.get("schema", {})
+    fmt = schema.get("format", 1)
+    if fmt not in FORMAT_VERSIONS:
+        raise DatasetError(f"{path}: recording format {fmt}; this version reads formats {list(FORMAT_VERSIONS)}")
+    dtype = RECORD_DTYPES[fmt]
+    size = dtype.itemsize
+    if schema.get("record_size") != size:
+        raise DatasetError(f"{path}: record size {schema.get('record_size')} B, format {fmt} has {size} B")
     end = len(data)
     outcome = None
     if end - hsize >= 20 and data[end - 8 :] == END:
@@ -65,13 +72,26 @@ def read_episode(path: str | Path) -> Episode:
             except json.JSONDecodeError:
                 outcome = None
     body = data[hsize:end]
-    n = len(body) // RECORD_SIZE
-    torn = len(body) - n * RECORD_SIZE
-    raw = np.frombuffer(body, dtype=np.uint8, count=n * RECORD_SIZE).reshape(n, RECORD_SIZE) if n else np.zeros((0, RECORD_SIZE), np.uint8)
-    recs = np.frombuffer(body, dtype=RECORD_DTYPE, count=n).copy() if n else np.zeros(0, RECORD_DTYPE)
+    n = len(body) // size
+    torn = len(body) - n * size
+    raw = np.frombuffer(body, dtype=np.uint8, count=n * size).reshape(n, size) if n else np.zeros((0, size), np.uint8)
+    recs = np.frombuffer(body, dtype=dtype, count=n).copy() if n else np.zeros(0, dtype)
     ok = np.array([zlib.crc32(raw[i, :-4].tobytes()) == recs["crc"][i] for i in range(n)], dtype=bool)
     bad = [int(i) for i in np.flatnonzero(~ok)]
-    return Episode(path, header.get("meta", {}), outcome, recs[ok], torn, bad)
+    recs = recs[ok]
+    if dtype != RECORD_DTYPE:  # an older format: today's layout, the fields it did not record filled in
+        recs = _upgrade(recs)
+    return Episode(path, header.get("meta", {}), outcome, recs, torn, bad, fmt)
+
+
+def _upgrade(recs: np.ndarray) -> np.ndarray:
+    """Format-1 records in today's layout: action_cmd was not recorded, it takes the applied action (flagged by
+    ``Episode.format``; training says so when it labels with it)."""
+    out = np.zeros(len(recs), dtype=RECORD_DTYPE)
+    for name in recs.dtype.names:
+        out[name] = recs[name]
+    out["action_cmd"] = recs["action"]
+    return out
 
 
 def episode_files(root: str | Path) -> list[Path]:

@@ -31,11 +31,12 @@ log = get_logger(__name__)
 
 MAGIC = b"GACREC01"
 END = b"GACEND01"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: action_cmd (the gain source's commanded action) after action; readers read 1 as well
+FORMAT_VERSIONS = (1, 2)
 HEADER_ALIGN = 4096
 
-RECORD_DTYPE = np.dtype(
-    [
+_FIELDS_V1 = [
+
         ("t", "<f8"),  # s since the control loop started
         ("tick", "<u4"),
         ("robot_seq", "<u4"),
@@ -48,7 +49,7 @@ RECORD_DTYPE = np.dtype(
         ("kp", "<f8", (3,)),  # applied stiffness, N/m
         ("kr", "<f8", (3,)),  # N m/rad
         ("kd", "<f8", (6,)),  # applied damping
-        ("action", "<f8", (6,)),  # h^-1(kp, kr), not clipped
+        ("action", "<f8", (6,)),  # h^-1(kp, kr) of the applied (clamped, slewed) gains, not clipped
         ("q", "<f8", (6,)),
         ("qdot", "<f8", (6,)),
         ("qdot_cmd", "<f8", (6,)),
@@ -57,9 +58,13 @@ RECORD_DTYPE = np.dtype(
         ("g", "<f8", (4, 4)),
         ("g_d", "<f8", (4, 4)),
         ("crc", "<u4"),
-    ],
-    align=False,
-)
+]
+_I_ACTION = [f[0] for f in _FIELDS_V1].index("action") + 1
+# v2: the commanded action, h^-1 of what the gain source asked this tick (the policy's output, the expert's packet with
+# its noise, the phase's gains) before the bounds and the slew
+RECORD_DTYPES = {1: np.dtype(_FIELDS_V1, align=False),
+                 2: np.dtype(_FIELDS_V1[:_I_ACTION] + [("action_cmd", "<f8", (6,))] + _FIELDS_V1[_I_ACTION:], align=False)}
+RECORD_DTYPE = RECORD_DTYPES[FORMAT_VERSION]
 RECORD_SIZE = RECORD_DTYPE.itemsize
 
 

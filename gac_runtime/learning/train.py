@@ -24,6 +24,10 @@ from gac_runtime.learning.policy import INPUTS, build_mlp, save_checkpoint
 log = get_logger(__name__)
 
 
+LABELS = ("commanded", "applied")
+PAIRINGS = ("same", "next")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     input: str = "gcev"
@@ -39,9 +43,21 @@ class TrainConfig:
     # standardize inputs with the training set's mean/std (kept in the checkpoint). Off, as in the paper:
     # measured on the 300-episode default set, it lowered GAC+GCEV success (default 96 -> 88 %, case2 90 -> 82 %)
     normalize: bool = False
+    # the label: "commanded" (what the gain source asked: the paper's code stores the expert's action as commanded) or
+    # "applied" (h^-1 of the clamped, slewed gains: the slew filters the expert's N(0, 0.05^2) noise, for study)
+    label: str = "commanded"
+    # "same": (observation t, action t); "next": (observation t+1, action t), the pairing of the paper's code
+    pairing: str = "same"
+
+    def __post_init__(self):
+        if self.label not in LABELS:
+            raise ValueError(f"label: expected one of {LABELS}, got {self.label!r}")
+        if self.pairing not in PAIRINGS:
+            raise ValueError(f"pairing: expected one of {PAIRINGS}, got {self.pairing!r}")
 
 
-def load_training_data(roots, input_kind: str, success_only: bool = True):
+def load_training_data(roots, input_kind: str, success_only: bool = True, label: str = "commanded", pairing: str = "same"):
+    """Per-episode inputs X (e_G or e_C) and labels Y (the action, clipped to [-1, 1]), paired as ``pairing`` says."""
     if input_kind not in INPUTS:
         raise ValueError(f"input: expected one of {INPUTS}, got {input_kind!r}")
     ds = Dataset(*roots)
@@ -55,8 +71,15 @@ def load_training_data(roots, input_kind: str, success_only: bool = True):
     if len(mappings) > 1:
         raise DatasetError("episodes were collected with different action mappings")
     field = "e_G" if input_kind == "gcev" else "e_C"
+    old = [ep for ep in eps if ep.format < 2]
+    if label == "commanded" and old:
+        log.warning("train_label_applied_for_format_1", episodes=len(old),
+                    detail="recording format 1 has no commanded action: those episodes are labelled with the applied one")
+    column = "action_cmd" if label == "commanded" else "action"
     X = [ep.records[field] for ep in eps]
-    Y = [np.clip(ep.records["action"], -1.0, 1.0) for ep in eps]
+    Y = [np.clip(ep.records[column], -1.0, 1.0) for ep in eps]
+    if pairing == "next":  # observation t+1 with action t (the paper's code): one sample fewer per episode
+        X, Y = [x[1:] for x in X], [y[:-1] for y in Y]
     mapping = ActionMapping(**json.loads(mappings.pop())) if eps[0].meta.get("mapping") else ActionMapping()
     return X, Y, laws.pop(), mapping, [str(ep.path) for ep in eps]
 
@@ -66,7 +89,7 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
     from tqdm import tqdm
 
     t0 = time.monotonic()
-    X_eps, Y_eps, law, mapping, paths = load_training_data(roots, cfg.input, cfg.success_only)
+    X_eps, Y_eps, law, mapping, paths = load_training_data(roots, cfg.input, cfg.success_only, cfg.label, cfg.pairing)
     train_ids, val_ids = split_episodes(len(X_eps), cfg.val_fraction, cfg.seed)
     n_val = len(val_ids)
     if len(train_ids) == 0:

@@ -530,6 +530,8 @@ class Runtime:
         row["kr"] = r.k[3:]
         row["kd"] = r.d
         row["action"] = self.mapping.action(r.k)
+        cmd = self.arbiter.commanded
+        row["action_cmd"] = self.mapping.action(cmd) if cmd is not None and np.all(cmd > 0) else row["action"]
         row["q"] = state.q
         row["qdot"] = state.qdot
         row["qdot_cmd"] = qdot

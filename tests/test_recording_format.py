@@ -1,0 +1,77 @@
+"""Recording format 2 (issue 11 item 2): the gain source's commanded action beside the applied one; format 1 files
+still read; training labels with the commanded action by default, the paper code's (t+1, t) pairing on request."""
+
+import json
+import subprocess
+import sys
+import zlib
+
+import numpy as np
+import pytest
+
+from gac_runtime.data.dataset import Dataset, read_episode
+from gac_runtime.data.recorder import HEADER_ALIGN, MAGIC, RECORD_DTYPES, END
+from gac_runtime.learning.train import load_training_data
+
+
+def write_format1(path, n):
+    """A format-1 recording, byte for byte as 0.1-0.2 wrote them (no action_cmd)."""
+    dt = RECORD_DTYPES[1]
+    schema = {"format": 1, "record_size": dt.itemsize, "dtype": []}
+    header = json.dumps({"schema": schema, "meta": {"task": "default", "law": "gac", "period_s": 0.008}}).encode()
+    size = -(-(len(MAGIC) + 4 + len(header)) // HEADER_ALIGN) * HEADER_ALIGN
+    recs = np.zeros(n, dtype=dt)
+    recs["t"] = np.arange(n) * 0.008
+    recs["tick"] = np.arange(n)
+    recs["action"] = np.linspace(-0.5, 0.5, n)[:, None]
+    raw = recs.view(np.uint8).reshape(n, dt.itemsize)
+    for i in range(n):
+        recs["crc"][i] = zlib.crc32(raw[i, :-4].tobytes())
+    body = json.dumps({"success": True, "records": n}).encode()
+    path.write_bytes(MAGIC + size.to_bytes(4, "little") + header.ljust(size - len(MAGIC) - 4, b" ") + recs.tobytes()
+                     + END + body + len(body).to_bytes(4, "little") + END)
+
+
+def test_a_format_1_recording_still_reads(tmp_path):
+    p = tmp_path / "old.gacrec"
+    write_format1(p, 50)
+    ep = read_episode(p)
+    assert ep.format == 1 and ep.complete and len(ep) == 50 and not ep.bad_crc
+    np.testing.assert_array_equal(ep.records["action_cmd"], ep.records["action"])  # not recorded: the applied one
+    np.testing.assert_array_equal(ep.records["tick"], np.arange(50))
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--quiet",
+                        "--no-gain-channel", "--record", str(d), "--record-auto"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_the_commanded_action_leads_the_applied_one_at_a_phase_switch(recorded):
+    (ep,) = list(Dataset(recorded).episodes())
+    assert ep.format == 2
+    r = ep.records
+    switch = int(np.flatnonzero(np.diff(r["phase"]))[0]) + 1  # the schedule's first phase change
+    jump = np.abs(r["action_cmd"][switch] - r["action_cmd"][switch - 1]).max()
+    assert jump > 0.2  # the new phase's gains are commanded at once ...
+    lag = np.abs(r["action_cmd"][switch] - r["action"][switch]).max()
+    assert lag > 0.5 * jump  # ... and applied through the 0.1 s slew
+    settled = switch + 100  # 0.8 s later: the slew has arrived
+    np.testing.assert_allclose(r["action"][settled], r["action_cmd"][settled], atol=1e-3)
+
+
+def test_training_labels_and_pairings(recorded):
+    (ep,) = list(Dataset(recorded).episodes())
+    X, Y, *_ = load_training_data([recorded], "gcev")
+    np.testing.assert_array_equal(Y[0], np.clip(ep.records["action_cmd"], -1, 1))  # commanded by default
+    X, Y, *_ = load_training_data([recorded], "gcev", label="applied")
+    np.testing.assert_array_equal(Y[0], np.clip(ep.records["action"], -1, 1))
+    X, Y, *_ = load_training_data([recorded], "gcev", pairing="next")
+    np.testing.assert_array_equal(X[0], ep.records["e_G"][1:])  # observation t+1 ...
+    np.testing.assert_array_equal(Y[0], np.clip(ep.records["action_cmd"][:-1], -1, 1))  # ... with action t
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "train", "--data", str(recorded), "--out", "x.pt",
+                        "--pairing", "prev"], capture_output=True, text=True)
+    assert r.returncode == 2 and "invalid choice" in r.stderr and "Traceback" not in r.stderr
