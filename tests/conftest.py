@@ -20,6 +20,19 @@ def rng():
     return np.random.default_rng(12345)
 
 
+@pytest.fixture(scope="session")
+def recorded_sim(tmp_path_factory):
+    """A folder holding one episode of `default` recorded by `gac run --link sim` (the whole runtime, format 2)."""
+    import subprocess
+    import sys
+
+    d = tmp_path_factory.mktemp("rec_sim")
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--quiet",
+                        "--no-gain-channel", "--record", str(d), "--record-auto"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
 def _children(pid: int) -> list[int]:
     """Direct child processes of pid (Linux /proc)."""
     import os

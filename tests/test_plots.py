@@ -12,12 +12,8 @@ from gac_runtime.data.dataset import Dataset
 
 
 @pytest.fixture(scope="module")
-def episode(tmp_path_factory):
-    d = tmp_path_factory.mktemp("rec")
-    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--quiet",
-                        "--no-gain-channel", "--record", str(d), "--record-auto"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    (ep,) = list(Dataset(d).episodes())
+def episode(recorded_sim):
+    (ep,) = list(Dataset(recorded_sim).episodes())
     return ep
 
 

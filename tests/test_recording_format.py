@@ -42,12 +42,8 @@ def test_a_format_1_recording_still_reads(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    d = tmp_path_factory.mktemp("rec")
-    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", "sim", "--quiet",
-                        "--no-gain-channel", "--record", str(d), "--record-auto"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    return d
+def recorded(recorded_sim):
+    return recorded_sim
 
 
 def test_the_commanded_action_leads_the_applied_one_at_a_phase_switch(recorded):
