@@ -154,7 +154,7 @@ def bar_chart(summary: dict, path: str | Path, title: str | None = None) -> None
     ax.set_ylim(0, 112)
     n = summary.get("trials_per_task")
     ax.set_title(title or f"{', '.join(methods)}: {n} trials per task (bars: Wilson 95 % intervals)", fontsize=9)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the axes: no bar hidden
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
