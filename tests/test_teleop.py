@@ -160,3 +160,33 @@ def test_curses_screen_in_tmux(runtime):
         subprocess.run(["tmux", "send-keys", "-t", session, "q"], check=True)
     finally:
         subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+
+
+def test_an_operator_paced_episode_waits_at_its_start_until_started(tmp_path):
+    """Issue 12: schedule-driven episodes ran back to back with no pause for the operator; --paced holds each one."""
+    port = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim", "--paced",
+                             "--gain-port", str(port), "--quiet", "--record", str(tmp_path / "rec"), "--summary-json",
+                             str(tmp_path / "s.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        assert "gains udp://" in proc.stdout.readline()
+        with GainClient("127.0.0.1", port) as c:
+            t0 = c.join(5.0)
+            assert t0 is not None
+            time.sleep(1.5)  # far longer than the 0.5 s bias phase: still waiting, holding still
+            t1 = c.telemetry(1.0)
+            assert proc.poll() is None and np.allclose(t1.e_G, t0.e_G, atol=1e-4)  # still there, held still
+            assert not (tmp_path / "rec").exists() or not list((tmp_path / "rec").iterdir())
+            c.record_start()  # the operator starts it (the tuner's space bar)
+            out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0, err
+        s = __import__("json").loads((tmp_path / "s.json").read_text())
+        assert s["success"], s
+        (ep,) = list(Dataset(tmp_path / "rec").episodes())
+        assert ep.complete and ep.success
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "run", "--link", "sim", "--paced", "--no-gain-channel", "--quiet"],
+                       capture_output=True, text=True, timeout=60, env=ENV)
+    assert r.returncode == 3 and "episode.paced" in r.stderr and "Traceback" not in r.stderr

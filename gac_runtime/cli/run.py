@@ -63,6 +63,8 @@ def _add_loop_arguments(p) -> None:
     p.add_argument("--dry-run", action="store_true", help="stream-motion: run the whole loop with do_motn_ctrl = 0 (nothing "
                                                           "moves) and report what would have been sent against the limits")
     p.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
+    p.add_argument("--paced", action="store_true", help="operator-paced: each episode holds still at its start pose until "
+                                                       "the operator starts it (the tuner's space bar) [config: episode.paced]")
     p.add_argument("--episodes", type=nonneg_int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes (repeatable)")
@@ -96,6 +98,8 @@ def load_config(args):
         ov.append(Override("gain_channel.hmac_key_env", None, "--hmac-key-file"))
     if getattr(args, "record_auto", False):
         ov.append(Override("record.auto", True, "--record-auto"))
+    if getattr(args, "paced", False):
+        ov.append(Override("episode.paced", True, "--paced"))
     if getattr(args, "dry_run", False):
         ov.append(Override("link.stream_motion.dry_run", True, "--dry-run"))
     if getattr(args, "rt", False):

@@ -96,6 +96,9 @@ class EpisodeConfig:
     move_speed_scale: float = 0.2  # of the joint speed limits in force
     tolerance_rad: float = 1e-3  # every joint this close to the start pose, at rest: the episode begins
     timeout_s: float = 30.0
+    # operator-paced: each episode holds still at its start pose until the operator starts it (RECORD_START: the
+    # tuner's space bar), however long that takes; the gain channel must be on
+    paced: bool = False
 
     def __post_init__(self):
         for name in ("retract_speed_m_s", "move_speed_scale", "tolerance_rad", "timeout_s"):

@@ -112,6 +112,7 @@ class Runtime:
         self.extra_meta: dict = {}
         self._operator_mark: bool | None = None
         self._last_recording: Path | None = None  # the recording that ended last: a late mark goes there
+        self._operator_started = False  # episode.paced: the operator started this episode
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
         self.realtime: dict | None = None  # what loop.realtime got from the OS (applied, refused)
@@ -209,6 +210,7 @@ class Runtime:
             if f & GP.GainFlags.MARK_FAILURE:
                 self._mark(False)
             if f & GP.GainFlags.RECORD_START:
+                self._operator_started = True  # an operator-paced episode waiting at its start pose begins
                 self._start_recording()
             if f & GP.GainFlags.RECORD_STOP:
                 self._stop_recording({"success": None, "stop_reason": "operator_stopped_recording"})
@@ -289,7 +291,11 @@ class Runtime:
         self._ticks = self._control_ticks = self._stale = self._stale_total = 0
         self._t_success: float | None = None
         self._wait_since: float | None = None
+        self._operator_started = False
         self._last_state: RobotState | None = None
+        if cfg.episode.paced and server is None:
+            return self._summary(StopReason.PREFLIGHT, "episode.paced: the operator starts each episode over the gain "
+                                 "channel, which is off (drop --no-gain-channel)", stats, 0, None)
         self._every = max(1, int(round(cfg.loop.progress_s / dt)))
         self._bias_ticks = bias_ticks
         self._bias_start = 0
@@ -439,7 +445,12 @@ class Runtime:
     def _wait_gains(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
         """Hold still until the gain source (an expert, a person's tuner) talks, when configured; else go on."""
         wait_s = self.cfg.gain_channel.wait_for_first_gain_s
-        if wait_s is None or server is None or self.arbiter.gains_this_episode > 0:
+        if self.cfg.episode.paced and server is not None:  # operator-paced: only the operator's start begins it
+            if self._operator_started:
+                self._phase = Phase.CONTROL
+                return None
+            wait_s = float("inf") if wait_s is None else wait_s
+        elif wait_s is None or server is None or self.arbiter.gains_this_episode > 0:
             self._phase = Phase.CONTROL
             return None
         # wall-clock time: in lockstep, simulated seconds pass far faster than a process starts
