@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -78,3 +79,29 @@ def test_config_check_detects_the_schema_of_every_shipped_file(tmp_path):
     assert r.returncode == 2 and "fit no schema; give --schema" in r.stderr and "Traceback" not in r.stderr
     r = gac("config", "check", str(CONFIGS / "tasks" / "default.yaml"), "--schema", "run")  # told: checked as told
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_the_experts_rules_switch_at_their_thresholds():
+    """Issue 11 item 6: each rule of the scripted expert, just inside and just outside its threshold."""
+    from gac_runtime.apps.expert import ExpertConfig, ScriptedExpert
+
+    c, ex = ExpertConfig(), ScriptedExpert()
+
+    def rule(ex_, ey, ez, angle=0.0):
+        e = np.array([ex_, ey, ez, 2.0 * np.sin(angle), 0.0, 0.0])  # |e_R| = 2 sin(angle) about one axis
+        ex.clean_action(e)
+        return ex.rule
+
+    assert rule(0.0, 0.0, -(c.far_m + 1e-3)) == "far" and rule(0.0, 0.0, -(c.far_m - 1e-3)) == "else"
+    lo, hi = c.approach_band_m
+    assert rule(0, 0, -(lo + 1e-4)) == "approach" and rule(0, 0, -(hi - 1e-4)) == "approach"
+    assert rule(0, 0, -(hi + 1e-4)) == "else"
+    assert rule(0, 0, -(c.near_m - 1e-4)) == "insert"  # on the axis, aligned
+    assert rule(c.align_lateral_m * 0.99, 0, -0.05) == "insert" and rule(c.align_lateral_m * 1.01, 0, -0.05) == "align"
+    th_in = np.arccos(1 - c.align_trace / 2 * 0.99)  # tr(I - R_d^T R) = 2 (1 - cos th) just below align_trace
+    th_out = np.arccos(1 - c.align_trace / 2 * 1.01)
+    assert rule(0, 0, -0.05, th_in) == "insert" and rule(0, 0, -0.05, th_out) == "align"
+    np.testing.assert_array_equal(ex.clean_action(np.array([0, 0, -0.05, 0, 0, 0.0])), c.insert_action)
+    noisy = [ScriptedExpert(seed=s).action(np.array([0, 0, -0.2, 0, 0, 0.0])) for s in range(400)]
+    dev = np.array(noisy) - np.array(c.approach_action)
+    assert abs(dev.std() - c.noise_std) < 0.01 and np.abs(np.array(noisy)).max() <= c.noise_clip  # N(0, 0.05^2), clipped
