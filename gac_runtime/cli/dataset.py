@@ -16,11 +16,12 @@ EXAMPLE = """examples:
   gac dataset export data/default --format lerobot --out default_lerobot     LeRobotDataset v3 (pip install '.[export]')
   gac dataset export data/default --format hdf5 --out default.hdf5           robomimic's layout
   gac dataset plot data/default/episode_0003.gacrec --out ep3.png             e_G, wrench, gains, depth, phases
+  gac dataset render data/default/episode_0003.gacrec --mp4 ep3.mp4           the scene: PNG strip (+ MP4)
 """
 
 
 def add_arguments(p) -> None:
-    p.add_argument("action", choices=["info", "verify", "export", "plot"], help="what to do")
+    p.add_argument("action", choices=["info", "verify", "export", "plot", "render"], help="what to do")
     p.add_argument("path", help="dataset directory (or one .gacrec file; plot: the episode)")
     p.add_argument("--out", help="export: where to (default: PATH.npz, PATH_lerobot/, PATH.hdf5); plot: the PNG "
                                  "(default: the episode's name .png)")
@@ -31,6 +32,8 @@ def add_arguments(p) -> None:
                                                                   "episodes, split as gac train splits them [default: 0.1]")
     p.add_argument("--split-seed", type=int, default=0, help="export: the split's seed (gac train's --seed) [default: 0]")
     p.add_argument("--details", action="store_true", help="verify: per-episode details")
+    p.add_argument("--mp4", metavar="PATH", help="render: also an MP4 of the whole episode (pip install '.[render]')")
+    p.add_argument("--frames", type=int, default=6, help="render: frames in the PNG strip [default: 6]")
 
 
 def run(args) -> int:
@@ -53,6 +56,8 @@ def run(args) -> int:
         print(json.dumps(head | {"details": rep["details"]} if args.details else head, indent=2))
         return EXIT_OK if rep["unreadable"] == 0 and rep["bad_crc"] == 0 else EXIT_FAILED
     src = Path(args.path)
+    if args.action == "render":
+        return _render(args, src)
     if args.action == "plot":
         from gac_runtime.apps.plots import episode_plot
 
@@ -81,4 +86,29 @@ def run(args) -> int:
         return fail(f"--format {args.format} needs {e.name}: pip install 'gac-runtime[export]' (pyarrow, h5py)")
     print(f"exported {rep['episodes']} episodes ({rep['train']} train, {rep['validation']} validation), "
           f"{rep['samples']} samples to {rep['out']} ({args.format})")
+    return EXIT_OK
+
+
+def _render(args, src: Path) -> int:
+    from gac_runtime.data import dataset as D
+
+    if not src.is_file():
+        return fail(f"dataset render: {src} is not an episode file (give one .gacrec; `gac dataset info DIR` lists them)")
+    if not 1 <= args.frames <= 24:
+        return fail(f"--frames: expected 1..24, got {args.frames}")
+    ep = D.read_episode(src)
+    if not len(ep):
+        return fail(f"dataset render: {src} holds no records")
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.render import render_episode
+    from gac_runtime.model.registry import get_robot
+
+    task = load_task(ep.meta.get("task_source") or ep.meta.get("task", "default"))
+    png = args.out or str(src.with_suffix("")) + "_scene.png"
+    try:
+        out = render_episode(ep, task, get_robot(ep.meta.get("robot", "lrmate200id7l")), png, args.mp4, args.frames)
+    except ImportError as e:
+        return fail(f"--mp4 needs {e.name}: pip install 'gac-runtime[render]' (imageio, imageio-ffmpeg)")
+    print(f"wrote {out['png']} ({out['frames']} frames, {out['contact_frames']} in contact)"
+          + (f" and {out['mp4']}" if "mp4" in out else ""))
     return EXIT_OK
