@@ -11,7 +11,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import protocol as P

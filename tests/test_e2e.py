@@ -36,6 +36,27 @@ def start_emulator(tmp_path, port, mode, *extra):
     return p
 
 
+class RawClient:
+    """The gac protocol by hand, one datagram at a time: START, commands answering statuses, STOP."""
+
+    def __init__(self, port):
+        self.addr = ("127.0.0.1", port)
+        self.s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.s.settimeout(5)
+
+    def start(self):
+        self.s.sendto(P.encode_start(), self.addr)
+        return P.decode(self.s.recv(256))  # the session's first status
+
+    def command(self, seq, flags=P.CommandFlags(0), reply=True):
+        """Answer status ``seq`` with zero velocity; the next status (lockstep), or None."""
+        self.s.sendto(P.encode_command(seq, [0] * 6, flags), self.addr)
+        return P.decode(self.s.recv(256)) if reply else None
+
+    def stop(self):
+        self.s.sendto(P.encode_stop(), self.addr)
+
+
 def events(path, name):
     return [e for e in map(json.loads, path.read_text().splitlines()) if e["event"] == name]
 
@@ -188,17 +209,15 @@ def test_duplicate_start_does_not_restart_the_session(tmp_path):
     """START retries that cross the first status must not reset seq under the client (seen on a slow start)."""
     port = free_udp_port()
     emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.settimeout(5)
-    s.sendto(P.encode_start(), ("127.0.0.1", port))
-    st = P.decode(s.recv(256))
+    c = RawClient(port)
+    st = c.start()
     for _ in range(5):
-        st = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
-    s.sendto(P.encode_start(), ("127.0.0.1", port))  # a late retry
-    st2 = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
+        st = c.command(st.seq)
+    c.s.sendto(P.encode_start(), c.addr)  # a late retry
+    st2 = c.command(st.seq)
     assert st2.seq == st.seq + 1  # the same session went on
-    s.sendto(P.encode_command(st2.seq, [0] * 6, P.CommandFlags.LAST), ("127.0.0.1", port))
-    s.sendto(P.encode_stop(), ("127.0.0.1", port))
+    c.command(st2.seq, P.CommandFlags.LAST, reply=False)
+    c.stop()
     emu.wait(timeout=10)
     summary = json.loads((tmp_path / "emu.json").read_text())
     assert summary["rx"]["start_duplicate"] == 1 and summary["controller"]["sessions"] == 1
@@ -272,12 +291,9 @@ def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
     """A client that vanishes without LAST or STOP: after the watchdog stop and its expiry, a new client is served."""
     port = free_udp_port()
     emu = start_emulator(tmp_path, port, "realtime", "--sessions", "2", "--set", "controller.session_expiry_s=0.5")
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.settimeout(5)
-    s.sendto(P.encode_start(), ("127.0.0.1", port))
-    st = P.decode(s.recv(256))
-    s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port))
-    s.close()  # gone: no LAST, no STOP
+    c = RawClient(port)
+    c.command(c.start().seq, reply=False)
+    c.s.close()  # gone: no LAST, no STOP
     time.sleep(1.2)  # the watchdog stops the arm (80 ms), the session expires (0.5 s)
     run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--stale-ticks", "50",
                              "--summary-json", str(tmp_path / "run.json")), capture_output=True, text=True, timeout=60, env=ENV)
@@ -291,17 +307,14 @@ def test_a_start_from_the_same_client_after_a_lost_stop_opens_a_new_session(tmp_
     """Through a proxy every episode comes from one address: a START after a lost LAST/STOP is a new episode."""
     port = free_udp_port()
     emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "2")
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.settimeout(5)
-    s.sendto(P.encode_start(), ("127.0.0.1", port))
-    st = P.decode(s.recv(256))
+    c = RawClient(port)
+    st = c.start()
     for _ in range(130):  # more than a second of commanded motion; then no LAST, no STOP
-        st = P.decode((s.sendto(P.encode_command(st.seq, [0] * 6), ("127.0.0.1", port)), s.recv(256))[1])
-    s.sendto(P.encode_start(), ("127.0.0.1", port))
-    st2 = P.decode(s.recv(256))
+        st = c.command(st.seq)
+    st2 = c.start()
     assert st2.seq == 0  # a new session, from its first status
-    s.sendto(P.encode_command(st2.seq, [0] * 6, P.CommandFlags.LAST), ("127.0.0.1", port))
-    s.sendto(P.encode_stop(), ("127.0.0.1", port))
+    c.command(st2.seq, P.CommandFlags.LAST, reply=False)
+    c.stop()
     emu.wait(timeout=10)
     summary = json.loads((tmp_path / "emu.json").read_text())
     assert summary["rx"]["start_restarts_session"] == 1 and summary["controller"]["sessions"] == 2

@@ -144,7 +144,6 @@ def test_the_compiled_stream_check_says_what_the_reference_says(spacing):
 
 def test_everything_the_loop_runs_is_compiled_before_the_link_connects():
     """``compile_all`` covers every kernel signature a run uses: nothing compiles inside the loop (a 1 s stall)."""
-    from gac_runtime.robots.sim import SimRobot  # noqa: F401 - the in-process robot: limiter, checks, F/T, both laws
     from gac_runtime.runtime import make_robot
 
     K.compile_all()

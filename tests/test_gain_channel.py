@@ -1,6 +1,5 @@
 """The gain channel over real UDP sockets on 127.0.0.1: every safety rule, telemetry, and `gac gains set`."""
 
-import json
 import struct
 import subprocess
 import sys
@@ -9,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from gac_runtime.control.arbiter import GainArbiter, GainBoundsConfig, GainChannelConfig
+from gac_runtime.control.arbiter import GainArbiter, GainChannelConfig
 from gac_runtime.runtime.gain_server import GainServer
 from gac_runtime.transport.gain_client import GainClient
 from gac_runtime.core.mapping import PAPER_MAPPING

@@ -4,7 +4,6 @@ with trial counts and unreachable angles marked, at print resolution."""
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from gac_runtime.apps import plots as P

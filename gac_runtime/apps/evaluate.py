@@ -16,7 +16,7 @@ from pathlib import Path
 from gac_runtime.common import resources
 from gac_runtime.common.errors import IKError, UsageError
 from gac_runtime.common.log import get_logger
-from gac_runtime.apps.plots import bar_chart, episode_plot, sweep_plot  # noqa: F401 - the eval charts, one home
+from gac_runtime.apps.plots import episode_plot
 
 log = get_logger(__name__)
 

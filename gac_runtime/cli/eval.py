@@ -27,6 +27,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from gac_runtime.apps import evaluate as E
+    from gac_runtime.apps.plots import bar_chart, sweep_plot
     from gac_runtime.runtime.config import load_run_config
 
     config = str(shipped(args.config, "runtime.yaml"))
@@ -36,7 +37,7 @@ def run(args) -> int:
             return fail("--sweep evaluates one policy: give one --policy")
         s = E.sweep(args.policy[0], args.sweep, args.trials, args.workers, args.seed, runtime_config=config)
         plot = args.plot or "sweep.png"
-        E.sweep_plot(s, plot)
+        sweep_plot(s, plot)
         E.write(s, args.summary_json)
         print(f"{s['method']}, hole tilted about {s['axis']}:")
         for a in s["angles_deg"]:
@@ -50,7 +51,7 @@ def run(args) -> int:
     check_tasks(tasks)
     s = E.evaluate(args.policy, tasks, args.trials, args.workers, args.seed, config, args.plot_trials)
     plot = args.plot or "eval.png"
-    E.bar_chart(s, plot)
+    bar_chart(s, plot)
     E.write(s, args.summary_json)
     print(E.markdown_table(s))
     print(f"\n{len(s['details'])} trials in {s['wall_time_s']:.0f} s; chart {plot}" + (f"; per-trial plots in {args.plot_trials}" if args.plot_trials else ""))

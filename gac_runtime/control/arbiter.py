@@ -120,7 +120,7 @@ class GainArbiter:
 
     def new_episode(self) -> None:
         """A new episode starts from the base source; replay protection (last seq) carries over."""
-        last_seq, last_rx, counters = self.last_seq, self.last_rx, self.counters
+        last_seq, last_rx = self.last_seq, self.last_rx
         self.reset()
         self.last_seq, self.last_rx = last_seq, last_rx
 

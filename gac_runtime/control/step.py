@@ -141,7 +141,8 @@ class ControlStep:
         e = np.empty(6)
         K.gcev_into(g, self.g_d, e)
         k = self.arbiter.k if self.arbiter.k is not None else self.arbiter.safe_k
-        K.slew_into(k.copy(), k, self.arbiter.alpha, self.arbiter.k_min, self.arbiter.k_max, 8.0, d := np.empty(6))
+        K.slew_into(k.copy(), k, self.arbiter.alpha, self.arbiter.k_min, self.arbiter.k_max, self.arbiter.mapping.damping_factor,
+                     d := np.empty(6))
         self.law.rehearse(g, self.g_d, J_b, T_e, k, d)
         K.tool_speed_or_outside(g[:3, 3], self.safety._ws_min, self.safety._ws_max, J_b, np.zeros(J_b.shape[1]))
 

@@ -176,9 +176,13 @@ class StreamCheck:
         self.J = np.asarray(limits.jerk, dtype=float) * (1.0 + tolerance)
         self.dt = dt
         self._lims = np.stack((self.V, self.A, self.J))
-        self._peaks = np.zeros(3)
-        self.peak = {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}  # the largest |value| / limit seen
+        self.peaks = np.zeros(3)  # the largest |value| / limit seen of velocity, acceleration, jerk (``peak``: by name)
         self.reset()
+
+    @property
+    def peak(self) -> dict[str, float]:
+        """The largest |value| / limit seen of each, by name."""
+        return dict(zip(self._NAMES, (float(p) for p in self.peaks)))
 
     def reset(self) -> None:
         """A new stream, at rest."""
@@ -200,10 +204,8 @@ class StreamCheck:
             h_a, h_j = m - self._m, n - self._n
             self._t, self._m, self._n = t, m, n
         if self.fast and v.shape == self.V.shape:
-            a, pk = np.empty_like(self.V), self._peaks
-            pk[0], pk[1], pk[2] = self.peak["velocity"], self.peak["acceleration"], self.peak["jerk"]
-            k, i, x = K.stream_check_feed(v, self.v, self.a, self.V, self.A, self.J, h_a, h_j, a, pk)
-            self.peak["velocity"], self.peak["acceleration"], self.peak["jerk"] = float(pk[0]), float(pk[1]), float(pk[2])
+            a = np.empty_like(self.V)
+            k, i, x = K.stream_check_feed(v, self.v, self.a, self.V, self.A, self.J, h_a, h_j, a, self.peaks)
             self.v, self.a = v.copy(), a
             if k < 0:
                 return None
@@ -217,9 +219,9 @@ class StreamCheck:
         self.v, self.a = v, a
         worst = None
         rows = r.max(axis=1)
-        for k, name in enumerate(("velocity", "acceleration", "jerk")):
-            if rows[k] > self.peak[name]:
-                self.peak[name] = float(rows[k])
+        for k, name in enumerate(self._NAMES):
+            if rows[k] > self.peaks[k]:
+                self.peaks[k] = rows[k]
             if rows[k] > 1.0 and worst is None:
                 i = int(np.argmax(r[k]))
                 x = (v, a, j)[k][i]

@@ -239,9 +239,9 @@ class EmulatedController:
         gap = 1 if self._last_checked_cycle < 0 else self.cycle_index - self._last_checked_cycle
         self._last_checked_cycle = self.cycle_index
         broke = self.stream_check.feed(command.qdot, gap)
-        pk = self.stream_check.peak
-        self.counters.peak_accel_ratio = pk["acceleration"]
-        self.counters.peak_jerk_ratio = pk["jerk"]
+        pk = self.stream_check.peaks  # velocity, acceleration, jerk
+        self.counters.peak_accel_ratio = float(pk[1])
+        self.counters.peak_jerk_ratio = float(pk[2])
         if broke is not None:
             self.counters.limit_violations += 1
             if self.counters.limit_violations <= 3:
