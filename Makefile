@@ -6,18 +6,31 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test demo bench install clean
+.PHONY: test demo bench install browser clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render]'
+	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web]'
 	@touch $(STAMP)
 
 install: $(STAMP)
 
-test: $(STAMP)
+# The browser tuner's test drives Debian's chromium with chromedriver (never a browser downloaded at test time):
+# as root with apt-get they are installed here, elsewhere that test skips and says what to install.
+browser:
+	@if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian's chromium and chromium-driver for the browser tuner test"; \
+	    export DEBIAN_FRONTEND=noninteractive; \
+	    apt-get install -y -qq chromium chromium-driver >/dev/null 2>&1 || \
+	    { apt-get update -qq && apt-get install -y -qq chromium chromium-driver >/dev/null; } || \
+	    echo "note: apt-get could not install chromium: the browser tuner test will skip"; \
+	  else echo "note: no /usr/bin/chromium: the browser tuner test will skip (apt-get install chromium chromium-driver)"; fi; \
+	fi
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)

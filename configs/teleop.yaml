@@ -9,3 +9,7 @@ presets:
     gains: {action: [0.5, 0.5, -0.6, 0.6, 0.6, 0.6]}
   - name: insert         # stiff along the axis
     gains: {action: [0.3, 0.3, 0.67, 0.6, 0.6, 0.6]}
+web:                     # gac teleop --web: the browser tuner
+  host: 127.0.0.1        # loopback: only this machine's browser reaches it (the page also needs the printed token)
+  port: 8765             # 0: any free port
+  push_hz: 30.0          # telemetry to the page (plots of e_G, wrench and gains)

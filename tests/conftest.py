@@ -33,6 +33,33 @@ def recorded_sim(tmp_path_factory):
     return d
 
 
+def start_hover_runtime(tmp_path, *extra: str):
+    """`gac run` on a task that cannot end early (the goal hovers above the hole, 20 s limit, no stuck test), with a
+    gain channel on a free port and recording into tmp_path/rec: (process, gain port, recording folder)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import yaml
+
+    from gac_runtime.apps.procs import free_udp_port
+
+    d = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "tasks" / "default.yaml").read_text())
+    d.update(name="hover", time_limit_s=20.0)
+    d["goal"]["position"] = [0.0, 0.0, 0.05]
+    d["stuck"]["duration_s"] = 100.0
+    task = tmp_path / "hover.yaml"
+    task.write_text(yaml.safe_dump(d))
+    port = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim",
+                             "--pacing", "fixed_rate", "--task", str(task), "--gain-port", str(port), "--quiet",
+                             "--record", str(tmp_path / "rec"), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    assert "gains udp://" in proc.stdout.readline()
+    return proc, port, tmp_path / "rec"
+
+
 def _children(pid: int) -> list[int]:
     """Direct child processes of pid (Linux /proc)."""
     import os

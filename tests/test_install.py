@@ -74,6 +74,7 @@ def test_a_built_wheel_carries_configs_and_runs_from_another_folder(tmp_path):
     names = zipfile.ZipFile(whl).namelist()
     assert "gac_runtime/configs/runtime.yaml" in names and "gac_runtime/configs/tasks/case1.yaml" in names
     assert "gac_runtime/model/lrmate200id7l/lrmate200id7l.xml" in names
+    assert "gac_runtime/apps/webtuner.html" in names  # the browser tuner's page
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(whl)],
                    check=True, capture_output=True, timeout=300)

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from gac_runtime.common.config import load
 from gac_runtime.data.dataset import Dataset
 from gac_runtime.transport.gain_client import GainClient
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.apps.procs import free_udp_port
+from conftest import start_hover_runtime
 from gac_runtime.apps.teleop import TeleopConfig, TeleopModel
 from gac_runtime.transport import gain_protocol as GP
 
@@ -26,19 +26,8 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 @pytest.fixture
 def runtime(tmp_path):
-    """A runtime on a task that cannot end early: the goal hovers above the hole, 20 s limit, no stuck test."""
-    d = yaml.safe_load((CONFIGS / "tasks" / "default.yaml").read_text())
-    d.update(name="hover", time_limit_s=20.0)
-    d["goal"]["position"] = [0.0, 0.0, 0.05]
-    d["stuck"]["duration_s"] = 100.0
-    task = tmp_path / "hover.yaml"
-    task.write_text(yaml.safe_dump(d))
-    port = free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim",
-                             "--pacing", "fixed_rate", "--task", str(task), "--gain-port", str(port), "--quiet",
-                             "--record", str(tmp_path / "rec")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    assert "gains udp://" in proc.stdout.readline()
-    yield port, tmp_path / "rec"
+    proc, port, rec = start_hover_runtime(tmp_path)
+    yield port, rec
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=20)
 

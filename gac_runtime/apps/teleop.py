@@ -30,11 +30,27 @@ class PresetConfig:
 
 
 @dataclass(frozen=True)
+class WebConfig:
+    """`gac teleop --web`: where the page is served (apps/webtuner.py)."""
+
+    host: str = "127.0.0.1"  # loopback: only this machine's browser reaches the page
+    port: int = 8765  # 0: any free port (the printed address says which)
+    push_hz: float = 30.0  # telemetry to the page at most this often (the plots want >= 20 Hz)
+
+    def __post_init__(self):
+        if not 0 <= self.port <= 65535:
+            raise ConfigValueError("port", f"must be in 0..65535, got {self.port}")
+        if not 1.0 <= self.push_hz <= 200.0:
+            raise ConfigValueError("push_hz", f"must be in [1, 200] Hz, got {self.push_hz}")
+
+
+@dataclass(frozen=True)
 class TeleopConfig:
     step_decades: float = 0.1  # one key press multiplies a gain by 10^step
     heartbeat_s: float = 0.2  # resend the request this often (the runtime's channel times out after 1 s)
     telemetry_hz: float = 30.0
     presets: tuple[PresetConfig, ...] = field(default_factory=tuple)
+    web: WebConfig = field(default_factory=WebConfig)
 
     def __post_init__(self):
         if not 0 < self.step_decades <= 1:
@@ -59,57 +75,75 @@ class TeleopModel:
         self._last_sub = 0.0
         self.client.subscribe(cfg.telemetry_hz)
 
-    # ------------------------------------------------------------------ input
-    def _scale(self, idx, up: bool) -> None:
-        f = 10.0 ** (self.cfg.step_decades if up else -self.cfg.step_decades)
-        self.requested[idx] *= f
-        self._send()
-
+    # ------------------------------------------------------------------ actions (the terminal's keys and the web page's controls)
     def _send(self) -> None:
         self.client.set(self.requested[:3], self.requested[3:])
         self.active = True
         self._last_send = time.monotonic()
 
+    def set_gains(self, k) -> None:
+        """Request the stiffness diagonal k = [kp1, kp2, kp3, kr1, kr2, kr3] (a lease the heartbeat renews)."""
+        k = np.asarray(k, dtype=float)
+        if k.shape != (6,) or not np.all(np.isfinite(k)) or np.any(k <= 0.0):
+            raise ValueError(f"gains: six finite values > 0 are accepted, got {np.asarray(k).tolist()}")
+        self.requested = k.copy()
+        self._send()
+
+    def preset(self, i: int) -> None:
+        """Preset i (0-based) of configs/teleop.yaml."""
+        if not 0 <= i < len(self.cfg.presets):
+            self.message = f"no preset {i + 1}"
+            return
+        p = self.cfg.presets[i]
+        self.set_gains(p.gains.stiffness(self.mapping))
+        self.message = f"preset {p.name}"
+
+    def record(self, on: bool) -> None:
+        """Start (or stop) recording; on an operator-paced runtime the start also starts the waiting episode."""
+        if on:
+            self.client.record_start()
+        else:
+            self.client.record_stop()
+        self.recording = on
+        self.message = "recording started" if on else "recording stopped"
+
+    def mark(self, success: bool) -> None:
+        """The operator's verdict on the episode being recorded, or else on the one recorded last."""
+        self.client.mark(success)
+        which = "the episode being recorded" if self.recording else "the episode recorded last (if any)"
+        self.message = f"{which} marked {'SUCCESS' if success else 'FAILURE'}"
+
+    def hold(self) -> None:
+        """Keep the applied gains until changed or released: a persistent hold, no heartbeat renews it."""
+        self.client.hold(persist=True)
+        self.active = False
+        self.message = "holding the applied gains (until changed, or 'd')"
+
+    def release(self) -> None:
+        """Hand the gains back to the base source (the schedule or policy)."""
+        self.client.defaults()
+        self.active = False
+        self.message = "gains handed back to the schedule / policy"
+
     def key(self, ch: str) -> None:
         """One key press."""
-        if ch in ("x", "X"):
-            self._scale([0, 1], ch == "X")
-            self.message = f"K_p x,y -> {self.requested[0]:.4g} N/m"
-        elif ch in ("z", "Z"):
-            self._scale([2], ch == "Z")
-            self.message = f"K_p z -> {self.requested[2]:.4g} N/m"
-        elif ch in ("r", "R"):
-            self._scale([3, 4, 5], ch == "R")
-            self.message = f"K_R -> {self.requested[3]:.4g} N m/rad"
+        if ch in ("x", "X", "z", "Z", "r", "R"):
+            idx, what, unit = {"x": ([0, 1], "K_p x,y", "N/m"), "z": ([2], "K_p z", "N/m"),
+                               "r": ([3, 4, 5], "K_R", "N m/rad")}[ch.lower()]
+            k = self.requested.copy()
+            k[idx] *= 10.0 ** (self.cfg.step_decades if ch.isupper() else -self.cfg.step_decades)
+            self.set_gains(k)
+            self.message = f"{what} -> {k[idx[0]]:.4g} {unit}"
         elif ch.isdigit() and ch != "0":
-            i = int(ch) - 1
-            if i < len(self.cfg.presets):
-                p = self.cfg.presets[i]
-                self.requested = p.gains.stiffness(self.mapping).astype(float)
-                self._send()
-                self.message = f"preset {p.name}"
-            else:
-                self.message = f"no preset {ch}"
+            self.preset(int(ch) - 1)
         elif ch == " ":
-            if self.recording:
-                self.client.record_stop()
-                self.message = "recording stopped"
-            else:
-                self.client.record_start()
-                self.message = "recording started"
-            self.recording = not self.recording
+            self.record(not self.recording)
         elif ch in ("s", "f"):
-            self.client.mark(ch == "s")
-            which = "the episode being recorded" if self.recording else "the episode recorded last (if any)"
-            self.message = f"{which} marked {'SUCCESS' if ch == 's' else 'FAILURE'}"
+            self.mark(ch == "s")
         elif ch == "h":
-            self.client.hold(persist=True)  # a hold stays until replaced or released ('d'): no heartbeat renews it
-            self.active = False
-            self.message = "holding the applied gains (until changed, or 'd')"
+            self.hold()
         elif ch == "d":
-            self.client.defaults()
-            self.active = False
-            self.message = "gains handed back to the schedule / policy"
+            self.release()
         elif ch == "q":
             self.quit = True
         else:
