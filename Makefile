@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web]'
+	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web,ray]'
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -1,6 +1,7 @@
 """`gac collect`: demonstrations from the scripted expert, in parallel workers, over the real channels.
 
-Each worker is three processes, exactly what a user would start by hand:
+Each worker is three processes, exactly what a user would start by hand (on this machine, or as one Ray job per worker
+with ``backend="ray"``: its episodes are recorded on the node that ran it and come back as files):
   gac emulator --mode lockstep --seed S           the robot (start pose of episode i drawn from (S, i))
   gac run --episodes N --record DIR --record-auto  the runtime, recording every episode
   gac expert --seed S                             the expert, answering telemetry over the gain channel
@@ -8,8 +9,10 @@ Each worker is three processes, exactly what a user would start by hand:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import tempfile
 import subprocess
 import sys
 import threading
@@ -110,10 +113,37 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
     return WorkerResult(i, done, ok, rc, err[-2000:], reasons)
 
 
+def _ray_worker(job: dict) -> dict:
+    """One worker as a Ray job: ``run_worker`` into a folder of the node that runs it; the recordings come back as bytes."""
+    with tempfile.TemporaryDirectory(prefix="gac_collect_") as d:
+        r = run_worker(job["worker"], job["episodes"], job["task"], Path(d), job["seed"], job["runtime_config"],
+                       job["law"], job["period"], lambda success: None)
+        files = {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(Path(d).rglob("*")) if p.is_file()}
+    return {"result": dataclasses.asdict(r), "files": files}
+
+
+def _collect_on_ray(jobs: list[dict], out: Path, workers: int, address: str | None, progress: bool) -> list[WorkerResult]:
+    from gac_runtime.apps.backends import run_jobs
+
+    results = []
+    for r in run_jobs(_ray_worker, jobs, workers, backend="ray", address=address, progress=progress, desc="collect (ray)",
+                      files=("runtime_config", "task")):
+        for name, data in r["files"].items():
+            (out / name).parent.mkdir(parents=True, exist_ok=True)
+            (out / name).write_bytes(data)
+        results.append(WorkerResult(**r["result"]))
+    return results
+
+
 def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int = 0, runtime_config: str | None = None,
-            law: str | None = None, period: float | None = None, progress: bool = True, resume: bool = False) -> dict:
+            law: str | None = None, period: float | None = None, progress: bool = True, resume: bool = False,
+            backend: str = "local", address: str | None = None) -> dict:
     """``workers`` workers of (emulator, runtime, expert); worker w draws starts with seed + 1000 w (``resume``: after
-    the seeds an existing dataset in ``out`` used)."""
+    the seeds an existing dataset in ``out`` used). ``backend="ray"``: each worker a Ray job (apps.backends), the same
+    workers, seeds and episodes."""
+    from gac_runtime.apps.backends import check_backend
+
+    check_backend(backend, address)
     from tqdm import tqdm
 
     out = Path(out)
@@ -127,6 +157,11 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     out.mkdir(parents=True, exist_ok=True)
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     t0 = time.monotonic()
+    plan = [(i, n) for i, n in enumerate(_split(episodes, workers)) if n > 0]
+    if backend == "ray":
+        jobs = [{"worker": i, "episodes": n, "task": task, "seed": seed + 1000 * i, "runtime_config": runtime_config,
+                 "law": law, "period": period} for i, n in plan]
+        return _summary(task, seed, out, workers, t0, _collect_on_ray(jobs, out, workers, address, progress), backend)
     bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
     lock = threading.Lock()
     counts = {"ok": 0}
@@ -139,9 +174,7 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
 
     results: list[WorkerResult] = []
     threads = []
-    for i, n in enumerate(_split(episodes, workers)):
-        if n == 0:
-            continue
+    for i, n in plan:
         th = threading.Thread(target=lambda i=i, n=n: results.append(
             run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode)))
         th.start()
@@ -149,12 +182,16 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     for th in threads:
         th.join()
     bar.close()
+    return _summary(task, seed, out, workers, t0, results, backend)
+
+
+def _summary(task: str, seed: int, out: Path, workers: int, t0: float, results: list[WorkerResult], backend: str) -> dict:
     from gac_runtime.data.dataset import verify
 
     rep = verify(out)
     summary = {
         "task": task, "first_seed": seed, "episodes": rep["episodes"], "successes": rep["successes"], "incomplete": rep["incomplete"],
-        "samples": rep["records"], "wall_time_s": time.monotonic() - t0, "workers": workers, "out": str(out),
+        "samples": rep["records"], "wall_time_s": time.monotonic() - t0, "workers": workers, "out": str(out), "backend": backend,
         "worker_returncodes": [r.returncode for r in sorted(results, key=lambda r: r.worker)],
         "runtime_episodes": sum(r.episodes for r in results),
         "runtime_stop_reasons": {k: sum(r.stop_reasons.get(k, 0) for r in results) for k in {k for r in results for k in r.stop_reasons}},

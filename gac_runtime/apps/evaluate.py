@@ -8,7 +8,6 @@ combinations GAC+GCEV, CAC+CEV, GAC+CEV, CAC+GCEV come from four checkpoints.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 from gac_runtime.common import resources
 from gac_runtime.common.errors import IKError, UsageError
 from gac_runtime.common.log import get_logger
+from gac_runtime.apps.backends import run_jobs
 from gac_runtime.apps.plots import episode_plot
 
 log = get_logger(__name__)
@@ -55,20 +55,15 @@ def _trial(job: dict) -> dict:
             "final_lateral_m": s.final_lateral_m, "ticks": s.ticks}
 
 
-def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str) -> list[dict]:
-    from tqdm import tqdm
-
-    results = []
-    ctx = mp.get_context("spawn")  # fresh interpreters: no inherited sockets or threads
-    with ctx.Pool(workers) as pool, tqdm(total=len(jobs), desc=desc, unit="trial", disable=not progress) as bar:
-        for r in pool.imap_unordered(_trial, jobs):
-            results.append(r)
-            bar.update(1)
-    return results
+def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend: str, address: str | None) -> list[dict]:
+    return run_jobs(_trial, jobs, workers, backend=backend, address=address, progress=progress, desc=desc,
+                    files=("checkpoint", "runtime_config", "task"))
 
 
 def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
-             runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True) -> dict:
+             runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True,
+             backend: str = "local", address: str | None = None) -> dict:
+    """Every checkpoint on every task, ``trials`` seeded trials each, on the local pool or Ray (apps.backends)."""
     from gac_runtime.learning.policy import load_checkpoint
 
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
@@ -86,12 +81,13 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
     t0 = time.monotonic()
-    details = _run_jobs(jobs, workers, progress, "eval")
+    details = _run_jobs(jobs, workers, progress, "eval", backend, address)
     results: dict = {}
     for m in sorted(methods, key=lambda k: METHOD_ORDER.index(k) if k in METHOD_ORDER else 99):
         results[m] = {t: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["task"] == t)} for t in tasks}
     details.sort(key=lambda d: (d["method"], tasks.index(d["task"]), d["seed"]))
     summary = {"results": results, "tasks": tasks, "trials_per_task": trials, "seed": seed, "wall_time_s": time.monotonic() - t0,
+               "backend": backend,
                "checkpoints": {m: ck.path for m, ck in methods.items()}, "details": details}
     if plot_trials:
         summary["trial_plots"] = plot_recordings(Path(plot_trials) / "recordings", Path(plot_trials))
@@ -121,7 +117,7 @@ def plot_recordings(root: Path, out: Path) -> list[str]:
 
 
 def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int = 1000, base_task: str = "default",
-          runtime_config: str | None = None, progress: bool = True) -> dict:
+          runtime_config: str | None = None, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
     """Success against hole tilt about one axis: spec 'AXIS:START:STOP:STEP' in degrees, e.g. x:-135:135:15."""
     from gac_runtime.learning.policy import load_checkpoint
     from gac_runtime.control.schema import PoseConfig
@@ -148,7 +144,7 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
         for i in range(trials):
             jobs.append({"method": ck.method, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": ang, "seed": seed + i,
                          "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config})
-    details = _run_jobs(jobs, workers, progress, f"sweep {axis}")
+    details = _run_jobs(jobs, workers, progress, f"sweep {axis}", backend, address)
     by_angle = {ang: {"trials": trials, "successes": sum(d["success"] for d in details if d["angle_deg"] == ang)} for ang in angles}
     return {"method": ck.method, "axis": axis, "angles_deg": angles, "results": by_angle, "details": details}
 

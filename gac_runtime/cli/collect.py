@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import sys
 
-from gac_runtime.cli.common import EXIT_FAULT, EXIT_OK, check_tasks, positive_float, positive_int, write_json
+from gac_runtime.cli.common import EXIT_FAULT, EXIT_OK, backend_args, check_tasks, positive_float, positive_int, write_json
 
 NAME = "collect"
 HELP = "collect expert demonstrations: lockstep emulators, recording runtimes"
-EXAMPLE = """example:
+EXAMPLE = """examples:
   gac collect --task default --episodes 300 --workers 2 --out data/default --summary-json collect.json
+  gac collect --task default --episodes 3000 --workers 20 --out data/big --backend ray --address 10.0.0.5:6379
 """
 
 
@@ -25,6 +26,7 @@ def add_arguments(p) -> None:
     p.add_argument("--continue", dest="resume", action="store_true",
                    help="add to a dataset folder that has episodes, with seeds after the ones it used")
     p.add_argument("--summary-json", metavar="PATH", help="write the collection summary as JSON")
+    backend_args(p)
 
 
 def run(args) -> int:
@@ -35,7 +37,7 @@ def run(args) -> int:
     check_tasks([args.task])
     load_run_config(args.config)  # a bad runtime config is one line here, not an error in every worker
     s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
-                args.law, args.period, resume=args.resume)
+                args.law, args.period, resume=args.resume, backend=args.backend, address=args.address)
     write_json(args.summary_json, s)
     print(f"collected {s['episodes']} episodes ({s['successes']} successful, {s['incomplete']} incomplete), "
           f"{s['samples']} samples in {s['wall_time_s']:.1f} s with {s['workers']} workers -> {s['out']}")

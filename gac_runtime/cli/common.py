@@ -145,6 +145,13 @@ def channel_args(p: argparse.ArgumentParser, port_help: str = "the runtime's gai
     p.add_argument("--hmac-key-env", metavar="NAME", help="environment variable holding the HMAC key")
 
 
+def backend_args(p: argparse.ArgumentParser) -> None:
+    """Where the jobs run (apps.backends): this machine's process pool, or a Ray cluster."""
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: a process pool here; ray: Ray jobs (the [ray] extra), a local Ray instance unless --address")
+    p.add_argument("--address", metavar="HOST:PORT", help="a running Ray cluster's head (`ray start --head` prints it)")
+
+
 def hmac_key(args) -> bytes | None:
     from gac_runtime.transport.gain_protocol import load_key
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from gac_runtime.cli.common import EXIT_OK, check_tasks, fail, positive_int, shipped, tasks_arg
+from gac_runtime.cli.common import EXIT_OK, backend_args, check_tasks, fail, positive_int, shipped, tasks_arg
 
 NAME = "eval"
 HELP = "transfer study: success per task and method, or a tilt sweep"
 EXAMPLE = """examples:
   gac eval --policy gac_gcev.pt --policy cac_cev.pt --tasks default,case1,case2,case3 --trials 50 --summary-json eval.json
   gac eval --policy gac_gcev.pt --sweep x:-135:135:15 --trials 10
+  gac eval --policy gac_gcev.pt --tasks case1 --trials 100 --workers 16 --backend ray --address 10.0.0.5:6379
 """
 
 
@@ -23,6 +24,7 @@ def add_arguments(p) -> None:
     p.add_argument("--plot-trials", metavar="DIR", help="record every trial and plot e_G, gains, wrench per trial")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     p.add_argument("--summary-json", metavar="PATH", help="write the results as JSON")
+    backend_args(p)
 
 
 def run(args) -> int:
@@ -35,7 +37,8 @@ def run(args) -> int:
     if args.sweep:
         if len(args.policy) != 1:
             return fail("--sweep evaluates one policy: give one --policy")
-        s = E.sweep(args.policy[0], args.sweep, args.trials, args.workers, args.seed, runtime_config=config)
+        s = E.sweep(args.policy[0], args.sweep, args.trials, args.workers, args.seed, runtime_config=config,
+                    backend=args.backend, address=args.address)
         plot = args.plot or "sweep.png"
         sweep_plot(s, plot)
         E.write(s, args.summary_json)
@@ -49,7 +52,8 @@ def run(args) -> int:
     if not tasks:
         return fail("--tasks: expected one or more comma-separated task names")
     check_tasks(tasks)
-    s = E.evaluate(args.policy, tasks, args.trials, args.workers, args.seed, config, args.plot_trials)
+    s = E.evaluate(args.policy, tasks, args.trials, args.workers, args.seed, config, args.plot_trials,
+                   backend=args.backend, address=args.address)
     plot = args.plot or "eval.png"
     bar_chart(s, plot)
     E.write(s, args.summary_json)

@@ -1,0 +1,115 @@
+"""`gac eval` and `gac collect` on Ray (`--backend ray [--address A]`): the same results as the local pool, on a
+real local Ray instance (`ray start --head`), and the files a job needs shipped to the node that runs it."""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gac_runtime.apps.backends import _remote_call, materialize
+from gac_runtime.data.dataset import Dataset
+
+ray = pytest.importorskip("ray", reason="the [ray] extra is not installed")
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def gac(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", *args], capture_output=True,
+                          text=True, timeout=timeout, env=ENV)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A Ray head on this machine, as `ray start --head` starts one for a cluster; stopped afterwards."""
+    ray_bin = str(Path(sys.executable).with_name("ray"))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
+                        "--disable-usage-stats"], capture_output=True, text=True, timeout=120, env=ENV)
+    assert r.returncode == 0, r.stderr
+    try:
+        yield f"127.0.0.1:{port}"
+    finally:
+        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory):
+    """An untrained GAC+GCEV checkpoint: what it does matters less than that both backends see it do the same."""
+    import torch
+
+    from gac_runtime.core.mapping import ActionMapping
+    from gac_runtime.learning.policy import save_checkpoint
+    from gac_runtime.learning.train import build_mlp
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ck") / "gac_gcev.pt"
+    save_checkpoint(path, build_mlp((32, 32)), "gcev", "gac", (32, 32), ActionMapping(), {})
+    return path
+
+
+@pytest.mark.slow
+def test_eval_on_ray_gives_the_local_pools_results(cluster, policy, tmp_path):
+    common = ("eval", "--policy", str(policy), "--tasks", "default,case1", "--trials", "2", "--workers", "2")
+    local = gac(*common, "--plot", str(tmp_path / "l.png"), "--summary-json", str(tmp_path / "l.json"))
+    assert local.returncode == 0, local.stderr
+    on_ray = gac(*common, "--plot", str(tmp_path / "r.png"), "--summary-json", str(tmp_path / "r.json"),
+                 "--backend", "ray", "--address", cluster)
+    assert on_ray.returncode == 0, on_ray.stderr
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("l.json", "r.json"))
+    assert a["backend"] == "local" and b["backend"] == "ray"
+    assert len(a["details"]) == 4 and a["details"] == b["details"]  # every trial, to the last digit
+    assert a["results"] == b["results"]
+
+
+@pytest.mark.slow
+def test_collect_on_ray_gives_the_same_episodes_and_seeds(cluster, tmp_path):
+    def run(out, *extra):
+        r = gac("collect", "--episodes", "4", "--workers", "2", "--out", str(out), "--summary-json", str(out) + ".json", *extra)
+        assert r.returncode == 0, r.stderr
+        return json.loads(Path(str(out) + ".json").read_text()), list(Dataset(out).episodes())
+
+    (sa, ea), (sb, eb) = run(tmp_path / "local"), run(tmp_path / "ray", "--backend", "ray", "--address", cluster)
+    assert sa["episodes"] == sb["episodes"] == 4 and sa["incomplete"] == sb["incomplete"] == 0 and sb["backend"] == "ray"
+
+    def key(ep):
+        return int(ep.meta["worker"]), int(ep.meta["episode_index"])
+
+    assert sorted(map(key, ea)) == sorted(map(key, eb)) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    for x, y in zip(sorted(ea, key=key), sorted(eb, key=key)):
+        assert x.meta["seed"] == y.meta["seed"]  # worker w: seed + 1000 w, on both backends
+        np.testing.assert_allclose(x.records["q"][0], y.records["q"][0], atol=1e-9)  # the same seeded start
+        assert x.success == y.success
+
+
+def test_a_job_finds_its_shipped_files_on_the_node(tmp_path, monkeypatch):
+    """A node without the driver's files: the checkpoint comes as bytes and is written into the node's cache."""
+    monkeypatch.setenv("GAC_RAY_CACHE", str(tmp_path / "cache"))
+    data = os.urandom(1000)
+    import hashlib
+
+    digest = hashlib.sha256(data).hexdigest()
+    job = {"checkpoint": "/driver/only/gac_gcev.pt", "seed": 3}
+    seen = _remote_call(lambda j: (j["checkpoint"], Path(j["checkpoint"]).read_bytes(), j["seed"]), job,
+                        {"checkpoint": ("gac_gcev.pt", digest, data)})
+    assert seen[0] == str(tmp_path / "cache" / digest / "gac_gcev.pt") and seen[1] == data and seen[2] == 3
+    assert job["checkpoint"] == "/driver/only/gac_gcev.pt"  # the driver's job is left as it was
+    assert materialize("gac_gcev.pt", digest, b"ignored") == seen[0]  # written once: the cache is by content
+
+
+def test_backend_mistakes_are_one_line(policy, tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        closed = s.getsockname()[1]
+    for args, want in ((("--address", "127.0.0.1:6379"), "only with --backend ray"),
+                       (("--backend", "ray", "--address", f"127.0.0.1:{closed}"), "no Ray cluster answers"),
+                       (("--backend", "ray", "--address", "nonsense"), "expected HOST:PORT"),
+                       (("--backend", "spark"), "invalid choice")):
+        r = gac("eval", "--policy", str(policy), "--tasks", "default", "--trials", "1", *args, timeout=60)
+        assert r.returncode == 2 and want in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
