@@ -34,7 +34,7 @@ def recorded_sim(tmp_path_factory):
 
 
 def start_hover_runtime(tmp_path, *extra: str):
-    """`gac run` on a task that cannot end early (the goal hovers above the hole, 20 s limit, no stuck test), with a
+    """`gac run` on a task that cannot end early (the goal hovers above the hole, 60 s limit, no stuck test), with a
     gain channel on a free port and recording into tmp_path/rec: (process, gain port, recording folder)."""
     import os
     import subprocess
@@ -46,7 +46,7 @@ def start_hover_runtime(tmp_path, *extra: str):
     from gac_runtime.apps.procs import free_udp_port
 
     d = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "tasks" / "default.yaml").read_text())
-    d.update(name="hover", time_limit_s=20.0)
+    d.update(name="hover", time_limit_s=60.0)
     d["goal"]["position"] = [0.0, 0.0, 0.05]
     d["stuck"]["duration_s"] = 100.0
     task = tmp_path / "hover.yaml"

@@ -162,13 +162,19 @@ def test_a_slider_moved_in_chromium_retunes_the_runtime(tuner, tmp_path):
         # a preset, then recording with a mark, from the page's buttons
         driver.find_element(By.ID, "preset_1").click()  # "approach"
         watch(watcher, lambda t: t.req_kp[2] == pytest.approx(10 ** (1.5 * -0.6 + 2.0), rel=1e-6))
-        driver.find_element(By.ID, "record").click()
+        def click(element_id):  # and see the page send it
+            n = driver.execute_script("return window.gac.sent")
+            driver.find_element(By.ID, element_id).click()
+            wait.until(lambda d: d.execute_script("return window.gac.sent") > n)
+
+        click("record")
         watch(watcher, lambda t: t.flags & GP.TelemetryFlags.RECORDING)
         wait.until(lambda d: d.find_element(By.ID, "record").text == "Stop recording")
         time.sleep(0.3)
-        driver.find_element(By.ID, "success").click()
+        click("success")
         time.sleep(0.2)
-        driver.find_element(By.ID, "record").click()
+        assert driver.execute_script("return window.gac.state.recording") is True
+        click("record")
         watch(watcher, lambda t: not t.flags & GP.TelemetryFlags.RECORDING)
         time.sleep(1.0)  # the plots fill their window for the picture
         shot = tmp_path / "webtuner.png"

@@ -67,6 +67,7 @@ class TeleopModel:
         self.requested = np.array(mapping.gains(np.zeros(6)) if initial is None else initial, dtype=float)
         self._follow_applied = initial is None  # until the operator drives, the requested gains are the applied ones
         self.recording = False
+        self._record_pending = (False, 0.0)  # (what was asked, until when telemetry may still disagree)
         self.message = "ready: x/X z/Z r/R step gains, 1-9 presets, space record, s/f mark, h hold, d defaults, q quit"
         self.telemetry: GP.Telemetry | None = None
         self.quit = False
@@ -105,6 +106,7 @@ class TeleopModel:
         else:
             self.client.record_stop()
         self.recording = on
+        self._record_pending = (on, time.monotonic() + 1.0)  # telemetry sent before the runtime saw it says otherwise
         self.message = "recording started" if on else "recording stopped"
 
     def mark(self, success: bool) -> None:
@@ -160,7 +162,11 @@ class TeleopModel:
         t = self.client.telemetry(0.0)
         if t is not None:
             self.telemetry = t
-            self.recording = bool(t.flags & GP.TelemetryFlags.RECORDING)
+            rec = bool(t.flags & GP.TelemetryFlags.RECORDING)
+            want, until = self._record_pending
+            if rec == want or now > until:  # the runtime's word, once it has seen the request (or it never came)
+                self.recording = rec
+                self._record_pending = (rec, 0.0)
             if self._follow_applied and not self.active:  # the first key press steps from what is applied now
                 self.requested = np.array(t.kp + t.kr, dtype=float)
 

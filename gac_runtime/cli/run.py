@@ -21,7 +21,10 @@ EXAMPLE = """examples:
 
 def add_arguments(p) -> None:
     add_link_arguments(p)
-    config_flag(p, "--law", "controller.law", "gac (geometric, body frame) or cac (Cartesian baseline)", choices=["gac", "cac"])
+    config_flag(p, "--law", "controller.law", "gac (geometric admittance, body frame), cac (Cartesian baseline); the torque "
+                "laws gic / cic need a torque-driven arm (--actuation torque)", choices=["gac", "cac", "gic", "cic"])
+    config_flag(p, "--actuation", "link.sim.emulator.actuation", "--link sim: velocity-servoed joints, or torque motors "
+                "(the paper's simulated arm, for --law gic|cic)", choices=["velocity", "torque"])
     _add_loop_arguments(p)
 
 

@@ -37,10 +37,14 @@ class SafetyConfig:
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     max_force_n: float = 150.0  # contact force (compensated F/T) above this -> stop, fault
     max_tool_speed_m_s: float = 0.03  # the twist state is scaled down to this tool-point speed
+    # torque laws (gic, cic): the measured tool-point speed above this stops the episode (a runaway guard; the
+    # impedance laws have no twist state to scale)
+    max_tool_speed_torque_m_s: float = 1.0
 
     def __post_init__(self):
         _positive("max_force_n", self.max_force_n)
         _positive("max_tool_speed_m_s", self.max_tool_speed_m_s)
+        _positive("max_tool_speed_torque_m_s", self.max_tool_speed_torque_m_s)
 
 
 class Safety:
@@ -53,8 +57,10 @@ class Safety:
         self.message = ""
         self.fast = fast and K.AVAILABLE  # the box and the speed in one compiled pass (same numbers)
 
-    def check(self, force: float, p: np.ndarray, J_b: np.ndarray, qdot: np.ndarray) -> StopReason | float:
-        """A stop reason (``message`` says why), or the scale s <= 1 to apply to the command."""
+    def check(self, force: float, p: np.ndarray, J_b: np.ndarray, qdot: np.ndarray, torque: bool = False) -> StopReason | float:
+        """A stop reason (``message`` says why), or the scale s <= 1 to apply to the command.
+
+        ``torque``: qdot is the measured joint velocity under a torque law; beyond ``max_tool_speed_torque_m_s`` a stop."""
         cfg = self.cfg
         if force > cfg.max_force_n:
             self.message = f"contact force {force:.1f} N over the limit {cfg.max_force_n:g} N"
@@ -69,6 +75,11 @@ class Safety:
             return StopReason.WORKSPACE
         if not self.fast:
             v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
+        if torque:
+            if v_tool > cfg.max_tool_speed_torque_m_s:
+                self.message = f"tool point moving at {v_tool:.2f} m/s, over the limit {cfg.max_tool_speed_torque_m_s:g} m/s"
+                return StopReason.SPEED_LIMIT
+            return 1.0
         if v_tool > cfg.max_tool_speed_m_s:
             return cfg.max_tool_speed_m_s / v_tool
         return 1.0

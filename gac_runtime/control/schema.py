@@ -85,9 +85,11 @@ class DlsConfig:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The admittance law and its fixed parameters."""
+    """The law and its fixed parameters."""
 
-    law: Literal["gac", "cac"]  # gac: geometric, body frame; cac: Cartesian baseline, world axes
+    # gac: geometric admittance, body frame; cac: Cartesian admittance, world axes (velocity-servoed arms);
+    # gic / cic: their torque (impedance) counterparts, the paper's simulation laws (torque-driven arms)
+    law: Literal["gac", "cac", "gic", "cic"]
     period_s: float  # control period dt, s
     inertia: Vec6  # desired inertia M diagonal: kg x3, kg m^2 x3
     joint_speed_scale: float  # fraction of the data-sheet joint speeds the command may use, (0, 1]
@@ -100,6 +102,8 @@ class ControllerConfig:
         _positive("inertia", self.inertia)
         if not 0.0 < self.joint_speed_scale <= 1.0:
             raise ConfigValueError("joint_speed_scale", f"must be in (0, 1], got {self.joint_speed_scale}")
+        if self.law in ("gic", "cic"):
+            return  # no admittance integrator: the arm's own inertia integrates the torque
         # The explicit update must be stable over every gain the mapping can reach.
         mapping = self.mapping.mapping()
         _, k_hi = mapping.bounds()

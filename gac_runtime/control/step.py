@@ -21,7 +21,7 @@ from gac_runtime.control.stop import StopReason
 from gac_runtime.control.task import Task
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
-from gac_runtime.core.laws import AdmittanceLaw
+from gac_runtime.core.laws import AdmittanceLaw, ImpedanceLaw
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
 
@@ -42,6 +42,7 @@ class TickResult:
     k: np.ndarray | None = None  # applied stiffness [K_p; K_R] diagonals
     d: np.ndarray | None = None  # applied damping diagonal
     qdot: np.ndarray | None = None  # the joint-velocity command, rad/s (before the robot link's own limits)
+    tau: np.ndarray | None = None  # a torque law's joint torques, N m, gravity included (before the link's limits)
     law_scale: float = 1.0  # the law's joint-speed scaling (1: none)
     stop: StopReason | None = None  # the episode ends at this tick
     message: str = ""
@@ -50,7 +51,7 @@ class TickResult:
 class ControlStep:
     """Computes a tick's command from the robot state; owns nothing but references to the tick's parts."""
 
-    def __init__(self, kin: Kinematics, ft: FtProcessor, source: GainSource, arbiter: GainArbiter, law: AdmittanceLaw,
+    def __init__(self, kin: Kinematics, ft: FtProcessor, source: GainSource, arbiter: GainArbiter, law: AdmittanceLaw | ImpedanceLaw,
                  safety: Safety, monitor: TaskMonitor, task: Task, timer: SectionTimer):
         self.kin, self.ft, self.source, self.arbiter, self.law = kin, ft, source, arbiter, law
         self.safety, self.monitor, self.task, self.timer = safety, monitor, task, timer
@@ -111,8 +112,11 @@ class ControlStep:
         r.k, r.d = self.arbiter.step(self.source.stiffness(s_in, t), now)
         timer.lap(GAINS)
 
-        # --- law: V(k+1) = V(k) + dt M^-1 (T_e - f - K_d V(k)), qdot_d = J^-1 V(k+1)
         self.J_b = J_b = self.kin.jacobian_body()
+        if self.law.actuation == "torque":
+            return self._torque(state, r, g, p, J_b)
+
+        # --- law: V(k+1) = V(k) + dt M^-1 (T_e - f - K_d V(k)), qdot_d = J^-1 V(k+1)
         out = self.law.step(g, self.g_d, J_b, r.T_e, r.k, r.d)
         r.law_scale = out.scale
         timer.lap(LAW)
@@ -124,6 +128,22 @@ class ControlStep:
         else:
             r.stop = None
             r.qdot = out.qdot if verdict >= 1.0 else self.law.rescale(out.qdot, verdict)
+        timer.lap(SAFETY)
+        return r
+
+    def _torque(self, state: RobotState, r: TickResult, g: np.ndarray, p: np.ndarray, J_b: np.ndarray) -> TickResult:
+        """A torque law's tick from the gains on: T = J^T (-f - K_d V) + G(q); safety on the measured motion."""
+        timer = self.timer
+        # --- law: the joint torques, gravity from the model
+        out = self.law.torque(g, self.g_d, J_b, state.qdot, r.k, r.d, self.kin.gravity(state.q))
+        r.tau, r.law_scale = out.tau, 1.0
+        timer.lap(LAW)
+
+        # --- safety: force and workspace as for admittance; the measured tool speed beyond its limit is a stop
+        verdict = self.safety.check(r.force, p, J_b, state.qdot, torque=True)
+        r.stop = verdict if isinstance(verdict, StopReason) else None
+        if r.stop is not None:
+            r.message = self.safety.message
         timer.lap(SAFETY)
         return r
 
@@ -157,7 +177,12 @@ class ControlStep:
         s_in = e_G if self.source.input == "gcev" else G.cev(g, self.g_d, check=False)
         k = self.source.stiffness(s_in, 0.0)
         J_b = self.kin.jacobian_body()
-        out = self.law.step(g, self.g_d, J_b, T_e, k, self.arbiter.mapping.damping(k))
-        self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
+        d = self.arbiter.mapping.damping(k)
+        if self.law.actuation == "torque":
+            self.law.torque(g, self.g_d, J_b, np.zeros(J_b.shape[1]), k, d, self.kin.gravity(q))
+            self.safety.check(0.0, g[:3, 3], J_b, np.zeros(J_b.shape[1]), torque=True)
+        else:
+            out = self.law.step(g, self.g_d, J_b, T_e, k, d)
+            self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
         self.task.inserted(g)
         self.reset()

@@ -22,6 +22,7 @@ class StopReason(enum.StrEnum):
     ROBOT_ERROR = "robot_error"
     FORCE_LIMIT = "force_limit"
     WORKSPACE = "workspace"
+    SPEED_LIMIT = "speed_limit"  # a torque law's tool point moved faster than safety.max_tool_speed_torque_m_s
     FT_FAULT = "ft_fault"  # the F/T sensor link reported a fault or went silent
     RESET_FAILED = "reset_failed"  # the move to the episode's start pose did not end in time
     PREFLIGHT = "preflight"  # the controller refused, or was not fit, to start (e-stop, teach pendant, version, ...)

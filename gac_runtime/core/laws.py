@@ -1,4 +1,6 @@
-"""Discrete admittance laws: the geometric law (GAC) of the hardware section and the Cartesian baseline (CAC).
+"""The laws: discrete admittance (GAC, CAC) for velocity-servoed arms, and the torque laws (GIC, CIC) of the simulation study.
+
+Admittance, the geometric law (GAC) of the hardware section and the Cartesian baseline (CAC):
 
 GAC (eq. desired_admittance, discretized as in the hardware section), body frame:
     V_b(k+1) = V_b(k) + dt M^-1 (T_e(k) - f_G(k) - K_d V_b(k)),   qdot_d = J_b^-1 V_b(k+1)
@@ -9,6 +11,12 @@ Both take the same inputs each tick: tool pose g, goal g_d, the body Jacobian J_
 the tool in tool (body) axes, and the stiffness/damping diagonals. J_b^-1 is a damped least-squares
 inverse that only damps near singularities; joint-velocity limits scale the whole command uniformly
 (direction kept) and the twist state is scaled with it, so the law does not wind up against the limit.
+
+Impedance (torque), for torque-driven arms, g_d fixed (eq. control_law_mod and eq. conventional_impedance):
+    GIC: T = J_b^T (-f_G - K_d V_b) + G(q),       V_b = J_b qdot
+    CIC: T = J_s^T (-K_C e_C - K_d V_s) + G(q),   V_s = J_s qdot
+with J_s = blkdiag(R, R) J_b (world axes at the tool point, as CAC) and G(q) the model's gravity torques. The
+contact acts on the arm itself: the measured wrench does not enter.
 """
 
 from __future__ import annotations
@@ -21,7 +29,8 @@ from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import DlsParams, dls_inverse_apply, scale_to_limits
 
-LAWS = ("gac", "cac")
+LAWS = ("gac", "cac", "gic", "cic")
+ACTUATION = {"gac": "velocity", "cac": "velocity", "gic": "torque", "cic": "torque"}  # what each law commands
 
 
 @dataclass(slots=True)
@@ -54,6 +63,7 @@ class AdmittanceLaw:
     """
 
     name = "base"
+    actuation = "velocity"
     SVD_EVERY = 16
 
     def __init__(self, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False):
@@ -193,10 +203,75 @@ class CartesianAdmittance(AdmittanceLaw):
         return self._command(J_s, f)
 
 
-def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False) -> AdmittanceLaw:
-    """Build the law named 'gac' (geometric, body frame) or 'cac' (Cartesian baseline, world axes)."""
+@dataclass(slots=True)
+class TorqueOutput:
+    """What one tick of a torque law produced."""
+
+    tau: np.ndarray  # joint torques, N m, gravity included
+    wrench: np.ndarray  # elastic wrench used: f_G (GIC) or K_C e_C (CIC)
+    V: np.ndarray  # the measured twist the damping acted on (body for GIC, world axes for CIC)
+
+
+class ImpedanceLaw:
+    """A torque law; stateless from tick to tick (``reset`` is there for the loop's sake)."""
+
+    name = "base"
+    actuation = "torque"
+    fast = False  # numpy only: the per-tick math is two 6x6 products
+
+    def reset(self, V=None) -> None:
+        """Nothing to reset: the law has no state."""
+
+    def error(self, g: np.ndarray, g_d: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
+        raise NotImplementedError
+
+
+class GeometricImpedance(ImpedanceLaw):
+    """GIC: the geometric impedance law in the end-effector body frame (eq. control_law_mod)."""
+
+    name = "gic"
+
+    def error(self, g, g_d):
+        return G.gcev(g, g_d, check=False)
+
+    def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
+        """T = J_b^T (-f_G - K_d V_b) + G(q), V_b = J_b qdot (eq. control_law_mod)."""
+        V_b = J_b @ qdot
+        f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
+        return TorqueOutput(tau=J_b.T @ (-f - d * V_b) + gravity, wrench=f, V=V_b)
+
+
+class CartesianImpedance(ImpedanceLaw):
+    """CIC: the Cartesian impedance baseline with e_C and J_s (eq. conventional_impedance)."""
+
+    name = "cic"
+
+    def error(self, g, g_d):
+        return G.cev(g, g_d, check=False)
+
+    def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
+        """T = J_s^T (-K_C e_C - K_d V_s) + G(q), V_s = J_s qdot (eq. conventional_impedance)."""
+        R = g[:3, :3]
+        J_s = np.empty_like(J_b)
+        J_s[:3] = R @ J_b[:3]
+        J_s[3:] = R @ J_b[3:]
+        V_s = J_s @ qdot
+        f = G.cartesian_wrench(g, g_d, k, check=False)
+        return TorqueOutput(tau=J_s.T @ (-f - d * V_s) + gravity, wrench=f, V=V_s)
+
+
+def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False) -> AdmittanceLaw | ImpedanceLaw:
+    """Build the law named 'gac' (geometric admittance, body frame), 'cac' (Cartesian admittance, world axes), or the
+    torque laws 'gic' / 'cic' (their impedance counterparts; M, dls and qdot_max do not enter them)."""
     if name == "gac":
         return GeometricAdmittance(M, dt, qdot_max, dls, fast)
     if name == "cac":
         return CartesianAdmittance(M, dt, qdot_max, dls, fast)
+    if name == "gic":
+        return GeometricImpedance()
+    if name == "cic":
+        return CartesianImpedance()
     raise ValueError(f"law: expected one of {LAWS}, got {name!r}")

@@ -155,6 +155,34 @@ class JointLimiter:
         return v
 
 
+class TorqueLimiter:
+    """Joint torques into |tau| <= tau_max and |tau - tau_last| <= tau_rate_max dt: no command steps the torque
+    beyond the drive's rate (the torque counterpart of ``JointLimiter``'s acceleration limit)."""
+
+    def __init__(self, tau_max, tau_rate_max, dt: float):
+        self.tau_max = np.asarray(tau_max, dtype=float)
+        self.step_max = np.asarray(tau_rate_max, dtype=float) * dt
+        self.last: np.ndarray | None = None
+        self.limited = False
+
+    def reset(self, tau0=None) -> None:
+        """A new stream; ``tau0``: the torque the drive applies now (its brake's), else the first command sets it."""
+        self.last = None if tau0 is None else np.clip(np.asarray(tau0, dtype=float), -self.tau_max, self.tau_max)
+        self.limited = False
+
+    def __call__(self, tau) -> np.ndarray:
+        """The torque to send for the wanted ``tau``: rate-limited from the last one sent, then clipped."""
+        want = np.asarray(tau, dtype=float)
+        bad = not np.all(np.isfinite(want))
+        if bad:  # never sent: a non-finite entry keeps the torque sent last on that joint
+            want = np.where(np.isfinite(want), want, 0.0 if self.last is None else self.last)
+        out = want if self.last is None else self.last + np.clip(want - self.last, -self.step_max, self.step_max)
+        out = np.clip(out, -self.tau_max, self.tau_max)
+        self.limited = bad or not np.array_equal(out, want)
+        self.last = out
+        return out
+
+
 class StreamCheck:
     """Velocity, acceleration and jerk of a joint-velocity command stream against limits (what a controller checks).
 

@@ -23,6 +23,28 @@ class FtSensorConfig:
             raise ConfigValueError("noise_force_n", "noise must be >= 0")
 
 
+ACTUATIONS = ("velocity", "torque")
+
+
+@dataclass(frozen=True)
+class TorqueDriveConfig:
+    """The joints of the torque-driven arm (``actuation: torque``). Assumed values, not FANUC's: the armature is the
+    MJCF's (reflected rotor inertias of the reducers), light viscous friction, peak torques of a 7 kg-payload arm."""
+
+    armature: Vec6 = (1.2, 1.2, 0.8, 0.2, 0.15, 0.1)  # kg m^2
+    damping: Vec6 = (0.5, 0.5, 0.3, 0.05, 0.05, 0.02)  # N m s/rad (the velocity-servoed model: 2.0)
+    tau_max: Vec6 = (300.0, 300.0, 150.0, 40.0, 40.0, 25.0)  # N m: a command beyond it is an alarm
+    tau_rate_max: Vec6 = (3000.0, 3000.0, 3000.0, 1000.0, 1000.0, 1000.0)  # N m/s: a torque step beyond it is an alarm
+    brake_hz: float = 5.0  # a stop holds the joints with gravity compensation and a critically damped hold this stiff
+
+    def __post_init__(self):
+        for name in ("armature", "tau_max", "tau_rate_max"):
+            _positive(name, getattr(self, name))
+        if any(v < 0 for v in self.damping):
+            raise ConfigValueError("damping", f"must be >= 0, got {self.damping}")
+        _positive("brake_hz", self.brake_hz)
+
+
 @dataclass(frozen=True)
 class EmulatorConfig:
     cycle_s: float = 0.008  # the robot's cycle (J519: 8 ms, or 4 ms)
@@ -36,6 +58,10 @@ class EmulatorConfig:
     seed_stream: Literal["train", "test"] = "train"
     refuse_beyond_limits: bool = True  # a command implying an acceleration beyond the limits stops the arm (an alarm)  # start poses for collection, or a disjoint stream for evaluation  # a new session: place the arm at a sampled start, or leave it (move)
     ft: FtSensorConfig = field(default_factory=FtSensorConfig)
+    # velocity: servoed joints take joint velocities (a J519 arm); torque: motors take joint torques, nothing
+    # compensates gravity (the paper's simulated arm; laws gic / cic)
+    actuation: Literal["velocity", "torque"] = "velocity"
+    torque: TorqueDriveConfig = field(default_factory=TorqueDriveConfig)
 
     def __post_init__(self):
         _positive("cycle_s", self.cycle_s)

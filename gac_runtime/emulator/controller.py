@@ -11,6 +11,10 @@ What a real controller does, and so this one:
   without a valid command it decelerates to standstill and raises WATCHDOG_STOP;
 - a contact force over ``force_limit_n`` is a protective stop; a joint outside its limits is an error stop;
 - a stop latches until a new session (START).
+
+Torque-driven (``actuation: torque``): commands are ``TorqueCommand``s, checked against the drive's torque and
+torque-rate limits; a missed cycle holds the last torque; every stop, and an arm between sessions, is held by the
+brake (gravity compensation plus a stiff, critically damped hold of the joints where the stop began).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from gac_runtime.common.errors import IKError
@@ -32,7 +37,7 @@ from gac_runtime.emulator.scene import peg_in_hole_scene
 from gac_runtime.core.limits import StreamCheck
 from gac_runtime.model.description import RobotDescription
 from gac_runtime.model.kinematics import Kinematics
-from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits
+from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Status, StatusBits, TorqueCommand
 
 __all__ = ["EmulatedController", "EmulatorConfig", "FtSensorConfig", "Counters"]
 
@@ -82,7 +87,12 @@ class EmulatedController:
         self.task = task
         self.seed = seed
         scene = peg_in_hole_scene(task.hole_pose, task.hole_geometry) if task is not None else add_floor
-        self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene)
+        self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene,
+                                  actuation=cfg.actuation, torque=cfg.torque)
+        self.torque_driven = cfg.actuation == "torque"
+        tq = cfg.torque
+        self._tau_max = np.array(tq.tau_max) * (1.0 + 1e-6)
+        self._tau_step_max = np.array(tq.tau_rate_max) * cfg.cycle_s * (1.0 + 1e-6)
         self.kin = Kinematics(robot, flange_T_tool)
         self.q_min, self.q_max, self.qdot_max = robot.limits()
         self._ft_rng = np.random.default_rng(seed + 7919)
@@ -101,7 +111,7 @@ class EmulatedController:
         self.active = False
         self._reset_session_state()
         # warm up: the first physics steps pay one-time costs; pay them before any session
-        self.physics.step(np.zeros(robot.dof), cfg.cycle_s)
+        self.physics.step(self.brake_torque() if self.torque_driven else np.zeros(robot.dof), cfg.cycle_s)
         self.status()
         self.physics.reset(robot.q_home)
 
@@ -112,6 +122,9 @@ class EmulatedController:
         self.bits = StatusBits(0)
         self.error = ErrorCode.NONE
         self.qdot_cmd = np.zeros(self.robot.dof)
+        self.tau_cmd: np.ndarray | None = None  # torque-driven: the torque commanded (None: the brake holds)
+        self._tau_applied = None
+        self._q_brake = None
         self._applied = np.zeros(self.robot.dof)
         self._applied_prev = np.zeros(self.robot.dof)
         self.consecutive_missing = 0
@@ -170,14 +183,68 @@ class EmulatedController:
         self.active = False
         self.bits &= ~StatusBits.READY
         self.qdot_cmd[:] = 0.0
+        self.tau_cmd = None  # the brake holds the arm
+
+    # ------------------------------------------------------------------ the torque drive
+    def brake_torque(self) -> np.ndarray:
+        """Hold the joints where the brake engaged: gravity (and Coriolis) compensated, a critically damped hold of
+        ``torque.brake_hz`` on each joint's own inertia, within the drive's torques."""
+        ph, m = self.physics, self.physics.model
+        q, qdot = ph.q, ph.qdot
+        if self._q_brake is None:
+            self._q_brake = q
+        if not hasattr(self, "_M_full"):
+            self._M_full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, ph.data, self._M_full)
+        inertia = np.diag(self._M_full)[ph.dof_adr]  # the mass matrix's diagonal, armature included
+        w = 2.0 * math.pi * self.cfg.torque.brake_hz
+        tau = ph.data.qfrc_bias[ph.dof_adr] + inertia * (w * w * (self._q_brake - q) - 2.0 * w * qdot)
+        return np.clip(tau, -self._tau_max, self._tau_max)
+
+    def _execute_torque(self) -> None:
+        """This cycle's torque: the command (held through missed cycles), else the brake."""
+        if self._stopping or self.tau_cmd is None or not self.active:
+            tau = self.brake_torque()
+        else:
+            self._q_brake = None
+            tau = self.tau_cmd
+        self._tau_applied = tau
+        self.physics.step(tau, self.cfg.cycle_s)
+
+    def _check_torque(self, command: TorqueCommand) -> bool:
+        """Torque and torque rate of the command against the drive's limits (from the torque applied last)."""
+        tau = np.asarray(command.tau, dtype=float)
+        broke = None
+        if tau.shape != self._tau_max.shape or not np.all(np.isfinite(tau)):
+            broke = f"torque command of shape {tau.shape} or not finite"
+        elif np.any(np.abs(tau) > self._tau_max):
+            j = int(np.argmax(np.abs(tau) / self._tau_max))
+            broke = f"joint {j + 1} torque {tau[j]:.1f} N m beyond {self._tau_max[j]:.0f}"
+        elif self._tau_applied is not None and np.any(np.abs(tau - self._tau_applied) > self._tau_step_max):
+            j = int(np.argmax(np.abs(tau - self._tau_applied) / self._tau_step_max))
+            broke = (f"joint {j + 1} torque step {tau[j] - self._tau_applied[j]:+.2f} N m in a cycle beyond "
+                     f"{self._tau_step_max[j]:.2f} (torque rate limit)")
+        if broke is None:
+            return True
+        self.counters.limit_violations += 1
+        if self.counters.limit_violations <= 3:
+            log.warning("emulator_command_beyond_limits", episode=self.episode, cycle=self.cycle_index, detail=broke)
+        if self.refuse_beyond_limits or "shape" in broke:
+            self.alarm(f"command beyond the limits: {broke}")
+            return False
+        return True
 
     # ------------------------------------------------------------------ one cycle
-    def cycle(self, command: Command | None) -> Status:
+    def cycle(self, command: Command | TorqueCommand | None) -> Status:
         """Take this cycle's command (None: none arrived), advance one cycle, return the new status."""
         cmd_received = False
+        if command is not None and isinstance(command, TorqueCommand) != self.torque_driven:
+            self.alarm(f"a {'velocity' if self.torque_driven else 'torque'} command to a "
+                       f"{'torque' if self.torque_driven else 'velocity'}-driven arm")
+            command = None
         if command is not None:
             if command.seq == self.seq:
-                ok = self._check_stream(command)
+                ok = self._check_torque(command) if self.torque_driven else self._check_stream(command)
                 self.watchdog_armed = True
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
@@ -202,6 +269,25 @@ class EmulatedController:
             self._enter_stop(StatusBits.WATCHDOG_STOP, ErrorCode.WATCHDOG, "emulator_watchdog_stop")
             self.counters.watchdog_stops += 1
 
+        if self.torque_driven:
+            self._execute_torque()
+        else:
+            self._execute_velocity()
+        self.cycle_index += 1
+        self.counters.cycles += 1
+        self.seq = (self.seq + 1) & 0xFFFFFFFF
+        self._check_safety()
+        self.bits = self.bits.with_bit(StatusBits.COMMAND_RECEIVED, cmd_received)
+        if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
+            self._standstill_logged = True
+            log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
+        at_rest = float(np.abs(self.physics.qdot).max()) < 1e-3 if self.torque_driven else not np.any(self.qdot_cmd)
+        if self._end_after_stop and at_rest:
+            self.end_session()
+        return self.status()
+
+    def _execute_velocity(self) -> None:
+        """This cycle's velocity servo: a stop decelerates, and no cycle steps the velocity beyond the limits."""
         if self._stopping:  # a controlled stop, never harder than the arm's own acceleration limits
             dv = np.minimum(self.cfg.stop_decel_rad_s2, self._accel_max) * self.cfg.cycle_s
             mag = np.abs(self.qdot_cmd)
@@ -217,17 +303,6 @@ class EmulatedController:
                                                      float((np.abs(self._applied - self._applied_prev) / room).max()))
         self._applied_prev = self._applied.copy()
         self.physics.step(self._applied, self.cfg.cycle_s)
-        self.cycle_index += 1
-        self.counters.cycles += 1
-        self.seq = (self.seq + 1) & 0xFFFFFFFF
-        self._check_safety()
-        self.bits = self.bits.with_bit(StatusBits.COMMAND_RECEIVED, cmd_received)
-        if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
-            self._standstill_logged = True
-            log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
-        if self._end_after_stop and not np.any(self.qdot_cmd):
-            self.end_session()
-        return self.status()
 
     def _check_stream(self, command: Command) -> bool:
         """Velocity, acceleration and jerk of the command stream (from the commands, with their cycle spacing).
@@ -252,9 +327,15 @@ class EmulatedController:
                 return False
         return True
 
-    def _apply(self, command: Command) -> None:
+    def _apply(self, command: Command | TorqueCommand) -> None:
         if self._stopping:
             return  # a stop latches: commands are ignored until a new session
+        if self.torque_driven:
+            self.tau_cmd = np.clip(np.array(command.tau, dtype=float), -self._tau_max, self._tau_max)
+            if command.flags & CommandFlags.LAST:  # the last command: the brake takes the arm
+                self._stopping = True
+                self._end_after_stop = True
+            return
         qdot = np.array(command.qdot, dtype=float)
         if K.AVAILABLE and qdot.shape == self.qdot_max.shape:
             scale = K.scale_into_limits(qdot, self.qdot_max, _NO_STATE)  # scale_to_limits, in place
@@ -287,6 +368,7 @@ class EmulatedController:
 
     def _enter_stop(self, bit: StatusBits, error: ErrorCode, event: str, **fields) -> None:
         self._stopping = True
+        self._q_brake = None  # torque-driven: the brake holds where the stop began
         self._standstill_logged = False
         self.bits |= bit
         self.error = error

@@ -1,8 +1,13 @@
-"""MuJoCo physics of the arm: the model from the shared MJCF, velocity-servoed joints, F/T sensor, tool wrench.
+"""MuJoCo physics of the arm: the model from the shared MJCF, velocity-servoed or torque-driven joints, F/T sensor.
 
-The servo of each joint is what an industrial drive does with a streamed velocity: a stiff position loop on
-the integral of the command (MuJoCo ``intvelocity``: q_ref = integral of qdot_cmd) plus velocity feedback
-on the command itself (``velocity``). Both actuators of a joint take the same control, qdot_cmd in rad/s.
+``actuation="velocity"`` (the MJCF as shipped): the servo of each joint is what an industrial drive does with a
+streamed velocity: a stiff position loop on the integral of the command (MuJoCo ``intvelocity``: q_ref = integral of
+qdot_cmd) plus velocity feedback on the command itself (``velocity``). Both actuators of a joint take the same
+control, qdot_cmd in rad/s. The bodies' weight is compensated (``gravcomp``), as the drive's own loop would.
+
+``actuation="torque"``: one motor per joint takes the joint torque in N m, clipped to ``TorqueDriveConfig.tau_max``;
+nothing compensates gravity (the controller adds G(q)), and armature and joint damping are those of a torque-driven
+arm (``TorqueDriveConfig``) instead of the values that stand in for a stiff velocity servo.
 """
 
 from __future__ import annotations
@@ -14,9 +19,30 @@ import numpy as np
 
 from gac_runtime.common.errors import ModelError
 from gac_runtime.core import geometry as G
+from gac_runtime.emulator.config import ACTUATIONS, TorqueDriveConfig
 from gac_runtime.model.description import RobotDescription
 
 SceneEditor = Callable[[mujoco.MjSpec], None]
+
+def torque_drive(robot: RobotDescription, dyn: TorqueDriveConfig) -> SceneEditor:
+    """Turn the MJCF's velocity servos into joint motors, with gravity no longer compensated."""
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        for b in spec.bodies:
+            b.gravcomp = 0.0
+        for name, arm, damp in zip(robot.joint_names, dyn.armature, dyn.damping):
+            j = spec.joint(name)
+            j.armature = arm
+            j.damping = [damp, 0.0, 0.0]  # MuJoCo 4: linear, then higher-order terms
+        acts = list(spec.actuators)
+        for a in acts[robot.dof:]:
+            spec.delete(a)
+        for a, tau in zip(acts[: robot.dof], dyn.tau_max):
+            a.set_to_motor()
+            a.ctrllimited, a.ctrlrange = 1, [-tau, tau]
+            a.actlimited = 0
+
+    return edit
 
 
 def _pose_from(pos, mat) -> np.ndarray:
@@ -54,10 +80,17 @@ class ArmPhysics:
         *,
         timestep: float = 0.001,
         scene: SceneEditor | None = add_floor,
+        actuation: str = "velocity",
+        torque: TorqueDriveConfig = TorqueDriveConfig(),
     ):
+        if actuation not in ACTUATIONS:
+            raise ModelError(f"actuation: expected one of {ACTUATIONS}, got {actuation!r}")
         self.robot = robot
+        self.actuation = actuation
         spec = mujoco.MjSpec.from_file(str(robot.model_path))
         spec.option.timestep = timestep
+        if actuation == "torque":
+            torque_drive(robot, torque)(spec)
         if scene is not None:
             scene(spec)
         self.model = spec.compile()
@@ -70,7 +103,10 @@ class ArmPhysics:
         # the arm's joints are consecutive in qpos and qvel (one hinge each): slices read them without fancy indexing
         self._qpos_sl = _as_slice(self.qpos_adr)
         self._qvel_sl = _as_slice(self.dof_adr)
-        if m.nu != 2 * n or m.na != n:
+        if actuation == "torque":
+            if m.nu != n or m.na != 0:
+                raise ModelError(f"{robot.model_path}: torque drive expected {n} motors, found nu={m.nu}, na={m.na}")
+        elif m.nu != 2 * n or m.na != n:
             raise ModelError(
                 f"{robot.model_path}: expected {n} intvelocity + {n} velocity actuators, "
                 f"found nu={m.nu}, na={m.na}"
@@ -106,7 +142,8 @@ class ArmPhysics:
         d.qpos[self.qpos_adr] = q
         if qdot is not None:
             d.qvel[self.dof_adr] = qdot
-        d.act[:] = q
+        if self.actuation == "velocity":
+            d.act[:] = q
         d.ctrl[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
@@ -131,11 +168,13 @@ class ArmPhysics:
         d.xfrc_applied[self.tool_body, :3] = F
         d.xfrc_applied[self.tool_body, 3:] = tau + np.cross(lever, F)
 
-    def step(self, qdot_cmd, duration: float) -> None:
-        """Hold qdot_cmd (rad/s) for ``duration`` seconds of physics."""
+    def step(self, cmd, duration: float) -> None:
+        """Hold the command for ``duration`` seconds of physics: qdot_cmd (rad/s), or the joint torques (N m) when
+        torque-driven (MuJoCo clips them to the motors' range)."""
         d = self.data
-        d.ctrl[: self.robot.dof] = qdot_cmd
-        d.ctrl[self.robot.dof :] = qdot_cmd
+        d.ctrl[: self.robot.dof] = cmd
+        if self.actuation == "velocity":
+            d.ctrl[self.robot.dof :] = cmd
         n = max(1, int(round(duration / self.model.opt.timestep)))
         if self._wrench_world is None:
             mujoco.mj_step(self.model, d, nstep=n)

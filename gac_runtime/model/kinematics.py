@@ -75,6 +75,10 @@ class Kinematics:
         """Joint torques that hold the arm still against gravity, N m."""
         return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
 
+    def inertia_diagonal(self, q) -> np.ndarray:
+        """The joint-space inertia matrix's diagonal M_ii(q) (rotor armature included where the model has it), kg m^2."""
+        return np.diag(pin.crba(self.model, self.data, np.asarray(q, dtype=float))).copy()
+
     def within_limits(self, q, margin: float = 0.0) -> bool:
         q = np.asarray(q, dtype=float)
         return bool(np.all(q >= self.q_min + margin) and np.all(q <= self.q_max - margin))

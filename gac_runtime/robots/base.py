@@ -13,21 +13,23 @@ import time
 import numpy as np
 
 from gac_runtime.common.errors import RobotError
-from gac_runtime.core.limits import JointLimiter, JointLimits, scale_to_limits
+from gac_runtime.core.limits import JointLimiter, JointLimits, TorqueLimiter, scale_to_limits
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
 
 __all__ = ["Robot", "RobotError", "RobotState", "RobotStatus", "StopCause", "WrenchSource"]
 
 
 class Robot(abc.ABC):
-    """A joint-velocity-commanded arm that streams its state.
+    """A joint-velocity-commanded (or, where ``actuations`` says so, joint-torque-commanded) arm that streams its state.
 
     Every command passes the same ``JointLimiter`` (velocity, acceleration and jerk of every axis, from the
     first command at rest to the last): no link can command a step in velocity. ``stop`` decelerates to rest
     within those limits before the last command. A robot built with ``qdot_max`` alone (a test double) only
-    scales into the velocity limits.
+    scales into the velocity limits. A torque-driven link (``actuations`` holds "torque") takes ``send_torque``, every
+    command through a ``TorqueLimiter`` (torque and torque rate); its ``stop`` hands the arm to the robot's brake.
     """
 
+    actuations: tuple[str, ...] = ("velocity",)  # what the link takes: joint velocities, joint torques
     one_command_per_status = False  # True: a status answered once is never answered again (J519: it would replace it)
 
     def __init__(self, qdot_max=None, limits: JointLimits | None = None, dt: float | None = None):
@@ -49,6 +51,14 @@ class Robot(abc.ABC):
         self.rehearse_s = 0.0
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
+        self.torque_limiter: TorqueLimiter | None = None  # a torque-driven link's
+        self.mode = "velocity"  # what this stream commands (``use_torque`` switches a link that offers both)
+
+    def use_torque(self) -> None:
+        """Command joint torques on this link (RobotError if it does not take them)."""
+        if "torque" not in self.actuations or self.torque_limiter is None:
+            raise RobotError(f"this link takes {' and '.join(self.actuations)} commands, not joint torques")
+        self.mode = "torque"
 
     @property
     @abc.abstractmethod
@@ -112,15 +122,36 @@ class Robot(abc.ABC):
         self._answered_seq, self._last_sent = seq, sent
         return sent
 
+    def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
+        raise RobotError("this link takes no joint torques")
+
+    def send_torque(self, seq: int, tau, *, last: bool = False) -> np.ndarray:
+        """Command joint torques (N m, gravity included) answering status ``seq``; returns what was sent after the
+        torque and torque-rate limits."""
+        if not self.is_connected:
+            raise RobotError("send_torque: not connected")
+        if self.mode != "torque":
+            raise RobotError("send_torque: this stream commands velocities (use_torque() first)")
+        if self.one_command_per_status and seq == self._answered_seq:
+            self.commands_skipped_answered += 1
+            return self._last_sent
+        sent = self.torque_limiter(tau)
+        self._send_torque(seq, sent, last)
+        self._answered_seq, self._last_sent = seq, sent
+        return sent
+
     @property
     def limited(self) -> bool:
         """The last command was changed by the acceleration or jerk limits (the law's state must follow it)."""
-        return self.limiter is not None and self.limiter.limited
+        limiter = self.torque_limiter if self.mode == "torque" else self.limiter
+        return limiter is not None and limiter.limited
 
     def _start_stream(self) -> None:
         """A new stream starts at rest (links call this when they connect)."""
         if self.limiter is not None:
             self.limiter.reset()
+        if self.torque_limiter is not None:
+            self.torque_limiter.reset()
         self._last_read, self._answered_seq, self._last_sent = None, None, self._zero
 
     def stop(self, timeout_s: float = 2.0) -> None:
@@ -130,7 +161,7 @@ class Robot(abc.ABC):
         """
         if not self.is_connected:
             return
-        if self.limiter is not None and not self.limiter.at_rest:
+        if self.mode == "velocity" and self.limiter is not None and not self.limiter.at_rest:
             end = time.monotonic() + timeout_s
             wait = 3.0 * (self.dt or 0.008)
             pending = self._last_read if self._last_read is not None and self._last_read.seq != self._answered_seq else None

@@ -123,6 +123,8 @@ class Runtime:
             check_writable_dir(cfg.record.dir)  # a bad record path is refused before anything moves
         self._period_ns = int(round(self.dt * 1e9))
         self._zero = np.zeros(robot.qdot_max.shape)
+        self.torque = self.law.actuation == "torque"  # a torque law: holds and commands are joint torques
+        self._q_hold: np.ndarray | None = None
 
     # ------------------------------------------------------------------ gain channel, recording
     def open_gain_channel(self) -> GainServer | None:
@@ -269,10 +271,31 @@ class Runtime:
         return state, max(0, state.received_ns - due)
 
     def _send(self, seq: int, qdot: np.ndarray) -> np.ndarray:
+        """A velocity command; under a torque law only holds come here (zero velocity: hold the joints)."""
+        if self.torque:
+            self._send_torque(seq, self._hold_torque())
+            return self._zero
         sent = self.robot.send_velocity(seq, qdot)
         self._t_sent = time.perf_counter_ns()
         self._c_sent = time.thread_time_ns()
         return sent
+
+    def _send_torque(self, seq: int, tau: np.ndarray) -> np.ndarray:
+        sent = self.robot.send_torque(seq, tau)
+        self._t_sent = time.perf_counter_ns()
+        self._c_sent = time.thread_time_ns()
+        return sent
+
+    def _hold_torque(self) -> np.ndarray:
+        """Torques that hold the joints where the hold began: G(q) and a critically damped joint hold (2 Hz on each
+        joint's inertia in the model)."""
+        s = self._last_state
+        q, qdot = np.asarray(s.q, dtype=float), np.asarray(s.qdot, dtype=float)
+        if self._q_hold is None:
+            self._q_hold = q.copy()
+        w = 2.0 * np.pi * 2.0
+        m = self.kin.inertia_diagonal(q)
+        return self.kin.gravity(q) + m * (w * w * (self._q_hold - q) - 2.0 * w * qdot)
 
     def _run(self) -> RunSummary:
         cfg, robot, task, dt = self.cfg, self.robot, self.task, self.dt
@@ -293,6 +316,18 @@ class Runtime:
         self._wait_since: float | None = None
         self._operator_started = False
         self._last_state: RobotState | None = None
+        if self.law.actuation not in robot.actuations:
+            plural = {"velocity": "velocities", "torque": "torques"}
+            fix = ("for a torque-driven arm: --link sim --actuation torque" if self.torque else
+                   "drive it with --law gic|cic, or choose --actuation velocity")
+            return self._summary(StopReason.PREFLIGHT, f"law {self.law.name} commands joint {plural[self.law.actuation]}; this "
+                                 f"link takes joint {' and '.join(plural[a] for a in robot.actuations)} ({fix})", stats, 0, None)
+        if self.torque and cfg.episode.reset == "move":
+            return self._summary(StopReason.PREFLIGHT, f"episode.reset: move is a velocity-servoed arm's (law {self.law.name} "
+                                 "is a torque law): use place", stats, 0, None)
+        if self.torque:
+            robot.use_torque()
+        self._q_hold = None
         if cfg.episode.paced and server is None:
             return self._summary(StopReason.PREFLIGHT, "episode.paced: the operator starts each episode over the gain "
                                  "channel, which is off (drop --no-gain-channel)", stats, 0, None)
@@ -480,9 +515,14 @@ class Runtime:
             return r.stop, r.message
 
         # --- send: what leaves is what the robot link limited and sent; the law's state follows it (no wind-up)
-        qdot = self._send(state.seq, r.qdot)
-        if self.robot.limited:
-            self.law.follow(self.step.J_b, self.step.g, qdot)
+        if self.torque:
+            self._send_torque(state.seq, r.tau)
+            self._q_hold = None  # a later hold holds where the arm is then
+            qdot = self._zero  # recording format 2 has no torque column: its q-dot command stays zero
+        else:
+            qdot = self._send(state.seq, r.qdot)
+            if self.robot.limited:
+                self.law.follow(self.step.J_b, self.step.g, qdot)
         if cfg.loop.pacing == "robot" and self._t_sent - state.received_ns > self._period_ns:
             self._robot_misses += 1  # the answer left after the robot's next cycle began
         timer.lap(SEND)

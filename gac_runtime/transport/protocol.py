@@ -174,6 +174,16 @@ class Command:
     version: int = VERSION
 
 
+@dataclass(frozen=True, slots=True)
+class TorqueCommand:
+    """Joint torques answering a status, for a torque-driven arm (the in-process link; not on the wire yet)."""
+
+    seq: int
+    flags: CommandFlags
+    tau: tuple[float, ...]  # N m, gravity included
+    version: int = VERSION
+
+
 Packet = Start | Stop | Busy | Status | Command
 
 

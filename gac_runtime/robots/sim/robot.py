@@ -1,17 +1,21 @@
-"""``SimRobot``: the ``Robot`` interface over an in-process ``EmulatedController`` (lockstep)."""
+"""``SimRobot``: the ``Robot`` interface over an in-process ``EmulatedController`` (lockstep).
+
+The emulator's cycle is the control period (``dt``); an emulator with ``actuation: torque`` takes joint torques."""
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from gac_runtime.control.task import Task
+from gac_runtime.core.limits import TorqueLimiter
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.model.description import RobotDescription
 from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.sim.config import SimRobotConfig
-from gac_runtime.transport.protocol import Command, CommandFlags, robot_state
+from gac_runtime.transport.protocol import Command, CommandFlags, TorqueCommand, robot_state
 
 
 class SimRobot(Robot):
@@ -20,7 +24,14 @@ class SimRobot(Robot):
     def __init__(self, robot: RobotDescription, cfg: SimRobotConfig = SimRobotConfig(), task: Task | None = None, flange_T_tool=None,
                  *, limits=None, dt=None):
         super().__init__(robot.qdot_max, limits, dt)
-        self.controller = EmulatedController(robot, cfg.emulator, task, seed=cfg.seed, flange_T_tool=flange_T_tool)
+        emu = cfg.emulator
+        if dt is not None and abs(emu.cycle_s - dt) > 1e-12:  # one command per control tick: the emulator's cycle is it
+            emu = replace(emu, cycle_s=dt, physics_timestep_s=min(emu.physics_timestep_s, dt))
+        self.controller = EmulatedController(robot, emu, task, seed=cfg.seed, flange_T_tool=flange_T_tool)
+        self.actuations = (emu.actuation,)
+        if emu.actuation == "torque":
+            self.torque_limiter = TorqueLimiter(emu.torque.tau_max, emu.torque.tau_rate_max, emu.cycle_s)
+            self.mode = "torque"
         self._connected = False
         self._pending = None
 
@@ -45,12 +56,20 @@ class SimRobot(Robot):
         flags = CommandFlags.LAST if last else CommandFlags(0)
         self._pending = self.controller.cycle(Command(seq, flags, tuple(qdot.tolist())))
 
+    def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
+        flags = CommandFlags.LAST if last else CommandFlags(0)
+        self._pending = self.controller.cycle(TorqueCommand(seq, flags, tuple(tau.tolist())))
+
     def _finish(self) -> None:
         if not self._connected:
             return
         c = self.controller
         if c.active:
-            self._send(c.seq, np.zeros(self.qdot_max.shape), True)
+            if self.mode == "torque":  # the last torque, flagged last: the robot's brake takes the arm
+                last = self._last_sent if self._last_sent is not self._zero else c.brake_torque()
+                self._send_torque(c.seq, np.asarray(last, dtype=float), True)
+            else:
+                self._send(c.seq, np.zeros(self.qdot_max.shape), True)
             for _ in range(1000):  # let the controlled stop finish
                 if not c.active:
                     break

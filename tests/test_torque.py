@@ -1,0 +1,144 @@
+"""Torque mode (issue 11 item 1): the torque-driven emulated arm, the paper's GIC and CIC torque laws through the
+runtime, the torque limiter, and the refusals when a law and a link do not match."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gac_runtime.control.task import load_task
+from gac_runtime.core import geometry as G
+from gac_runtime.core.laws import ACTUATION, make_law
+from gac_runtime.core.limits import TorqueLimiter
+from gac_runtime.data.dataset import Dataset
+from gac_runtime.emulator.config import EmulatorConfig
+from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.emulator.physics import ArmPhysics
+from gac_runtime.model.kinematics import Kinematics
+from gac_runtime.robots import LRMATE200ID7L
+from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, StatusBits, TorqueCommand
+
+TORQUE = EmulatorConfig(cycle_s=0.002, actuation="torque")
+
+
+def gac(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_the_torque_driven_arm_needs_the_models_gravity_and_holds_with_it(kin):
+    """Nothing compensates gravity in torque mode: zero torque lets the arm fall, G(q) from pinocchio holds it."""
+    q0 = np.array(LRMATE200ID7L.q_home)
+    ph = ArmPhysics(LRMATE200ID7L, timestep=0.002, actuation="torque")
+    ph.reset(q0)
+    for _ in range(500):
+        ph.step(kin.gravity(ph.q), 0.002)
+    assert np.abs(ph.q - q0).max() < 1e-5  # 1 s held still by the model's gravity torques
+    ph.reset(q0)
+    for _ in range(100):
+        ph.step(np.zeros(6), 0.002)
+    assert np.abs(ph.q - q0).max() > 0.01  # 0.2 s without them: the arm falls
+
+
+def test_gic_and_cic_are_the_papers_torque_laws(kin, rng):
+    """T = J_b^T(-f_G - K_d J_b qdot) + G (GIC) and T = J_s^T(-K_C e_C - K_d J_s qdot) + G (CIC), checked against the
+    wrench each law should exert at the tool: the torques map back through J^-T to that wrench."""
+    task = load_task("case1")
+    for _ in range(5):
+        q = np.array(LRMATE200ID7L.q_home) + rng.uniform(-0.3, 0.3, 6)
+        qdot = rng.normal(size=6) * 0.2
+        kin.update(q)
+        g, J_b, grav = kin.pose(), kin.jacobian_body(), kin.gravity(q)
+        k, d = np.array([800.0, 700.0, 300.0, 120.0, 100.0, 90.0]), np.array([90.0, 80.0, 60.0, 20.0, 15.0, 12.0])
+        tau = make_law("gic", None, 0.002, None).torque(g, task.g_d, J_b, qdot, k, d, grav).tau
+        F_b = np.linalg.solve(J_b.T, tau - grav)  # the body wrench the torques exert
+        V_b = J_b @ qdot
+        np.testing.assert_allclose(F_b, -G.elastic_wrench(g, task.g_d, k[:3], k[3:]) - d * V_b, atol=1e-8)
+        tau = make_law("cic", None, 0.002, None).torque(g, task.g_d, J_b, qdot, k, d, grav).tau
+        R = g[:3, :3]
+        J_s = np.vstack((R @ J_b[:3], R @ J_b[3:]))
+        F_s = np.linalg.solve(J_s.T, tau - grav)
+        np.testing.assert_allclose(F_s, -k * G.cev(g, task.g_d) - d * (J_s @ qdot), atol=1e-8)
+    assert ACTUATION == {"gac": "velocity", "cac": "velocity", "gic": "torque", "cic": "torque"}
+
+
+def test_the_torque_limiter_never_steps_the_torque_beyond_its_rate():
+    lim = TorqueLimiter([10.0, 10.0], [100.0, 100.0], 0.002)  # 0.2 N m per cycle
+    lim.reset([1.0, -1.0])
+    out = lim([5.0, -1.1])
+    assert out == pytest.approx([1.2, -1.1]) and lim.limited
+    assert lim([1.2, -1.1]) == pytest.approx([1.2, -1.1]) and not lim.limited
+    for _ in range(100):
+        out = lim([50.0, -50.0])
+    assert out == pytest.approx([10.0, -10.0])  # clipped to tau_max once the rate got there
+    out = lim([np.nan, -9.9])
+    assert out == pytest.approx([10.0, -9.9]) and lim.limited  # a non-finite entry keeps the last torque
+
+
+def test_the_emulated_torque_drive_alarms_on_bad_torques_and_its_brake_holds(kin):
+    c = EmulatedController(LRMATE200ID7L, TORQUE)
+    s = c.start_session(np.array(LRMATE200ID7L.q_home))
+    q0 = np.array(s.q)
+    for _ in range(4):  # the brake holds a session that has not commanded yet
+        s = c.cycle(None)
+    assert np.abs(np.array(s.q) - q0).max() < 1e-5
+    for _ in range(50):  # then gravity from the model holds it
+        s = c.cycle(TorqueCommand(s.seq, CommandFlags(0), tuple(kin.gravity(s.q))))
+    assert np.abs(np.array(s.q) - q0).max() < 1e-4 and not s.bits.stopped
+    tau = kin.gravity(s.q)
+    tau[1] += 3.0  # 3 N m in one 2 ms cycle: within joint 2's 3000 N m/s (6 N m a cycle)
+    s = c.cycle(TorqueCommand(s.seq, CommandFlags(0), tuple(tau)))
+    assert not s.bits.stopped
+    tau[1] += 10.0  # a 10 N m step in a cycle: beyond the rate limit, an alarm
+    s = c.cycle(TorqueCommand(s.seq, CommandFlags(0), tuple(tau)))
+    assert s.bits & StatusBits.ERROR and c.error is ErrorCode.COMMAND_LIMIT and "torque rate" in c.alarm_detail
+    q_stop = np.array(s.q)
+    for _ in range(500):  # 1 s: the brake holds where the stop began (nothing falls)
+        s = c.cycle(None)
+    assert np.abs(np.array(s.q) - q_stop).max() < 2e-3 and np.abs(s.qdot).max() < 1e-3
+    c = EmulatedController(LRMATE200ID7L, TORQUE)
+    s = c.start_session(np.array(LRMATE200ID7L.q_home))
+    s = c.cycle(Command(s.seq, CommandFlags(0), (0.0,) * 6))  # a velocity command to a torque-driven arm
+    assert s.bits & StatusBits.ERROR and "velocity command" in c.alarm_detail
+
+
+def test_the_watchdog_of_the_torque_drive_brakes(kin):
+    c = EmulatedController(LRMATE200ID7L, TORQUE)
+    s = c.start_session(np.array(LRMATE200ID7L.q_home))
+    s = c.cycle(TorqueCommand(s.seq, CommandFlags(0), tuple(kin.gravity(s.q) + np.r_[2.0, 0, 0, 0, 0, 0])))
+    for _ in range(TORQUE.watchdog_cycles + 400):  # the client goes silent
+        s = c.cycle(None)
+    assert s.bits & StatusBits.WATCHDOG_STOP and np.abs(s.qdot).max() < 1e-3
+
+
+@pytest.mark.slow
+def test_gic_inserts_and_transfers_where_cic_does_not_with_the_fixed_schedule(tmp_path):
+    """The transfer claim in torque mode, seeded: the same fixed schedule, GIC inserts on default and on the tilted
+    case1, CIC on default only (its world-axis error and gains do not turn with the hole)."""
+    out = {}
+    for law in ("gic", "cic"):
+        for task in ("default", "case1"):
+            rec = tmp_path / f"{law}_{task}"
+            r = gac("run", "--link", "sim", "--law", law, "--actuation", "torque", "--period", "0.002", "--task", task,
+                    "--no-gain-channel", "--quiet", "--record", str(rec), "--record-auto", "--summary-json", str(rec) + ".json")
+            s = json.loads((tmp_path / f"{law}_{task}.json").read_text())
+            assert r.returncode in (0, 1), r.stderr
+            out[law, task] = s
+    assert out["gic", "default"]["success"] and out["gic", "case1"]["success"]
+    assert out["cic", "default"]["success"] and not out["cic", "case1"]["success"]
+    assert out["cic", "case1"]["stop_reason"] in ("time_limit", "stuck", "force_limit")
+    (ep,) = list(Dataset(tmp_path / "gic_case1").episodes())  # recorded as any run: e_G, the gains, law gic
+    assert ep.complete and ep.success and ep.meta["law"] == "gic" and len(ep.records) > 100
+    assert np.all(np.isfinite(ep.records["e_G"])) and np.all(ep.records["kp"] > 0)
+
+
+def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
+    r = gac("run", "--link", "sim", "--law", "gic", "--no-gain-channel")
+    assert r.returncode == 3 and "commands joint torques; this link takes joint velocities" in r.stderr
+    assert "--actuation torque" in r.stderr and "Traceback" not in r.stderr
+    r = gac("run", "--link", "sim", "--law", "gac", "--actuation", "torque", "--no-gain-channel")
+    assert r.returncode == 3 and "commands joint velocities; this link takes joint torques" in r.stderr
+    r = gac("run", "--law", "gic", "--port", "1", "--no-gain-channel")  # the gac UDP link: velocity-servoed arms
+    assert r.returncode == 3 and "this link takes joint velocities" in r.stderr
