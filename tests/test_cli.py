@@ -60,7 +60,7 @@ def test_bad_config_is_one_clear_line_not_a_traceback(tmp_path):
     r = gac("freespace", "--config", str(p))
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
-    assert f"{p}: controller.law: expected one of 'gac', 'cac', got string 'pid'" in r.stderr
+    assert f"{p}: controller.law: expected one of 'gac', 'cac', 'gic', 'cic', got string 'pid'" in r.stderr
     r = gac("config", "check", "--schema", "freespace", str(p))
     assert r.returncode == 2 and "controller.law" in r.stderr
     r = gac("config", "check", "--schema", "freespace", str(CONFIGS / "freespace.yaml"))

@@ -1,5 +1,6 @@
-"""The gac protocol codec: golden bytes (v1 and v2), round trips, typed rejections, CRC, fuzzing."""
+"""The gac protocol codec: golden bytes (v1, v2, v3), round trips, typed rejections, CRC, fuzzing."""
 
+import dataclasses
 import math
 import re
 import struct
@@ -35,10 +36,18 @@ GOLDEN_STATUS = bytes.fromhex(
 )
 
 
-def v2(v1_packet: bytes) -> bytes:
-    """The same packet in version 2: version field 2, then the CRC-32 (zlib) of every byte before it."""
-    body = v1_packet[:4] + b"\0\0\0\x02" + v1_packet[8:]
+def v2(v1_packet: bytes, version: int = 2) -> bytes:
+    """The same packet in version 2 (or 3): the version field, then the CRC-32 (zlib) of every byte before it."""
+    body = v1_packet[:4] + struct.pack(">I", version) + v1_packet[8:]
     return body + struct.pack(">I", zlib.crc32(body))
+
+
+def v3(v1_packet: bytes) -> bytes:
+    return v2(v1_packet, 3)
+
+
+GOLDEN_TORQUE_COMMAND_V3 = v3(bytes.fromhex("00000005" "00000003" "00000007" "00000000"  # TORQUE_COMMAND, seq 7, no flags
+                                            + F64[0.1] + F64[-0.2] + F64[0.0] + F64[0.0] + F64[0.0] + F64[1.5]))
 
 
 GOLDEN_BUSY = bytes.fromhex("00000004" "00000002") + struct.pack(">I", zlib.crc32(bytes.fromhex("00000004" "00000002")))
@@ -51,28 +60,36 @@ def golden_status_packet(version=P.VERSION):
 
 def test_sizes_match_the_documented_layout():
     assert P.SIZES == {P.PacketType.START: 8, P.PacketType.STATUS: 180, P.PacketType.COMMAND: 64, P.PacketType.STOP: 8,
-                       P.PacketType.BUSY: 8}
+                       P.PacketType.BUSY: 8, P.PacketType.TORQUE_COMMAND: 64}
     assert len(GOLDEN_STATUS) == 180 and len(GOLDEN_COMMAND) == 64
     assert P.size(P.PacketType.STATUS) == 184 and P.size(P.PacketType.COMMAND) == 68 and P.size(P.PacketType.START, 1) == 8
 
 
-def test_golden_encodings_version_2_and_1():
-    assert P.VERSION == 2
-    assert P.encode_start() == v2(GOLDEN_START) and P.encode_stop() == v2(GOLDEN_STOP)
-    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST) == v2(GOLDEN_COMMAND)
-    assert P.encode_status(golden_status_packet()) == v2(GOLDEN_STATUS)
-    assert P.encode_busy() == GOLDEN_BUSY
+def test_golden_encodings_versions_3_2_and_1():
+    assert P.VERSION == 3
+    assert P.encode_start() == v3(GOLDEN_START) and P.encode_stop() == v3(GOLDEN_STOP)
+    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST) == v3(GOLDEN_COMMAND)
+    assert P.encode_status(golden_status_packet()) == v3(GOLDEN_STATUS)
+    assert P.encode_busy() == v3(GOLDEN_BUSY[:8])
+    assert P.encode_torque_command(7, (0.1, -0.2, 0, 0, 0, 1.5)) == GOLDEN_TORQUE_COMMAND_V3
     buf = P.command_buffer()
     P.pack_command_into(buf, 7, (0.1, -0.2, 0, 0, 0, 1.5), int(P.CommandFlags.LAST))
-    assert bytes(buf) == v2(GOLDEN_COMMAND)
+    assert bytes(buf) == v3(GOLDEN_COMMAND)
+    P.pack_command_into(buf, 7, (0.1, -0.2, 0, 0, 0, 1.5), ptype=P.PacketType.TORQUE_COMMAND)
+    assert bytes(buf) == GOLDEN_TORQUE_COMMAND_V3
+    # version 2 is still spoken, byte for byte as before
+    assert P.encode_start(2) == v2(GOLDEN_START) and P.encode_busy(2) == GOLDEN_BUSY
+    assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST, version=2) == v2(GOLDEN_COMMAND)
+    assert P.encode_status(golden_status_packet(2)) == v2(GOLDEN_STATUS)
     # version 1 is still spoken, byte for byte as before
     assert P.encode_start(1) == GOLDEN_START and P.encode_stop(1) == GOLDEN_STOP
     assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST, version=1) == GOLDEN_COMMAND
     assert P.encode_status(golden_status_packet(1)) == GOLDEN_STATUS
 
 
-def test_golden_decodings_version_2_and_1():
-    for version, wrap in ((2, v2), (1, lambda b: b)):
+def test_golden_decodings_versions_3_2_and_1():
+    assert P.decode(GOLDEN_TORQUE_COMMAND_V3) == P.TorqueCommand(7, P.CommandFlags(0), (0.1, -0.2, 0.0, 0.0, 0.0, 1.5), 3)
+    for version, wrap in ((3, v3), (2, v2), (1, lambda b: b)):
         assert P.decode(wrap(GOLDEN_START)) == P.Start(version)
         assert P.decode(wrap(GOLDEN_STOP)) == P.Stop(version)
         assert P.decode(wrap(GOLDEN_COMMAND)) == P.Command(7, P.CommandFlags.LAST, (0.1, -0.2, 0.0, 0.0, 0.0, 1.5), version)
@@ -80,6 +97,17 @@ def test_golden_decodings_version_2_and_1():
         assert s == golden_status_packet(version)
         assert s.bits & P.StatusBits.COMMAND_RECEIVED and not s.bits.stopped
     assert P.decode(GOLDEN_BUSY) == P.Busy(2)
+
+
+def test_a_torque_driven_arm_says_so_in_version_3_only():
+    s = P.Status(1, 0, P.StatusBits.READY | P.StatusBits.TORQUE_DRIVEN, P.ErrorCode.NONE, 0, 0, (0,) * 6, (0,) * 6, (0,) * 6)
+    assert P.decode(P.encode_status(s)).bits & P.StatusBits.TORQUE_DRIVEN
+    old = P.decode(P.encode_status(dataclasses.replace(s, version=2)))
+    assert old.bits == P.StatusBits.READY  # a v2 client never sees the bit it does not know
+    with pytest.raises(P.VersionMismatchError, match="TORQUE_COMMAND: needs protocol version 3"):
+        P.encode_torque_command(1, (0,) * 6, version=2)
+    with pytest.raises(P.VersionMismatchError, match="TORQUE_COMMAND: protocol version 2"):
+        P.decode(v2(GOLDEN_TORQUE_COMMAND_V3[:-4]))
 
 
 def test_one_flipped_bit_anywhere_in_a_v2_packet_is_caught():
@@ -119,7 +147,7 @@ def test_status_round_trip(seq, t, bits, err, q, qdot, w):
         (GOLDEN_COMMAND[:-1], P.PacketLengthError, "COMMAND: 63 B, expected 64 B"),
         (GOLDEN_STATUS + b"\0", P.PacketLengthError, "STATUS: 181 B, expected 180 B"),
         (b"\0\0\0\x09" + GOLDEN_START[4:], P.UnknownPacketTypeError, "unknown packet type 9"),
-        (GOLDEN_COMMAND[:4] + b"\0\0\0\x03" + GOLDEN_COMMAND[8:], P.VersionMismatchError, "COMMAND: protocol version 3, expected one of (1, 2)"),
+        (GOLDEN_COMMAND[:4] + b"\0\0\0\x04" + GOLDEN_COMMAND[8:], P.VersionMismatchError, "COMMAND: protocol version 4, expected one of (1, 2, 3)"),
         (GOLDEN_COMMAND[:4] + b"\0\0\0\x02" + GOLDEN_COMMAND[8:], P.PacketLengthError, "COMMAND: 64 B, expected 68 B (version 2)"),
         (GOLDEN_STATUS[:4] + b"\0\0\0\x00" + GOLDEN_STATUS[8:], P.VersionMismatchError, "STATUS: protocol version 0"),
         (GOLDEN_COMMAND[:16] + struct.pack(">d", math.nan) + GOLDEN_COMMAND[24:], P.NonFiniteValueError, "COMMAND.qdot"),

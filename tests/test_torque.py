@@ -140,5 +140,58 @@ def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
     assert "--actuation torque" in r.stderr and "Traceback" not in r.stderr
     r = gac("run", "--link", "sim", "--law", "gac", "--actuation", "torque", "--no-gain-channel")
     assert r.returncode == 3 and "commands joint velocities; this link takes joint torques" in r.stderr
-    r = gac("run", "--law", "gic", "--port", "1", "--no-gain-channel")  # the gac UDP link: velocity-servoed arms
-    assert r.returncode == 3 and "this link takes joint velocities" in r.stderr
+
+
+@pytest.mark.slow
+def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
+    """A tiny Table I (4 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
+    paper's number, the set-up's differences written in."""
+    r = gac("reproduce", "table1", "--scale", "0.01", "--out", str(tmp_path), timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "table1.json").read_text())
+    assert s["episodes_per_law"] == 4 and s["trials_per_task"] == 2
+    assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
+    c = s["cells"]["CIC+CEV"]["case1"]
+    assert c["paper"] == 0 and c["trials"] == 2 and 0 <= c["wilson95"][0] <= c["percent"] <= c["wilson95"][1] <= 100
+    assert c["paper_in_interval_or_ours_higher"] is True  # 0 % lies in any interval
+    md = (tmp_path / "table1.md").read_text()
+    assert "| GIC+GCEV |" in md and "/ 99" in md and "Differences from the paper" in md and "force stop" in md
+    assert (tmp_path / "table1.png").stat().st_size > 10_000
+    assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 4 for law in ("gic", "cic"))
+    r = gac("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path):
+    """A torque link carries the command over the project's protocol (TORQUE_COMMAND, v3): `gac emulator --actuation
+    torque` and `gac run --law gic` over UDP insert as the in-process arm does; a velocity law there is refused at connect."""
+    from gac_runtime.apps.procs import free_udp_port
+
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--actuation", "torque",
+                            "--cycle", "0.002", "--mode", "lockstep", "--port", str(port), "--sessions", "2",
+                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        r = gac("run", "--law", "gac", "--port", str(port), "--no-gain-channel")
+        assert r.returncode == 3 and "law gac commands joint velocities; this link takes joint torques" in r.stderr
+        r = gac("run", "--law", "gic", "--port", str(port), "--period", "0.002", "--no-gain-channel", "--quiet",
+                "--summary-json", str(tmp_path / "run.json"))
+        assert r.returncode == 0, r.stderr
+        s = json.loads((tmp_path / "run.json").read_text())
+        assert s["success"] and s["law"] == "gic"
+        emu.wait(timeout=30)
+        e = json.loads((tmp_path / "emu.json").read_text())
+        assert e["controller"]["limit_violations"] == 0 and e["controller"]["error_stops"] == 0
+        assert e["rx"].get("command", 0) >= s["ticks"]  # every tick's TORQUE_COMMAND arrived as such
+        # and the other way: a velocity-servoed emulator refuses the torque law at connect
+        port = free_udp_port()
+        emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
+                                "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert "gac emulator:" in emu.stdout.readline()
+        r = gac("run", "--law", "gic", "--port", str(port), "--no-gain-channel")
+        assert r.returncode == 3 and "law gic commands joint torques; this link takes joint velocities" in r.stderr
+        emu.wait(timeout=30)
+    finally:
+        if emu.poll() is None:
+            emu.kill()

@@ -1,7 +1,8 @@
 """Success of the shipped fixed-gain schedule per task and law, on the in-process robot. Prints a markdown table.
 
-Each trial is what `gac run --link sim --pacing robot --task T --law L --seed S` runs (S = 0 .. trials-1).
-Run: .venv/bin/python tools/fixed_schedule_transfer.py [--trials N] [--json PATH]
+Each trial is what `gac run --link sim --pacing robot --task T --law L --seed S` runs (S = 0 .. trials-1); the torque
+laws (gic, cic) add `--actuation torque --period 0.002` (the paper's torque-driven arm at 500 Hz).
+Run: .venv/bin/python tools/fixed_schedule_transfer.py [--trials N] [--laws gac,cac,gic,cic] [--json PATH]
 """
 
 import argparse
@@ -18,17 +19,20 @@ TASKS = ["default", "case1", "case2", "case3", "hw_case1", "hw_case2"]
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=6)
+    ap.add_argument("--laws", default="gac,cac,gic,cic")
     ap.add_argument("--json")
     args = ap.parse_args()
     log.configure("error")
     results: dict = {}
-    for law in ("gac", "cac"):
+    for law in args.laws.split(","):
+        torque = {"link.sim.emulator.actuation": "torque", "controller.period_s": 0.002, "loop.stale_ticks": 40} \
+            if law in ("gic", "cic") else {}
         for name in TASKS:
             task = load_task(name)
             ok = 0
             for seed in range(args.trials):
                 cfg = load_run_config(task=name, overrides={"loop.pacing": "robot", "controller.law": law,
-                                                            "link.kind": "sim", "link.sim.seed": seed})
+                                                            "link.kind": "sim", "link.sim.seed": seed, **torque})
                 ok += Runtime(cfg, make_robot(cfg, task), task).run().success
             results.setdefault(law, {})[name] = {"trials": args.trials, "successes": ok}
     print("| law | " + " | ".join(TASKS) + " |")

@@ -5,6 +5,8 @@ with ``backend="ray"``: its episodes are recorded on the node that ran it and co
   gac emulator --mode lockstep --seed S           the robot (start pose of episode i drawn from (S, i))
   gac run --episodes N --record DIR --record-auto  the runtime, recording every episode
   gac expert --seed S                             the expert, answering telemetry over the gain channel
+With a torque law (gic, cic) the robot is the runtime's in-process torque-driven arm (``--link sim --actuation
+torque``, the same seeded starts), at the paper's 2 ms unless a period is given: two processes per worker.
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ from pathlib import Path
 from gac_runtime.apps.procs import free_udp_port, gac_command
 from gac_runtime.common import resources
 from gac_runtime.common.errors import UsageError
+from gac_runtime.core.laws import ACTUATION
+
+TORQUE_LAWS = tuple(k for k, v in ACTUATION.items() if v == "torque")
+TORQUE_PERIOD_S = 0.002  # the paper's simulation: torque control and policy at 500 Hz
 from gac_runtime.data.dataset import episode_files, read_episode
 
 
@@ -59,19 +65,15 @@ def _json_lines(fd: int):
 def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_config: str, law: str | None,
                period: float | None, on_episode) -> WorkerResult:
     """One worker: emulator, runtime and expert processes; the runtime's JSON events say how each episode ended."""
-    emu_port = free_udp_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    emu_r, emu_w = _events_pipe()
-    emu_args = ["--log-level", "error", "emulator", "--mode", "lockstep", "--task", task, "--port", str(emu_port),
-                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5", "--events", f"/dev/fd/{emu_w}"]
-    if period:
-        emu_args += ["--cycle", str(period)]
-    emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, env=env,
-                           pass_fds=(emu_w,))
-    os.close(emu_w)
-    next(_json_lines(emu_r), None)  # "listening": the emulator is bound
+    torque = law in TORQUE_LAWS
+    if torque:
+        period = period or TORQUE_PERIOD_S
+        emu, robot_args = None, ["--link", "sim", "--actuation", "torque", "--set", f"link.sim.seed={seed}"]
+    else:
+        emu, robot_args = _start_emulator(task, seed, episodes, period, env)
     run_r, run_w = _events_pipe()
-    run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, "--port", str(emu_port),
+    run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, *robot_args,
                 "--pacing", "robot", "--gain-port", "0", "--episodes", str(episodes), "--record", str(out),
                 "--record-auto", "--quiet", "--wait-for-gains", "10", "--summary-json", str(out / f".worker{i}_run.json"),
                 # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this shared VM must not
@@ -82,6 +84,26 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
         run_args += ["--law", law]
     if period:
         run_args += ["--period", str(period)]
+    return _run_and_expert(i, run_args, run_w, run_r, emu, seed, env, on_episode)
+
+
+def _start_emulator(task: str, seed: int, episodes: int, period: float | None, env: dict):
+    """The lockstep emulator of a velocity-law worker, bound: (process, the runtime's link flags)."""
+    emu_port = free_udp_port()
+    emu_r, emu_w = _events_pipe()
+    emu_args = ["--log-level", "error", "emulator", "--mode", "lockstep", "--task", task, "--port", str(emu_port),
+                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5", "--events", f"/dev/fd/{emu_w}"]
+    if period:
+        emu_args += ["--cycle", str(period)]
+    emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, env=env,
+                           pass_fds=(emu_w,))
+    os.close(emu_w)
+    next(_json_lines(emu_r), None)  # "listening": the emulator is bound
+    return emu, ["--port", str(emu_port)]
+
+
+def _run_and_expert(i: int, run_args: list[str], run_w: int, run_r: int, emu, seed: int, env: dict, on_episode) -> WorkerResult:
+    """The runtime, and the expert once the runtime's gain channel is bound; how each episode ended."""
     run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                            pass_fds=(run_w,))
     os.close(run_w)

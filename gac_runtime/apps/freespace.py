@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gac_runtime.core import geometry as G
+from gac_runtime.common.errors import UsageError
 from gac_runtime.core.laws import AdmittanceLaw, make_law
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.common.log import get_logger
@@ -182,6 +183,9 @@ def run_episode(
 
 
 def run_demo(cfg: DemoConfig, progress: Callable[[Progress], None] | None = None) -> DemoResult:
+    if cfg.controller.law not in ("gac", "cac"):
+        raise UsageError(f"controller.law: gac freespace runs the admittance laws (gac, cac) on the velocity-servoed arm, "
+                         f"got {cfg.controller.law!r} (the torque laws run with gac run --law gic|cic --actuation torque)")
     robot = get_robot(cfg.robot.model)
     flange_T_tool = None if cfg.robot.tool is None else cfg.robot.tool.matrix()
     kin = Kinematics(robot, flange_T_tool)

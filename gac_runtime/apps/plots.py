@@ -130,8 +130,10 @@ def episode_figure(ep, task=None):
     return fig
 
 
-def bar_chart(summary: dict, path: str | Path, title: str | None = None) -> None:
-    """Methods side by side per task: success %, Wilson 95 % intervals, value labels; 0 % drawn, task names."""
+def bar_chart(summary: dict, path: str | Path, title: str | None = None, reference: dict | None = None) -> None:
+    """Methods side by side per task: success %, Wilson 95 % intervals, value labels; 0 % drawn, task names.
+
+    ``reference``: {method: {task: percent}} drawn as a black x on each bar (e.g. the paper's numbers)."""
     plt = _plt()
     tasks, methods = summary["tasks"], list(summary["results"])
     names = [Path(t).stem for t in tasks]
@@ -149,6 +151,10 @@ def bar_chart(summary: dict, path: str | Path, title: str | None = None) -> None
         ax.errorbar(xs, rate, yerr=[rate - lo_hi[:, 0], lo_hi[:, 1] - rate], fmt="none", ecolor="k", capsize=3, lw=1)
         for b, v in zip(bars, rate):
             ax.text(b.get_x() + b.get_width() / 2, min(v, 100) + 2, f"{v:.0f}", ha="center", va="bottom", fontsize=7)
+        ref = (reference or {}).get(m, {})
+        pts = [(xx, ref[t]) for xx, t in zip(xs, tasks) if t in ref]
+        if pts:
+            ax.scatter(*zip(*pts), marker="x", color="k", s=30, zorder=5, label="paper" if i == 0 else None)
     ax.set_xticks(x, names)
     ax.set_ylabel("success %")
     ax.set_ylim(0, 112)

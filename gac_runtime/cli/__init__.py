@@ -14,7 +14,7 @@ from gac_runtime import __version__
 from gac_runtime.cli.common import Formatter, Parser, fail, global_flags
 
 COMMANDS = ("demo", "emulator", "run", "freespace", "gains", "expert", "teleop", "collect", "train", "eval", "dataset",
-            "config", "model", "teach", "ft_calibrate")
+            "config", "model", "teach", "ft_calibrate", "reproduce")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -20,7 +20,8 @@ def add_arguments(p) -> None:
     p.add_argument("--workers", type=positive_int, default=2, help="parallel workers (three processes each)")
     p.add_argument("--out", required=True, help="dataset directory")
     p.add_argument("--seed", type=int, default=0, help="worker w uses seed + 1000 w")
-    p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
+    p.add_argument("--law", choices=["gac", "cac", "gic", "cic"], help="the law (default: the runtime config's); gic / cic: the "
+                   "torque laws on the in-process torque-driven arm, 2 ms unless --period")
     p.add_argument("--period", type=positive_float, metavar="S", help="control period and robot cycle, s (default: the config's)")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     p.add_argument("--continue", dest="resume", action="store_true",

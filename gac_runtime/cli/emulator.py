@@ -20,6 +20,9 @@ def add_arguments(p) -> None:
     config_flag(p, "--host", "server.host", "address to bind")
     config_flag(p, "--port", "server.port", "UDP port to bind (0: any free port)", type=port)
     config_flag(p, "--cycle", "controller.cycle_s", "controller cycle, s (0.008 or 0.004 as J519)", type=float, metavar="S")
+    config_flag(p, "--actuation", "controller.actuation", "velocity: servoed joints (a J519 arm); torque: joint motors taking "
+                "TORQUE_COMMANDs (protocol v3; the paper's arm, for gac run --law gic|cic; use --cycle 0.002)",
+                choices=["velocity", "torque"])
     config_flag(p, "--seed", "seed", "session i starts from a pose drawn with (seed, i)", type=int)
     config_flag(p, "--watchdog-cycles", "controller.watchdog_cycles", "watchdog stop after N cycles without a valid command",
                 type=int, metavar="N")
@@ -54,6 +57,9 @@ def run(args) -> int:
 
     cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig,
                     overrides(args, {"task": lambda t: None if t == "none" else t, "delay_ms": lambda ms: ms / 1000.0}))
+    if cfg.protocol == "stream-motion" and cfg.controller.actuation == "torque":
+        return fail("--actuation torque: a J519 controller streams positions to velocity-servoed joints; a torque-driven "
+                    "arm speaks --protocol gac (version 3)")
     task = None if cfg.task is None else load_task(cfg.task)
     controller = EmulatedController(get_robot(cfg.robot), cfg.controller, task, seed=cfg.seed)
     netft = None

@@ -105,8 +105,12 @@ class SectionTimer:
         self._t = time.perf_counter_ns() if now_ns is None else now_ns
 
     def lap(self, i: int) -> None:
-        """Section ``i`` (its index in ``names``) ended now."""
+        """Section ``i`` (its index in ``names``) ended now (not counted before the first ``start``: a lap outside the
+        loop, e.g. the kinematics at connect, would be timed from nothing)."""
         now = time.perf_counter_ns()
+        if self._t == 0:
+            self._t = now
+            return
         n = self.counts[i]
         self.samples[i, n % self.capacity] = now - self._t
         self.counts[i] = n + 1

@@ -412,7 +412,8 @@ class EmulatedController:
     def status(self) -> Status:
         ph = self.physics
         qdot = ph.qdot
-        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, float(np.abs(qdot).max()) > 1e-3)
+        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, float(np.abs(qdot).max()) > 1e-3).with_bit(
+            StatusBits.TORQUE_DRIVEN, self.torque_driven)
         wrench = self.true_load() + self._bias
         if self._noisy:
             wrench = wrench + self._ft_rng.normal(size=6) * self._noise

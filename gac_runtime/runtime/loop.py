@@ -316,17 +316,9 @@ class Runtime:
         self._wait_since: float | None = None
         self._operator_started = False
         self._last_state: RobotState | None = None
-        if self.law.actuation not in robot.actuations:
-            plural = {"velocity": "velocities", "torque": "torques"}
-            fix = ("for a torque-driven arm: --link sim --actuation torque" if self.torque else
-                   "drive it with --law gic|cic, or choose --actuation velocity")
-            return self._summary(StopReason.PREFLIGHT, f"law {self.law.name} commands joint {plural[self.law.actuation]}; this "
-                                 f"link takes joint {' and '.join(plural[a] for a in robot.actuations)} ({fix})", stats, 0, None)
         if self.torque and cfg.episode.reset == "move":
             return self._summary(StopReason.PREFLIGHT, f"episode.reset: move is a velocity-servoed arm's (law {self.law.name} "
                                  "is a torque law): use place", stats, 0, None)
-        if self.torque:
-            robot.use_torque()
         self._q_hold = None
         if cfg.episode.paced and server is None:
             return self._summary(StopReason.PREFLIGHT, "episode.paced: the operator starts each episode over the gain "
@@ -360,6 +352,15 @@ class Runtime:
             return self._summary(StopReason.NO_ROBOT, str(e), stats, 0, None)
         if state is None:
             return self._summary(StopReason.NO_ROBOT, "no status from the robot", stats, 0, None)
+        if self.law.actuation not in robot.actuations:  # known at connect (an arm's status says what it takes)
+            robot.stop()
+            plural = {"velocity": "velocities", "torque": "torques"}
+            fix = ("for a torque-driven arm: --link sim --actuation torque, or gac emulator --actuation torque" if self.torque
+                   else "drive it with --law gic|cic, or choose --actuation velocity")
+            return self._summary(StopReason.PREFLIGHT, f"law {self.law.name} commands joint {plural[self.law.actuation]}; this "
+                                 f"link takes joint {' and '.join(plural[a] for a in robot.actuations)} ({fix})", stats, 0, None)
+        if self.torque:
+            robot.use_torque()
         log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
         self._last_state = state
         self.step.observe(state)  # g for the summary, even if nothing else happens

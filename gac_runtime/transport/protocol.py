@@ -1,12 +1,14 @@
 """Codec of the project's joint-velocity robot protocol ("gac", modeled on Stream Motion / J519). See docs/protocol.md.
 
-UDP, big-endian, fixed-size packets; every packet starts with ``type`` (u32) and ``version`` (u32). Version 2
-(this one's) ends every packet in a CRC-32 (zlib) of all its other bytes: a corrupted datagram is detected,
-counted and treated as a missed cycle. Version 1 packets (no CRC, no BUSY) are still read and answered.
+UDP, big-endian, fixed-size packets; every packet starts with ``type`` (u32) and ``version`` (u32). Since version 2
+every packet ends in a CRC-32 (zlib) of all its other bytes: a corrupted datagram is detected, counted and treated
+as a missed cycle. Version 3 (this one's) adds TORQUE_COMMAND and the status bit TORQUE_DRIVEN: a torque-driven arm
+takes joint torques instead of velocities. Version 1 and 2 packets are still read and answered.
 
   START    client -> robot   8 B (+4)  begin streaming status to the sender's address
   STATUS   robot  -> client 180 B (+4) every cycle: seq, robot time, status bits, error, q, qdot, F/T, counters
   COMMAND  client -> robot  64 B (+4)  seq of the status it answers, flags (bit 0: last command), qdot
+  TORQUE_COMMAND  c -> r    64 B (+4)  v3: the same for a torque-driven arm, joint torques in N m (gravity included)
   STOP     client -> robot   8 B (+4)  end the session; the robot holds still
   BUSY     robot  -> client  12 B      v2: the START was refused, another client holds the session
 
@@ -29,8 +31,8 @@ from gac_runtime.transport.datagram import length
 from gac_runtime.transport.datagram import try_decode as _try_decode
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
 
-VERSION = 2
-VERSIONS = (1, 2)
+VERSION = 3
+VERSIONS = (1, 2, 3)
 DOF = 6
 
 
@@ -40,6 +42,7 @@ class PacketType(enum.IntEnum):
     COMMAND = 2
     STOP = 3
     BUSY = 4  # v2
+    TORQUE_COMMAND = 5  # v3
 
 
 class StatusBits(enum.IntFlag):
@@ -51,6 +54,7 @@ class StatusBits(enum.IntFlag):
     PROTECTIVE_STOP = 1 << 3  # contact force over the limit
     ERROR = 1 << 4  # stopped with an error (see error code), e.g. a joint limit
     COMMAND_RECEIVED = 1 << 5  # a valid command answered the previous status
+    TORQUE_DRIVEN = 1 << 6  # v3: the arm takes TORQUE_COMMAND (joint torques), not COMMAND
 
     @property
     def stopped(self) -> bool:
@@ -116,6 +120,7 @@ _STATUS = struct.Struct(">IIIQIIII6d6d6d")
 _COMMAND = struct.Struct(">IIII6d")
 
 _ALL_BITS = int(sum(StatusBits))
+_V2_BITS = _ALL_BITS & ~int(StatusBits.TORQUE_DRIVEN)
 
 _CRC = struct.Struct(">I")
 
@@ -125,6 +130,7 @@ SIZES = {  # version 1 sizes; a version 2 packet adds the 4 B CRC
     PacketType.COMMAND: _COMMAND.size,
     PacketType.STOP: _STOP.size,
     PacketType.BUSY: _HEADER.size,
+    PacketType.TORQUE_COMMAND: _COMMAND.size,  # the COMMAND layout, torques in the qdot fields
 }
 MAX_PACKET = max(SIZES.values()) + _CRC.size
 
@@ -176,7 +182,7 @@ class Command:
 
 @dataclass(frozen=True, slots=True)
 class TorqueCommand:
-    """Joint torques answering a status, for a torque-driven arm (the in-process link; not on the wire yet)."""
+    """Joint torques answering a status, for a torque-driven arm (v3 TORQUE_COMMAND)."""
 
     seq: int
     flags: CommandFlags
@@ -184,7 +190,7 @@ class TorqueCommand:
     version: int = VERSION
 
 
-Packet = Start | Stop | Busy | Status | Command
+Packet = Start | Stop | Busy | Status | Command | TorqueCommand
 
 
 # ----------------------------------------------------------------------------- encode
@@ -220,7 +226,7 @@ def encode_status(s: Status) -> bytes:
         s.version,
         _u32("seq", s.seq, "STATUS"),
         int(s.time_us) & 0xFFFFFFFFFFFFFFFF,
-        int(s.bits),
+        int(s.bits) if s.version >= 3 else int(s.bits) & _V2_BITS,
         int(s.error) if s.version >= 2 or s.error is not ErrorCode.COMMAND_LIMIT else int(ErrorCode.NONE),
         _u32("cmd_missed", s.cmd_missed, "STATUS"),
         _u32("cmd_stale", s.cmd_stale, "STATUS"),
@@ -235,20 +241,30 @@ def command_buffer(version: int = VERSION) -> bytearray:
     return bytearray(size(PacketType.COMMAND, version))
 
 
-def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0, version: int = VERSION) -> None:
-    """COMMAND into ``buf`` (sized by ``command_buffer``); qdot must already be finite and limited (the link's job)."""
-    _COMMAND.pack_into(buf, 0, PacketType.COMMAND, version, seq & 0xFFFFFFFF, flags, *qdot)
+def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0, version: int = VERSION,
+                      ptype: PacketType = PacketType.COMMAND) -> None:
+    """COMMAND (or, v3, TORQUE_COMMAND with torques) into ``buf`` (sized by ``command_buffer``); the values must already
+    be finite and limited (the link's job)."""
+    _COMMAND.pack_into(buf, 0, ptype, version, seq & 0xFFFFFFFF, flags, *qdot)
     if version >= 2:
         _CRC.pack_into(buf, _COMMAND.size, zlib.crc32(memoryview(buf)[: _COMMAND.size]))
 
 
-def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0), version: int = VERSION) -> bytes:
+def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0), version: int = VERSION,
+                   ptype: PacketType = PacketType.COMMAND) -> bytes:
+    name, field = ("TORQUE_COMMAND", "tau") if ptype is PacketType.TORQUE_COMMAND else ("COMMAND", "qdot")
+    if ptype is PacketType.TORQUE_COMMAND and version < 3:
+        raise VersionMismatchError(f"TORQUE_COMMAND: needs protocol version 3, got {version}")
     vals = [float(v) for v in qdot]
     if len(vals) != DOF:
-        raise FieldValueError(f"COMMAND.qdot: expected {DOF} values, got {len(vals)}")
+        raise FieldValueError(f"{name}.{field}: expected {DOF} values, got {len(vals)}")
     if not all(math.isfinite(v) for v in vals):
-        raise NonFiniteValueError(f"COMMAND.qdot: non-finite value in {vals}")
-    return _seal(_COMMAND.pack(PacketType.COMMAND, version, _u32("seq", seq, "COMMAND"), int(flags), *vals), version)
+        raise NonFiniteValueError(f"{name}.{field}: non-finite value in {vals}")
+    return _seal(_COMMAND.pack(ptype, version, _u32("seq", seq, name), int(flags), *vals), version)
+
+
+def encode_torque_command(seq: int, tau, flags: CommandFlags = CommandFlags(0), version: int = VERSION) -> bytes:
+    return encode_command(seq, tau, flags, version, PacketType.TORQUE_COMMAND)
 
 
 # ----------------------------------------------------------------------------- decode
@@ -285,7 +301,8 @@ def decode_header(data, types: type[enum.IntEnum], sizes: dict, version: int, fa
 def decode(data: bytes) -> Packet:
     """Decode one datagram; raises a ProtocolError subclass naming the packet type and what was wrong."""
     ptype, version, n = _type_version(data, PacketType)
-    if version not in VERSIONS or (ptype is PacketType.BUSY and version < 2):
+    if version not in VERSIONS or (ptype is PacketType.BUSY and version < 2) or \
+            (ptype is PacketType.TORQUE_COMMAND and version < 3):
         raise VersionMismatchError(f"{ptype.name}: protocol version {version}, expected one of {VERSIONS}")
     want = size(ptype, version)
     if n != want:
@@ -301,12 +318,15 @@ def decode(data: bytes) -> Packet:
         return Stop(version)
     if ptype is PacketType.BUSY:
         return Busy(version)
-    if ptype is PacketType.COMMAND:
+    if ptype is PacketType.COMMAND or ptype is PacketType.TORQUE_COMMAND:
+        name = ptype.name
         _, _, seq, flags, *qdot = _COMMAND.unpack_from(data, 0)
         qdot_t = tuple(qdot)
-        _check_finite(qdot_t, "COMMAND.qdot")
+        _check_finite(qdot_t, f"{name}.{'qdot' if ptype is PacketType.COMMAND else 'tau'}")
         if flags & ~int(CommandFlags.LAST):
-            raise FieldValueError(f"COMMAND.flags: unknown bits 0x{flags:08x}")
+            raise FieldValueError(f"{name}.flags: unknown bits 0x{flags:08x}")
+        if ptype is PacketType.TORQUE_COMMAND:
+            return TorqueCommand(seq=seq, flags=CommandFlags(flags), tau=qdot_t, version=version)
         return Command(seq=seq, flags=CommandFlags(flags), qdot=qdot_t, version=version)
     # STATUS
     f = _STATUS.unpack_from(data, 0)
@@ -315,7 +335,7 @@ def decode(data: bytes) -> Packet:
     _check_finite(q, "STATUS.q")
     _check_finite(qdot, "STATUS.qdot")
     _check_finite(wrench, "STATUS.wrench")
-    if bits & ~_ALL_BITS:
+    if bits & ~(_ALL_BITS if version >= 3 else _V2_BITS):
         raise FieldValueError(f"STATUS.bits: unknown bits 0x{bits:08x}")
     try:
         err = ErrorCode(error)

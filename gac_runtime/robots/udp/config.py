@@ -2,7 +2,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gac_runtime.common.config import positive
 from gac_runtime.common.errors import ConfigValueError
+from gac_runtime.control.schema import Vec6
 
 
 @dataclass(frozen=True)
@@ -14,6 +16,10 @@ class UdpRobotConfig:
     connect_timeout_s: float = 2.0
     start_retry_s: float = 0.2  # resend START this often until the first status arrives
     max_seq_jump: int = 1000  # a status this many sequence numbers ahead of the last is not believed (8 s at 8 ms)
+    # a torque-driven arm (its statuses say TORQUE_DRIVEN): what every torque command is limited to; null: the
+    # emulated arm's (emulator TorqueDriveConfig)
+    tau_max: Vec6 | None = None  # N m
+    tau_rate_max: Vec6 | None = None  # N m/s
 
     def __post_init__(self):
         for name in ("robot_port", "local_port"):
@@ -24,3 +30,6 @@ class UdpRobotConfig:
             raise ConfigValueError("robot_port", "must not be 0")
         if not self.connect_timeout_s > 0:
             raise ConfigValueError("connect_timeout_s", "must be > 0")
+        for name in ("tau_max", "tau_rate_max"):
+            if getattr(self, name) is not None:
+                positive(name, getattr(self, name))

@@ -1,4 +1,6 @@
-"""UDP client of the robot: START, then newest-status reads and command sends, then last command + STOP."""
+"""UDP client of the robot: START, then newest-status reads and command sends, then last command + STOP.
+
+An arm whose statuses say TORQUE_DRIVEN (protocol v3) takes TORQUE_COMMANDs: the link offers torque, not velocity."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from gac_runtime.transport import protocol as P
 from gac_runtime.transport.udp import drain, open_udp
 
 log = get_logger(__name__)
+_TORQUE_DRIVEN = int(P.StatusBits.TORQUE_DRIVEN)
 
 
 class UdpRobot(Robot):
@@ -36,6 +39,7 @@ class UdpRobot(Robot):
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
         self.tx_commands = 0
+        self._torque_driven = False  # the newest status's TORQUE_DRIVEN bit
 
     @property
     def is_connected(self) -> bool:
@@ -67,6 +71,7 @@ class UdpRobot(Robot):
                 raise RobotError(f"the robot at {self.robot_addr[0]}:{self.robot_addr[1]} is busy: another client holds its "
                                  "session (BUSY); stop that client, or wait for its session to expire")
             if state is not None:
+                self._adopt_actuation()
                 log.info("udp_robot_connected", robot=f"{self.robot_addr[0]}:{self.robot_addr[1]}", local=sock.getsockname()[1], seq=state.seq)
                 return self._deliver(state)
         self.disconnect()
@@ -74,6 +79,19 @@ class UdpRobot(Robot):
             f"no status from the robot at {self.robot_addr[0]}:{self.robot_addr[1]} within {timeout_s:g} s "
             "(is the emulator running?)"
         )
+
+    def _adopt_actuation(self) -> None:
+        """What the arm takes, from its first status: joint torques (TORQUE_DRIVEN) or joint velocities."""
+        if self._torque_driven:
+            from gac_runtime.core.limits import TorqueLimiter
+            from gac_runtime.emulator.config import TorqueDriveConfig  # its defaults only: no MuJoCo comes with it
+
+            d = TorqueDriveConfig()
+            self.actuations, self.mode = ("torque",), "torque"
+            self.torque_limiter = TorqueLimiter(self.cfg.tau_max or d.tau_max, self.cfg.tau_rate_max or d.tau_rate_max,
+                                                self.dt or 0.002)
+        else:
+            self.actuations, self.mode = ("velocity",), "velocity"
 
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         """Drain the socket; return the newest status not seen before (None if none within timeout_s).
@@ -140,6 +158,7 @@ class UdpRobot(Robot):
             if newest is not None:
                 self.rx["status_dropped_for_newer"] += 1
             newest = pkt
+            self._torque_driven = bool(int(pkt.bits) & _TORQUE_DRIVEN)
             t_rx = time.perf_counter_ns()
             self._last_seq = pkt.seq
             self.rx["status"] += 1
@@ -153,12 +172,24 @@ class UdpRobot(Robot):
         except OSError as e:
             self.rx[f"send_error_{e.errno}"] += 1
 
+    def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
+        P.pack_command_into(self._cmd, seq, tau, int(P.CommandFlags.LAST) if last else 0, ptype=P.PacketType.TORQUE_COMMAND)
+        try:
+            self.sock.sendto(self._cmd, self.robot_addr)
+            self.tx_commands += 1
+        except OSError as e:
+            self.rx[f"send_error_{e.errno}"] += 1
+
     def _finish(self) -> None:
         if self.sock is None:
             return
         seq = max(self._last_seq, 0)
         try:
-            self._send(seq, np.zeros(self.qdot_max.shape), True)
+            if self.mode == "torque":  # the last torque, flagged last: the arm's brake takes it (none sent: it holds)
+                if self._last_sent is not self._zero:
+                    self._send_torque(seq, np.asarray(self._last_sent, dtype=float), True)
+            else:
+                self._send(seq, np.zeros(self.qdot_max.shape), True)
             self.sock.sendto(P.encode_stop(), self.robot_addr)
         except OSError:
             pass
