@@ -35,11 +35,14 @@ FULL_EPISODES = 375  # x ~1300 samples at 2 ms: the paper's ~489 k
 FULL_TRIALS = 100
 POLICIES = (("gic", "gcev"), ("cic", "cev"), ("gic", "cev"), ("cic", "gcev"))
 # what this set-up does differently from the paper's, written into every table (README: "Reproducing the paper")
+FORCE_STOP_N = 1000.0  # the paper had no force stop; at the shipped 150 N / 200 N, GIC+GCEV lost 44 % of case2 to impacts
 DIFFERENCES = (
     "Tasks: this project's default and case1-3 (holes tilted about one fixed entrance on the LR Mate's base), not yet "
     "the paper's scene placements (issue 11 item 3).",
-    "Safety: the runtime's 150 N force stop and the emulator's 200 N protective stop stay on (the paper had none); a "
-    "stop counts as a failed trial. A 1 m/s tool-speed guard ends runaway trials.",
+    f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are raised "
+    f"from 150 N and 200 N to {FORCE_STOP_N:g} N (runtime.yaml in this folder), so only runaways stop a trial (with the "
+    f"shipped stops GIC+GCEV lost 44 % of case2 to short impacts on the hole's rim, 50 trials). A 1 m/s tool-speed guard "
+    f"ends runaway trials.",
     "Arm: the MJCF's LR Mate 200iD/7L with motors, the MJCF's armature and assumed joint friction and torque limits "
     "(TorqueDriveConfig), MuJoCo's default soft contact at a 1 ms physics step; the paper used its own LR Mate model "
     "at a 2 ms step.",
@@ -63,14 +66,15 @@ def table1(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
     episodes, trials = _size(scale)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    runtime_config = str(_runtime_config(out))
     t0 = time.monotonic()
     stages: dict = {}
     for law in ("gic", "cic"):
         data = out / f"data_{law}"
         have = len(episode_files(data)) if data.exists() else 0
         if have < episodes:
-            s = collect("default", episodes - have, workers, data, seed, law=law, progress=progress, resume=have > 0,
-                        backend=backend, address=address)
+            s = collect("default", episodes - have, workers, data, seed, runtime_config, law=law, progress=progress,
+                        resume=have > 0, backend=backend, address=address)
             stages[f"collect_{law}"] = {k: s[k] for k in ("episodes", "successes", "samples", "wall_time_s")}
     checkpoints = []
     for law, inp in POLICIES:
@@ -79,14 +83,29 @@ def table1(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
             s = train([out / f"data_{law}"], ck, TrainConfig(input=inp, seed=seed), progress=progress)
             stages[f"train_{law}_{inp}"] = {k: s.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}
         checkpoints.append(str(ck))
-    ev = evaluate(checkpoints, list(TABLE1_TASKS), trials, workers, seed=1000, progress=progress, backend=backend,
-                  address=address)
+    ev = evaluate(checkpoints, list(TABLE1_TASKS), trials, workers, seed=1000, runtime_config=runtime_config,
+                  progress=progress, backend=backend, address=address)
     summary = {"table": "I", "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
                "results": ev["results"], "tasks": list(TABLE1_TASKS), "paper": PAPER_TABLE1, "cells": _cells(ev["results"]),
                "differences": list(DIFFERENCES), "stages": stages, "wall_time_s": time.monotonic() - t0,
                "eval_wall_time_s": ev["wall_time_s"], "details": ev["details"]}
     _write(summary, out)
     return summary
+
+
+def _runtime_config(out: Path) -> Path:
+    """The shipped runtime config with the force stops raised (the paper had none), written where the table is."""
+    import yaml
+
+    from gac_runtime.common import resources
+
+    d = yaml.safe_load(resources.config_path("runtime.yaml").read_text())
+    d.setdefault("safety", {})["max_force_n"] = FORCE_STOP_N
+    d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = FORCE_STOP_N
+    path = out / "runtime.yaml"
+    path.write_text("# gac reproduce table1: the shipped runtime.yaml, force stops raised (the paper had none)\n"
+                    + yaml.safe_dump(d, sort_keys=False))
+    return path
 
 
 def _cells(results: dict) -> dict:
