@@ -76,3 +76,15 @@ def test_a_sweep_marks_unreachable_angles_and_counts_trials(tmp_path, monkeypatc
     assert list(line.get_xdata()) == [-90.0, 0.0, 90.0]  # unreachable angles are not plotted as failures
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "hole unreachable" in legend and "GAC+CEV" in legend and "10 trials per angle" in ax.get_title()
+
+
+def test_the_eval_chart_takes_every_count_and_draws_reference_marks(tmp_path):
+    """100/100 and 0/100 made the 0.1 chart fail ('yerr' must not contain negative values: the Wilson bound is 1e-14
+    off the rate); a reference (the paper's numbers) is drawn as marks."""
+    tasks = ["default", "case1"]
+    for n in (1, 7, 50, 100, 1000):
+        for k in {0, 1, n // 2, n - 1, n}:
+            summary = {"tasks": tasks, "trials_per_task": n,
+                       "results": {"GIC+GCEV": {t: {"successes": k, "trials": n} for t in tasks}}}
+            P.bar_chart(summary, tmp_path / f"c{n}_{k}.png", reference={"GIC+GCEV": {"default": 100, "case1": 99}})
+            assert (tmp_path / f"c{n}_{k}.png").stat().st_size > 5000

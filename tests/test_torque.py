@@ -16,7 +16,6 @@ from gac_runtime.data.dataset import Dataset
 from gac_runtime.emulator.config import EmulatorConfig
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.emulator.physics import ArmPhysics
-from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, StatusBits, TorqueCommand
 

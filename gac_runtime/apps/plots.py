@@ -148,7 +148,9 @@ def bar_chart(summary: dict, path: str | Path, title: str | None = None, referen
         lo_hi = np.array([wilson_interval(int(a), int(b)) for a, b in zip(k, n)]) * 100.0
         xs = x + (i - (len(methods) - 1) / 2) * w
         bars = ax.bar(xs, np.maximum(rate, 0.8), w, label=m, color=f"C{i}")  # a sliver at 0 %: visible
-        ax.errorbar(xs, rate, yerr=[rate - lo_hi[:, 0], lo_hi[:, 1] - rate], fmt="none", ecolor="k", capsize=3, lw=1)
+        # clipped at 0: at 0 % and 100 % the interval's end equals the rate but for rounding (1e-14 below it)
+        yerr = np.maximum([rate - lo_hi[:, 0], lo_hi[:, 1] - rate], 0.0)
+        ax.errorbar(xs, rate, yerr=yerr, fmt="none", ecolor="k", capsize=3, lw=1)
         for b, v in zip(bars, rate):
             ax.text(b.get_x() + b.get_width() / 2, min(v, 100) + 2, f"{v:.0f}", ha="center", va="bottom", fontsize=7)
         ref = (reference or {}).get(m, {})

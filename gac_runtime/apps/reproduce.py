@@ -118,7 +118,8 @@ def _cells(results: dict) -> dict:
             paper = PAPER_TABLE1.get(m, {}).get(t)
             cells.setdefault(m, {})[t] = {
                 "successes": k, "trials": n, "percent": 100.0 * k / n, "wilson95": [100.0 * lo, 100.0 * hi], "paper": paper,
-                "paper_in_interval_or_ours_higher": None if paper is None else bool(paper <= 100.0 * hi)}
+                # the paper's lies in ours, or below it (ours higher); 1e-9: at k = n the bound is 1 - 1e-16
+                "paper_in_interval_or_ours_higher": None if paper is None else bool(paper <= 100.0 * hi + 1e-9)}
     return cells
 
 

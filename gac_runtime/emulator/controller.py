@@ -90,6 +90,7 @@ class EmulatedController:
         self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene,
                                   actuation=cfg.actuation, torque=cfg.torque)
         self.torque_driven = cfg.actuation == "torque"
+        self._M_full = np.zeros((self.physics.model.nv, self.physics.model.nv))  # the brake's mass matrix, dense
         tq = cfg.torque
         self._tau_max = np.array(tq.tau_max) * (1.0 + 1e-6)
         self._tau_step_max = np.array(tq.tau_rate_max) * cfg.cycle_s * (1.0 + 1e-6)
@@ -193,8 +194,6 @@ class EmulatedController:
         q, qdot = ph.q, ph.qdot
         if self._q_brake is None:
             self._q_brake = q
-        if not hasattr(self, "_M_full"):
-            self._M_full = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, ph.data, self._M_full)
         inertia = np.diag(self._M_full)[ph.dof_adr]  # the mass matrix's diagonal, armature included
         w = 2.0 * math.pi * self.cfg.torque.brake_hz
