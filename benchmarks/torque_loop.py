@@ -19,6 +19,7 @@ from gac_runtime.common import log
 from gac_runtime.control.schema import PoseConfig
 from gac_runtime.control.task import Task, load_task
 from gac_runtime.runtime import Runtime, load_run_config, make_robot
+from gac_runtime.runtime.config import torque_overrides
 
 PERIOD = 0.001
 
@@ -32,10 +33,8 @@ def hover_task(seconds: float) -> Task:
 
 def runtime(seconds: float) -> dict:
     task = hover_task(seconds)
-    cfg = load_run_config(overrides={
-        "controller.law": "gic", "controller.period_s": PERIOD, "loop.pacing": "fixed_rate", "loop.stale_ticks": 80,
-        "link.kind": "sim", "link.sim.emulator.actuation": "torque", "link.sim.emulator.watchdog_cycles": 80,
-        "gain_channel.enabled": False})
+    cfg = load_run_config(overrides={**torque_overrides(PERIOD), "controller.law": "gic", "loop.pacing": "fixed_rate",
+                                     "link.sim.emulator.watchdog_cycles": 80, "gain_channel.enabled": False})
     s = Runtime(cfg, make_robot(cfg, task), task).run()
     return {"stop_reason": str(s.stop_reason), "ticks": s.ticks, "deadline_misses": s.deadline_misses,
             "miss_percent": 100.0 * s.deadline_misses / max(1, s.ticks), "wake_late_us": s.wake_late_us,

@@ -12,6 +12,7 @@ from pathlib import Path
 from gac_runtime.common import log
 from gac_runtime.control.task import load_task
 from gac_runtime.runtime import Runtime, load_run_config, make_robot
+from gac_runtime.runtime.config import torque_overrides
 
 TASKS = ["default", "case1", "case2", "case3", "hw_case1", "hw_case2"]
 
@@ -25,8 +26,7 @@ def main() -> None:
     log.configure("error")
     results: dict = {}
     for law in args.laws.split(","):
-        torque = {"link.sim.emulator.actuation": "torque", "controller.period_s": 0.002, "loop.stale_ticks": 40} \
-            if law in ("gic", "cic") else {}
+        torque = torque_overrides() if law in ("gic", "cic") else {}
         for name in TASKS:
             task = load_task(name)
             ok = 0

@@ -27,8 +27,9 @@ from gac_runtime.common import resources
 from gac_runtime.common.errors import UsageError
 from gac_runtime.core.laws import ACTUATION
 
+from gac_runtime.runtime.config import TORQUE_PERIOD_S
+
 TORQUE_LAWS = tuple(k for k, v in ACTUATION.items() if v == "torque")
-TORQUE_PERIOD_S = 0.002  # the paper's simulation: torque control and policy at 500 Hz
 from gac_runtime.data.dataset import episode_files, read_episode
 
 

@@ -28,10 +28,10 @@ _cache: dict = {}
 def _trial(job: dict) -> dict:
     """One episode (runs in a worker process)."""
     from gac_runtime.common import log as gac_log
-    from gac_runtime.apps.collect import TORQUE_PERIOD_S
     from gac_runtime.control.task import Task, load_task
     from gac_runtime.core.laws import ACTUATION
     from gac_runtime.runtime import Runtime, load_run_config, make_robot
+    from gac_runtime.runtime.config import torque_overrides
 
     if not _cache:
         gac_log.configure("error")
@@ -41,8 +41,7 @@ def _trial(job: dict) -> dict:
                  "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
                  "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test"}  # never a training start
     if ACTUATION[job["law"]] == "torque":  # the paper's torque-driven arm at its 500 Hz (a policy of GIC/CIC data)
-        overrides.update({"link.sim.emulator.actuation": "torque", "controller.period_s": TORQUE_PERIOD_S,
-                          "loop.stale_ticks": int(round(0.08 / TORQUE_PERIOD_S))})
+        overrides.update(torque_overrides())
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)

@@ -107,10 +107,7 @@ class Robot(abc.ABC):
 
     def send_velocity(self, seq: int, qdot, *, last: bool = False) -> np.ndarray:
         """Command joint velocities (rad/s) answering status ``seq``; returns what was sent after limits."""
-        if not self.is_connected:
-            raise RobotError("send_velocity: not connected")
-        if self.one_command_per_status and seq == self._answered_seq:
-            self.commands_skipped_answered += 1  # the status has its command: a second one would replace it
+        if not self._may_answer("send_velocity", seq):
             return self._last_sent
         if self.safety_scale < 1.0:
             qdot = np.asarray(qdot, dtype=float) * self.safety_scale  # the controller's override, honoured uniformly
@@ -122,19 +119,26 @@ class Robot(abc.ABC):
         self._answered_seq, self._last_sent = seq, sent
         return sent
 
+    def _may_answer(self, what: str, seq: int) -> bool:
+        """Connected (else RobotError), and status ``seq`` not answered already where a second answer would replace the
+        first (``one_command_per_status``: then it is counted and skipped)."""
+        if not self.is_connected:
+            raise RobotError(f"{what}: not connected")
+        if self.one_command_per_status and seq == self._answered_seq:
+            self.commands_skipped_answered += 1  # the status has its command: a second one would replace it
+            return False
+        return True
+
     def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
         raise RobotError("this link takes no joint torques")
 
     def send_torque(self, seq: int, tau, *, last: bool = False) -> np.ndarray:
         """Command joint torques (N m, gravity included) answering status ``seq``; returns what was sent after the
         torque and torque-rate limits."""
-        if not self.is_connected:
-            raise RobotError("send_torque: not connected")
+        if not self._may_answer("send_torque", seq):
+            return self._last_sent
         if self.mode != "torque":
             raise RobotError("send_torque: this stream commands velocities (use_torque() first)")
-        if self.one_command_per_status and seq == self._answered_seq:
-            self.commands_skipped_answered += 1
-            return self._last_sent
         sent = self.torque_limiter(tau)
         self._send_torque(seq, sent, last)
         self._answered_seq, self._last_sent = seq, sent

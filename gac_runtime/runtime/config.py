@@ -133,6 +133,16 @@ class RunConfig:
                                                   f"got {self.loop.spin_s}")
 
 
+TORQUE_PERIOD_S = 0.002  # the paper's simulation: torque control and policy at 500 Hz
+
+
+def torque_overrides(period_s: float = TORQUE_PERIOD_S) -> dict:
+    """The overrides that put a run on the in-process torque-driven arm (laws gic / cic) at ``period_s``, with the
+    link's stale limit kept at 80 ms."""
+    return {"link.kind": "sim", "link.sim.emulator.actuation": "torque", "controller.period_s": period_s,
+            "loop.stale_ticks": int(round(0.08 / period_s))}
+
+
 def load_run_config(path: str | Path | None = None, overrides: Sequence[Override] | Mapping[str, Any] = (), *,
                     task: str | None = None) -> RunConfig:
     """The run config from ``path`` (default: the shipped runtime.yaml) with overrides, checked as one file.

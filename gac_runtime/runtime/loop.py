@@ -275,13 +275,13 @@ class Runtime:
         if self.torque:
             self._send_torque(seq, self._hold_torque())
             return self._zero
-        sent = self.robot.send_velocity(seq, qdot)
-        self._t_sent = time.perf_counter_ns()
-        self._c_sent = time.thread_time_ns()
-        return sent
+        return self._stamped(self.robot.send_velocity(seq, qdot))
 
     def _send_torque(self, seq: int, tau: np.ndarray) -> np.ndarray:
-        sent = self.robot.send_torque(seq, tau)
+        return self._stamped(self.robot.send_torque(seq, tau))
+
+    def _stamped(self, sent: np.ndarray) -> np.ndarray:
+        """Note when (wall and thread CPU) the tick's command left: the tick's timing ends here."""
         self._t_sent = time.perf_counter_ns()
         self._c_sent = time.thread_time_ns()
         return sent

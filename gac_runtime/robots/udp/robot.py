@@ -164,8 +164,8 @@ class UdpRobot(Robot):
             self.rx["status"] += 1
         return None if newest is None else P.robot_state(newest, t_rx)
 
-    def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
-        P.pack_command_into(self._cmd, seq, qdot, int(P.CommandFlags.LAST) if last else 0)
+    def _send(self, seq: int, qdot: np.ndarray, last: bool, ptype: P.PacketType = P.PacketType.COMMAND) -> None:
+        P.pack_command_into(self._cmd, seq, qdot, int(P.CommandFlags.LAST) if last else 0, ptype=ptype)
         try:
             self.sock.sendto(self._cmd, self.robot_addr)
             self.tx_commands += 1
@@ -173,12 +173,7 @@ class UdpRobot(Robot):
             self.rx[f"send_error_{e.errno}"] += 1
 
     def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
-        P.pack_command_into(self._cmd, seq, tau, int(P.CommandFlags.LAST) if last else 0, ptype=P.PacketType.TORQUE_COMMAND)
-        try:
-            self.sock.sendto(self._cmd, self.robot_addr)
-            self.tx_commands += 1
-        except OSError as e:
-            self.rx[f"send_error_{e.errno}"] += 1
+        self._send(seq, tau, last, P.PacketType.TORQUE_COMMAND)
 
     def _finish(self) -> None:
         if self.sock is None:
