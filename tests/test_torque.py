@@ -150,7 +150,8 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     s = json.loads((tmp_path / "table1.json").read_text())
     assert s["episodes_per_law"] == 4 and s["trials_per_task"] == 2
     assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
-    c = s["cells"]["CIC+CEV"]["case1"]
+    assert s["tasks"] == ["paper_default", "paper_case1", "paper_case2", "paper_case3"] and s["train_task"] == "paper_train"
+    c = s["cells"]["CIC+CEV"]["paper_case1"]
     assert c["paper"] == 0 and c["trials"] == 2 and 0 <= c["wilson95"][0] <= c["percent"] <= c["wilson95"][1] <= 100
     assert c["paper_in_interval_or_ours_higher"] is True  # 0 % lies in any interval
     md = (tmp_path / "table1.md").read_text()

@@ -80,6 +80,7 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
                 # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this shared VM must not
                 # end an episode; 5 s instead of the realtime 80 ms
                 "--stale-ticks", str(int(5.0 / (period or 0.008))), "--meta", f"seed={seed}", "--meta", f"worker={i}",
+                "--set", f"episode.seed={seed}",  # a task's hole-pose errors drawn per episode from (seed, i)
                 "--meta", "gains=scripted_expert", "--events", f"/dev/fd/{run_w}"]
     if law:
         run_args += ["--law", law]

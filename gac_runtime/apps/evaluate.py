@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from gac_runtime.common import resources
@@ -39,7 +38,8 @@ def _trial(job: dict) -> dict:
     task = Task(job["task_cfg"]) if job.get("task_cfg") is not None else load_task(job["task"])
     overrides = {"controller.law": job["law"], "loop.pacing": "robot", "gain_channel.enabled": False,
                  "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
-                 "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test"}  # never a training start
+                 "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test",  # never a training start
+                 "episode.seed": job["seed"], "episode.seed_stream": "test"}  # nor a training hole-pose error
     if ACTUATION[job["law"]] == "torque":  # the paper's torque-driven arm at its 500 Hz (a policy of GIC/CIC data)
         overrides.update(torque_overrides())
     if job.get("record_dir"):
@@ -124,13 +124,13 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
           runtime_config: str | None = None, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
     """Success against hole tilt about one axis: spec 'AXIS:START:STOP:STEP' in degrees, e.g. x:-135:135:15."""
     from gac_runtime.learning.policy import load_checkpoint
-    from gac_runtime.control.schema import PoseConfig
-    from gac_runtime.control.task import load_task
+    from gac_runtime.control.task import load_task, tilted
 
     try:
         axis, a0, a1, step = spec.split(":")
         a0, a1, step = float(a0), float(a1), float(step)
-        i_axis = "xyz".index(axis)
+        if axis not in ("x", "y", "z"):
+            raise ValueError(axis)
     except ValueError:
         raise UsageError(f"--sweep: expected AXIS:START:STOP:STEP with AXIS in x, y, z (degrees), got {spec!r}") from None
     if step <= 0 or a1 < a0:
@@ -141,10 +141,7 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
     angles = [a0 + k * step for k in range(int(round((a1 - a0) / step)) + 1)]
     jobs = []
     for ang in angles:
-        rpy = [0.0, 0.0, 0.0]
-        rpy[i_axis] = ang
-        tcfg = replace(base.cfg, name=f"{base_task}_{axis}{ang:+.0f}",
-                       hole=replace(base.cfg.hole, pose=PoseConfig(base.cfg.hole.pose.position, tuple(rpy))))
+        tcfg = tilted(base.cfg, axis, ang, name=f"{base_task}_{axis}{ang:+.0f}")
         for i in range(trials):
             jobs.append({"method": ck.method, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": ang, "seed": seed + i,
                          "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config})

@@ -1,18 +1,23 @@
-"""`gac reproduce table1`: the paper's Table I as the paper ran it, beside the paper's numbers.
+"""`gac reproduce table1|table3`: the paper's tables as the paper ran them, beside the paper's numbers.
 
-Table I: the torque laws GIC and CIC at 500 Hz on the torque-driven arm, the expert's demonstrations collected on
-`default` only with each law, four behaviour-cloned policies (GIC+GCEV, CIC+CEV, GIC+CEV, CIC+GCEV), each evaluated on
-default and the tilted cases 1-3. Every cell: our success rate with its Wilson 95 % interval, the paper's number, and
-whether the paper's number lies inside our interval (or ours is higher). Markdown, JSON and a PNG in ``out``.
+Table I: the torque laws GIC and CIC at 500 Hz on the torque-driven arm, the expert's demonstrations collected on the
+paper's training set-up (`paper_train`) only with each law, four behaviour-cloned policies (GIC+GCEV, CIC+CEV, GIC+CEV,
+CIC+GCEV), each evaluated on the paper's default and cases 1-3 (`paper_default`, `paper_case1..3`: its hole placements,
+test starts and time limits). Table III: the hardware protocol in the emulator: admittance (GAC) at the controller's
+8 ms cycle, 0.05 mm clearance, 75 demonstrations on `paper_hw_default`, GAC+GCEV evaluated 10 times on the default
+hole, +30 deg about x and -22.5 deg about y, 60 s each.
 
-``scale`` shrinks a run (demonstrations and trials alike; the test suite runs tiny ones); 1.0 is the paper's size:
-about 489 k samples of demonstrations per law (375 episodes here) and 100 trials per cell.
+Every cell: our success rate with its Wilson 95 % interval, the paper's number, and whether the paper's number lies
+inside our interval (or ours is higher). Markdown, JSON and a PNG in ``out``. ``scale`` shrinks a run (demonstrations
+and trials alike; the test suite runs tiny ones); 1.0 is the paper's size. ``hole_error_m``: every task's hole is
+where the controller is told within +-hole_error_m in x and y (a calibration error drawn per episode).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from gac_runtime.apps.collect import collect
@@ -23,99 +28,170 @@ from gac_runtime.common.log import get_logger
 
 log = get_logger(__name__)
 
-TABLE1_TASKS = ("default", "case1", "case2", "case3")
-# the paper's Table I (success %, 100 trials each; GIC/CIC trained on default only)
-PAPER_TABLE1 = {
-    "GIC+GCEV": {"default": 100, "case1": 99, "case2": 95, "case3": 100},
-    "CIC+CEV": {"default": 100, "case1": 0, "case2": 0, "case3": 1},
-    "GIC+CEV": {"default": 99, "case1": 54, "case2": 49, "case3": 27},
-    "CIC+GCEV": {"default": 100, "case1": 0, "case2": 0, "case3": 0},
-}
-FULL_EPISODES = 375  # x ~1300 samples at 2 ms: the paper's ~489 k
-FULL_TRIALS = 100
-POLICIES = (("gic", "gcev"), ("cic", "cev"), ("gic", "cev"), ("cic", "gcev"))
-# what this set-up does differently from the paper's, written into every table (README: "Reproducing the paper")
 FORCE_STOP_N = 1000.0  # the paper had no force stop; at the shipped 150 N / 200 N, GIC+GCEV lost 44 % of case2 to impacts
-DIFFERENCES = (
-    "Tasks: this project's default and case1-3 (holes tilted about one fixed entrance on the LR Mate's base), not yet "
-    "the paper's scene placements (issue 11 item 3).",
-    f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are raised "
-    f"from 150 N and 200 N to {FORCE_STOP_N:g} N (runtime.yaml in this folder), so only runaways stop a trial (with the "
-    f"shipped stops GIC+GCEV lost 44 % of case2 to short impacts on the hole's rim, 50 trials). A 1 m/s tool-speed guard "
-    f"ends runaway trials.",
-    "Arm: the MJCF's LR Mate 200iD/7L with motors, the MJCF's armature and assumed joint friction and torque limits "
-    "(TorqueDriveConfig), MuJoCo's default soft contact at a 1 ms physics step; the paper used its own LR Mate model "
-    "at a 2 ms step.",
+_COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
     "action paired with the same tick; training with early stopping (patience 15) instead of 40 fixed epochs.",
+    "Contact: the paper's tasks here carry a stiffer MuJoCo contact than MuJoCo's default (solref 0.005 s, solimp "
+    "0.99-0.999): the peg sinks at most ~0.05 mm into a wall (docs/contact.md); the paper used MuJoCo's default.",
+    "Hole: four walls 30 mm thick and a bottom plate, without the paper's 0.8 m base plate around the hole.",
 )
 
 
-def _size(scale: float) -> tuple[int, int]:
+@dataclass(frozen=True)
+class TableSpec:
+    """What one of the paper's tables runs: where demonstrations come from, which policies, where they are tested."""
+
+    name: str  # "I", "III"
+    train_task: str
+    tasks: tuple[str, ...]  # evaluated on these (shipped task names)
+    policies: tuple[tuple[str, str], ...]  # (law, input)
+    full_episodes: int  # demonstrations per law at scale 1
+    full_trials: int  # trials per cell at scale 1
+    paper: dict  # method -> task -> success %
+    force_stop_n: float | None  # raised stops (the paper had none), or None: the shipped ones
+    differences: tuple[str, ...]
+
+
+TABLE1 = TableSpec(
+    name="I", train_task="paper_train", tasks=("paper_default", "paper_case1", "paper_case2", "paper_case3"),
+    policies=(("gic", "gcev"), ("cic", "cev"), ("gic", "cev"), ("cic", "gcev")),
+    full_episodes=375,  # x ~1300 samples at 2 ms: the paper's ~489 k
+    full_trials=100,
+    paper={  # the paper's Table I (success %, 100 trials each; trained on default only)
+        "GIC+GCEV": {"paper_default": 100, "paper_case1": 99, "paper_case2": 95, "paper_case3": 100},
+        "CIC+CEV": {"paper_default": 100, "paper_case1": 0, "paper_case2": 0, "paper_case3": 1},
+        "GIC+CEV": {"paper_default": 99, "paper_case1": 54, "paper_case2": 49, "paper_case3": 27},
+        "CIC+GCEV": {"paper_default": 100, "paper_case1": 0, "paper_case2": 0, "paper_case3": 0},
+    },
+    force_stop_n=FORCE_STOP_N,
+    differences=(
+        "Tasks: the paper's hole placements (its scene files, in this base frame, which is its world frame), its test "
+        "starts (+-4 cm, +-12 deg) and time limits (10 s, 12 s for case 3), no stuck check in tests; training on its "
+        "+-5 cm / +-15 deg starts with 15 s and its stuck rule (5 mm/s for 3 s).",
+        f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are "
+        f"raised from 150 N and 200 N to {FORCE_STOP_N:g} N (runtime.yaml in this folder), so only runaways stop a "
+        f"trial. A 1 m/s tool-speed guard ends runaway trials.",
+        "Arm: the MJCF's LR Mate 200iD/7L with motors, the MJCF's armature and assumed joint friction and torque limits "
+        "(TorqueDriveConfig), at a 1 ms physics step; the paper used its own LR Mate model at a 2 ms step, and a tool "
+        "0.26 m long (here 0.1 m).",
+    ) + _COMMON,
+)
+
+TABLE3 = TableSpec(
+    name="III", train_task="paper_hw_default", tasks=("paper_hw_default", "paper_hw_case1", "paper_hw_case2"),
+    policies=(("gac", "gcev"),), full_episodes=75, full_trials=10,
+    paper={"GAC+GCEV": {"paper_hw_default": 100, "paper_hw_case1": 100, "paper_hw_case2": 100}},
+    force_stop_n=None,
+    differences=(
+        "Robot: the emulated LR Mate's velocity servo at the J519 controller's 8 ms cycle (the paper: a real LR Mate "
+        "200iD/7L over its streaming interface), admittance GAC with the shipped gains, M and limits.",
+        "Safety: the shipped force stops stay on (runtime 150 N, the emulated controller's 200 N), as on a real cell.",
+        "Hole: where the paper's hardware hole stood is not published; the admittance study's place (0.55, 0, 0.30) m "
+        "is used, 0.05 mm clearance per side, 60 s per trial, no stuck check.",
+    ) + _COMMON,
+)
+TABLES = {"table1": TABLE1, "table3": TABLE3}
+
+
+def _size(spec: TableSpec, scale: float) -> tuple[int, int]:
     if not 0 < scale <= 1:
         raise UsageError(f"--scale: expected a number in (0, 1], got {scale}")
-    return max(4, round(FULL_EPISODES * scale)), max(2, round(FULL_TRIALS * scale))
+    return max(4, round(spec.full_episodes * scale)), max(2, round(spec.full_trials * scale))
 
 
-def table1(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
-           backend: str = "local", address: str | None = None) -> dict:
-    """Collect, train and evaluate Table I into ``out``; a folder's existing datasets and checkpoints are reused."""
+def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
+              backend: str = "local", address: str | None = None, hole_error_m: float = 0.0) -> dict:
+    """Collect, train and evaluate one table into ``out``; a folder's existing datasets and checkpoints are reused."""
     from gac_runtime.data.dataset import episode_files
     from gac_runtime.learning.train import TrainConfig, train
 
-    episodes, trials = _size(scale)
+    spec = TABLES[table]
+    episodes, trials = _size(spec, scale)
+    if not 0 <= hole_error_m <= 0.01:
+        raise UsageError(f"--hole-error-mm: expected 0 to 10 mm, got {hole_error_m * 1e3:g}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runtime_config = str(_runtime_config(out))
+    runtime_config = str(_runtime_config(out, spec))
+    tasks = {t: _task_file(out, t, hole_error_m) for t in (spec.train_task, *spec.tasks)}
     t0 = time.monotonic()
     stages: dict = {}
-    for law in ("gic", "cic"):
+    for law in sorted({law for law, _ in spec.policies}):
         data = out / f"data_{law}"
         have = len(episode_files(data)) if data.exists() else 0
         if have < episodes:
-            s = collect("default", episodes - have, workers, data, seed, runtime_config, law=law, progress=progress,
-                        resume=have > 0, backend=backend, address=address)
+            s = collect(tasks[spec.train_task], episodes - have, workers, data, seed, runtime_config, law=law,
+                        progress=progress, resume=have > 0, backend=backend, address=address)
             stages[f"collect_{law}"] = {k: s[k] for k in ("episodes", "successes", "samples", "wall_time_s")}
     checkpoints = []
-    for law, inp in POLICIES:
+    for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
         if not ck.exists():
             s = train([out / f"data_{law}"], ck, TrainConfig(input=inp, seed=seed), progress=progress)
             stages[f"train_{law}_{inp}"] = {k: s.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}
         checkpoints.append(str(ck))
-    ev = evaluate(checkpoints, list(TABLE1_TASKS), trials, workers, seed=1000, runtime_config=runtime_config,
+    ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
                   progress=progress, backend=backend, address=address)
-    summary = {"table": "I", "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
-               "results": ev["results"], "tasks": list(TABLE1_TASKS), "paper": PAPER_TABLE1, "cells": _cells(ev["results"]),
-               "differences": list(DIFFERENCES), "stages": stages, "wall_time_s": time.monotonic() - t0,
-               "eval_wall_time_s": ev["wall_time_s"], "details": ev["details"]}
-    _write(summary, out)
+    by_file = {tasks[t]: t for t in spec.tasks}
+    results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
+    differences = list(spec.differences)
+    differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
+                       f"controller is told, drawn per episode." if hole_error_m else
+                       "Calibration: the controller is told the exact hole pose (no hole-pose error).")
+    summary = {"table": spec.name, "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
+               "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),
+               "paper": spec.paper, "cells": _cells(results, spec.paper), "differences": differences, "stages": stages,
+               "wall_time_s": time.monotonic() - t0, "eval_wall_time_s": ev["wall_time_s"], "details": ev["details"]}
+    _write(summary, out, table)
     return summary
 
 
-def _runtime_config(out: Path) -> Path:
-    """The shipped runtime config with the force stops raised (the paper had none), written where the table is."""
+def table1(out: str | Path, scale: float = 1.0, **kw) -> dict:
+    return reproduce("table1", out, scale, **kw)
+
+
+def _task_file(out: Path, name: str, hole_error_m: float) -> str:
+    """The shipped task, or (with a hole-pose error) a copy of it in ``out`` carrying the error."""
+    if not hole_error_m:
+        return name
+    import yaml
+
+    from gac_runtime.common import resources
+
+    d = yaml.safe_load(resources.task_path(name).read_text())
+    d["hole"]["pose_error"] = {"position_m": [hole_error_m, hole_error_m, 0.0], "rpy_deg": [0.0, 0.0, 0.0]}
+    path = out / "tasks" / f"{name}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# gac reproduce: the shipped {name} with a hole-pose error of +-{hole_error_m * 1e3:g} mm\n"
+                    + yaml.safe_dump(d, sort_keys=False))
+    return str(path)
+
+
+def _runtime_config(out: Path, spec: TableSpec) -> Path:
+    """The shipped runtime config (force stops raised where the table says so), written where the table is."""
     import yaml
 
     from gac_runtime.common import resources
 
     d = yaml.safe_load(resources.config_path("runtime.yaml").read_text())
-    d.setdefault("safety", {})["max_force_n"] = FORCE_STOP_N
-    d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = FORCE_STOP_N
+    what = "the shipped runtime.yaml"
+    if spec.force_stop_n is not None:
+        d.setdefault("safety", {})["max_force_n"] = spec.force_stop_n
+        d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = spec.force_stop_n
+        what += f", force stops raised to {spec.force_stop_n:g} N (the paper had none)"
     path = out / "runtime.yaml"
-    path.write_text("# gac reproduce table1: the shipped runtime.yaml, force stops raised (the paper had none)\n"
-                    + yaml.safe_dump(d, sort_keys=False))
+    path.write_text(f"# gac reproduce (Table {spec.name}): {what}\n" + yaml.safe_dump(d, sort_keys=False))
     return path
 
 
-def _cells(results: dict) -> dict:
+def _cells(results: dict, paper_table: dict) -> dict:
     """Per method and task: ours (k/n, %, Wilson 95 %), the paper's %, and whether the paper's lies in ours or below."""
     cells: dict = {}
     for m, row in results.items():
         for t, r in row.items():
             k, n = r["successes"], r["trials"]
             lo, hi = wilson_interval(k, n)
-            paper = PAPER_TABLE1.get(m, {}).get(t)
+            paper = paper_table.get(m, {}).get(t)
             cells.setdefault(m, {})[t] = {
                 "successes": k, "trials": n, "percent": 100.0 * k / n, "wilson95": [100.0 * lo, 100.0 * hi], "paper": paper,
                 # the paper's lies in ours, or below it (ours higher); 1e-9: at k = n the bound is 1 - 1e-16
@@ -125,8 +201,9 @@ def _cells(results: dict) -> dict:
 
 def markdown(summary: dict) -> str:
     tasks = summary["tasks"]
-    lines = [f"Table I as the paper ran it (scale {summary['scale']:g}: {summary['episodes_per_law']} demonstrations per "
-             f"law on default, {summary['trials_per_task']} trials per cell). Each cell: ours % [Wilson 95 %] / paper %.",
+    lines = [f"Table {summary['table']} as the paper ran it (scale {summary['scale']:g}: {summary['episodes_per_law']} "
+             f"demonstrations per law on {summary['train_task']}, {summary['trials_per_task']} trials per cell). "
+             f"Each cell: ours % [Wilson 95 %] / paper %.",
              "", "| Method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
     for m, row in summary["cells"].items():
         cells = []
@@ -141,10 +218,10 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write(summary: dict, out: Path) -> None:
-    (out / "table1.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    (out / "table1.md").write_text(markdown(summary))
+def _write(summary: dict, out: Path, table: str) -> None:
+    (out / f"{table}.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    (out / f"{table}.md").write_text(markdown(summary))
     bar_chart({"results": summary["results"], "tasks": summary["tasks"], "trials_per_task": summary["trials_per_task"]},
-              out / "table1.png", title=f"Table I reproduced ({summary['trials_per_task']} trials per cell; x: the paper's)",
-              reference=PAPER_TABLE1)
-    log.info("table_written", table="I", out=str(out))
+              out / f"{table}.png", title=f"Table {summary['table']} reproduced ({summary['trials_per_task']} trials per "
+              f"cell; x: the paper's)", reference=summary["paper"])
+    log.info("table_written", table=summary["table"], out=str(out))

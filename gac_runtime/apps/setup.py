@@ -54,7 +54,7 @@ def teach_hole(robot: Robot, kin: Kinematics, base: TaskConfig, depth_m: float, 
     rpy = np.rad2deg(G.rpy_from_rotation(hole[:3, :3]))
     pose = PoseConfig(tuple(round(float(v), 6) for v in hole[:3, 3]), tuple(round(float(v), 4) for v in rpy))
     spread = float(np.max(np.ptp([s.q for s in states], axis=0)))
-    cfg = replace(base, name=name or f"{base.name}_taught", hole=replace(base.hole, pose=pose))
+    cfg = replace(base, name=name or f"{base.name}_taught", hole=replace(base.hole, pose=pose, placement=None))
     info = {"q_deg": np.rad2deg(q).round(4).tolist(), "tool_position_m": g[:3, 3].round(6).tolist(), "samples": samples,
             "joint_spread_rad": spread}
     log.info("teach_done", hole_position=list(pose.position), hole_rpy_deg=list(pose.rpy_deg), **info)

@@ -9,7 +9,7 @@ g_start = g_d . offset . noise, never a different goal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,23 @@ from gac_runtime.core import geometry as G
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """The soft contact of peg and hole in an emulated scene (MuJoCo): solref (time constant s, damping ratio) and
+    solimp (d0, d_width, width m, midpoint, power). MuJoCo's defaults, solref (0.02, 1) and solimp (0.9, 0.95, 0.001),
+    let a 19 mm peg sink 0.25 mm into a wall; the paper's tasks ship a stiffer contact (docs/contact.md)."""
+
+    solref: tuple[float, float] = (0.02, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+
+    def __post_init__(self):
+        if not self.solref[0] > 0 or not self.solref[1] > 0:
+            raise ConfigValueError("solref", f"time constant and damping ratio must be > 0, got {list(self.solref)}")
+        d0, dw, width = self.solimp[:3]
+        if not (0 < d0 < 1 and 0 < dw < 1 and width > 0):
+            raise ConfigValueError("solimp", f"need 0 < d0 < 1, 0 < d_width < 1 and width > 0, got {list(self.solimp)}")
+
+
+@dataclass(frozen=True)
 class HoleGeometry:
     """Square hole for the 19 mm peg: inner side = peg side + 2 x clearance (paper's public simulation)."""
 
@@ -31,6 +48,7 @@ class HoleGeometry:
     wall: float = 0.030  # wall thickness, m
     bottom: float = 0.010  # bottom plate thickness, m
     friction: float = 0.8
+    contact: ContactConfig = ContactConfig()
 
     @property
     def side(self) -> float:
@@ -38,14 +56,58 @@ class HoleGeometry:
 
 
 @dataclass(frozen=True)
+class CirclePlacement:
+    """The hole tilted by tilt_deg about the base x axis, its entrance on a circle about ``centre`` with its axis
+    pointing at the centre: entrance = centre - radius_m * z_hole (the paper's arbitrary-tilt case, Fig. 2e)."""
+
+    centre: Vec3
+    radius_m: float
+    tilt_deg: float = 0.0
+
+    def __post_init__(self):
+        _positive("radius_m", self.radius_m)
+        if not np.isfinite(self.tilt_deg):
+            raise ConfigValueError("tilt_deg", "must be finite")
+
+    def matrix(self) -> np.ndarray:
+        R = G.rotation_rpy(np.deg2rad(self.tilt_deg), 0.0, 0.0)
+        return G.make_pose(R, np.asarray(self.centre, dtype=float) - self.radius_m * R[:, 2])
+
+
+@dataclass(frozen=True)
+class PoseErrorConfig:
+    """A calibration error: the controller is told of the true hole moved by a pose drawn uniformly within
+    +-position_m and +-rpy_deg (hole frame), once per episode. Zero: the controller knows the hole exactly."""
+
+    position_m: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if any(v < 0 for v in self.position_m) or any(v < 0 for v in self.rpy_deg):
+            raise ConfigValueError("pose_error", "ranges must be >= 0")
+
+    @property
+    def any(self) -> bool:
+        return any(self.position_m) or any(self.rpy_deg)
+
+
+@dataclass(frozen=True)
 class HoleConfig:
-    pose: PoseConfig  # hole frame in the world (robot base) frame
+    pose: PoseConfig | None = None  # hole frame in the world (robot base) frame; or a placement
+    placement: CirclePlacement | None = None
     clearance_m: float = 0.0005  # per side
     depth_m: float = 0.020
+    pose_error: PoseErrorConfig = field(default_factory=PoseErrorConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
 
     def __post_init__(self):
         _positive("clearance_m", self.clearance_m)
         _positive("depth_m", self.depth_m)
+        if (self.pose is None) == (self.placement is None):
+            raise ConfigValueError("pose", "give the hole either a pose or a placement (one of the two)")
+
+    def matrix(self) -> np.ndarray:
+        return self.pose.matrix() if self.pose is not None else self.placement.matrix()
 
 
 @dataclass(frozen=True)
@@ -78,7 +140,9 @@ class SuccessConfig:
 
 @dataclass(frozen=True)
 class StuckConfig:
-    """Failure: the tool moved less than max_speed_m_s for duration_s (paper's code: 1e-5 for 3 s)."""
+    """Failure: the tool moved less than max_speed_m_s for duration_s; 0 turns the check off.
+
+    The paper's code: less than 1e-5 m per 2 ms step (5 mm/s) for 3 s in training, no stuck check in its tests."""
 
     max_speed_m_s: float = 1e-4
     duration_s: float = 3.0
@@ -96,7 +160,7 @@ class TaskConfig:
 
     def __post_init__(self):
         _positive("time_limit_s", self.time_limit_s)
-        hole = self.hole.pose.matrix()
+        hole = self.hole.matrix()
         for what, depth in (("its bottom", self.hole.depth_m), ("its entrance", 0.0)):
             z = float((hole @ np.array([0.0, 0.0, -depth, 1.0]))[2])
             if z < 0.0:
@@ -111,10 +175,10 @@ class Task:
         self.cfg = cfg
         self.source = source
         self.name = cfg.name
-        self.hole_pose = cfg.hole.pose.matrix()
+        self.hole_pose = cfg.hole.matrix()
         self._hole_inv = G.se3_inverse(self.hole_pose)
         self.g_d = self.hole_pose @ cfg.goal.matrix()
-        self.hole_geometry = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m)
+        self.hole_geometry = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact)
 
     def sample_start(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """A start tool pose: g_d . offset . uniform noise (position, then roll/pitch/yaw), in the goal frame."""
@@ -125,6 +189,16 @@ class Task:
             r, p, y = np.deg2rad(rng.uniform(-1.0, 1.0, 3) * np.asarray(s.rpy_noise_deg))
             noise = G.make_pose(G.rotation_rpy(r, p, y), dp)
         return self.g_d @ s.offset.matrix() @ noise
+
+    def given_goal(self, rng: np.random.Generator | None) -> np.ndarray:
+        """The g_d the controller is given: the true one, or with ``hole.pose_error`` the goal in a hole moved by a
+        uniform draw (hole frame) -- where a calibration error would put it."""
+        err = self.cfg.hole.pose_error
+        if not err.any or rng is None:
+            return self.g_d
+        dp = rng.uniform(-1.0, 1.0, 3) * np.asarray(err.position_m)
+        r, p, y = np.deg2rad(rng.uniform(-1.0, 1.0, 3) * np.asarray(err.rpy_deg))
+        return self.hole_pose @ G.make_pose(G.rotation_rpy(r, p, y), dp) @ self.cfg.goal.matrix()
 
     def insertion(self, g: np.ndarray) -> tuple[float, float]:
         """(depth, lateral) of the tool point in the hole frame: depth > 0 inside the hole, m."""
@@ -139,8 +213,35 @@ class Task:
         return self.inside(*self.insertion(g))
 
 
+def tilted(cfg: TaskConfig, axis: str, angle_deg: float, name: str | None = None) -> TaskConfig:
+    """The task with its hole tilted by angle_deg about ``axis``: a placed hole moves on its circle (axis x only),
+    a posed hole turns about its own entrance."""
+    if cfg.hole.placement is not None:
+        if axis != "x":
+            raise ConfigValueError("placement", f"a hole placed on a circle tilts about x only, not {axis}")
+        hole = replace(cfg.hole, placement=replace(cfg.hole.placement, tilt_deg=float(angle_deg)))
+    else:
+        rpy = [0.0, 0.0, 0.0]
+        rpy["xyz".index(axis)] = float(angle_deg)
+        hole = replace(cfg.hole, pose=PoseConfig(cfg.hole.pose.position, tuple(rpy)))
+    return replace(cfg, name=name or f"{cfg.name}@{angle_deg:g}", hole=hole)
+
+
 def load_task(name_or_path: str | Path) -> Task:
-    """A task by shipped name (configs/tasks/NAME.yaml) or by path to a YAML file."""
+    """A task by shipped name (configs/tasks/NAME.yaml) or by path to a YAML file; NAME@DEG tilts a task whose hole
+    has a placement (``paper_tilt@112.5``) by DEG about x."""
+    base, sep, angle = str(name_or_path).rpartition("@")
+    if sep and not Path(str(name_or_path)).exists():
+        try:
+            deg = float(angle)
+        except ValueError:
+            raise ConfigValueError("task", f"{name_or_path!r}: after '@' a tilt in degrees is expected (paper_tilt@30)") from None
+        p = resources.task_path(base)
+        cfg = load(p, TaskConfig)
+        if cfg.hole.placement is None:
+            raise ConfigValueError("task", f"{name_or_path!r}: '@DEG' tilts a task whose hole has a placement "
+                                           f"(paper_tilt); {base} has a fixed pose")
+        return Task(tilted(cfg, "x", deg, str(name_or_path)), str(p))
     p = resources.task_path(name_or_path)
     return Task(load(p, TaskConfig), str(p))
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from gac_runtime.common.errors import IKError
+from gac_runtime.common.errors import ConfigError, IKError
 from gac_runtime.common.log import get_logger
 from gac_runtime.control.task import Task, sample_start_configuration
 from gac_runtime.core import kernels as K
@@ -65,6 +65,7 @@ class Counters:
     peak_jerk_ratio: float = 0.0
     peak_applied_accel_ratio: float = 0.0  # the largest step of the servo's velocity in a cycle / what the limit allows
     peak_requested_step_ratio: float = 0.0  # the largest step the commands asked of it (late or stale ones included)
+    peak_penetration_m: float = 0.0  # the deepest the peg sank into the hole's geometry (sampled once a cycle), m
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -86,6 +87,9 @@ class EmulatedController:
         self.cfg = cfg
         self.task = task
         self.seed = seed
+        if task is not None and task.hole_geometry.contact.solref[0] < 2.0 * cfg.physics_timestep_s - 1e-12:
+            raise ConfigError(task.source, "hole.contact.solref", f"time constant {task.hole_geometry.contact.solref[0]:g} s is "
+                              f"below 2 physics steps ({2.0 * cfg.physics_timestep_s:g} s): raise it or lower physics_timestep_s")
         scene = peg_in_hole_scene(task.hole_pose, task.hole_geometry) if task is not None else add_floor
         self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene,
                                   actuation=cfg.actuation, torque=cfg.torque)
@@ -131,6 +135,7 @@ class EmulatedController:
         self.consecutive_missing = 0
         self.session_missed = 0
         self.session_stale = 0
+        self.session_peak_penetration_m = 0.0
         self._stopping = False
         self._end_after_stop = False
         self.last_valid_cycle = -1
@@ -180,7 +185,8 @@ class EmulatedController:
     def end_session(self) -> None:
         """STOP received (or the last command applied): stop streaming, hold still."""
         if self.active:
-            log.info("emulator_session_end", episode=self.episode, cycles=self.cycle_index, missed=self.session_missed, stale=self.session_stale)
+            log.info("emulator_session_end", episode=self.episode, cycles=self.cycle_index, missed=self.session_missed,
+                     stale=self.session_stale, peak_penetration_mm=round(self.session_peak_penetration_m * 1e3, 4))
         self.active = False
         self.bits &= ~StatusBits.READY
         self.qdot_cmd[:] = 0.0
@@ -272,6 +278,10 @@ class EmulatedController:
             self._execute_torque()
         else:
             self._execute_velocity()
+        pen = self.physics.penetration()
+        if pen > self.session_peak_penetration_m:
+            self.session_peak_penetration_m = pen
+            self.counters.peak_penetration_m = max(self.counters.peak_penetration_m, pen)
         self.cycle_index += 1
         self.counters.cycles += 1
         self.seq = (self.seq + 1) & 0xFFFFFFFF

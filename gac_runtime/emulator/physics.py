@@ -119,6 +119,8 @@ class ArmPhysics:
         self._ft_torque_adr = m.sensor_adr[m.sensor("ft_torque").id]
         self.set_tool(robot.flange_T_tool if flange_T_tool is None else flange_T_tool)
         self._wrench_world = None  # external (F, tau) at the tool point, world axes
+        hole = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "hole")
+        self._hole_body = hole if hole >= 0 else None
         self.reset(robot.q_home)
 
     # ------------------------------------------------------------------ set-up
@@ -212,6 +214,16 @@ class ArmPhysics:
         """Raw 6-axis reading [force; torque] in the sensor frame: what the tool side exerts on the sensor."""
         s = self.data.sensordata
         return np.concatenate((s[self._ft_force_adr : self._ft_force_adr + 3], s[self._ft_torque_adr : self._ft_torque_adr + 3]))
+
+    def penetration(self) -> float:
+        """How deep the peg is in the hole's walls or bottom right now, m (0 when apart): the deepest of their contacts."""
+        d, m = self.data, self.model
+        n = d.ncon
+        if n == 0 or self._hole_body is None:
+            return 0.0
+        bodies = m.geom_bodyid[d.contact.geom[:n]]
+        mine = ((bodies == self.tool_body).any(axis=1)) & ((bodies == self._hole_body).any(axis=1))
+        return float(max(0.0, -d.contact.dist[:n][mine].min())) if mine.any() else 0.0
 
     def jacobians(self) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's (jacp, jacr) at the tool site, joint columns only: world-axes velocity of the tool point."""

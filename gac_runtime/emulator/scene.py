@@ -13,6 +13,8 @@ from gac_runtime.control.task import HoleGeometry
 from gac_runtime.core import geometry as G
 from gac_runtime.emulator.physics import add_floor
 
+PEG_GEOM = "peg"  # the arm model's peg (its contact takes the hole's parameters)
+
 
 def _quat(R: np.ndarray) -> np.ndarray:
     q = np.empty(4)
@@ -28,14 +30,20 @@ def add_hole(spec: mujoco.MjSpec, hole_pose: np.ndarray, geom: HoleGeometry = Ho
     half = geom.side / 2.0
     w = geom.wall
     hz = geom.depth / 2.0
+    solref, solimp = list(geom.contact.solref), list(geom.contact.solimp)
     common = dict(
         type=mujoco.mjtGeom.mjGEOM_BOX,
         contype=1,
         conaffinity=1,
         condim=3,
         friction=[geom.friction, 0.005, 0.0001],
+        solref=solref,
+        solimp=solimp,
         rgba=[0.35, 0.45, 0.75, 1.0],
     )
+    peg = spec.geom(PEG_GEOM)
+    if peg is not None:  # MuJoCo mixes the two geoms' parameters: the peg takes the hole's, so the hole's hold
+        peg.solref, peg.solimp = solref, solimp
     # two long walls along x, two short walls along y, so the corners are closed
     body.add_geom(name="hole_wall_px", size=[w / 2, half + w, hz], pos=[half + w / 2, 0, -hz], **common)
     body.add_geom(name="hole_wall_nx", size=[w / 2, half + w, hz], pos=[-half - w / 2, 0, -hz], **common)

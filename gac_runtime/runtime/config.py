@@ -91,6 +91,8 @@ class EpisodeConfig:
 
     reset: Literal["none", "move"] = "none"
     seed: int = 0  # reset move: episode i starts from a pose drawn with (seed, i), as the emulator draws them
+    # a task's hole.pose_error: episode i's is drawn with (seed, i, 2) for training data, (seed, i, 3) for tests
+    seed_stream: Literal["train", "test"] = "train"
     retract_m: float = 0.05  # back along the tool axis first (out of the hole)
     retract_speed_m_s: float = 0.02
     move_speed_scale: float = 0.2  # of the joint speed limits in force

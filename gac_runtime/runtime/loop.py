@@ -327,8 +327,13 @@ class Runtime:
         self._bias_ticks = bias_ticks
         self._bias_start = 0
         self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
+        self.step.g_d = task.given_goal(np.random.default_rng(
+            [cfg.episode.seed, self.episode_index, 2 if cfg.episode.seed_stream == "train" else 3]))
+        if self.step.g_d is not task.g_d:
+            log.info("hole_pose_error", episode=self.episode_index, task=task.name,
+                     **_pose_error(task.g_d, self.step.g_d))
         try:  # pre-flight: the goal (and a real arm's next start pose) must be within reach before anything moves
-            q_goal = self.kin.inverse(task.g_d, np.array(self.desc.q_home))
+            q_goal = self.kin.inverse(self.step.g_d, np.array(self.desc.q_home))
             if cfg.episode.reset == "move":
                 self._phase, self._reset_stage, self._reset_ticks = Phase.RESET, "retract", 0
                 self._q_start = sample_start_configuration(
@@ -497,7 +502,7 @@ class Runtime:
         if now - self._wait_since > wait_s:
             return StopReason.NO_GAIN_SOURCE, f"no gain packet within {wait_s:g} s (gain_channel.wait_for_first_gain_s)"
         if server.subscribers:
-            e_hold = G.gcev(self.step.g, self.task.g_d, check=False)
+            e_hold = G.gcev(self.step.g, self.step.g_d, check=False)
             server.publish(now, lambda: self._telemetry(state, 0.0, e_hold, self.arbiter.safe_k, self._zero, self._zero))
         return None
 
@@ -577,7 +582,7 @@ class Runtime:
         row["phase"] = self.source.index
         row["flags"] = 1 if r.law_scale < 1.0 else 0
         row["e_G"] = r.e_G
-        row["e_C"] = G.cev(g, self.task.g_d, check=False)
+        row["e_C"] = G.cev(g, self.step.g_d, check=False)
         row["kp"] = r.k[:3]
         row["kr"] = r.k[3:]
         row["kd"] = r.d
@@ -590,7 +595,7 @@ class Runtime:
         row["wrench_raw"] = state.wrench
         row["wrench"] = r.T_e
         row["g"] = g
-        row["g_d"] = self.task.g_d
+        row["g_d"] = self.step.g_d
 
     def _telemetry(self, state: RobotState, t, e_G, k, d, T_e) -> GP.Telemetry:
         a = self.arbiter
@@ -619,7 +624,7 @@ class Runtime:
         if last is not None:
             g = self.step.g
             depth, lateral = self.task.insertion(g)
-            e_G = G.gcev(g, self.task.g_d, check=False).tolist()
+            e_G = G.gcev(g, self.step.g_d, check=False).tolist()
         return RunSummary(
             success=reason is StopReason.SUCCESS,
             stop_reason=reason,
@@ -646,3 +651,10 @@ class Runtime:
             recording_error=self.recording_error,
             realtime=self.realtime or {},
         )
+
+
+def _pose_error(g_true: np.ndarray, g_given: np.ndarray) -> dict:
+    """How far the goal the controller was given lies from the true one: position (mm) and angle (deg)."""
+    E = G.se3_inverse(g_true) @ g_given
+    angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
+    return {"position_mm": round(float(np.linalg.norm(E[:3, 3])) * 1e3, 3), "angle_deg": round(float(angle), 3)}

@@ -1,0 +1,32 @@
+# Task 'paper_case2': the paper's Case 2: hole at xd (0.75, 0, 0.15), -30 deg about y
+# Hole frame: origin at the centre of the entrance, z out of the hole. Positions in this project's base frame, which is
+# the paper code's world frame (its arm stands at the origin, J2 330 mm up, as this model's): its scene file puts the
+# hole body at xd with rotation Rt and the entrance 40 mm up that body's z, so entrance = xd + Rt (0, 0, 0.04).
+# Source: GIC_Learning_public gic_env/utils/cases_handler.py and mujoco_models/pih/square_pih_fanuc_case2.xml
+name: paper_case2
+hole:
+  pose:
+    position: [0.73000, 0.00000, 0.18464]   # m, robot base frame (entrance)
+    rpy_deg: [0.0, -30.0, 0.0]            # roll, pitch, yaw: R = Rz Ry Rx
+  clearance_m: 0.0005               # per side (19 mm peg)
+  depth_m: 0.020
+  contact:                            # stiffer than MuJoCo's default: the peg sinks < 0.05 mm into a wall (docs/contact.md)
+    solref: [0.005, 1.0]              # time constant s (>= 2 physics steps), damping ratio
+    solimp: [0.99, 0.999, 0.0001, 0.5, 2.0]
+goal:                                 # g_d in the hole frame: 20 mm below the bottom (the paper's xd), peg pointing in
+  position: [0.0, 0.0, -0.040]
+  rpy_deg: [0.0, 180.0, 0.0]
+start:                                # relative to g_d, in the goal frame (Proposition 1)
+  offset:
+    position: [0.0, 0.0, -0.10]       # 10 cm back along the insertion axis
+    rpy_deg: [0.0, 0.0, 0.0]
+  position_noise_m: [0.04, 0.04, 0.0]
+  rpy_noise_deg: [12.0, 12.0, 12.0]
+time_limit_s: 10.0
+success:
+  min_depth_m: 0.016                  # the paper's test: tip within 26 mm of p_d, >= 16 of the 20 mm inserted
+  max_lateral_m: 0.001
+  hold_s: 0.0
+stuck:                               # the paper's test scripts have no stuck check
+  max_speed_m_s: 0.0
+  duration_s: 3.0
