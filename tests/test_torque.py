@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from gac_runtime.control.task import load_task
 from gac_runtime.core import geometry as G
@@ -160,6 +161,36 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 4 for law in ("gic", "cic"))
     r = gac("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
+    # Table II in the same folder: Table I's default data and GIC+GCEV are reused, the augmented data is new
+    ck_time = (tmp_path / "gic_gcev.pt").stat().st_mtime_ns
+    r = gac("reproduce", "table2", "--scale", "0.003", "--out", str(tmp_path), timeout=600)
+    assert r.returncode == 0, r.stderr
+    s2 = json.loads((tmp_path / "table2.json").read_text())
+    assert (tmp_path / "gic_gcev.pt").stat().st_mtime_ns == ck_time and "collect_data_gic" not in s2["stages"]
+    assert s2["tasks"] == ["in_distribution", "out_of_distribution"] and set(s2["cells"]) == {"GIC+GCEV", "GIC+CEV"}
+    assert s2["cells"]["GIC+CEV"]["out_of_distribution"]["paper"] == 43 and s2["networks"]["GIC+CEV"] == [128] * 7
+    assert s2["episodes_augmented"] == 9 and len(list((tmp_path / "data_gic_aug").rglob("*.gacrec"))) == 9
+    assert all(-90 <= t <= 90 for t in s2["train_tilts_deg"]) and s2["stages"]["collect_data_gic_aug"]["episodes"] == 9
+    regimes = {d["regime"]: [] for d in s2["details"]}
+    for d in s2["details"]:
+        regimes[d["regime"]].append(abs(d["angle_deg"]))
+    assert max(regimes["in_distribution"]) <= 90 < min(regimes["out_of_distribution"]) <= 135
+    assert "samples" in (tmp_path / "table2.md").read_text() and (tmp_path / "table2.png").exists()
+
+
+@pytest.mark.slow
+def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose_error(tmp_path):
+    r = gac("reproduce", "table3", "--scale", "0.01", "--hole-error-mm", "0.02", "--out", str(tmp_path), timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "table3.json").read_text())
+    assert s["tasks"] == ["paper_hw_default", "paper_hw_case1", "paper_hw_case2"] and set(s["cells"]) == {"GAC+GCEV"}
+    assert s["cells"]["GAC+GCEV"]["paper_hw_case2"]["paper"] == 100 and s["hole_error_m"] == pytest.approx(2e-5)
+    copy = yaml.safe_load((tmp_path / "tasks" / "paper_hw_case1.yaml").read_text())
+    assert copy["hole"]["pose_error"]["position_m"] == [2e-5, 2e-5, 0.0] and copy["hole"]["clearance_m"] == 5e-5
+    md = (tmp_path / "table3.md").read_text()
+    assert "+-0.02 mm" in md and "shipped force stops stay on" in md
+    r = gac("reproduce", "table3", "--hole-error-mm", "-1", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "--hole-error-mm" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path):
@@ -170,13 +201,15 @@ def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path)
     port = free_udp_port()
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--actuation", "torque",
                             "--cycle", "0.002", "--mode", "lockstep", "--port", str(port), "--sessions", "2",
-                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            # the paper's torque-driven arm had no force stop: its impacts on the rim pass 200 N
+                            "--set", "controller.force_limit_n=1000", "--summary-json", str(tmp_path / "emu.json")],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert "gac emulator:" in emu.stdout.readline()
         r = gac("run", "--law", "gac", "--port", str(port), "--no-gain-channel")
         assert r.returncode == 3 and "law gac commands joint velocities; this link takes joint torques" in r.stderr
         r = gac("run", "--law", "gic", "--port", str(port), "--period", "0.002", "--no-gain-channel", "--quiet",
-                "--summary-json", str(tmp_path / "run.json"))
+                "--set", "safety.max_force_n=1000", "--summary-json", str(tmp_path / "run.json"))
         assert r.returncode == 0, r.stderr
         s = json.loads((tmp_path / "run.json").read_text())
         assert s["success"] and s["law"] == "gic"

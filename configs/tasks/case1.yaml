@@ -1,4 +1,5 @@
 # Task 'case1': hole tilted +30 deg about x (paper Case 1)
+# The admittance study's hole, tilted about one fixed entrance (the paper's own placement: paper_case1).
 # Hole frame: origin at the centre of the entrance, z out of the hole. Hole rotated about its own origin.
 name: case1
 hole:

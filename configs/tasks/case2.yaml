@@ -1,4 +1,5 @@
 # Task 'case2': hole tilted -30 deg about y (paper Case 2)
+# The admittance study's hole, tilted about one fixed entrance (the paper's own placement: paper_case2).
 # Hole frame: origin at the centre of the entrance, z out of the hole. Hole rotated about its own origin.
 name: case2
 hole:

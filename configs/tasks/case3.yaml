@@ -1,4 +1,5 @@
 # Task 'case3': hole tilted -90 deg about y: horizontal insertion (paper Case 3)
+# The admittance study's hole, tilted about one fixed entrance (the paper's own placement: paper_case3).
 # Hole frame: origin at the centre of the entrance, z out of the hole. Hole rotated about its own origin.
 name: case3
 hole:

@@ -1,4 +1,5 @@
 # Task 'default': hole upright (training case)
+# The admittance study's hole, tilted about one fixed entrance (the paper's own placement: paper_default).
 # Hole frame: origin at the centre of the entrance, z out of the hole. Hole rotated about its own origin.
 name: default
 hole:

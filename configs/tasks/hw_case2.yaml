@@ -1,4 +1,6 @@
 # Task 'hw_case2': hardware Case 2: -22.5 deg about y
+# The admittance study's copy of the hardware tilt at the simulation's 0.5 mm (the paper's hardware case, 0.05 mm and
+# 60 s: paper_hw_case2).
 # Hole frame: origin at the centre of the entrance, z out of the hole. Hole rotated about its own origin.
 name: hw_case2
 hole:

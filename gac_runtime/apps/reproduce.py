@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from gac_runtime.apps.collect import collect
@@ -28,6 +28,9 @@ from gac_runtime.common.log import get_logger
 
 log = get_logger(__name__)
 
+# the runtime's workspace stop, widened: paper_case3's hole is 1.01 m out, paper_tilt's +-135 deg goals 0.91 m up (the
+# shipped box ends at x 0.90, z 0.90)
+PAPER_WORKSPACE = ((0.15, -0.6, 0.02), (1.10, 0.6, 1.05))
 FORCE_STOP_N = 1000.0  # the paper had no force stop; at the shipped 150 N / 200 N, GIC+GCEV lost 44 % of case2 to impacts
 _COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
@@ -51,6 +54,7 @@ class TableSpec:
     paper: dict  # method -> task -> success %
     force_stop_n: float | None  # raised stops (the paper had none), or None: the shipped ones
     differences: tuple[str, ...]
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None  # None: the shipped box
 
 
 TABLE1 = TableSpec(
@@ -65,13 +69,15 @@ TABLE1 = TableSpec(
         "CIC+GCEV": {"paper_default": 100, "paper_case1": 0, "paper_case2": 0, "paper_case3": 0},
     },
     force_stop_n=FORCE_STOP_N,
+    workspace=PAPER_WORKSPACE,
     differences=(
         "Tasks: the paper's hole placements (its scene files, in this base frame, which is its world frame), its test "
         "starts (+-4 cm, +-12 deg) and time limits (10 s, 12 s for case 3), no stuck check in tests; training on its "
         "+-5 cm / +-15 deg starts with 15 s and its stuck rule (5 mm/s for 3 s).",
         f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are "
         f"raised from 150 N and 200 N to {FORCE_STOP_N:g} N (runtime.yaml in this folder), so only runaways stop a "
-        f"trial. A 1 m/s tool-speed guard ends runaway trials.",
+        f"trial. A 1 m/s tool-speed guard ends runaway trials; the workspace stop's box is widened to reach the "
+        f"paper's holes (case 3 lies 1.01 m out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the MJCF's armature and assumed joint friction and torque limits "
         "(TorqueDriveConfig), at a 1 ms physics step; the paper used its own LR Mate model at a 2 ms step, and a tool "
         "0.26 m long (here 0.1 m).",
@@ -108,8 +114,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
 
     spec = TABLES[table]
     episodes, trials = _size(spec, scale)
-    if not 0 <= hole_error_m <= 0.01:
-        raise UsageError(f"--hole-error-mm: expected 0 to 10 mm, got {hole_error_m * 1e3:g}")
+    _check_hole_error(hole_error_m)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runtime_config = str(_runtime_config(out, spec))
@@ -134,6 +139,8 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
                   progress=progress, backend=backend, address=address)
     by_file = {tasks[t]: t for t in spec.tasks}
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
+    for d in ev["details"]:
+        d["task"] = by_file.get(d["task"], d["task"])
     differences = list(spec.differences)
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
@@ -146,8 +153,114 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     return summary
 
 
+# Table II: the sample-efficiency study (Sec. V-C): GIC+GCEV trained on the default hole only against GIC+CEV trained
+# on holes tilted about x by phi ~ U(-90, 90) deg, both tested on tilts drawn in (|phi| <= 90) and out of (90 < |phi|
+# <= 135) that range
+PAPER_TABLE2 = {"GIC+GCEV": {"in_distribution": 99, "out_of_distribution": 96},
+                "GIC+CEV": {"in_distribution": 93, "out_of_distribution": 43}}
+TABLE2_EPISODES_DEFAULT = 375  # ~489 k samples, as Table I
+TABLE2_EPISODES_AUGMENTED = 3100  # ~4.19 M samples at ~1350 per episode
+TABLE2_TILT_DRAWS = 62  # tilts drawn for the augmented data, 50 demonstrations each at scale 1
+TABLE2_TRIALS = 100
+TABLE2_HIDDEN = {"gcev": (128,) * 3, "cev": (128,) * 7}  # the paper's networks: 2.3 times the parameters for CEV
+
+
+def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
+           backend: str = "local", address: str | None = None, hole_error_m: float = 0.0) -> dict:
+    """Collect, train and evaluate Table II into ``out`` (a Table I folder's data_gic and gic_gcev.pt are reused)."""
+    import numpy as np
+
+    from gac_runtime.apps.evaluate import _run_jobs
+    from gac_runtime.control.task import load_task, tilted
+    from gac_runtime.data.dataset import episode_files
+    from gac_runtime.learning.policy import load_checkpoint
+    from gac_runtime.learning.train import TrainConfig, train
+
+    if not 0 < scale <= 1:
+        raise UsageError(f"--scale: expected a number in (0, 1], got {scale}")
+    _check_hole_error(hole_error_m)
+    n_def = max(4, round(TABLE2_EPISODES_DEFAULT * scale))
+    n_aug = max(8, round(TABLE2_EPISODES_AUGMENTED * scale))
+    draws = max(2, round(TABLE2_TILT_DRAWS * scale))
+    trials = max(2, round(TABLE2_TRIALS * scale))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runtime_config = str(_runtime_config(out, TABLE1))
+    t0 = time.monotonic()
+    stages: dict = {}
+    rng = np.random.default_rng([seed, 2])
+    tilts = rng.uniform(-90.0, 90.0, draws)
+    sets = {"data_gic": [(_task_file(out, "paper_train", hole_error_m), n_def, seed)]}
+    per = [n_aug // draws + (1 if k < n_aug % draws else 0) for k in range(draws)]
+    train_tilt = _task_file(out, "paper_tilt", hole_error_m)
+    sets["data_gic_aug"] = [(f"{train_tilt}@{phi:.3f}", n, seed + 100_000 * (k + 1)) for k, (phi, n) in enumerate(zip(tilts, per))]
+    for name, parts in sets.items():
+        for k, (task, n, s0) in enumerate(parts):
+            data = out / name if name == "data_gic" else out / name / f"draw{k:03d}"
+            have = len(episode_files(data)) if data.exists() else 0
+            if have < n:
+                r = collect(task, n - have, workers, data, s0, runtime_config, law="gic", progress=progress,
+                            resume=have > 0, backend=backend, address=address)
+                st = stages.setdefault(f"collect_{name}", {"episodes": 0, "successes": 0, "samples": 0, "wall_time_s": 0.0})
+                for key in st:
+                    st[key] += r[key]
+    checkpoints = {}
+    for ck_name, inp, dirs in (("gic_gcev.pt", "gcev", [out / "data_gic"]),
+                               ("gic_cev_aug.pt", "cev", sorted((out / "data_gic_aug").glob("draw*")))):
+        ck = out / ck_name
+        info = out / f"{ck.stem}.train.json"
+        if not ck.exists():
+            r = train(dirs, ck, TrainConfig(input=inp, hidden=TABLE2_HIDDEN[inp], seed=seed), progress=progress)
+            info.write_text(json.dumps({k: r.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}) + "\n")
+        checkpoints[load_checkpoint(ck).method] = (str(ck), json.loads(info.read_text()) if info.exists() else {})
+    base = load_task(_task_file(out, "paper_tilt", hole_error_m)).cfg
+    proto = load_task("paper_default").cfg  # the paper's test protocol: its starts, 10 s, no stuck check
+    base = replace(base, start=proto.start, time_limit_s=proto.time_limit_s, stuck=proto.stuck)
+    erng = np.random.default_rng([seed, 3])
+    regimes = {"in_distribution": erng.uniform(-90.0, 90.0, trials),
+               "out_of_distribution": erng.choice([-1.0, 1.0], trials) * erng.uniform(90.0, 135.0, trials)}
+    jobs = []
+    for m, (ck, _) in checkpoints.items():
+        c = load_checkpoint(ck)
+        for regime, angles in regimes.items():
+            for i, phi in enumerate(angles):
+                tcfg = tilted(base, "x", float(phi), name=f"paper_tilt@{phi:.2f}")
+                jobs.append({"method": m, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": float(phi), "regime": regime,
+                             "seed": 1000 + i, "law": c.law, "input": c.input, "checkpoint": ck, "runtime_config": runtime_config})
+    t_eval = time.monotonic()
+    details = _run_jobs(jobs, workers, progress, "eval table2", backend, address)
+    regime_of = {(j["method"], j["seed"], j["angle_deg"]): j["regime"] for j in jobs}
+    for d in details:
+        d["regime"] = regime_of[(d["method"], d["seed"], d["angle_deg"])]
+    results = {m: {r: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["regime"] == r)}
+                   for r in regimes} for m in checkpoints}
+    differences = list(TABLE1.differences[1:]) + [
+        f"Augmented data: {draws} tilts drawn from U(-90, 90) deg about x, {n_aug} demonstrations spread over them, on "
+        "the arbitrary-tilt placement (paper_tilt: radius 0.4 m about (0.65, 0, 0.6); the paper's 0.6 m circle is out of "
+        "this tool's reach at +-135 deg); the paper draws a tilt per demonstration.",
+        "Tests: one tilt drawn per trial, with the paper's test starts and 10 s limit (paper_default's protocol).",
+        "Calibration: " + (f"every hole within +-{hole_error_m * 1e3:g} mm of where the controller is told."
+                           if hole_error_m else "the controller is told the exact hole pose.")]
+    setup = (f"GIC+GCEV from {n_def} demonstrations on the default hole, GIC+CEV from {n_aug} on {draws} tilts in "
+             f"U(-90, 90) deg; {trials} trials per cell, each on a tilt drawn in its range")
+    summary = {"table": "II", "scale": scale, "setup": setup, "episodes_default": n_def, "episodes_augmented": n_aug, "tilt_draws": draws,
+               "train_tilts_deg": [round(float(t), 3) for t in tilts], "trials_per_task": trials, "train_task": "paper_train",
+               "hole_error_m": hole_error_m, "results": results, "tasks": list(regimes), "paper": PAPER_TABLE2,
+               "cells": _cells(results, PAPER_TABLE2), "training": {m: t for m, (_, t) in checkpoints.items()},
+               "networks": {"GIC+GCEV": list(TABLE2_HIDDEN["gcev"]), "GIC+CEV": list(TABLE2_HIDDEN["cev"])},
+               "differences": differences, "stages": stages, "wall_time_s": time.monotonic() - t0,
+               "eval_wall_time_s": time.monotonic() - t_eval, "details": details}
+    _write(summary, out, "table2")
+    return summary
+
+
 def table1(out: str | Path, scale: float = 1.0, **kw) -> dict:
     return reproduce("table1", out, scale, **kw)
+
+
+def _check_hole_error(hole_error_m: float) -> None:
+    if not 0 <= hole_error_m <= 0.01:
+        raise UsageError(f"--hole-error-mm: expected 0 to 10 mm, got {hole_error_m * 1e3:g}")
 
 
 def _task_file(out: Path, name: str, hole_error_m: float) -> str:
@@ -175,6 +288,9 @@ def _runtime_config(out: Path, spec: TableSpec) -> Path:
 
     d = yaml.safe_load(resources.config_path("runtime.yaml").read_text())
     what = "the shipped runtime.yaml"
+    if spec.workspace is not None:
+        d.setdefault("safety", {})["workspace"] = {"min": list(spec.workspace[0]), "max": list(spec.workspace[1])}
+        what += f", workspace box {list(spec.workspace[0])}..{list(spec.workspace[1])} m (the paper's holes reach past the shipped one)"
     if spec.force_stop_n is not None:
         d.setdefault("safety", {})["max_force_n"] = spec.force_stop_n
         d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = spec.force_stop_n
@@ -201,8 +317,9 @@ def _cells(results: dict, paper_table: dict) -> dict:
 
 def markdown(summary: dict) -> str:
     tasks = summary["tasks"]
-    lines = [f"Table {summary['table']} as the paper ran it (scale {summary['scale']:g}: {summary['episodes_per_law']} "
-             f"demonstrations per law on {summary['train_task']}, {summary['trials_per_task']} trials per cell). "
+    setup = summary.get("setup") or (f"{summary['episodes_per_law']} demonstrations per law on {summary['train_task']}, "
+                                     f"{summary['trials_per_task']} trials per cell")
+    lines = [f"Table {summary['table']} as the paper ran it (scale {summary['scale']:g}: {setup}). "
              f"Each cell: ours % [Wilson 95 %] / paper %.",
              "", "| Method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
     for m, row in summary["cells"].items():
@@ -213,7 +330,12 @@ def markdown(summary: dict) -> str:
             cells.append(f"{c['percent']:.0f} [{c['wilson95'][0]:.0f}–{c['wilson95'][1]:.0f}] / "
                          f"{'—' if c['paper'] is None else c['paper']}{mark}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    lines += ["", "✗: the paper's number lies above our interval.", "", "Differences from the paper's set-up:"]
+    lines += ["", "✗: the paper's number lies above our interval."]
+    for m, t in summary.get("training", {}).items():
+        net = summary.get("networks", {}).get(m)
+        lines.append(f"- {m}: {t.get('samples', '?')} samples, {t.get('epochs', '?')} epochs, trained in "
+                     f"{t.get('wall_time_s') or float('nan'):.0f} s" + (f", hidden layers {net}" if net else ""))
+    lines += ["", "Differences from the paper's set-up:"]
     lines += [f"- {d}" for d in summary["differences"]]
     return "\n".join(lines) + "\n"
 

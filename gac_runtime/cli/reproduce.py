@@ -1,4 +1,4 @@
-"""`gac reproduce table1|table3`: a table of the paper as the paper ran it, beside the paper's numbers."""
+"""`gac reproduce table1|table2|table3`: a table of the paper as the paper ran it, beside the paper's numbers."""
 
 from __future__ import annotations
 
@@ -9,15 +9,17 @@ HELP = "reproduce a table of the paper (collect, train, evaluate) beside its num
 EXAMPLE = """examples:
   gac reproduce table1 --out runs/table1                 the full size: 375 demonstrations per law, 100 trials per cell
   gac reproduce table1 --scale 0.1 --out runs/table1_s   a tenth of it (a few minutes)
+  gac reproduce table2 --out runs/table1                 Table II beside Table I (reuses its default data and GIC+GCEV)
   gac reproduce table3 --out runs/table3                 the hardware protocol: 75 demonstrations, 10 trials per case
   gac reproduce table1 --hole-error-mm 0.5 --out runs/t1e  every hole within +-0.5 mm of where the controller is told
 """
 
 
 def add_arguments(p) -> None:
-    p.add_argument("table", choices=["table1", "table3"], help="table1: GIC/CIC torque laws at 500 Hz, trained on the "
-                   "paper's default, evaluated on its default and cases 1-3; table3: the hardware protocol (admittance at "
-                   "8 ms, 0.05 mm clearance, 60 s) on its default and two tilted holes")
+    p.add_argument("table", choices=["table1", "table2", "table3"], help="table1: GIC/CIC torque laws at 500 Hz, trained "
+                   "on the paper's default, evaluated on its default and cases 1-3; table2: GIC+GCEV trained on the default "
+                   "against GIC+CEV trained on tilts in +-90 deg, tested in and out of that range; table3: the hardware "
+                   "protocol (admittance at 8 ms, 0.05 mm clearance, 60 s) on its default and two tilted holes")
     p.add_argument("--out", help="folder for data, checkpoints, TABLE.md/.json/.png (default runs/TABLE); "
                                  "what it holds already is reused")
     p.add_argument("--hole-error-mm", type=float, default=0.0, help="a calibration error: each hole within +-MM (x, y) "
@@ -32,8 +34,11 @@ def run(args) -> int:
     from gac_runtime.apps import reproduce as R
 
     out = args.out or f"runs/{args.table}"
-    s = R.reproduce(args.table, out, args.scale, args.workers, args.seed, backend=args.backend, address=args.address,
-                    hole_error_m=args.hole_error_mm * 1e-3)
+    kw = dict(backend=args.backend, address=args.address, hole_error_m=args.hole_error_mm * 1e-3)
+    if args.table == "table2":
+        s = R.table2(out, args.scale, args.workers, args.seed, **kw)
+    else:
+        s = R.reproduce(args.table, out, args.scale, args.workers, args.seed, **kw)
     print(R.markdown(s))
     print(f"wall time {s['wall_time_s']:.0f} s; {out}/{args.table}.md, {args.table}.json, {args.table}.png")
     return EXIT_OK

@@ -28,11 +28,16 @@ ACTUATIONS = ("velocity", "torque")
 
 @dataclass(frozen=True)
 class TorqueDriveConfig:
-    """The joints of the torque-driven arm (``actuation: torque``). Assumed values, not FANUC's: the armature is the
-    MJCF's (reflected rotor inertias of the reducers), light viscous friction, peak torques of a 7 kg-payload arm."""
+    """The joints of the torque-driven arm (``actuation: torque``). Armature and joint damping are the paper code's
+    LR Mate model's (GIC_Learning_public, chain_peg_fanuc.xml: armature 5 / 2.5 / 1.667 / 1.25 / 1 / 0.833 kg m^2,
+    damping 1 N m s/rad); torque and torque-rate limits are assumed (a 7 kg-payload arm's), not FANUC's.
 
-    armature: Vec6 = (1.2, 1.2, 0.8, 0.2, 0.15, 0.1)  # kg m^2
-    damping: Vec6 = (0.5, 0.5, 0.3, 0.05, 0.05, 0.02)  # N m s/rad (the velocity-servoed model: 2.0)
+    With the MJCF's lighter armature (1.2 / 1.2 / 0.8 / 0.2 / 0.15 / 0.1) GIC's wrist torques wanted to change faster
+    than the rate limit on 90 % of the ticks: the limiter, not the law, set the motion, and it differed from hole to
+    hole (the expert took 1.7 s on the paper's default, 4.3 s on its case 1; with these values 2.3 s and 3.1 s)."""
+
+    armature: Vec6 = (5.0, 2.5, 1.667, 1.25, 1.0, 0.833)  # kg m^2
+    damping: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # N m s/rad (the velocity-servoed model: 2.0)
     tau_max: Vec6 = (300.0, 300.0, 150.0, 40.0, 40.0, 25.0)  # N m: a command beyond it is an alarm
     tau_rate_max: Vec6 = (3000.0, 3000.0, 3000.0, 1000.0, 1000.0, 1000.0)  # N m/s: a torque step beyond it is an alarm
     brake_hz: float = 5.0  # a stop holds the joints with gravity compensation and a critically damped hold this stiff

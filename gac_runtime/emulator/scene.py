@@ -42,7 +42,7 @@ def add_hole(spec: mujoco.MjSpec, hole_pose: np.ndarray, geom: HoleGeometry = Ho
         rgba=[0.35, 0.45, 0.75, 1.0],
     )
     peg = spec.geom(PEG_GEOM)
-    if peg is not None:  # MuJoCo mixes the two geoms' parameters: the peg takes the hole's, so the hole's hold
+    if peg is not None:  # MuJoCo mixes the two geoms' parameters: the peg takes the hole's, so the task's are in force
         peg.solref, peg.solimp = solref, solimp
     # two long walls along x, two short walls along y, so the corners are closed
     body.add_geom(name="hole_wall_px", size=[w / 2, half + w, hz], pos=[half + w / 2, 0, -hz], **common)

@@ -656,5 +656,5 @@ class Runtime:
 def _pose_error(g_true: np.ndarray, g_given: np.ndarray) -> dict:
     """How far the goal the controller was given lies from the true one: position (mm) and angle (deg)."""
     E = G.se3_inverse(g_true) @ g_given
-    angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
-    return {"position_mm": round(float(np.linalg.norm(E[:3, 3])) * 1e3, 3), "angle_deg": round(float(angle), 3)}
+    return {"position_mm": round(float(np.linalg.norm(E[:3, 3])) * 1e3, 3),
+            "angle_deg": round(float(np.degrees(G.rotation_angle(E[:3, :3]))), 3)}
