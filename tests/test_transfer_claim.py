@@ -1,26 +1,17 @@
-"""The paper's transfer claim as a seeded statistical test: policies behaviour-cloned from expert demonstrations on the
-default hole only, in torque mode at 500 Hz; on the paper's Case 1 (+30 deg about x, moved) GIC+GCEV inserts and
-CIC+CEV does not, and a one-sided Fisher exact test says the difference is no accident (p < 0.05)."""
+"""The paper's transfer claim as a seeded statistical test, with the tools a user runs: `gac collect` (the expert's
+demonstrations on the paper's training hole only, torque mode at 500 Hz), `gac train`, `gac eval` on the paper's
+Case 1 (+30 deg about x, moved): GIC+GCEV inserts, CIC+CEV does not, and a one-sided Fisher exact test says the
+difference is no accident (p < 0.05)."""
 
+import json
+import subprocess
+import sys
 from math import comb
 
 import pytest
 
-from gac_runtime.apps.expert import ExpertSchedule, ScriptedExpert
-from gac_runtime.common import log
-from gac_runtime.control.task import load_task
-from gac_runtime.core.mapping import PAPER_MAPPING
-from gac_runtime.learning.train import TrainConfig, train
-from gac_runtime.runtime import Runtime, load_run_config, make_robot
-from gac_runtime.runtime.config import torque_overrides
-
-DEMOS = 10
+DEMOS = 12
 TRIALS = 6
-
-
-def _cfg(law: str, seed: int, **more):
-    return load_run_config(overrides={"gain_channel.enabled": False, "loop.pacing": "robot", "controller.law": law,
-                                      "link.sim.seed": seed, "episode.seed": seed, **torque_overrides(), **more})
 
 
 def fisher_one_sided(a: int, n1: int, b: int, n2: int) -> float:
@@ -30,36 +21,34 @@ def fisher_one_sided(a: int, n1: int, b: int, n2: int) -> float:
 
 
 def test_fisher_one_sided_against_hand_values():
-    assert fisher_one_sided(6, 6, 0, 6) == pytest.approx(1 / 924 * 1)  # C(6,6)C(6,0)/C(12,6)
+    assert fisher_one_sided(6, 6, 0, 6) == pytest.approx(1 / 924)  # C(6,6) C(6,0) / C(12,6)
+    assert fisher_one_sided(5, 6, 1, 6) == pytest.approx((comb(6, 5) * comb(6, 1) + 1) / 924)
     assert fisher_one_sided(3, 6, 3, 6) == pytest.approx(sum(comb(6, x) * comb(6, 6 - x) for x in range(3, 7)) / 924)
 
 
-@pytest.fixture(scope="module")
-def policies(tmp_path_factory):
-    log.configure("error")
-    train_task = load_task("paper_train")
-    out = {}
-    for law, inp in (("gic", "gcev"), ("cic", "cev")):
-        d = tmp_path_factory.mktemp(f"demos_{law}")
-        for seed in range(DEMOS):
-            cfg = _cfg(law, seed, **{"record.dir": str(d), "record.auto": True})
-            Runtime(cfg, make_robot(cfg, train_task), train_task,
-                    source=ExpertSchedule(ScriptedExpert(seed=seed), PAPER_MAPPING)).run()
-        ck = d / f"{law}_{inp}.pt"
-        train([d], ck, TrainConfig(input=inp, max_epochs=80, patience=15), progress=False)
-        out[law] = (ck, inp)
-    return out
+def _gac(*args: str) -> subprocess.CompletedProcess:
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", *args], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return r
 
 
 @pytest.mark.slow
-def test_gic_gcev_transfers_to_case1_and_cic_cev_does_not(policies):
-    task = load_task("paper_case1")
-    wins = {}
-    for law, (ck, inp) in policies.items():
-        wins[law] = 0
-        for i in range(TRIALS):
-            cfg = _cfg(law, 1000 + i, **{"policy.checkpoint": str(ck), "policy.input": inp,
-                                         "link.sim.emulator.seed_stream": "test"})
-            wins[law] += Runtime(cfg, make_robot(cfg, task), task).run().success
-    assert wins["gic"] >= TRIALS - 1 and wins["cic"] <= 1, wins
-    assert fisher_one_sided(wins["gic"], TRIALS, wins["cic"], TRIALS) < 0.05
+def test_gic_gcev_transfers_to_case1_and_cic_cev_does_not(tmp_path):
+    from gac_runtime.apps.reproduce import TABLE1, _runtime_config
+
+    config = str(_runtime_config(tmp_path, TABLE1))  # Table I's set-up: the paper's stops (none) and workspace
+    policies = []
+    for law, inp in (("gic", "gcev"), ("cic", "cev")):
+        data = tmp_path / f"data_{law}"
+        _gac("collect", "--law", law, "--task", "paper_train", "--episodes", str(DEMOS), "--workers", "2", "--out",
+             str(data), "--config", config)
+        ck = tmp_path / f"{law}_{inp}.pt"
+        _gac("train", "--data", str(data), "--input", inp, "--out", str(ck), "--epochs", "80")
+        policies += ["--policy", str(ck)]
+    _gac("eval", *policies, "--tasks", "paper_case1", "--trials", str(TRIALS), "--workers", "2", "--config", config,
+         "--plot", str(tmp_path / "eval.png"), "--summary-json", str(tmp_path / "eval.json"))
+    r = json.loads((tmp_path / "eval.json").read_text())["results"]
+    gic, cic = r["GIC+GCEV"]["paper_case1"]["successes"], r["CIC+CEV"]["paper_case1"]["successes"]
+    assert gic >= TRIALS - 1 and cic <= 1, r
+    assert fisher_one_sided(gic, TRIALS, cic, TRIALS) < 0.05

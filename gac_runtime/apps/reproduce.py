@@ -31,7 +31,9 @@ log = get_logger(__name__)
 # the runtime's workspace stop, widened: paper_case3's hole is 1.01 m out, paper_tilt's +-135 deg goals 0.91 m up (the
 # shipped box ends at x 0.90, z 0.90)
 PAPER_WORKSPACE = ((0.15, -0.6, 0.02), (1.10, 0.6, 1.05))
-FORCE_STOP_N = 1000.0  # the paper had no force stop; at the shipped 150 N / 200 N, GIC+GCEV lost 44 % of case2 to impacts
+# the paper had no force stop: "dropped" here means a limit no contact reaches (with the paper's armature and the
+# stiffer contact, impacts on the rim passed 1000 N in 18 % of the expert's demonstrations)
+FORCE_STOP_N = 1.0e6
 _COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
     "action paired with the same tick; training with early stopping (patience 15) instead of 40 fixed epochs.",
@@ -75,12 +77,12 @@ TABLE1 = TableSpec(
         "starts (+-4 cm, +-12 deg) and time limits (10 s, 12 s for case 3), no stuck check in tests; training on its "
         "+-5 cm / +-15 deg starts with 15 s and its stuck rule (5 mm/s for 3 s).",
         f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are "
-        f"raised from 150 N and 200 N to {FORCE_STOP_N:g} N (runtime.yaml in this folder), so only runaways stop a "
-        f"trial. A 1 m/s tool-speed guard ends runaway trials; the workspace stop's box is widened to reach the "
-        f"paper's holes (case 3 lies 1.01 m out).",
-        "Arm: the MJCF's LR Mate 200iD/7L with motors, the MJCF's armature and assumed joint friction and torque limits "
-        "(TorqueDriveConfig), at a 1 ms physics step; the paper used its own LR Mate model at a 2 ms step, and a tool "
-        "0.26 m long (here 0.1 m).",
+        f"dropped ({FORCE_STOP_N:g} N instead of 150 N and 200 N; runtime.yaml in this folder). A 1 m/s tool-speed "
+        f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3 lies 1.01 m "
+        f"out).",
+        "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
+        "torque-rate limits (TorqueDriveConfig), at a 1 ms physics step; the paper used its own LR Mate model at a 2 ms "
+        "step, and a tool 0.26 m long (here 0.1 m).",
     ) + _COMMON,
 )
 
@@ -294,7 +296,7 @@ def _runtime_config(out: Path, spec: TableSpec) -> Path:
     if spec.force_stop_n is not None:
         d.setdefault("safety", {})["max_force_n"] = spec.force_stop_n
         d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = spec.force_stop_n
-        what += f", force stops raised to {spec.force_stop_n:g} N (the paper had none)"
+        what += f", force stops dropped ({spec.force_stop_n:g} N; the paper had none)"
     path = out / "runtime.yaml"
     path.write_text(f"# gac reproduce (Table {spec.name}): {what}\n" + yaml.safe_dump(d, sort_keys=False))
     return path
