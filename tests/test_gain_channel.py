@@ -302,12 +302,11 @@ def test_one_clients_sequence_numbers_do_not_lock_out_another(channel):
 
 
 def test_gac_gains_set_against_a_running_runtime(tmp_path):
-    gain_port = free_udp_port()
-    run = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim",
-                            "--pacing", "fixed_rate", "--gain-port", str(gain_port), "--summary-json", str(tmp_path / "r.json")],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    from conftest import start_hover_runtime
+
+    # a task that cannot end early: on `default` the episode could succeed before the lease below expires
+    run, gain_port, _ = start_hover_runtime(tmp_path)
     try:
-        assert "gains udp://127.0.0.1:%d" % gain_port in run.stdout.readline()
         out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(gain_port),
                               "--kp", "9000", "800", "300", "--kr", "150", "150", "150"], capture_output=True, text=True, timeout=30)
         assert out.returncode == 0, out.stderr
@@ -330,6 +329,7 @@ def test_gac_gains_set_against_a_running_runtime(tmp_path):
             t = c.telemetry(1.0)
             assert t.source == "safe" and t.flags & GP.TelemetryFlags.TIMED_OUT
     finally:
+        run.terminate()
         run.wait(timeout=60)
     # nobody listening: a clear error, not a hang or a traceback
     out = subprocess.run([sys.executable, "-m", "gac_runtime", "gains", "set", "--port", str(free_udp_port()), "--kp", "1", "1", "1",

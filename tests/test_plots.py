@@ -88,3 +88,14 @@ def test_the_eval_chart_takes_every_count_and_draws_reference_marks(tmp_path):
                        "results": {"GIC+GCEV": {t: {"successes": k, "trials": n} for t in tasks}}}
             P.bar_chart(summary, tmp_path / f"c{n}_{k}.png", reference={"GIC+GCEV": {"default": 100, "case1": 99}})
             assert (tmp_path / f"c{n}_{k}.png").stat().st_size > 5000
+
+
+def test_fisher_one_sided_against_hand_values():
+    from math import comb
+
+    from gac_runtime.apps.plots import fisher_one_sided
+
+    assert fisher_one_sided(6, 6, 0, 6) == pytest.approx(1 / 924)  # C(6,6) C(6,0) / C(12,6)
+    assert fisher_one_sided(5, 6, 1, 6) == pytest.approx((comb(6, 5) * comb(6, 1) + 1) / 924)
+    assert fisher_one_sided(3, 6, 3, 6) == pytest.approx(sum(comb(6, x) * comb(6, 6 - x) for x in range(3, 7)) / 924)
+    assert fisher_one_sided(0, 6, 6, 6) == pytest.approx(1.0)  # at least nothing: certain

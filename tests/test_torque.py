@@ -122,7 +122,9 @@ def test_gic_inserts_and_transfers_where_cic_does_not_with_the_fixed_schedule(tm
         for task in ("default", "case1"):
             rec = tmp_path / f"{law}_{task}"
             r = gac("run", "--link", "sim", "--law", law, "--actuation", "torque", "--period", "0.002", "--task", task,
-                    "--no-gain-channel", "--quiet", "--record", str(rec), "--record-auto", "--summary-json", str(rec) + ".json")
+                    "--no-gain-channel", "--quiet", "--record", str(rec), "--record-auto", "--summary-json", str(rec) + ".json",
+                    # the paper's torque-driven arm had no force stop: with its armature, rim impacts pass 200 N
+                    "--set", "safety.max_force_n=1000", "--set", "link.sim.emulator.force_limit_n=1000")
             s = json.loads((tmp_path / f"{law}_{task}.json").read_text())
             assert r.returncode in (0, 1), r.stderr
             out[law, task] = s
@@ -144,21 +146,35 @@ def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
 
 @pytest.mark.slow
 def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
-    """A tiny Table I (4 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
-    paper's number, the set-up's differences written in."""
-    r = gac("reproduce", "table1", "--scale", "0.01", "--out", str(tmp_path), timeout=600)
+    """A tiny Table I (8 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
+    paper's number, the set-up's differences written in. Then the transfer claim as a seeded statistical test on its
+    policies (issue 11 item 6): on the paper's Case 1 GIC+GCEV inserts and CIC+CEV does not, one-sided Fisher exact
+    p < 0.05. Then Table II in the same folder, reusing Table I's default data and GIC+GCEV."""
+    from gac_runtime.apps.plots import fisher_one_sided
+
+    r = gac("reproduce", "table1", "--scale", "0.022", "--out", str(tmp_path), timeout=600)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "table1.json").read_text())
-    assert s["episodes_per_law"] == 4 and s["trials_per_task"] == 2
+    assert s["episodes_per_law"] == 8 and s["trials_per_task"] == 2
     assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
     assert s["tasks"] == ["paper_default", "paper_case1", "paper_case2", "paper_case3"] and s["train_task"] == "paper_train"
+    assert set(s["transfer_test"]) == set(s["tasks"]) and all(0 < p <= 1 for p in s["transfer_test"].values())
     c = s["cells"]["CIC+CEV"]["paper_case1"]
     assert c["paper"] == 0 and c["trials"] == 2 and 0 <= c["wilson95"][0] <= c["percent"] <= c["wilson95"][1] <= 100
     assert c["paper_in_interval_or_ours_higher"] is True  # 0 % lies in any interval
     md = (tmp_path / "table1.md").read_text()
     assert "| GIC+GCEV |" in md and "/ 99" in md and "Differences from the paper" in md and "force stop" in md
     assert (tmp_path / "table1.png").stat().st_size > 10_000
-    assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 4 for law in ("gic", "cic"))
+    assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 8 for law in ("gic", "cic"))
+    trials = 6
+    r = gac("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--policy", str(tmp_path / "cic_cev.pt"), "--tasks",
+            "paper_case1", "--trials", str(trials), "--seed", "3000", "--workers", "2", "--config", str(tmp_path / "runtime.yaml"),
+            "--plot", str(tmp_path / "claim.png"), "--summary-json", str(tmp_path / "claim.json"), timeout=600)
+    assert r.returncode == 0, r.stderr
+    res = json.loads((tmp_path / "claim.json").read_text())["results"]
+    gic, cic = res["GIC+GCEV"]["paper_case1"]["successes"], res["CIC+CEV"]["paper_case1"]["successes"]
+    assert gic >= trials - 1 and cic <= 1, res
+    assert fisher_one_sided(gic, trials, cic, trials) < 0.05
     r = gac("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
     # Table II in the same folder: Table I's default data and GIC+GCEV are reused, the augmented data is new

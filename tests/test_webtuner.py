@@ -63,6 +63,7 @@ def watch(watcher: GainClient, pred, timeout=10.0) -> GP.Telemetry:
     end = time.monotonic() + timeout
     t = None
     while time.monotonic() < end:
+        watcher.subscribe()  # renewed as a tuner does: the runtime drops a subscriber silent for 10 s
         t = watcher.telemetry(0.2) or t
         if t is not None and pred(t):
             return t

@@ -34,6 +34,13 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, c - h), min(1.0, c + h)
 
 
+def fisher_one_sided(a: int, n1: int, b: int, n2: int) -> float:
+    """One-sided Fisher exact test: P(X >= a) for X hypergeometric, a of n1 successes in group 1 against b of n2 in
+    group 2 with the margins fixed: how likely group 1 does at least this much better by chance alone."""
+    k, n = a + b, n1 + n2
+    return sum(math.comb(n1, x) * math.comb(n2, k - x) for x in range(a, min(n1, k) + 1)) / math.comb(n, k)
+
+
 def _spans(t: np.ndarray, labels: np.ndarray):
     """(start, end, label) of each run of equal labels."""
     if len(t) == 0:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from gac_runtime.apps.collect import collect
 from gac_runtime.apps.evaluate import evaluate
-from gac_runtime.apps.plots import bar_chart, wilson_interval
+from gac_runtime.apps.plots import bar_chart, fisher_one_sided, wilson_interval
 from gac_runtime.common.errors import UsageError
 from gac_runtime.common.log import get_logger
 
@@ -148,6 +148,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
     summary = {"table": spec.name, "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
+               "transfer_test": _transfer_test(results, spec.tasks),
                "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),
                "paper": spec.paper, "cells": _cells(results, spec.paper), "differences": differences, "stages": stages,
                "wall_time_s": time.monotonic() - t0, "eval_wall_time_s": ev["wall_time_s"], "details": ev["details"]}
@@ -256,6 +257,14 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
     return summary
 
 
+def _transfer_test(results: dict, tasks) -> dict:
+    """Per hole: the one-sided Fisher exact p that GIC+GCEV beats CIC+CEV by chance alone (the paper's claim)."""
+    a, b = results.get("GIC+GCEV"), results.get("CIC+CEV")
+    if a is None or b is None:
+        return {}
+    return {t: fisher_one_sided(a[t]["successes"], a[t]["trials"], b[t]["successes"], b[t]["trials"]) for t in tasks}
+
+
 def table1(out: str | Path, scale: float = 1.0, **kw) -> dict:
     return reproduce("table1", out, scale, **kw)
 
@@ -333,6 +342,9 @@ def markdown(summary: dict) -> str:
                          f"{'—' if c['paper'] is None else c['paper']}{mark}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     lines += ["", "✗: the paper's number lies above our interval."]
+    if summary.get("transfer_test"):
+        lines.append("GIC+GCEV against CIC+CEV, one-sided Fisher exact p: " + ", ".join(
+            f"{t} {p:.2g}" for t, p in summary["transfer_test"].items()) + ".")
     for m, t in summary.get("training", {}).items():
         net = summary.get("networks", {}).get(m)
         lines.append(f"- {m}: {t.get('samples', '?')} samples, {t.get('epochs', '?')} epochs, trained in "
