@@ -115,8 +115,10 @@ def _run_and_expert(i: int, run_args: list[str], run_w: int, run_r: int, emu, se
     reasons: dict = {}
     for ev in events:
         if ev.get("event") == "ready" and expert is None:  # the gain channel is bound: start the expert on its port
+            # the worker ends the expert with its runtime; the idle exit only reaps an expert whose collect was killed
+            # (at 5 s, a loaded machine's pause between two episodes ended the expert and with it the worker's episodes)
             expert = subprocess.Popen(gac_command("--log-level", "error", "expert", "--port", str(ev["gain_port"]),
-                                                  "--seed", str(seed), "--idle-exit", "5"),
+                                                  "--seed", str(seed), "--idle-exit", "60"),
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
         elif ev.get("event") == "episode":
             done += 1
