@@ -133,8 +133,13 @@ def test_a_slider_moved_in_chromium_retunes_the_runtime(tuner, tmp_path):
         driver.get(url)
         wait.until(lambda d: d.execute_script("return window.gac.telemetry") > 5)
         # the sliders start at, and follow, the applied gains (issue 12: not at h(0)); read in one go, as the schedule moves them
-        shown, applied, source = driver.execute_script(
-            "const t = window.gac.state.telemetry; return [Number(document.getElementById('kp_z').value), t.kp[2], t.source]")
+        read = "const t = window.gac.state.telemetry; return [Number(document.getElementById('kp_z').value), t.kp[2], t.source]"
+        end = time.monotonic() + 10.0  # the page sets its sliders from the telemetry it renders: on a loaded machine, later
+        while True:
+            shown, applied, source = driver.execute_script(read)
+            if abs(shown - np.log10(applied)) < 0.0051 or time.monotonic() > end:
+                break
+            time.sleep(0.1)
         assert source == "base" and shown == pytest.approx(np.log10(applied), abs=0.0051)  # the slider's step: 0.01 decade
         # live plots at >= 20 Hz
         n0, t0 = driver.execute_script("return [window.gac.telemetry, performance.now()]")
