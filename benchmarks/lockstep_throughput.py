@@ -1,10 +1,11 @@
 """Emulator lockstep throughput: cycles per second and real-time factor at the 8 ms cycle. Prints JSON.
 
 - udp: `gac emulator --mode lockstep` as a subprocess, a UdpRobot client answering each status at once
-  (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path.
+  (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path; both ends
+  sleeping in select() between packets (the default), and both polling (`--spin`, `link.udp.spin_s`). Best of 3.
 - in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
   number of mj_steps alone (issue 13: the controller at >= 50 % of it).
-Target (issue: runtime): 20x real time or faster at the 8 ms cycle.
+Targets: 20x real time or faster at the 8 ms cycle (the runtime issue); issue 13: UDP >= 5 734 cycles/s.
 Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N]
 """
 
@@ -26,12 +27,13 @@ from gac_runtime.transport.protocol import Command, CommandFlags
 CYCLE = 0.008
 
 
-def udp(cycles: int) -> dict:
+def udp(cycles: int, spin_s: float = 0.0) -> dict:
     port = free_udp_port()
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "emulator", "--mode", "lockstep",
-                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                            "--port", str(port), "--sessions", "1", "--spin", str(spin_s)],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     emu.stdout.readline()
-    r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10))
+    r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
     s = r.connect()
     qdot = np.array([0.05, 0, 0, 0, 0, 0])
     t0 = time.perf_counter()
@@ -44,7 +46,8 @@ def udp(cycles: int) -> dict:
     r.stop()
     r.disconnect()
     emu.wait(timeout=10)
-    return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall}
+    return {"cycles": cycles, "spin_s": spin_s, "wall_s": wall, "cycles_per_s": cycles / wall,
+            "real_time_factor": cycles * CYCLE / wall}
 
 
 def in_process(cycles: int, repeats: int = 5) -> dict:
@@ -73,13 +76,23 @@ def in_process(cycles: int, repeats: int = 5) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=int, default=5000)
+    ap.add_argument("--spin", type=float, default=0.0002,
+                    help="the polling run's spin, s, on both ends (emulator --spin, link.udp.spin_s)")
+    ap.add_argument("--repeats", type=int, default=3, help="UDP runs per setting, best kept")
     args = ap.parse_args()
     from gac_runtime.common import log
 
     log.configure("error")
+    runs = {"sleeping": [udp(args.cycles) for _ in range(args.repeats)],
+            "polling": [udp(args.cycles, args.spin) for _ in range(args.repeats)]}
+    best = {k: max(v, key=lambda r: r["cycles_per_s"]) for k, v in runs.items()}
     out = {"benchmark": "lockstep_throughput", "cycle_s": CYCLE, "target_real_time_factor": 20.0,
-           "udp": udp(args.cycles), "in_process": in_process(args.cycles)}
+           "target_udp_cycles_per_s": 5734,  # issue 13: 2x the 2 867 measured when it was filed
+           "udp": best["sleeping"], "udp_polling": best["polling"],
+           "udp_all_runs_cycles_per_s": {k: [round(r["cycles_per_s"]) for r in v] for k, v in runs.items()},
+           "in_process": in_process(args.cycles)}
     out["meets_target"] = out["udp"]["real_time_factor"] >= 20.0
+    out["meets_udp_target"] = out["udp_polling"]["cycles_per_s"] >= 5734
     print(json.dumps(out, indent=2))
 
 

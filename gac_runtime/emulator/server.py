@@ -38,10 +38,17 @@ class ServerConfig:
     host: str = "127.0.0.1"
     port: int = 60015
     mode: Literal["realtime", "lockstep"] = "realtime"
+    # lockstep: poll for the next command this long before sleeping in select(). A sleeping process is woken by the
+    # kernel when the datagram comes (tens of us on a VM, and the sender's sendto pays for the wake-up); a polling
+    # one is not. Worth it when the client has a core of its own (one emulator-runtime pair per two cores); with
+    # more processes than cores the polling takes the CPU the others need. 0: off.
+    spin_s: float = 0.0
 
     def __post_init__(self):
         if not 0 <= self.port <= 65535:
             raise ConfigValueError("port", f"must be a port number, got {self.port}")
+        if not 0.0 <= self.spin_s <= 1.0:
+            raise ConfigValueError("spin_s", f"must be 0..1 s, got {self.spin_s}")
 
 
 @dataclass(frozen=True)
@@ -262,15 +269,28 @@ class EmulatorServer:
                     self._end_session("expired: stopped and no command")
                 self._sync_viewer()
 
+    @staticmethod
+    def _poll(socks, spin_ns: int):
+        """The sockets readable within spin_ns, polled without sleeping (zero-timeout select)."""
+        end = time.perf_counter_ns() + spin_ns
+        sel = select.select
+        while True:
+            r = sel(socks, (), (), 0.0)[0]
+            if r or time.perf_counter_ns() >= end:
+                return r
+
     def _serve_lockstep(self, max_sessions, t_end) -> None:
         c = self.controller
         last_valid = time.monotonic()
+        spin_ns = int(self.cfg.spin_s * 1e9)
         while not self._done(max_sessions, t_end):
             timeout = 0.1
             if c.active:
                 timeout = max(0.0, min(0.1, last_valid + c.cfg.lockstep_timeout_s - time.monotonic()))
             socks = [self.sock] if self.netft is None else [self.sock, self.netft.sock]
-            r, _, _ = select.select(socks, [], [], timeout)
+            r = self._poll(socks, spin_ns) if c.active and spin_ns else ()
+            if not r:
+                r, _, _ = select.select(socks, [], [], timeout)
             if self.netft is not None and self.netft.sock in r:
                 self.netft.poll()
                 r = [x for x in r if x is not self.netft.sock]

@@ -15,6 +15,9 @@ class UdpRobotConfig:
     local_port: int = 0  # 0: any free port
     connect_timeout_s: float = 2.0
     start_retry_s: float = 0.2  # resend START this often until the first status arrives
+    # waiting for a status that has no due time (a lockstep robot): poll this long before sleeping in select(); the
+    # wake-up of a sleeping process costs tens of us on a VM. Worth it when this process has a core of its own. 0: off
+    spin_s: float = 0.0
     max_seq_jump: int = 1000  # a status this many sequence numbers ahead of the last is not believed (8 s at 8 ms)
     # a torque-driven arm (its statuses say TORQUE_DRIVEN): what every torque command is limited to; null: the
     # emulated arm's (emulator TorqueDriveConfig)
@@ -28,6 +31,8 @@ class UdpRobotConfig:
                 raise ConfigValueError(name, f"must be a port number 0..65535, got {v}")
         if self.robot_port == 0:
             raise ConfigValueError("robot_port", "must not be 0")
+        if not 0.0 <= self.spin_s <= 1.0:
+            raise ConfigValueError("spin_s", f"must be 0..1 s, got {self.spin_s}")
         if not self.connect_timeout_s > 0:
             raise ConfigValueError("connect_timeout_s", "must be > 0")
         for name in ("tau_max", "tau_rate_max"):

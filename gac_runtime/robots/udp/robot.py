@@ -40,6 +40,7 @@ class UdpRobot(Robot):
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
         self.tx_commands = 0
         self._torque_driven = False  # the newest status's TORQUE_DRIVEN bit
+        self._spin_ns = int(cfg.spin_s * 1e9)
 
     @property
     def is_connected(self) -> bool:
@@ -97,7 +98,8 @@ class UdpRobot(Robot):
         """Drain the socket; return the newest status not seen before (None if none within timeout_s).
 
         Waiting: block in select() (a packet wakes it at once) until spin_s before ``due_ns``, then spin
-        on non-blocking reads, as ur_rtde's waitPeriod does against its own clock.
+        on non-blocking reads, as ur_rtde's waitPeriod does against its own clock. With no due time (a lockstep
+        robot), spin first for the link's ``spin_s`` (0: not at all), then block.
         """
         sock = self.sock
         if sock is None:
@@ -111,6 +113,7 @@ class UdpRobot(Robot):
         rehearse_at = end if due_ns is None or self.rehearsal is None else due_ns - int(self.rehearse_s * 1e9)
         if rehearse_at <= now:
             rehearse_at = end  # too late to rehearse: the status may come any moment
+        poll_until = now + self._spin_ns if due_ns is None else 0
         while newest is None:
             now = time.perf_counter_ns()
             if now >= end:
@@ -119,7 +122,7 @@ class UdpRobot(Robot):
                 rehearse_at = end
                 self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
                 continue
-            if now < spin_from:
+            if poll_until <= now < spin_from:
                 select.select([sock], [], [], (min(spin_from, rehearse_at) - now) * 1e-9)
             newest = self._drain()
         if newest is None:  # woke past the end (e.g. this process was descheduled): look once more

@@ -1,0 +1,56 @@
+"""Lockstep over UDP with polling on both ends (`gac emulator --spin`, `link.udp.spin_s`): the same cycles as without."""
+
+import subprocess
+import sys
+
+import numpy as np
+
+from gac_runtime.apps.procs import free_udp_port
+from gac_runtime.common import log
+from gac_runtime.robots import LRMATE200ID7L as robot
+from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+
+
+def lockstep_run(spin_s: float, cycles: int = 300) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``cycles`` commands through a lockstep emulator: the last status's q, the first's, the link's counters."""
+    log.configure("error")
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "lockstep",
+                            "--port", str(port), "--sessions", "1", "--seed", "3", "--spin", str(spin_s)],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
+        s = r.connect()
+        q0 = s.q.copy()
+        qdot = np.array([0.05, -0.03, 0.02, 0.0, 0.04, 0.0])
+        for i in range(cycles):
+            r.send_velocity(s.seq, qdot if (i // 100) % 2 == 0 else -qdot)
+            s = r.read_state(2.0)
+            assert s is not None, f"no status after cycle {i}"
+        q = s.q.copy()
+        counters = r.counters()
+        r.stop()
+        r.disconnect()
+        assert emu.wait(timeout=10) == 0
+        return q, q0, counters
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+
+
+def test_polling_ends_give_the_same_cycles_as_sleeping_ones():
+    q_sleep, q0, c_sleep = lockstep_run(0.0)
+    q_spin, q0_spin, c_spin = lockstep_run(0.0005)
+    np.testing.assert_array_equal(q0_spin, q0)  # the same seeded start
+    assert np.abs(q_sleep - q0).max() > 0.01  # the arm moved
+    np.testing.assert_array_equal(q_spin, q_sleep)  # lockstep: a cycle per command, whoever waits how
+    assert c_spin["status"] == c_sleep["status"] and c_spin.get("stale_status", 0) == 0
+
+
+def test_a_spin_out_of_range_is_one_line():
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "emulator", "--mode", "lockstep", "--spin", "5"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0
+    assert "spin_s" in r.stderr and "0..1 s" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
