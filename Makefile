@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web,ray]'
+	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web,ray,bench]'
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -30,8 +30,14 @@ browser:
 	  else echo "note: no /usr/bin/chromium: the browser tuner test will skip (apt-get install chromium chromium-driver)"; fi; \
 	fi
 
+# Two passes: the suite in PYTEST_WORKERS processes (pytest-xdist), then the timing-sensitive tests (marker
+# `serial`: wall-clock leases, a terminal or a browser against a live runtime, loop timing) alone. Both always run.
+PYTEST_WORKERS ?= 2
 test: $(STAMP) browser
-	$(BIN)/python -m pytest -q --durations=15
+	@fail=0; \
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not serial" --durations=10 || fail=1; \
+	$(BIN)/python -m pytest -q -m serial --durations=5 || fail=1; \
+	exit $$fail
 
 demo: $(STAMP)
 	$(BIN)/gac demo

@@ -5,6 +5,18 @@ from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots import LRMATE200ID7L
 
 
+def pytest_collection_modifyitems(config, items):
+    """Modules holding tests marked ``long(seconds)`` first, the longest such test's module first; within a module
+    the order stays (module fixtures are built once). A stable sort: the same order on every xdist worker, and the
+    parallel pass of ``make test`` does not end with one worker busy on a long test and the other idle."""
+    longest: dict = {}
+    for item in items:
+        m = item.get_closest_marker("long")
+        if m is not None and m.args:
+            longest[item.module] = max(longest.get(item.module, 0.0), float(m.args[0]))
+    items.sort(key=lambda item: -longest.get(item.module, 0.0))
+
+
 @pytest.fixture(scope="session")
 def robot():
     return LRMATE200ID7L

@@ -55,6 +55,7 @@ def policy(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.long(20)
 def test_eval_on_ray_gives_the_local_pools_results(cluster, policy, tmp_path):
     common = ("eval", "--policy", str(policy), "--tasks", "default,case1", "--trials", "2", "--workers", "2")
     local = gac(*common, "--plot", str(tmp_path / "l.png"), "--summary-json", str(tmp_path / "l.json"))
@@ -69,6 +70,7 @@ def test_eval_on_ray_gives_the_local_pools_results(cluster, policy, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.long(18)
 def test_collect_on_ray_gives_the_same_episodes_and_seeds(cluster, tmp_path):
     def run(out, *extra):
         r = gac("collect", "--episodes", "4", "--workers", "2", "--out", str(out), "--summary-json", str(out) + ".json", *extra)

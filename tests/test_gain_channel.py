@@ -15,6 +15,8 @@ from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import gain_protocol as GP
 
+pytestmark = pytest.mark.serial  # leases and heartbeats in wall-clock time: run alone, after the parallel pass (make test)
+
 DT = 0.008
 BASE = PAPER_MAPPING.gains(np.zeros(6))
 

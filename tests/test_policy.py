@@ -68,6 +68,7 @@ def test_numpy_forward_equals_torch():
     path.unlink()
 
 
+@pytest.mark.long(15)
 def test_training_lowers_validation_loss_and_writes_a_loadable_checkpoint(trained, demo_data):
     path, s = trained
     assert s["best_val_loss"] < 0.5 * s["initial_val_loss"], s
@@ -167,6 +168,7 @@ def test_a_udp_gain_command_overrides_the_policy(trained):
         srv.close()
 
 
+@pytest.mark.long(13)
 def test_eval_trial_plots_and_tilt_sweep(trained, tmp_path):
     path, _ = trained
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),

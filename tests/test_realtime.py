@@ -12,6 +12,8 @@ import pytest
 from gac_runtime.common.errors import PreflightError
 from gac_runtime.common.realtime import RealtimeConfig, apply_realtime, reset_realtime
 
+pytestmark = pytest.mark.serial  # loop timing against the wall clock: run alone, after the parallel pass (make test)
+
 def unprivileged(*args):
     """A `gac` child that cannot have real-time: root drops CAP_SYS_NICE and CAP_IPC_LOCK (setpriv); limits 0."""
     cmd = [sys.executable, "-m", "gac_runtime", *args]

@@ -138,6 +138,7 @@ def test_kill_9_of_a_recording_runtime_loses_at_most_the_last_100_ms(tmp_path):
     assert rep["seq_gaps"] == 0
 
 
+@pytest.mark.long(11)
 def test_collect_produces_a_dataset_the_reader_loads(tmp_path):
     out = tmp_path / "demo"
     r = subprocess.run(gac("collect", "--task", "default", "--episodes", "4", "--workers", "2", "--out", str(out),

@@ -20,6 +20,8 @@ from conftest import start_hover_runtime
 from gac_runtime.apps.teleop import TeleopConfig, TeleopModel
 from gac_runtime.transport import gain_protocol as GP
 
+pytestmark = pytest.mark.serial  # a terminal tuner against a live runtime, waits in wall-clock time: run alone, after the parallel pass (make test)
+
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 

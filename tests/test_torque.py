@@ -146,6 +146,7 @@ def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
 
 
 @pytest.mark.slow
+@pytest.mark.long(100)
 def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     """A tiny Table I (8 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
     paper's number, the set-up's differences written in. Then the transfer claim as a seeded statistical test on its
@@ -196,6 +197,7 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.long(27)
 def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose_error(tmp_path):
     r = gac("reproduce", "table3", "--scale", "0.01", "--hole-error-mm", "0.02", "--out", str(tmp_path), timeout=600)
     assert r.returncode == 0, r.stderr

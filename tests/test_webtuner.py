@@ -26,6 +26,8 @@ from gac_runtime.transport.gain_client import GainClient
 websockets = pytest.importorskip("websockets", reason="the [web] extra (websockets) is not installed")
 from websockets.sync.client import connect  # noqa: E402
 
+pytestmark = pytest.mark.serial  # a browser against a live runtime, waits in wall-clock time: run alone, after the parallel pass (make test)
+
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 DOCS = Path(__file__).resolve().parents[1] / "docs"
