@@ -242,8 +242,10 @@ def test_a_duplicated_status_is_answered_once_and_the_wait_goes_on_for_the_next(
         nxt = r.read_state(1.0)
         assert nxt is not None and nxt.seq == st.seq + 1  # the copy of st was skipped, the wait went on
         st = nxt
-    # every copy was dropped: by the read (it came alone) or by the drain (it came with the next status)
-    assert r.rx_duplicate + r.session.rx["status_dropped_older"] >= 59 and r.rx_duplicate > 30
+    # every copy was dropped: by the read (it came alone) or by the drain (it came with the next status, before it:
+    # dropped for the newer one; after it: dropped as older). No real status was (each read gave the next seq).
+    rx = r.session.rx
+    assert r.rx_duplicate + rx["status_dropped_older"] + rx["status_dropped_for_newer"] >= 59 and r.rx_duplicate > 30
     assert r.commands_skipped_answered == 60
     assert srv.rx["command"] == 60 and srv.rx["command_out_of_step"] == 0 and srv.alarms == 0
     r.stop()
