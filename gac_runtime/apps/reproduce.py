@@ -111,8 +111,7 @@ def _size(spec: TableSpec, scale: float) -> tuple[int, int]:
 def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
               backend: str = "local", address: str | None = None, hole_error_m: float = 0.0) -> dict:
     """Collect, train and evaluate one table into ``out``; a folder's existing datasets and checkpoints are reused."""
-    from gac_runtime.data.dataset import episode_files
-    from gac_runtime.learning.train import TrainConfig, train
+    from gac_runtime.learning.train import TrainConfig
 
     spec = TABLES[table]
     episodes, trials = _size(spec, scale)
@@ -123,19 +122,13 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     tasks = {t: _task_file(out, t, hole_error_m) for t in (spec.train_task, *spec.tasks)}
     t0 = time.monotonic()
     stages: dict = {}
+    jobs = dict(workers=workers, runtime_config=runtime_config, progress=progress, backend=backend, address=address)
     for law in sorted({law for law, _ in spec.policies}):
-        data = out / f"data_{law}"
-        have = len(episode_files(data)) if data.exists() else 0
-        if have < episodes:
-            s = collect(tasks[spec.train_task], episodes - have, workers, data, seed, runtime_config, law=law,
-                        progress=progress, resume=have > 0, backend=backend, address=address)
-            stages[f"collect_{law}"] = {k: s[k] for k in ("episodes", "successes", "samples", "wall_time_s")}
+        _collect_into(out / f"data_{law}", tasks[spec.train_task], episodes, seed, law, stages, f"collect_{law}", **jobs)
     checkpoints = []
     for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
-        if not ck.exists():
-            s = train([out / f"data_{law}"], ck, TrainConfig(input=inp, seed=seed), progress=progress)
-            stages[f"train_{law}_{inp}"] = {k: s.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}
+        stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], TrainConfig(input=inp, seed=seed), progress)
         checkpoints.append(str(ck))
     ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
                   progress=progress, backend=backend, address=address)
@@ -175,9 +168,8 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
 
     from gac_runtime.apps.evaluate import _run_jobs
     from gac_runtime.control.task import load_task, tilted
-    from gac_runtime.data.dataset import episode_files
     from gac_runtime.learning.policy import load_checkpoint
-    from gac_runtime.learning.train import TrainConfig, train
+    from gac_runtime.learning.train import TrainConfig
 
     if not 0 < scale <= 1:
         raise UsageError(f"--scale: expected a number in (0, 1], got {scale}")
@@ -197,25 +189,17 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
     per = [n_aug // draws + (1 if k < n_aug % draws else 0) for k in range(draws)]
     train_tilt = _task_file(out, "paper_tilt", hole_error_m)
     sets["data_gic_aug"] = [(f"{train_tilt}@{phi:.3f}", n, seed + 100_000 * (k + 1)) for k, (phi, n) in enumerate(zip(tilts, per))]
+    jobs = dict(workers=workers, runtime_config=runtime_config, progress=progress, backend=backend, address=address)
     for name, parts in sets.items():
         for k, (task, n, s0) in enumerate(parts):
             data = out / name if name == "data_gic" else out / name / f"draw{k:03d}"
-            have = len(episode_files(data)) if data.exists() else 0
-            if have < n:
-                r = collect(task, n - have, workers, data, s0, runtime_config, law="gic", progress=progress,
-                            resume=have > 0, backend=backend, address=address)
-                st = stages.setdefault(f"collect_{name}", {"episodes": 0, "successes": 0, "samples": 0, "wall_time_s": 0.0})
-                for key in st:
-                    st[key] += r[key]
+            _collect_into(data, task, n, s0, "gic", stages, f"collect_{name}", **jobs)
     checkpoints = {}
     for ck_name, inp, dirs in (("gic_gcev.pt", "gcev", [out / "data_gic"]),
                                ("gic_cev_aug.pt", "cev", sorted((out / "data_gic_aug").glob("draw*")))):
         ck = out / ck_name
-        info = out / f"{ck.stem}.train.json"
-        if not ck.exists():
-            r = train(dirs, ck, TrainConfig(input=inp, hidden=TABLE2_HIDDEN[inp], seed=seed), progress=progress)
-            info.write_text(json.dumps({k: r.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}) + "\n")
-        checkpoints[load_checkpoint(ck).method] = (str(ck), json.loads(info.read_text()) if info.exists() else {})
+        info = _train_once(ck, dirs, TrainConfig(input=inp, hidden=TABLE2_HIDDEN[inp], seed=seed), progress)
+        checkpoints[load_checkpoint(ck).method] = (str(ck), info)
     base = load_task(_task_file(out, "paper_tilt", hole_error_m)).cfg
     proto = load_task("paper_default").cfg  # the paper's test protocol: its starts, 10 s, no stuck check
     base = replace(base, start=proto.start, time_limit_s=proto.time_limit_s, stuck=proto.stuck)
@@ -255,6 +239,34 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
                "eval_wall_time_s": time.monotonic() - t_eval, "details": details}
     _write(summary, out, "table2")
     return summary
+
+
+def _collect_into(data: Path, task: str, n: int, seed: int, law: str, stages: dict, stage: str, *, workers: int,
+                  runtime_config: str, progress: bool, backend: str, address: str | None) -> None:
+    """Demonstrations into ``data`` until it holds ``n`` episodes (a folder's existing ones are kept and resumed
+    from); what was collected is added to ``stages[stage]``."""
+    from gac_runtime.data.dataset import episode_files
+
+    have = len(episode_files(data)) if data.exists() else 0
+    if have >= n:
+        return
+    r = collect(task, n - have, workers, data, seed, runtime_config, law=law, progress=progress, resume=have > 0,
+                backend=backend, address=address)
+    st = stages.setdefault(stage, {"episodes": 0, "successes": 0, "samples": 0, "wall_time_s": 0.0})
+    for key in st:
+        st[key] += r[key]
+
+
+def _train_once(ck: Path, dirs: list, cfg, progress: bool) -> dict:
+    """Train ``ck`` from ``dirs`` unless it exists; its training figures, kept beside it in ``<stem>.train.json``
+    (so that a reused checkpoint reports them too; {} for one trained elsewhere)."""
+    from gac_runtime.learning.train import train
+
+    info = ck.with_name(f"{ck.stem}.train.json")
+    if not ck.exists():
+        r = train(dirs, ck, cfg, progress=progress)
+        info.write_text(json.dumps({k: r.get(k) for k in ("samples", "epochs", "best_val_loss", "wall_time_s")}) + "\n")
+    return json.loads(info.read_text()) if info.exists() else {}
 
 
 def _transfer_test(results: dict, tasks) -> dict:
