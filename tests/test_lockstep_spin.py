@@ -54,3 +54,10 @@ def test_a_spin_out_of_range_is_one_line():
     assert r.returncode != 0
     assert "spin_s" in r.stderr and "0..1 s" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_a_spin_where_nothing_polls_is_one_line():
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "emulator", "--mode", "realtime", "--spin", "0.001"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert "spin_s" in r.stderr and "lockstep" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

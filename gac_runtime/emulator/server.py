@@ -68,6 +68,9 @@ class EmulatorProcessConfig:
     def __post_init__(self):
         if self.ft == "status" and self.protocol != "stream-motion":
             raise ConfigValueError("ft", "'status' puts the wrench in the Stream Motion v4 status: needs protocol stream-motion")
+        if self.server.spin_s and (self.server.mode != "lockstep" or self.protocol != "gac"):
+            raise ConfigValueError("server.spin_s", f"polling is for lockstep on the gac protocol (got mode {self.server.mode}, "
+                                                    f"protocol {self.protocol}): use --mode lockstep --protocol gac, or 0")
 
 
 class EmulatorServer:
