@@ -142,6 +142,31 @@ def test_the_compiled_stream_check_says_what_the_reference_says(spacing):
     assert said > 100  # the stream broke the limits often: the messages were compared, not only the silences
 
 
+def test_the_emulated_servo_moves_the_arm_as_its_reference_does():
+    """The emulator's servo kernel against its numpy lines: two controllers fed the same stream (steps beyond the
+    acceleration limit, reversals, a controlled stop) end in the same joint state, bit for bit, with the same peaks."""
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.robots import LRMATE200ID7L
+    from gac_runtime.transport.protocol import Command, CommandFlags
+
+    task = load_task("default")
+    fast, ref = EmulatedController(LRMATE200ID7L, task=task), EmulatedController(LRMATE200ID7L, task=task)
+    ref._servo_kernel = False
+    assert fast._servo_kernel
+    fast.refuse_beyond_limits = ref.refuse_beyond_limits = False  # let the steps through to the servo
+    rng = np.random.default_rng(9)
+    sf, sr = fast.start_session(), ref.start_session()
+    for k in range(400):
+        v = tuple(rng.normal(scale=0.3 if k % 50 < 40 else 2.0, size=6))  # some steps far beyond the servo's room
+        flags = CommandFlags.LAST if k == 399 else CommandFlags(0)
+        sf, sr = fast.cycle(Command(sf.seq, flags, v)), ref.cycle(Command(sr.seq, flags, v))
+        assert sf.q == sr.q and sf.qdot == sr.qdot, k
+    cf, cr = fast.counters, ref.counters
+    assert cf.peak_requested_step_ratio == cr.peak_requested_step_ratio > 1.0  # the stream asked for more than the room
+    assert cf.peak_applied_accel_ratio == cr.peak_applied_accel_ratio <= 1.0 + 1e-12
+
+
 def test_everything_the_loop_runs_is_compiled_before_the_link_connects():
     """``compile_all`` covers every kernel signature a run uses: nothing compiles inside the loop (a 1 s stall)."""
     from gac_runtime.runtime import make_robot

@@ -273,6 +273,26 @@ def stream_check_feed(v, v_prev, a_prev, V, A, J, h_a, h_j, a_out, peaks):
     return -1, 0, 0.0
 
 
+@njit(**_JIT)
+def servo_step(v_cmd, applied, applied_prev, room):
+    """The emulated servo's cycle (EmulatedController._execute_velocity's reference), in place: applied moves toward
+    v_cmd by at most room per joint, applied_prev takes the new applied; (largest requested step / room, largest
+    executed step / room)."""
+    req = app = 0.0
+    for i in range(applied.shape[0]):
+        want = v_cmd[i] - applied[i]
+        r = abs(want) / room[i]
+        if r > req or i == 0:
+            req = r
+        a = applied[i] + min(max(want, -room[i]), room[i])
+        r = abs(a - applied_prev[i]) / room[i]
+        if r > app or i == 0:
+            app = r
+        applied[i] = a
+        applied_prev[i] = a
+    return req, app
+
+
 def compile_all() -> bool:
     """Compile (or load from cache) every kernel with the runtime's argument types; False without numba."""
     if not AVAILABLE:
@@ -293,4 +313,5 @@ def compile_all() -> bool:
     stream_check_feed(np.zeros(6), np.zeros(6), np.zeros(6), o, o, o, 0.008, 0.008, np.zeros(6), np.zeros(3))
     tool_speed_or_outside(np.zeros(3), -np.ones(3), np.ones(3), m6, v6)
     tool_speed_or_outside(g[:3, 3], -np.ones(3), np.ones(3), m6, v6)  # p as the loop passes it: a column of g
+    servo_step(np.zeros(6), np.zeros(6), np.zeros(6), o)
     return True

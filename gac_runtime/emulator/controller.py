@@ -111,6 +111,7 @@ class EmulatedController:
         K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
         self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
         self._room = self._accel_max * cfg.cycle_s  # the largest velocity step the servo takes in a cycle
+        self._servo_kernel = K.AVAILABLE  # False: the servo's numpy reference lines (the same numbers)
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1
         self.active = False
@@ -304,13 +305,18 @@ class EmulatedController:
 
         # what the servo executes: like a drive, it never steps its velocity by more than the acceleration limit allows
         # in a cycle, whatever order late and stale commands arrive in (the requested step is counted, not executed)
-        room = self._room
-        want = self.qdot_cmd - self._applied
-        self.counters.peak_requested_step_ratio = max(self.counters.peak_requested_step_ratio, float((np.abs(want) / room).max()))
-        self._applied = self._applied + np.clip(want, -room, room)
-        self.counters.peak_applied_accel_ratio = max(self.counters.peak_applied_accel_ratio,
-                                                     float((np.abs(self._applied - self._applied_prev) / room).max()))
-        self._applied_prev = self._applied.copy()
+        if self._servo_kernel:  # the same, compiled (tests/test_fast_path.py holds it to the lines below)
+            req, app = K.servo_step(self.qdot_cmd, self._applied, self._applied_prev, self._room)
+        else:
+            room = self._room
+            want = self.qdot_cmd - self._applied
+            req = float((np.abs(want) / room).max())
+            self._applied = self._applied + np.clip(want, -room, room)
+            app = float((np.abs(self._applied - self._applied_prev) / room).max())
+            self._applied_prev = self._applied.copy()
+        c = self.counters
+        c.peak_requested_step_ratio = max(c.peak_requested_step_ratio, req)
+        c.peak_applied_accel_ratio = max(c.peak_applied_accel_ratio, app)
         self.physics.step(self._applied, self.cfg.cycle_s)
 
     def _check_stream(self, command: Command) -> bool:
