@@ -179,11 +179,15 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     assert fisher_one_sided(gic, trials, cic, trials) < 0.05
     r = gac("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
+    r = gac("reproduce", "table2", "--epochs", "0", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "--epochs" in r.stderr and "Traceback" not in r.stderr
     # Table II in the same folder: Table I's default data and GIC+GCEV are reused, the augmented data is new
     ck_time = (tmp_path / "gic_gcev.pt").stat().st_mtime_ns
-    r = gac("reproduce", "table2", "--scale", "0.003", "--out", str(tmp_path), timeout=600)
+    r = gac("reproduce", "table2", "--scale", "0.003", "--epochs", "5", "--out", str(tmp_path), timeout=600)
     assert r.returncode == 0, r.stderr
     s2 = json.loads((tmp_path / "table2.json").read_text())
+    assert s2["training"]["GIC+CEV"]["epochs"] <= 5 < s2["training"]["GIC+GCEV"]["epochs"]  # the reused one as trained
+    assert any("at most 5 epochs" in d for d in s2["differences"])
     assert (tmp_path / "gic_gcev.pt").stat().st_mtime_ns == ck_time and "collect_data_gic" not in s2["stages"]
     assert s2["tasks"] == ["in_distribution", "out_of_distribution"] and set(s2["cells"]) == {"GIC+GCEV", "GIC+CEV"}
     assert s2["cells"]["GIC+CEV"]["out_of_distribution"]["paper"] == 43 and s2["networks"]["GIC+CEV"] == [128] * 7

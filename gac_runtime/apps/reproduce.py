@@ -109,10 +109,9 @@ def _size(spec: TableSpec, scale: float) -> tuple[int, int]:
 
 
 def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
-              backend: str = "local", address: str | None = None, hole_error_m: float = 0.0) -> dict:
+              backend: str = "local", address: str | None = None, hole_error_m: float = 0.0,
+              max_epochs: int | None = None) -> dict:
     """Collect, train and evaluate one table into ``out``; a folder's existing datasets and checkpoints are reused."""
-    from gac_runtime.learning.train import TrainConfig
-
     spec = TABLES[table]
     episodes, trials = _size(spec, scale)
     _check_hole_error(hole_error_m)
@@ -128,7 +127,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     checkpoints = []
     for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
-        stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], TrainConfig(input=inp, seed=seed), progress)
+        stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], _train_cfg(inp, seed, max_epochs), progress)
         checkpoints.append(str(ck))
     ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
                   progress=progress, backend=backend, address=address)
@@ -136,7 +135,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
         d["task"] = by_file.get(d["task"], d["task"])
-    differences = list(spec.differences)
+    differences = list(spec.differences) + _epochs_note(max_epochs)
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
@@ -162,14 +161,14 @@ TABLE2_HIDDEN = {"gcev": (128,) * 3, "cev": (128,) * 7}  # the paper's networks:
 
 
 def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
-           backend: str = "local", address: str | None = None, hole_error_m: float = 0.0) -> dict:
+           backend: str = "local", address: str | None = None, hole_error_m: float = 0.0,
+           max_epochs: int | None = None) -> dict:
     """Collect, train and evaluate Table II into ``out`` (a Table I folder's data_gic and gic_gcev.pt are reused)."""
     import numpy as np
 
     from gac_runtime.apps.evaluate import _run_jobs
     from gac_runtime.control.task import load_task, tilted
     from gac_runtime.learning.policy import load_checkpoint
-    from gac_runtime.learning.train import TrainConfig
 
     if not 0 < scale <= 1:
         raise UsageError(f"--scale: expected a number in (0, 1], got {scale}")
@@ -198,7 +197,7 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
     for ck_name, inp, dirs in (("gic_gcev.pt", "gcev", [out / "data_gic"]),
                                ("gic_cev_aug.pt", "cev", sorted((out / "data_gic_aug").glob("draw*")))):
         ck = out / ck_name
-        info = _train_once(ck, dirs, TrainConfig(input=inp, hidden=TABLE2_HIDDEN[inp], seed=seed), progress)
+        info = _train_once(ck, dirs, _train_cfg(inp, seed, max_epochs, hidden=TABLE2_HIDDEN[inp]), progress)
         checkpoints[load_checkpoint(ck).method] = (str(ck), info)
     base = load_task(_task_file(out, "paper_tilt", hole_error_m)).cfg
     proto = load_task("paper_default").cfg  # the paper's test protocol: its starts, 10 s, no stuck check
@@ -221,7 +220,7 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
         d["regime"] = regime_of[(d["method"], d["seed"], d["angle_deg"])]
     results = {m: {r: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["regime"] == r)}
                    for r in regimes} for m in checkpoints}
-    differences = list(TABLE1.differences[1:]) + [
+    differences = list(TABLE1.differences[1:]) + _epochs_note(max_epochs) + [
         f"Augmented data: {draws} tilts drawn from U(-90, 90) deg about x, {n_aug} demonstrations spread over them, on "
         "the arbitrary-tilt placement (paper_tilt: radius 0.4 m about (0.65, 0, 0.6); the paper's 0.6 m circle is out of "
         "this tool's reach at +-135 deg); the paper draws a tilt per demonstration.",
@@ -255,6 +254,22 @@ def _collect_into(data: Path, task: str, n: int, seed: int, law: str, stages: di
     st = stages.setdefault(stage, {"episodes": 0, "successes": 0, "samples": 0, "wall_time_s": 0.0})
     for key in st:
         st[key] += r[key]
+
+
+def _train_cfg(inp: str, seed: int, max_epochs: int | None, **kw):
+    """The tables' training set-up: early stopping, at most ``max_epochs`` epochs when given (the paper: 40)."""
+    from gac_runtime.learning.train import TrainConfig
+
+    if max_epochs is not None:
+        if max_epochs < 1:
+            raise UsageError(f"--epochs: expected at least 1, got {max_epochs}")
+        kw["max_epochs"] = max_epochs
+    return TrainConfig(input=inp, seed=seed, **kw)
+
+
+def _epochs_note(max_epochs: int | None) -> list[str]:
+    return [] if max_epochs is None else [f"Training: at most {max_epochs} epochs per policy trained in this run (early "
+                                          "stopping within them; a reused checkpoint keeps how it was trained)."]
 
 
 def _train_once(ck: Path, dirs: list, cfg, progress: bool) -> dict:

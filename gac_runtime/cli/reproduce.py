@@ -10,6 +10,7 @@ EXAMPLE = """examples:
   gac reproduce table1 --out runs/table1                 the full size: 375 demonstrations per law, 100 trials per cell
   gac reproduce table1 --scale 0.1 --out runs/table1_s   a tenth of it (a few minutes)
   gac reproduce table2 --out runs/table1                 Table II beside Table I (reuses its default data and GIC+GCEV)
+  gac reproduce table2 --epochs 40 --out runs/table1     each policy trained for at most the paper's 40 epochs
   gac reproduce table3 --out runs/table3                 the hardware protocol: 75 demonstrations, 10 trials per case
   gac reproduce table1 --hole-error-mm 0.5 --out runs/t1e  every hole within +-0.5 mm of where the controller is told
 """
@@ -27,6 +28,8 @@ def add_arguments(p) -> None:
     p.add_argument("--scale", type=positive_float, default=1.0, help="fraction of the paper's size, (0, 1]")
     p.add_argument("--workers", type=positive_int, default=2, help="parallel workers")
     p.add_argument("--seed", type=int, default=0, help="seeds the demonstrations' starts and the training")
+    p.add_argument("--epochs", type=positive_int, default=None, metavar="N",
+                   help="train each policy for at most N epochs (the paper: 40); default: early stopping, at most 200")
     backend_args(p)
 
 
@@ -34,7 +37,7 @@ def run(args) -> int:
     from gac_runtime.apps import reproduce as R
 
     out = args.out or f"runs/{args.table}"
-    kw = dict(backend=args.backend, address=args.address, hole_error_m=args.hole_error_mm * 1e-3)
+    kw = dict(backend=args.backend, address=args.address, hole_error_m=args.hole_error_mm * 1e-3, max_epochs=args.epochs)
     if args.table == "table2":
         s = R.table2(out, args.scale, args.workers, args.seed, **kw)
     else:
