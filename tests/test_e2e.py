@@ -147,6 +147,7 @@ def spray(targets, stop: threading.Event, counts):
     s.close()
 
 
+@pytest.mark.serial  # it holds the loop's deadline misses under a flood to 5 %: not beside the parallel pass's load
 def test_garbage_on_both_ports_is_counted_and_ignored(tmp_path):
     port, local = free_udp_port(), free_udp_port()
     # Garbage handling is what this test is about, so both link timeouts are raised to 400 ms (see above).
