@@ -53,15 +53,20 @@ def _hat6(V):
     return np.array([[0, -w[2], w[1], v[0]], [w[2], 0, -w[0], v[1]], [-w[1], w[0], 0, v[2]], [0, 0, 0, 0]])
 
 
-def equicontact_step(pe, Re, Vb, Fe, pd, Rd, Kp, KR, Kd, Minv_src, dt):
-    """EquiContact's step: V_b(k+1) = V_b + dt M^-1 (-f_G - K_d V_b + F_e), pose command g exp(dt V_b(k+1)^)."""
-    ge = np.eye(4)
-    ge[:3, :3] = Re
-    ge[:3, 3] = pe
+def equicontact_admittance(pe, Re, Vb, Fe, pd, Rd, Kp, KR, Kd, M, dt):
+    """EquiContact's admittance: V_b(k+1) = V_b + dt M^-1 (-f_G - K_d V_b + F_e); (V_b(k+1), f_G)."""
     fg = np.zeros((6,))
     fg[:3] = Re.T @ Rd @ Kp @ Rd.T @ (pe - pd)
     fg[3:] = _vee3(KR @ Rd.T @ Re - Re.T @ Rd @ KR)
-    Vb_next = Vb + dt * np.linalg.inv(Minv_src) @ (-fg - Kd @ Vb + Fe)
+    return Vb + dt * np.linalg.inv(M) @ (-fg - Kd @ Vb + Fe), fg
+
+
+def equicontact_step(pe, Re, Vb, Fe, pd, Rd, Kp, KR, Kd, M, dt):
+    """EquiContact's whole step: its admittance, then the pose command g exp(dt V_b(k+1)^) in mm and Euler degrees."""
+    ge = np.eye(4)
+    ge[:3, :3] = Re
+    ge[:3, 3] = pe
+    Vb_next, fg = equicontact_admittance(pe, Re, Vb, Fe, pd, Rd, Kp, KR, Kd, M, dt)
     g_cmd = ge @ expm(dt * _hat6(Vb_next))
     pose = np.zeros((6,))
     pose[:3] = g_cmd[:3, 3] * 1000
@@ -140,10 +145,7 @@ def admittance(xs: list[dict]) -> dict:
         t["equicontact"][i] = time.perf_counter_ns() - t0
         # the same step stopped at V_b(k+1): what the admittance itself costs in its style, before its pose output
         t0 = time.perf_counter_ns()
-        fg2 = np.zeros((6,))
-        fg2[:3] = Re.T @ Rd @ Kp @ Rd.T @ (pe - pd)
-        fg2[3:] = _vee3(KR @ Rd.T @ Re - Re.T @ Rd @ KR)
-        _ = Vb + DT * np.linalg.inv(M_mat) @ (-fg2 - Kd @ Vb + T_e)
+        equicontact_admittance(pe, Re, Vb, T_e, pd, Rd, Kp, KR, Kd, M_mat, DT)
         t["equicontact_to_V"][i] = time.perf_counter_ns() - t0
         for name, out in results.items():
             if out.scale != 1.0:  # a joint limit scaled our command (and V); the peer has no limits: not comparable

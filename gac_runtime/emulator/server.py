@@ -28,7 +28,7 @@ from gac_runtime.common.log import get_logger
 from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate, TickStats
 from gac_runtime.transport import protocol as P
-from gac_runtime.transport.udp import drain, open_udp
+from gac_runtime.transport.udp import drain, open_udp, wait_readable
 
 log = get_logger(__name__)
 
@@ -272,16 +272,6 @@ class EmulatorServer:
                     self._end_session("expired: stopped and no command")
                 self._sync_viewer()
 
-    @staticmethod
-    def _poll(socks, spin_ns: int):
-        """The sockets readable within spin_ns, polled without sleeping (zero-timeout select)."""
-        end = time.perf_counter_ns() + spin_ns
-        sel = select.select
-        while True:
-            r = sel(socks, (), (), 0.0)[0]
-            if r or time.perf_counter_ns() >= end:
-                return r
-
     def _serve_lockstep(self, max_sessions, t_end) -> None:
         c = self.controller
         last_valid = time.monotonic()
@@ -291,9 +281,7 @@ class EmulatorServer:
             if c.active:
                 timeout = max(0.0, min(0.1, last_valid + c.cfg.lockstep_timeout_s - time.monotonic()))
             socks = [self.sock] if self.netft is None else [self.sock, self.netft.sock]
-            r = self._poll(socks, spin_ns) if c.active and spin_ns else ()
-            if not r:
-                r, _, _ = select.select(socks, [], [], timeout)
+            r = wait_readable(socks, timeout, spin_ns if c.active else 0)
             if self.netft is not None and self.netft.sock in r:
                 self.netft.poll()
                 r = [x for x in r if x is not self.netft.sock]

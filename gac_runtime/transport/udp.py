@@ -1,4 +1,4 @@
-"""The one UDP helper every endpoint uses: binding a non-blocking datagram socket, and draining it.
+"""The one UDP helper every endpoint uses: binding a non-blocking datagram socket, waiting for it, and draining it.
 
 ``drain`` yields ``(data, addr)`` for each datagram waiting, without blocking, up to ``limit``; a socket
 error (e.g. an ICMP port-unreachable surfaced as ECONNREFUSED) ends the drain and is counted in ``errors``.
@@ -6,7 +6,9 @@ error (e.g. an ICMP port-unreachable surfaced as ECONNREFUSED) ends the drain an
 
 from __future__ import annotations
 
+import select
 import socket
+import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 
@@ -23,6 +25,21 @@ def open_udp(host: str, port: int, *, rcvbuf: int | None = None) -> socket.socke
         raise
     sock.setblocking(False)
     return sock
+
+
+def wait_readable(socks, timeout_s: float, spin_ns: int = 0) -> list:
+    """The sockets readable within ``timeout_s``: polled without sleeping (zero-timeout select) for the first
+    ``spin_ns``, then by sleeping in select(). Polling spares the kernel's wake-up of a sleeping process (tens of us
+    on a VM); it only pays with a core to spare."""
+    if spin_ns > 0:
+        end = time.perf_counter_ns() + spin_ns
+        while True:
+            r = select.select(socks, (), (), 0.0)[0]
+            if r:
+                return r
+            if time.perf_counter_ns() >= end:
+                break
+    return select.select(socks, (), (), timeout_s)[0]
 
 
 def drain(sock: socket.socket, buf: bytearray, errors: Counter, limit: int | None = None,
