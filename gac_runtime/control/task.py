@@ -29,6 +29,9 @@ class ContactConfig:
 
     solref: tuple[float, float] = (0.02, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    # the physics step this contact is meant for: an emulator with a longer one steps this long instead (its cycle must
+    # be a whole multiple of it); None: the emulator's own step
+    physics_step_s: float | None = None
 
     def __post_init__(self):
         if not self.solref[0] > 0 or not self.solref[1] > 0:
@@ -36,6 +39,30 @@ class ContactConfig:
         d0, dw, width = self.solimp[:3]
         if not (0 < d0 < 1 and 0 < dw < 1 and width > 0):
             raise ConfigValueError("solimp", f"need 0 < d0 < 1, 0 < d_width < 1 and width > 0, got {list(self.solimp)}")
+        if self.physics_step_s is not None:
+            _positive("physics_step_s", self.physics_step_s)
+
+
+@dataclass(frozen=True)
+class MountConfig:
+    """The hole's fixture, compliant along the hole frame's axes: a spring of stiffness_n_m per axis (0: rigid along
+    it) holding a block of mass_kg, damped at damping_ratio of critical; its weight is carried. It stands in for the
+    compliance a real cell has between a stiff servo and the part (sensor, gripper, fixture), so that a stiff contact
+    does not mean impacts of the arm's whole tool-point inertia (docs/contact.md)."""
+
+    stiffness_n_m: Vec3 = (0.0, 0.0, 0.0)
+    mass_kg: float = 2.0
+    damping_ratio: float = 1.0
+
+    def __post_init__(self):
+        if any(not np.isfinite(k) or k < 0 for k in self.stiffness_n_m):
+            raise ConfigValueError("mount.stiffness_n_m", f"must be >= 0 per axis (0: rigid), got {list(self.stiffness_n_m)}")
+        _positive("mount.mass_kg", self.mass_kg)
+        _positive("mount.damping_ratio", self.damping_ratio)
+
+    @property
+    def compliant(self) -> bool:
+        return any(k > 0 for k in self.stiffness_n_m)
 
 
 @dataclass(frozen=True)
@@ -49,6 +76,7 @@ class HoleGeometry:
     bottom: float = 0.010  # bottom plate thickness, m
     friction: float = 0.8
     contact: ContactConfig = ContactConfig()
+    mount: MountConfig = MountConfig()
 
     @property
     def side(self) -> float:
@@ -99,6 +127,7 @@ class HoleConfig:
     depth_m: float = 0.020
     pose_error: PoseErrorConfig = field(default_factory=PoseErrorConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
+    mount: MountConfig = field(default_factory=MountConfig)
 
     def __post_init__(self):
         _positive("clearance_m", self.clearance_m)
@@ -178,7 +207,8 @@ class Task:
         self.hole_pose = cfg.hole.matrix()
         self._hole_inv = G.se3_inverse(self.hole_pose)
         self.g_d = self.hole_pose @ cfg.goal.matrix()
-        self.hole_geometry = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact)
+        self.hole_geometry = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact,
+                                          mount=cfg.hole.mount)
 
     def sample_start(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """A start tool pose: g_d . offset . uniform noise (position, then roll/pitch/yaw), in the goal frame."""

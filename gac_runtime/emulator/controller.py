@@ -71,6 +71,25 @@ class Counters:
         return dict(self.__dict__)
 
 
+def physics_step(cfg: EmulatorConfig, task: Task | None) -> float:
+    """The emulator's physics step: its own, or the shorter one a task's contact is meant for (``hole.contact.
+    physics_step_s``); the cycle must be a whole multiple of it, and the contact's time constant at least two of it."""
+    step = cfg.physics_timestep_s
+    if task is None:
+        return step
+    contact = task.hole_geometry.contact
+    if contact.physics_step_s is not None and contact.physics_step_s < step:
+        step = contact.physics_step_s
+        ratio = cfg.cycle_s / step
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ConfigError(task.source, "hole.contact.physics_step_s", f"{step:g} s does not divide the emulator's "
+                              f"cycle ({cfg.cycle_s:g} s): give a step the cycle is a whole multiple of")
+    if contact.solref[0] < 2.0 * step - 1e-12:
+        raise ConfigError(task.source, "hole.contact.solref", f"time constant {contact.solref[0]:g} s is "
+                          f"below 2 physics steps ({2.0 * step:g} s): raise it or lower physics_timestep_s")
+    return step
+
+
 class EmulatedController:
     """The controller of one emulated arm (state machine + physics)."""
 
@@ -87,11 +106,9 @@ class EmulatedController:
         self.cfg = cfg
         self.task = task
         self.seed = seed
-        if task is not None and task.hole_geometry.contact.solref[0] < 2.0 * cfg.physics_timestep_s - 1e-12:
-            raise ConfigError(task.source, "hole.contact.solref", f"time constant {task.hole_geometry.contact.solref[0]:g} s is "
-                              f"below 2 physics steps ({2.0 * cfg.physics_timestep_s:g} s): raise it or lower physics_timestep_s")
+        self.physics_step_s = physics_step(cfg, task)
         scene = peg_in_hole_scene(task.hole_pose, task.hole_geometry) if task is not None else add_floor
-        self.physics = ArmPhysics(robot, flange_T_tool, timestep=cfg.physics_timestep_s, scene=scene,
+        self.physics = ArmPhysics(robot, flange_T_tool, timestep=self.physics_step_s, scene=scene,
                                   actuation=cfg.actuation, torque=cfg.torque)
         self.torque_driven = cfg.actuation == "torque"
         self._M_full = np.zeros((self.physics.model.nv, self.physics.model.nv))  # the brake's mass matrix, dense

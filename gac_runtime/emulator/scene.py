@@ -9,7 +9,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from gac_runtime.control.task import HoleGeometry
+from gac_runtime.control.task import HoleGeometry, MountConfig
 from gac_runtime.core import geometry as G
 from gac_runtime.emulator.physics import add_floor
 
@@ -55,6 +55,25 @@ def add_hole(spec: mujoco.MjSpec, hole_pose: np.ndarray, geom: HoleGeometry = Ho
         pos=[0, 0, -geom.depth - geom.bottom / 2],
         **common,
     )
+    add_mount(body, geom.mount, geom.depth)
+
+
+def add_mount(body: mujoco.MjsBody, mount: MountConfig, depth: float) -> None:
+    """Make the hole's fixture compliant: a slide joint per axis of the hole frame with a stiffness, each a spring at
+    rest where the task puts the hole, damped at mount.damping_ratio of critical for mount.mass_kg; gravity on the
+    block is compensated, so it rests there. Rigid axes get no joint (a rigid mount adds nothing to the model)."""
+    if not mount.compliant:
+        return
+    m = mount.mass_kg
+    body.explicitinertial = True
+    body.mass = m
+    body.ipos = [0.0, 0.0, -depth / 2]
+    body.inertia = [m * 1e-3] * 3  # no rotational freedom: only its scale matters (none)
+    body.gravcomp = 1.0
+    for axis, k in zip("xyz", mount.stiffness_n_m):
+        if k > 0:
+            body.add_joint(name=f"hole_mount_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=np.eye(3)["xyz".index(axis)],
+                           stiffness=[k, 0.0, 0.0], damping=[2.0 * mount.damping_ratio * np.sqrt(k * m), 0.0, 0.0])
 
 
 def peg_in_hole_scene(hole_pose: np.ndarray, geom: HoleGeometry = HoleGeometry(), floor: bool = True):
