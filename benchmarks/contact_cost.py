@@ -1,8 +1,12 @@
-"""What the paper tasks' stiffer contact costs the emulator, and what it buys: per emulator cycle (8 ms of physics,
-the whole cycle: command check, servo, mj_steps, F/T, penetration probe) in expert insertions on the 0.05 mm hole, with
-the shipped contact and with MuJoCo's default; beside it the deepest the peg sank into the walls. Prints JSON.
+"""What the paper tasks' contact costs the emulator, and what it buys: per emulator cycle (the whole cycle: command
+check, servo, mj_steps, F/T, penetration probe) in expert insertions, with the shipped contact (stiff walls at a
+0.5 ms step on a compliant mount), the previous one (solref 5 ms, rigid fixture, 1 ms step) and MuJoCo's default;
+beside it the deepest the peg sank into the walls. On the 0.05 mm hole with the admittance expert at 8 ms, on the
+0.5 mm hole with a +-1 mm hole-pose error, and in torque mode (the paper's GIC at 2 ms, force stops dropped) on
+paper_train. Prints JSON.
 
-Issue 11 (item 4): interpenetration below half the clearance at 0.05 mm, measured, and its cost in emulator speed.
+Issue 11 (item 4): interpenetration below half the clearance at 0.05 mm and a tenth of it at 0.5 mm, measured, and
+its cost in emulator speed.
 Run: .venv/bin/python benchmarks/contact_cost.py [--episodes N]
 """
 
@@ -15,16 +19,22 @@ import numpy as np
 
 from gac_runtime.apps.expert import ExpertSchedule, ScriptedExpert
 from gac_runtime.common import log
-from gac_runtime.control.task import ContactConfig, Task, load_task
+from gac_runtime.apps.reproduce import FORCE_STOP_N, PAPER_WORKSPACE
+from gac_runtime.control.task import ContactConfig, MountConfig, PoseErrorConfig, Task, load_task
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
 
-def run(task: Task, episodes: int) -> dict:
+TORQUE = {"controller.law": "gic", "link.sim.emulator.actuation": "torque", "controller.period_s": 0.002,
+          "safety.max_force_n": FORCE_STOP_N, "link.sim.emulator.force_limit_n": FORCE_STOP_N,
+          "safety.workspace.min": list(PAPER_WORKSPACE[0]), "safety.workspace.max": list(PAPER_WORKSPACE[1])}
+
+
+def run(task: Task, seeds, overrides=None) -> dict:
     cycle_s, pen, ok = [], [], 0
-    for seed in range(episodes):
+    for seed in seeds:
         cfg = load_run_config(overrides={"gain_channel.enabled": False, "loop.pacing": "robot", "link.kind": "sim",
-                                         "link.sim.seed": seed})
+                                         "link.sim.seed": seed, "episode.seed": seed, **(overrides or {})})
         robot = make_robot(cfg, task)
         ctl = robot.controller
         inner = ctl.cycle
@@ -40,10 +50,19 @@ def run(task: Task, episodes: int) -> dict:
         ok += s.success
         pen.append(ctl.session_peak_penetration_m)
     c = np.array(cycle_s) / 1e3
-    return {"episodes": episodes, "successes": ok, "cycles": int(c.size), "cycle_us_p50": round(float(np.percentile(c, 50)), 1),
+    return {"episodes": len(seeds), "successes": ok, "physics_step_s": ctl.physics_step_s, "cycles": int(c.size), "cycle_us_p50": round(float(np.percentile(c, 50)), 1),
             "cycle_us_mean": round(float(c.mean()), 1), "cycle_us_p99": round(float(np.percentile(c, 99)), 1),
-            "peak_penetration_mm_max": round(max(pen) * 1e3, 4),
+            "peak_penetration_mm": [round(p * 1e3, 4) for p in pen], "peak_penetration_mm_max": round(max(pen) * 1e3, 4),
             "peak_penetration_mm_median": round(float(np.median(pen)) * 1e3, 4)}
+
+
+def _variant(name: str, which: str, **hole) -> Task:
+    t = load_task(name)
+    if which == "previous":
+        hole = {"contact": ContactConfig(solref=(0.005, 1.0), solimp=t.cfg.hole.contact.solimp), "mount": MountConfig(), **hole}
+    elif which == "mujoco_default":
+        hole = {"contact": ContactConfig(), "mount": MountConfig(), **hole}
+    return Task(replace(t.cfg, hole=replace(t.cfg.hole, **hole)))
 
 
 def main() -> None:
@@ -51,14 +70,23 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=12)
     args = ap.parse_args()
     log.configure("error")
-    shipped = load_task("paper_hw_default")
-    default = Task(replace(shipped.cfg, hole=replace(shipped.cfg.hole, contact=ContactConfig())))
-    out = {"task": "paper_hw_default", "clearance_mm": shipped.hole_geometry.clearance * 1e3,
-           "shipped_contact": {"solref": list(shipped.cfg.hole.contact.solref), "solimp": list(shipped.cfg.hole.contact.solimp),
-                               **run(shipped, args.episodes)},
-           "mujoco_default_contact": run(default, args.episodes)}
-    out["cost_ratio_mean"] = round(out["shipped_contact"]["cycle_us_mean"] / out["mujoco_default_contact"]["cycle_us_mean"], 3)
-    out["target_penetration_below_mm"] = out["clearance_mm"] / 2
+    err = {"pose_error": PoseErrorConfig((0.001, 0.001, 0.0))}
+    cases = {  # (task, hole overrides, seeds, run overrides, the issue's bound in mm)
+        "hw_0.05mm_admittance": ("paper_hw_default", {}, range(args.episodes), None, 0.025),
+        "0.5mm_hole_error_1mm_admittance": ("paper_default", err, (1, 2, 4), None, 0.05),  # the draws beyond 0.5 mm
+        "0.5mm_train_torque_gic": ("paper_train", {}, range(args.episodes), TORQUE, 0.05),
+    }
+    out = {}
+    for case, (name, hole, seeds, ov, bound) in cases.items():
+        out[case] = {"task": name, "target_penetration_below_mm": bound}
+        for which in ("shipped", "previous", "mujoco_default"):
+            out[case][which] = run(_variant(name, which, **hole), list(seeds), ov)
+        out[case]["cost_ratio_mean_vs_previous"] = round(out[case]["shipped"]["cycle_us_mean"] / out[case]["previous"]["cycle_us_mean"], 3)
+        out[case]["bound_met"] = out[case]["shipped"]["peak_penetration_mm_max"] < bound
+    t = load_task("paper_hw_default").cfg.hole
+    out["shipped_contact"] = {"solref": list(t.contact.solref), "solimp": list(t.contact.solimp),
+                              "physics_step_s": t.contact.physics_step_s, "mount_stiffness_n_m": list(t.mount.stiffness_n_m),
+                              "mount_mass_kg": t.mount.mass_kg}
     print(json.dumps(out, indent=2))
 
 

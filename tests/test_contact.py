@@ -8,7 +8,8 @@ import pytest
 
 from gac_runtime.apps.expert import ExpertSchedule, ScriptedExpert
 from gac_runtime.common import log
-from gac_runtime.control.task import ContactConfig, PoseErrorConfig, Task, load_task
+from gac_runtime.control.stop import StopReason
+from gac_runtime.control.task import ContactConfig, MountConfig, PoseErrorConfig, Task, load_task
 from gac_runtime.core import geometry as G
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.data.dataset import Dataset
@@ -31,32 +32,80 @@ def _with(task_name: str, **hole) -> Task:
     return Task(replace(base.cfg, hole=replace(base.cfg.hole, **hole)))
 
 
-def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_out_of_the_walls_where_mujocos_default_does_not():
+def _mujoco_default(task_name: str, **hole) -> Task:
+    """The task on MuJoCo's default contact, a rigid fixture and the emulator's own step: where the project started."""
+    return _with(task_name, contact=ContactConfig(), mount=MountConfig(), **hole)
+
+
+def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearance_where_mujocos_default_does_not():
     """paper_hw_default (0.05 mm per side): six expert insertions touch the walls; with the shipped contact the peg sinks
-    less than the clearance (measured 0.025 mm at most), with MuJoCo's default contact more than it (0.21 mm)."""
+    less than half the clearance (issue 11's bound; measured 0.021 mm at most), with MuJoCo's default more than twice
+    it (0.21 mm)."""
     shipped = load_task("paper_hw_default")
     clearance = shipped.hole_geometry.clearance
-    soft = _with("paper_hw_default", contact=ContactConfig())
     ours = [_expert(shipped, seed) for seed in range(6)]
-    theirs = [_expert(soft, seed) for seed in range(6)]
+    theirs = [_expert(_mujoco_default("paper_hw_default"), seed) for seed in range(6)]
     assert all(s.success for s, _ in ours)
     assert sum(p > 0 for _, p in ours) >= 3  # contact happened: the bound below is not vacuous
-    assert max(p for _, p in ours) < clearance
+    assert max(p for _, p in ours) < 0.5 * clearance
     assert max(p for _, p in theirs) > 2 * clearance
 
 
-def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_the_peg_sinks_a_quarter_of_mujocos_default():
+def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_and_the_peg_sinks_under_a_tenth_of_it():
     """paper_default (0.5 mm) with the hole within +-1 mm of where the controller is told: on seeds 1, 2, 4 the error
-    exceeds the clearance, the peg lands on the rim and presses until the 150 N stop. The shipped contact holds it to
-    0.046-0.060 mm (9-12 % of the clearance: the issue's 10 % is not met on every trial), MuJoCo's default to 0.24-0.31."""
+    exceeds the clearance and the peg lands on the rim and presses there. The shipped contact holds it to 0.021-0.027
+    mm (issue 11's bound: 10 % of the clearance, 0.05 mm), MuJoCo's default to 0.24-0.31 mm."""
     err = PoseErrorConfig((0.001, 0.001, 0.0))
     task = _with("paper_default", pose_error=err)
-    soft = _with("paper_default", pose_error=err, contact=ContactConfig())
     ours = [_expert(task, seed)[1] for seed in (1, 2, 4)]
-    theirs = [_expert(soft, seed)[1] for seed in (1, 2, 4)]
+    theirs = [_expert(_mujoco_default("paper_default", pose_error=err), seed)[1] for seed in (1, 2, 4)]
     assert all(p > 0 for p in ours)
-    assert max(ours) < 0.125 * task.hole_geometry.clearance
+    assert max(ours) < 0.1 * task.hole_geometry.clearance
     assert max(ours) < 0.25 * min(theirs)
+
+
+def test_the_compliant_mount_is_what_lets_the_stiff_contact_insert():
+    """The same stiff contact on a rigid fixture: the impacts of the stiff servo's tool-point inertia reach the force
+    stops (150 N in the runtime, 200 N in the emulated controller), and most insertions on the 0.05 mm hole end there."""
+    rigid = _with("paper_hw_default", mount=MountConfig())
+    runs = [_expert(rigid, seed)[0] for seed in range(6)]
+    stopped = [s for s in runs if s.stop_reason in (StopReason.FORCE_LIMIT, StopReason.ROBOT_PROTECTIVE_STOP)]
+    assert len(stopped) >= 3, [str(s.stop_reason) for s in runs]
+
+
+def test_the_mount_gives_along_its_axis_by_force_over_stiffness_and_holds_the_other_axes(robot):
+    """A static push of 50 N on the hole block along the tilted hole's axis: it gives F/k along it, nothing across."""
+    from gac_runtime.emulator.physics import ArmPhysics
+    from gac_runtime.emulator.scene import peg_in_hole_scene
+
+    task = load_task("paper_case1")  # a tilted hole: the mount's axis is the hole's, not the world's
+    k = task.hole_geometry.mount.stiffness_n_m[2]
+    phys = ArmPhysics(robot, scene=peg_in_hole_scene(task.hole_pose, task.hole_geometry),
+                      timestep=0.0005)
+    m, d = phys.model, phys.data
+    hole = m.body("hole").id
+    assert [m.joint(j).name for j in range(m.njnt) if m.jnt_bodyid[j] == hole] == ["hole_mount_z"]
+    z_hole = task.hole_pose[:3, 2]
+    d.xfrc_applied[hole, :3] = -50.0 * z_hole  # pushed into the hole, as a peg on its bottom would
+    phys.step(np.zeros(6), 1.0)
+    moved = d.xpos[hole] - task.hole_pose[:3, 3]  # the block's origin is the entrance
+    along = float(moved @ z_hole)
+    assert along == pytest.approx(-50.0 / k, rel=0.02)
+    assert np.linalg.norm(moved - along * z_hole) < 1e-9
+
+
+def test_the_contact_steps_the_emulator_at_its_own_physics_step_and_refuses_one_that_does_not_divide_the_cycle():
+    from gac_runtime.common.errors import ConfigError
+    from gac_runtime.emulator.config import EmulatorConfig
+    from gac_runtime.emulator.controller import physics_step
+
+    task = load_task("paper_hw_default")
+    assert physics_step(EmulatorConfig(), task) == 0.0005  # the emulator's 1 ms refined for this contact
+    assert physics_step(EmulatorConfig(physics_timestep_s=0.00025, cycle_s=0.008), task) == 0.00025  # finer stays
+    assert physics_step(EmulatorConfig(), load_task("default")) == 0.001
+    odd = _with("paper_hw_default", contact=replace(task.hole_geometry.contact, physics_step_s=0.0003))
+    with pytest.raises(ConfigError, match="does not divide the emulator's cycle"):
+        physics_step(EmulatorConfig(), odd)
 
 
 def test_without_an_error_the_paper_default_inserts_without_touching():
@@ -87,12 +136,23 @@ def test_the_controller_gets_the_erroneous_goal_and_the_recording_keeps_it(tmp_p
 
 
 @pytest.mark.parametrize("field, value, says", [("solref", (0.0, 1.0), "must be > 0"),
-                                                ("solimp", (1.2, 0.95, 0.001, 0.5, 2.0), "0 < d0 < 1")])
+                                                ("solimp", (1.2, 0.95, 0.001, 0.5, 2.0), "0 < d0 < 1"),
+                                                ("physics_step_s", -0.001, "finite number > 0")])
 def test_a_bad_contact_says_what_is_accepted(field, value, says):
     from gac_runtime.common.errors import ConfigValueError
 
     with pytest.raises(ConfigValueError, match=says):
         ContactConfig(**{field: value})
+
+
+@pytest.mark.parametrize("field, value, says", [("stiffness_n_m", (0.0, -1.0, 1e5), ">= 0 per axis"),
+                                                ("mass_kg", 0.0, "finite number > 0"),
+                                                ("damping_ratio", float("nan"), "finite number > 0")])
+def test_a_bad_mount_says_what_is_accepted(field, value, says):
+    from gac_runtime.common.errors import ConfigValueError
+
+    with pytest.raises(ConfigValueError, match=says):
+        MountConfig(**{field: value})
 
 
 def test_a_contact_stiffer_than_the_physics_step_allows_is_one_line(tmp_path):
