@@ -10,7 +10,7 @@ server:
   mode: realtime             # realtime: paced by the wall clock | lockstep: one cycle per command
 controller:
   cycle_s: 0.008             # 8 ms as J519 (4 ms possible)
-  physics_timestep_s: 0.001
+  physics_timestep_s: 0.001  # s; a task whose contact needs a shorter step (hole.contact.physics_step_s) gets it
   watchdog_cycles: 10        # no valid command for this many cycles -> decelerate, WATCHDOG_STOP
   stop_decel_rad_s2: 40.0
   force_limit_n: 200.0       # protective stop above this contact force

@@ -68,7 +68,7 @@ def add_mount(body: mujoco.MjsBody, mount: MountConfig, depth: float) -> None:
     body.explicitinertial = True
     body.mass = m
     body.ipos = [0.0, 0.0, -depth / 2]
-    body.inertia = [m * 1e-3] * 3  # no rotational freedom: only its scale matters (none)
+    body.inertia = [m * 1e-3] * 3  # the block cannot turn, so this plays no part (MuJoCo wants one > 0)
     body.gravcomp = 1.0
     for axis, k in zip("xyz", mount.stiffness_n_m):
         if k > 0:

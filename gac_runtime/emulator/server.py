@@ -194,7 +194,8 @@ class EmulatorServer:
         self._max_sessions = max_sessions
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         log.info("emulator_listening", host=self.address[0], port=self.address[1], mode=self.cfg.mode,
-                 cycle_s=self.controller.cfg.cycle_s, task=None if self.controller.task is None else self.controller.task.name)
+                 cycle_s=self.controller.cfg.cycle_s, physics_step_s=self.controller.physics_step_s,
+                 task=None if self.controller.task is None else self.controller.task.name)
         try:
             with stop_signals(self.request_stop):
                 if self.cfg.mode == "realtime":

@@ -282,7 +282,7 @@ class StreamMotionServer:
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         c = self.controller
         log.info("emulator_listening", protocol="stream-motion", host=self.address[0], port=self.address[1], mode=self.mode,
-                 cycle_s=c.cfg.cycle_s, version=self.cfg.version)
+                 cycle_s=c.cfg.cycle_s, physics_step_s=c.physics_step_s, version=self.cfg.version)
         rate = Rate(c.cfg.cycle_s, spin_s=0.0)
         rate.start()
         try:
