@@ -95,3 +95,12 @@ def test_unreadable_and_malformed_files(tmp_path):
         load(write(tmp_path, "robot:\n  model: [unclosed\n"), DemoConfig)
     with pytest.raises(ConfigError, match="expected a mapping"):
         load(write(tmp_path, "- 1\n- 2\n"), DemoConfig)
+
+
+def test_a_number_written_1e5_is_a_number_as_yaml_1_2_reads_it(tmp_path, demo_dict):
+    """PyYAML (YAML 1.1) reads 1e5 as a string; a user writing it means the number. 1e5x stays a mistake."""
+    text = yaml.safe_dump(demo_dict).replace("period_s: 0.008", "period_s: 8e-3")
+    assert "period_s: 8e-3" in text and yaml.safe_load(text)["controller"]["period_s"] == "8e-3"
+    assert load(write(tmp_path, text), DemoConfig).controller.period_s == 0.008
+    with pytest.raises(ConfigError, match="expected a number, got string '8e-3x'"):
+        load(write(tmp_path, text.replace("8e-3", "8e-3x")), DemoConfig)

@@ -9,6 +9,7 @@ A field with a default may be left out; every other field must be present.
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from pathlib import Path
@@ -72,6 +73,10 @@ def _got(value: Any) -> str:
     return type(value).__name__
 
 
+# a number with an exponent and no dot (1e5, -2E-3): YAML 1.2 reads a float, PyYAML (YAML 1.1) a string
+_YAML11_MISSED_FLOAT = re.compile(r"[-+]?[0-9]+[eE][-+]?[0-9]+")
+
+
 def _convert(tp: Any, value: Any, file: str, path: str) -> Any:
     origin = get_origin(tp)
 
@@ -133,6 +138,8 @@ def _convert(tp: Any, value: Any, file: str, path: str) -> Any:
         fail()
     if tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(value, str) and _YAML11_MISSED_FLOAT.fullmatch(value):  # 1e5: a number in YAML 1.2, PyYAML's string
             return float(value)
         fail()
     if tp is str:

@@ -56,9 +56,9 @@ class MountConfig:
 
     def __post_init__(self):
         if any(not np.isfinite(k) or k < 0 for k in self.stiffness_n_m):
-            raise ConfigValueError("mount.stiffness_n_m", f"must be >= 0 per axis (0: rigid), got {list(self.stiffness_n_m)}")
-        _positive("mount.mass_kg", self.mass_kg)
-        _positive("mount.damping_ratio", self.damping_ratio)
+            raise ConfigValueError("stiffness_n_m", f"must be >= 0 per axis (0: rigid), got {list(self.stiffness_n_m)}")
+        _positive("mass_kg", self.mass_kg)
+        _positive("damping_ratio", self.damping_ratio)
 
     @property
     def compliant(self) -> bool:
