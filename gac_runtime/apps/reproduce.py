@@ -37,10 +37,9 @@ FORCE_STOP_N = 1.0e6
 _COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
     "action paired with the same tick; training with early stopping (patience 15) instead of 40 fixed epochs.",
-    "Contact: the paper's tasks here carry a stiffer MuJoCo contact than MuJoCo's default (solref 0.002 s, solimp "
-    "0.99-0.999, at a 0.5 ms physics step) and a hole fixture that gives along the hole axis (100 N/mm, 2 kg): the "
-    "peg sinks at most ~0.02 mm into a wall under the admittance law and ~0.2 mm in the torque-driven arm's "
-    "impacts (docs/contact.md); the paper used MuJoCo's default and a rigid hole.",
+    "Contact: the paper's tasks here carry a stiffer MuJoCo contact than MuJoCo's default (solref 0.0005 s, solimp "
+    "0.99-0.999, at a 0.125 ms physics step) and a hole fixture that gives along the hole axis (100 N/mm, 0.5 kg): "
+    "the peg sinks at most ~0.025 mm into a wall (docs/contact.md); the paper used MuJoCo's default and a rigid hole.",
     "Hole: four walls 30 mm thick and a bottom plate, without the paper's 0.8 m base plate around the hole.",
 )
 
@@ -83,7 +82,7 @@ TABLE1 = TableSpec(
         f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3 lies 1.01 m "
         f"out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
-        "torque-rate limits (TorqueDriveConfig), at a 0.5 ms physics step (the tasks' contact); the paper used its own "
+        "torque-rate limits (TorqueDriveConfig), at a 0.125 ms physics step (the tasks' contact); the paper used its own "
         "LR Mate model at a 2 ms step, and a tool 0.26 m long (here 0.1 m).",
     ) + _COMMON,
 )
