@@ -7,7 +7,7 @@ paper_train. Prints JSON.
 
 Issue 11 (item 4): interpenetration below half the clearance at 0.05 mm and a tenth of it at 0.5 mm, measured, and
 its cost in emulator speed.
-Run: .venv/bin/python benchmarks/contact_cost.py [--episodes N]
+Run: .venv/bin/python benchmarks/contact_cost.py [--episodes N] [--torque-tasks paper_default,paper_case1,...]
 """
 
 import argparse
@@ -68,6 +68,7 @@ def _variant(name: str, which: str, **hole) -> Task:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=12)
+    ap.add_argument("--torque-tasks", default="", help="also these tasks (comma-separated), shipped contact, torque-driven GIC")
     args = ap.parse_args()
     log.configure("error")
     err = {"pose_error": PoseErrorConfig((0.001, 0.001, 0.0))}
@@ -83,6 +84,8 @@ def main() -> None:
             out[case][which] = run(_variant(name, which, **hole), list(seeds), ov)
         out[case]["cost_ratio_mean_vs_previous"] = round(out[case]["shipped"]["cycle_us_mean"] / out[case]["previous"]["cycle_us_mean"], 3)
         out[case]["bound_met"] = out[case]["shipped"]["peak_penetration_mm_max"] < bound
+    for name in filter(None, args.torque_tasks.split(",")):
+        out[f"{name}_torque_gic_shipped"] = run(load_task(name), list(range(args.episodes)), TORQUE)
     t = load_task("paper_hw_default").cfg.hole
     out["shipped_contact"] = {"solref": list(t.contact.solref), "solimp": list(t.contact.solimp),
                               "physics_step_s": t.contact.physics_step_s, "mount_stiffness_n_m": list(t.mount.stiffness_n_m),

@@ -39,7 +39,7 @@ def _mujoco_default(task_name: str, **hole) -> Task:
 
 def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearance_where_mujocos_default_does_not():
     """paper_hw_default (0.05 mm per side): six expert insertions touch the walls; with the shipped contact the peg sinks
-    less than half the clearance (issue 11's bound; measured 0.021 mm at most), with MuJoCo's default more than twice
+    less than half the clearance (issue 11's bound; measured 0.0065 mm at most), with MuJoCo's default more than twice
     it (0.21 mm)."""
     shipped = load_task("paper_hw_default")
     clearance = shipped.hole_geometry.clearance
@@ -53,7 +53,7 @@ def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearan
 
 def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_and_the_peg_sinks_under_a_tenth_of_it():
     """paper_default (0.5 mm) with the hole within +-1 mm of where the controller is told: on seeds 1, 2, 4 the error
-    exceeds the clearance and the peg lands on the rim and presses there. The shipped contact holds it to 0.021-0.027
+    exceeds the clearance and the peg lands on the rim and presses there. The shipped contact holds it to 0.0006-0.0065
     mm (issue 11's bound: 10 % of the clearance, 0.05 mm), MuJoCo's default to 0.24-0.31 mm."""
     err = PoseErrorConfig((0.001, 0.001, 0.0))
     task = _with("paper_default", pose_error=err)
