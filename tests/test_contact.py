@@ -100,8 +100,9 @@ def test_the_contact_steps_the_emulator_at_its_own_physics_step_and_refuses_one_
     from gac_runtime.emulator.controller import physics_step
 
     task = load_task("paper_hw_default")
-    assert physics_step(EmulatorConfig(), task) == 0.000125  # the emulator's 1 ms refined for this contact
-    assert physics_step(EmulatorConfig(physics_timestep_s=0.0000625), task) == 0.0000625  # a finer one stays
+    assert physics_step(EmulatorConfig(), task) == 0.0005  # the emulator's 1 ms refined for this contact
+    assert physics_step(EmulatorConfig(physics_timestep_s=0.00025), task) == 0.00025  # a finer one stays
+    assert physics_step(EmulatorConfig(), load_task("paper_default")) == 0.000125  # the torque-driven arm's tasks
     assert physics_step(EmulatorConfig(), load_task("default")) == 0.001
     odd = _with("paper_hw_default", contact=replace(task.hole_geometry.contact, physics_step_s=0.0003))
     with pytest.raises(ConfigError, match="does not divide the emulator's cycle"):

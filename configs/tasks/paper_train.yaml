@@ -11,8 +11,8 @@ hole:
   clearance_m: 0.0005               # per side (19 mm peg)
   depth_m: 0.020
   contact:                            # stiffer than MuJoCo's default: the peg sinks < 0.025 mm into a wall (docs/contact.md)
-    solref: [0.0005, 1.0]             # time constant s (>= 2 physics steps), damping ratio
-    solimp: [0.99, 0.999, 0.0001, 0.5, 2.0]
+    solref: [0.0005, 1.0]             # time constant s (>= 2 physics steps), damping ratio: short enough for the
+    solimp: [0.99, 0.999, 0.0001, 0.5, 2.0]  # torque-driven arm's impacts (up to 0.25 m/s); paper_hw_* take 2 ms
     physics_step_s: 0.000125          # the emulator steps at most this long with this contact (4 steps per time constant)
   mount:                              # the fixture gives along the hole axis: stiff walls without impacts of the whole arm
     stiffness_n_m: [0.0, 0.0, 1.0e+5] # hole frame x, y, z (0: rigid); 100 N/mm

@@ -37,9 +37,6 @@ FORCE_STOP_N = 1.0e6
 _COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
     "action paired with the same tick; training with early stopping (patience 15) instead of 40 fixed epochs.",
-    "Contact: the paper's tasks here carry a stiffer MuJoCo contact than MuJoCo's default (solref 0.0005 s, solimp "
-    "0.99-0.999, at a 0.125 ms physics step) and a hole fixture that gives along the hole axis (100 N/mm, 0.5 kg): "
-    "the peg sinks at most ~0.025 mm into a wall (docs/contact.md); the paper used MuJoCo's default and a rigid hole.",
     "Hole: four walls 30 mm thick and a bottom plate, without the paper's 0.8 m base plate around the hole.",
 )
 
@@ -82,8 +79,8 @@ TABLE1 = TableSpec(
         f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3 lies 1.01 m "
         f"out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
-        "torque-rate limits (TorqueDriveConfig), at a 0.125 ms physics step (the tasks' contact); the paper used its own "
-        "LR Mate model at a 2 ms step, and a tool 0.26 m long (here 0.1 m).",
+        "torque-rate limits (TorqueDriveConfig), at the physics step of the tasks' contact (below); the paper used its "
+        "own LR Mate model at a 2 ms step, and a tool 0.26 m long (here 0.1 m).",
     ) + _COMMON,
 )
 
@@ -101,6 +98,20 @@ TABLE3 = TableSpec(
     ) + _COMMON,
 )
 TABLES = {"table1": TABLE1, "table3": TABLE3}
+
+
+def _contact_note(task: str) -> str:
+    """The set-up line for a table's contact, read from its task file (so it says what ran)."""
+    from gac_runtime.control.task import load_task
+
+    hole = load_task(task).cfg.hole
+    c, m = hole.contact, hole.mount
+    step = f", at a {c.physics_step_s * 1e3:g} ms physics step" if c.physics_step_s else ""
+    mount = (f" and a hole fixture that gives {max(m.stiffness_n_m) / 1e3:g} N/mm along the hole axis ({m.mass_kg:g} kg)"
+             if m.compliant else " on a rigid fixture")
+    return (f"Contact ({task} and its tests): a stiffer MuJoCo contact than MuJoCo's default (solref {c.solref[0] * 1e3:g} "
+            f"ms, solimp {c.solimp[0]:g}-{c.solimp[1]:g}{step}){mount}: the peg sinks at most a few hundredths of a mm "
+            f"into a wall (docs/contact.md); the paper used MuJoCo's default and a rigid hole.")
 
 
 def _size(spec: TableSpec, scale: float) -> tuple[int, int]:
@@ -136,7 +147,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
         d["task"] = by_file.get(d["task"], d["task"])
-    differences = list(spec.differences) + _epochs_note(max_epochs)
+    differences = list(spec.differences) + [_contact_note(spec.train_task)] + _epochs_note(max_epochs)
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
@@ -221,7 +232,7 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
         d["regime"] = regime_of[(d["method"], d["seed"], d["angle_deg"])]
     results = {m: {r: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["regime"] == r)}
                    for r in regimes} for m in checkpoints}
-    differences = list(TABLE1.differences[1:]) + _epochs_note(max_epochs) + [
+    differences = list(TABLE1.differences[1:]) + [_contact_note("paper_tilt")] + _epochs_note(max_epochs) + [
         f"Augmented data: {draws} tilts drawn from U(-90, 90) deg about x, {n_aug} demonstrations spread over them, on "
         "the arbitrary-tilt placement (paper_tilt: radius 0.4 m about (0.65, 0, 0.6); the paper's 0.6 m circle is out of "
         "this tool's reach at +-135 deg); the paper draws a tilt per demonstration.",
