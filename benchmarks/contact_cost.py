@@ -86,10 +86,12 @@ def main() -> None:
         out[case]["bound_met"] = out[case]["shipped"]["peak_penetration_mm_max"] < bound
     for name in filter(None, args.torque_tasks.split(",")):
         out[f"{name}_torque_gic_shipped"] = run(load_task(name), list(range(args.episodes)), TORQUE)
-    t = load_task("paper_hw_default").cfg.hole
-    out["shipped_contact"] = {"solref": list(t.contact.solref), "solimp": list(t.contact.solimp),
-                              "physics_step_s": t.contact.physics_step_s, "mount_stiffness_n_m": list(t.mount.stiffness_n_m),
-                              "mount_mass_kg": t.mount.mass_kg}
+    out["shipped_contact"] = {}
+    for name in ("paper_hw_default", "paper_train"):  # the hardware tasks' and the torque-driven tasks'
+        t = load_task(name).cfg.hole
+        out["shipped_contact"][name] = {"solref": list(t.contact.solref), "solimp": list(t.contact.solimp),
+                                        "physics_step_s": t.contact.physics_step_s,
+                                        "mount_stiffness_n_m": list(t.mount.stiffness_n_m), "mount_mass_kg": t.mount.mass_kg}
     print(json.dumps(out, indent=2))
 
 
