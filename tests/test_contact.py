@@ -64,6 +64,25 @@ def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_and_the_
     assert max(ours) < 0.25 * min(theirs)
 
 
+def test_the_torque_driven_arms_impacts_stay_within_a_tenth_of_the_clearance():
+    """The paper's GIC on the torque-driven arm, force stops dropped as in Table I: on paper_train it meets the rim at
+    up to 0.25 m/s. Seeds 1, 2, 5: the shipped contact holds the peg to 0.005-0.011 mm, the previous one (5 ms on a
+    rigid fixture at 1 ms) let it sink 0.11-0.38 mm."""
+    from gac_runtime.apps.reproduce import FORCE_STOP_N, PAPER_WORKSPACE
+
+    torque = {"controller.law": "gic", "link.sim.emulator.actuation": "torque", "controller.period_s": 0.002,
+              "safety.max_force_n": FORCE_STOP_N, "link.sim.emulator.force_limit_n": FORCE_STOP_N,
+              "safety.workspace.min": list(PAPER_WORKSPACE[0]), "safety.workspace.max": list(PAPER_WORKSPACE[1])}
+    task = load_task("paper_train")
+    previous = _with("paper_train", contact=ContactConfig(solref=(0.005, 1.0), solimp=task.hole_geometry.contact.solimp),
+                     mount=MountConfig())
+    ours = [_expert(task, seed, **torque) for seed in (1, 2, 5)]
+    theirs = [_expert(previous, seed, **torque)[1] for seed in (1, 2, 5)]
+    assert all(s.success for s, _ in ours)
+    assert all(0 < p < 0.1 * task.hole_geometry.clearance for _, p in ours)
+    assert min(theirs) > 2 * 0.1 * task.hole_geometry.clearance
+
+
 def test_the_compliant_mount_is_what_lets_the_stiff_contact_insert():
     """The same stiff contact on a rigid fixture: the impacts of the stiff servo's tool-point inertia reach the force
     stops (150 N in the runtime, 200 N in the emulated controller), and most insertions on the 0.05 mm hole end there."""
