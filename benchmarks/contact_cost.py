@@ -1,6 +1,7 @@
 """What the paper tasks' contact costs the emulator, and what it buys: per emulator cycle (the whole cycle: command
-check, servo, mj_steps, F/T, penetration probe) in expert insertions, with the shipped contact (stiff walls at a
-0.5 ms step on a compliant mount), the previous one (solref 5 ms, rigid fixture, 1 ms step) and MuJoCo's default;
+check, servo, mj_steps, F/T, penetration probe) in expert insertions, with the shipped contact (stiff walls on a
+compliant mount at the task's physics step: 0.5 ms on the hardware tasks, 0.125 ms on the torque-driven ones), the
+previous one (solref 5 ms, rigid fixture, 1 ms step) and MuJoCo's default;
 beside it the deepest the peg sank into the walls. On the 0.05 mm hole with the admittance expert at 8 ms, on the
 0.5 mm hole with a +-1 mm hole-pose error, and in torque mode (the paper's GIC at 2 ms, force stops dropped) on
 paper_train. Prints JSON.
@@ -50,7 +51,8 @@ def run(task: Task, seeds, overrides=None) -> dict:
         ok += s.success
         pen.append(ctl.session_peak_penetration_m)
     c = np.array(cycle_s) / 1e3
-    return {"episodes": len(seeds), "successes": ok, "physics_step_s": ctl.physics_step_s, "cycles": int(c.size), "cycle_us_p50": round(float(np.percentile(c, 50)), 1),
+    return {"episodes": len(seeds), "successes": ok, "physics_step_s": ctl.physics_step_s, "cycles": int(c.size),
+            "cycle_us_p50": round(float(np.percentile(c, 50)), 1),
             "cycle_us_mean": round(float(c.mean()), 1), "cycle_us_p99": round(float(np.percentile(c, 99)), 1),
             "peak_penetration_mm": [round(p * 1e3, 4) for p in pen], "peak_penetration_mm_max": round(max(pen) * 1e3, 4),
             "peak_penetration_mm_median": round(float(np.median(pen)) * 1e3, 4)}
