@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -54,11 +55,12 @@ def tuner(tmp_path):
     finally:
         for p in (web, rt):
             p.send_signal(signal.SIGINT)
-        for p in (web, rt):
+        for name, p in (("gac teleop --web", web), ("the runtime", rt)):
             try:
                 p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
+            except subprocess.TimeoutExpired:  # seen once (both tests of a fresh-clone run): say which one, for next time
                 p.kill()
+                warnings.warn(f"{name} did not end within 20 s of SIGINT; killed. stderr tail: {(p.communicate()[1] or '')[-2000:]}")
 
 
 def watch(watcher: GainClient, pred, timeout=10.0) -> GP.Telemetry:
