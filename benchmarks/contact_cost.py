@@ -9,6 +9,8 @@ paper_train. Prints JSON.
 Issue 11 (item 4): interpenetration below half the clearance at 0.05 mm and a tenth of it at 0.5 mm, measured, and
 its cost in emulator speed.
 Run: .venv/bin/python benchmarks/contact_cost.py [--episodes N] [--torque-tasks paper_default,paper_case1,...]
+     [--case NAME ...] [--hole-set mount.mass_kg=0.5 --hole-set contact.solref=[0.002,1] ...] (a variant of the
+     shipped contact, as docs/contact.md's alternatives were measured)
 """
 
 import argparse
@@ -58,6 +60,37 @@ def run(task: Task, seeds, overrides=None) -> dict:
             "peak_penetration_mm_median": round(float(np.median(pen)) * 1e3, 4)}
 
 
+CASES = {  # (task, hole overrides, seeds (None: --episodes), run overrides, the issue's bound in mm)
+    "hw_0.05mm_admittance": ("paper_hw_default", {}, None, None, 0.025),
+    "0.5mm_hole_error_1mm_admittance": ("paper_default", {"pose_error": PoseErrorConfig((0.001, 0.001, 0.0))}, (1, 2, 4),
+                                        None, 0.05),  # the three draws beyond the 0.5 mm clearance
+    "0.5mm_train_torque_gic": ("paper_train", {}, None, TORQUE, 0.05),
+}
+
+
+def _hole_set(items: list[str]):
+    """--hole-set KEY=VALUE items as a function of a task name giving replace() arguments for its hole config."""
+    import yaml
+
+    sets = []
+    for item in items:
+        key, _, value = item.partition("=")
+        part, _, field = key.partition(".")
+        if part not in ("contact", "mount") or not field or not value:
+            raise SystemExit(f"--hole-set {item!r}: expected contact.FIELD=VALUE or mount.FIELD=VALUE")
+        v = yaml.safe_load(value)
+        sets.append((part, field, tuple(float(x) for x in v) if isinstance(v, list) else float(v)))
+
+    def for_task(name: str) -> dict:
+        hole = load_task(name).cfg.hole
+        parts = {"contact": hole.contact, "mount": hole.mount}
+        for part, field, v in sets:
+            parts[part] = replace(parts[part], **{field: v})
+        return parts if sets else {}
+
+    return for_task
+
+
 def _variant(name: str, which: str, **hole) -> Task:
     t = load_task(name)
     if which == "previous":
@@ -71,19 +104,21 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=12)
     ap.add_argument("--torque-tasks", default="", help="also these tasks (comma-separated), shipped contact, torque-driven GIC")
+    ap.add_argument("--case", action="append", choices=list(CASES), help="only these cases (default: all)")
+    ap.add_argument("--hole-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a variant of the shipped contact: KEY under the task's hole: (contact.solref, "
+                         "contact.physics_step_s, mount.mass_kg, mount.stiffness_n_m), VALUE in YAML")
     args = ap.parse_args()
     log.configure("error")
-    err = {"pose_error": PoseErrorConfig((0.001, 0.001, 0.0))}
-    cases = {  # (task, hole overrides, seeds, run overrides, the issue's bound in mm)
-        "hw_0.05mm_admittance": ("paper_hw_default", {}, range(args.episodes), None, 0.025),
-        "0.5mm_hole_error_1mm_admittance": ("paper_default", err, (1, 2, 4), None, 0.05),  # the draws beyond 0.5 mm
-        "0.5mm_train_torque_gic": ("paper_train", {}, range(args.episodes), TORQUE, 0.05),
-    }
-    out = {}
-    for case, (name, hole, seeds, ov, bound) in cases.items():
+    variant = _hole_set(args.hole_set)
+    out = {"hole_set": args.hole_set} if args.hole_set else {}
+    for case in args.case or CASES:
+        name, hole, seeds, ov, bound = CASES[case]
+        seeds = seeds if seeds is not None else range(args.episodes)
         out[case] = {"task": name, "target_penetration_below_mm": bound}
         for which in ("shipped", "previous", "mujoco_default"):
-            out[case][which] = run(_variant(name, which, **hole), list(seeds), ov)
+            out[case][which] = run(_variant(name, which, **hole, **(variant(name) if which == "shipped" else {})),
+                                   list(seeds), ov)
         out[case]["cost_ratio_mean_vs_previous"] = round(out[case]["shipped"]["cycle_us_mean"] / out[case]["previous"]["cycle_us_mean"], 3)
         out[case]["bound_met"] = out[case]["shipped"]["peak_penetration_mm_max"] < bound
     for name in filter(None, args.torque_tasks.split(",")):
