@@ -22,15 +22,14 @@ import numpy as np
 
 from gac_runtime.apps.expert import ExpertSchedule, ScriptedExpert
 from gac_runtime.common import log
-from gac_runtime.apps.reproduce import FORCE_STOP_N, PAPER_WORKSPACE
+from gac_runtime.apps.reproduce import TABLE1, table_overrides
 from gac_runtime.control.task import ContactConfig, MountConfig, PoseErrorConfig, Task, load_task
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.runtime import Runtime, load_run_config, make_robot
+from gac_runtime.runtime.config import torque_overrides
 
 
-TORQUE = {"controller.law": "gic", "link.sim.emulator.actuation": "torque", "controller.period_s": 0.002,
-          "safety.max_force_n": FORCE_STOP_N, "link.sim.emulator.force_limit_n": FORCE_STOP_N,
-          "safety.workspace.min": list(PAPER_WORKSPACE[0]), "safety.workspace.max": list(PAPER_WORKSPACE[1])}
+TORQUE = {**torque_overrides(), "controller.law": "gic", **table_overrides(TABLE1)}  # Table I's torque-driven runs
 
 
 def run(task: Task, seeds, overrides=None) -> dict:

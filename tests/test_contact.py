@@ -68,11 +68,10 @@ def test_the_torque_driven_arms_impacts_stay_within_a_tenth_of_the_clearance():
     """The paper's GIC on the torque-driven arm, force stops dropped as in Table I: on paper_train it meets the rim at
     up to 0.25 m/s. Seeds 1, 2, 5: the shipped contact holds the peg to 0.005-0.011 mm, the previous one (5 ms on a
     rigid fixture at 1 ms) let it sink 0.11-0.38 mm."""
-    from gac_runtime.apps.reproduce import FORCE_STOP_N, PAPER_WORKSPACE
+    from gac_runtime.apps.reproduce import TABLE1, table_overrides
+    from gac_runtime.runtime.config import torque_overrides
 
-    torque = {"controller.law": "gic", "link.sim.emulator.actuation": "torque", "controller.period_s": 0.002,
-              "safety.max_force_n": FORCE_STOP_N, "link.sim.emulator.force_limit_n": FORCE_STOP_N,
-              "safety.workspace.min": list(PAPER_WORKSPACE[0]), "safety.workspace.max": list(PAPER_WORKSPACE[1])}
+    torque = {**torque_overrides(), "controller.law": "gic", **table_overrides(TABLE1)}
     task = load_task("paper_train")
     previous = _with("paper_train", contact=ContactConfig(solref=(0.005, 1.0), solimp=task.hole_geometry.contact.solimp),
                      mount=MountConfig())

@@ -107,8 +107,8 @@ def _contact_note(task: str) -> str:
     hole = load_task(task).cfg.hole
     c, m = hole.contact, hole.mount
     step = f", at a {c.physics_step_s * 1e3:g} ms physics step" if c.physics_step_s else ""
-    mount = (f" and a hole fixture that gives {max(m.stiffness_n_m) / 1e3:g} N/mm along the hole axis ({m.mass_kg:g} kg)"
-             if m.compliant else " on a rigid fixture")
+    gives = ", ".join(f"{k / 1e3:g} N/mm along {a}" for a, k in zip("xyz", m.stiffness_n_m) if k > 0)
+    mount = f" and a hole fixture that gives {gives} of the hole frame ({m.mass_kg:g} kg)" if m.compliant else " on a rigid fixture"
     return (f"Contact ({task} and its tests): a stiffer MuJoCo contact than MuJoCo's default (solref {c.solref[0] * 1e3:g} "
             f"ms, solimp {c.solimp[0]:g}-{c.solimp[1]:g}{step}){mount}: the peg sinks at most a few hundredths of a mm "
             f"into a wall (docs/contact.md); the paper used MuJoCo's default and a rigid hole.")
@@ -330,20 +330,30 @@ def _task_file(out: Path, name: str, hole_error_m: float) -> str:
     return str(path)
 
 
+def table_overrides(spec: TableSpec) -> dict:
+    """The run-config keys a table changes from the shipped runtime.yaml (its folder's runtime.yaml holds them; a
+    run in-process takes them as overrides): the widened workspace box and the dropped force stops."""
+    ov = {}
+    if spec.workspace is not None:
+        ov["safety.workspace.min"], ov["safety.workspace.max"] = list(spec.workspace[0]), list(spec.workspace[1])
+    if spec.force_stop_n is not None:
+        ov["safety.max_force_n"] = ov["link.sim.emulator.force_limit_n"] = spec.force_stop_n
+    return ov
+
+
 def _runtime_config(out: Path, spec: TableSpec) -> Path:
-    """The shipped runtime config (force stops raised where the table says so), written where the table is."""
+    """The shipped runtime config with the table's overrides, written where the table is."""
     import yaml
 
     from gac_runtime.common import resources
+    from gac_runtime.common.config import Override, apply_overrides
 
     d = yaml.safe_load(resources.config_path("runtime.yaml").read_text())
+    d = apply_overrides(d, [Override(k, v, f"Table {spec.name}") for k, v in table_overrides(spec).items()])
     what = "the shipped runtime.yaml"
     if spec.workspace is not None:
-        d.setdefault("safety", {})["workspace"] = {"min": list(spec.workspace[0]), "max": list(spec.workspace[1])}
         what += f", workspace box {list(spec.workspace[0])}..{list(spec.workspace[1])} m (the paper's holes reach past the shipped one)"
     if spec.force_stop_n is not None:
-        d.setdefault("safety", {})["max_force_n"] = spec.force_stop_n
-        d["link"].setdefault("sim", {}).setdefault("emulator", {})["force_limit_n"] = spec.force_stop_n
         what += f", force stops dropped ({spec.force_stop_n:g} N; the paper had none)"
     path = out / "runtime.yaml"
     path.write_text(f"# gac reproduce (Table {spec.name}): {what}\n" + yaml.safe_dump(d, sort_keys=False))
