@@ -76,7 +76,11 @@ def test_bad_task_file_names_the_key(tmp_path):
 
 
 # the paper code's scene files (GIC_Learning_public, gic_env/utils/cases_handler.py): hole body at xd, rotated Rt,
-# its entrance 40 mm up the body's z; its world frame is this base frame (the arm at the origin, J2 330 mm up)
+# its entrance 40 mm up the body's z; its world frame is this base frame (the arm at the origin, J2 330 mm up, the same
+# LR Mate 200iD/7L links). Its tool point is 0.240 m beyond the flange (chain_peg_fanuc.xml: link 6 at x 0.55, the
+# end_effector site at 0.79 in the zero pose), this model's 0.099 m: each hole sits the difference further out along
+# its axis, so that the arm reaches each goal with the paper's J1-J5
+PAPER_TOOL_M = 0.240
 PAPER_XD = {"paper_default": ((0.60, 0.012, 0.05), np.eye(3)),
             "paper_case1": ((0.65, 0.1, 0.08), np.array([[1, 0, 0], [0, 0.8660254, -0.5], [0, 0.5, 0.8660254]])),
             "paper_case2": ((0.75, 0.0, 0.15), np.array([[0.8660254, 0, -0.5], [0, 1, 0], [0.5, 0, 0.8660254]])),
@@ -84,11 +88,16 @@ PAPER_XD = {"paper_default": ((0.60, 0.012, 0.05), np.eye(3)),
 
 
 @pytest.mark.parametrize("name", sorted(PAPER_XD))
-def test_paper_cases_sit_where_the_papers_scene_files_put_them(name):
+def test_paper_cases_sit_where_the_papers_scene_files_put_them(name, robot, kin):
     xd, Rt = PAPER_XD[name]
     task = load_task(name)
     assert np.allclose(task.hole_pose[:3, :3], Rt, atol=1e-6)
-    assert np.allclose(task.g_d[:3, 3], xd, atol=1e-5)  # the paper's p_d is its hole body's origin
+    shift = PAPER_TOOL_M - robot.flange_T_tool[2][3]
+    assert shift == pytest.approx(0.141)
+    assert np.allclose(task.g_d[:3, 3], np.asarray(xd) + shift * Rt[:, 2], atol=1e-5)  # the paper's p_d, moved out
+    # clear of the wrist singularity (J5 = 0) at the goal, as the paper's arm: in place, case 2's J5 is -6.8 deg
+    assert abs(np.rad2deg(kin.inverse(task.g_d, robot.q_home)[4])) > 10.0
+    assert task.hole_geometry.block_side == pytest.approx(0.8)  # the paper's plate: a start beside the hole lands on it
     c = task.cfg
     assert c.start.position_noise_m[:2] == (0.04, 0.04) and c.start.rpy_noise_deg == (12.0, 12.0, 12.0)
     assert c.time_limit_s == (12.0 if name == "paper_case3" else 10.0) and c.stuck.max_speed_m_s == 0.0
@@ -109,7 +118,9 @@ def test_tilt_on_the_circle_points_the_hole_at_its_centre():
         t = load_task(f"paper_tilt@{deg:g}")
         z = t.hole_pose[:3, 2]
         assert t.name == f"paper_tilt@{deg:g}"
-        assert np.allclose(t.hole_pose[:3, 3] + 0.40 * z, [0.65, 0.0, 0.60])  # entrance on the circle, axis to the centre
+        # the paper's circle (hole body 0.6 m from (0.65, 0, 0.65), entrance 40 mm up its axis), moved out as the
+        # Table I holes: entrance 0.56 - 0.141 m from the centre, the axis pointing at it
+        assert np.allclose(t.hole_pose[:3, 3] + (0.56 - (PAPER_TOOL_M - 0.099)) * z, [0.65, 0.0, 0.65])
         assert z @ [0.0, 0.0, 1.0] == pytest.approx(np.cos(np.radians(deg)))
 
 

@@ -1,15 +1,19 @@
 # Task 'paper_case1': the paper's Case 1: hole at xd (0.65, 0.1, 0.08), +30 deg about x
 # Hole frame: origin at the centre of the entrance, z out of the hole. Positions in this project's base frame, which is
 # the paper code's world frame (its arm stands at the origin, J2 330 mm up, as this model's): its scene file puts the
-# hole body at xd with rotation Rt and the entrance 40 mm up that body's z, so entrance = xd + Rt (0, 0, 0.04).
+# hole body at xd with rotation Rt and the entrance 40 mm up that body's z (entrance = xd + Rt (0, 0, 0.04)).
+# Its tool point is 0.240 m beyond the flange (sensor, gripper, peg: chain_peg_fanuc.xml), this model's 0.099 m:
+# each hole sits 0.141 m further out along its axis, entrance = xd + Rt (0, 0, 0.181), so that the arm's joints
+# J1-J5 at the goal are the paper's (case 2 left in place puts J5 at -7 deg, next to the wrist singularity).
 # Source: GIC_Learning_public gic_env/utils/cases_handler.py and mujoco_models/pih/square_pih_fanuc_case1.xml
 name: paper_case1
 hole:
   pose:
-    position: [0.65000, 0.08000, 0.11464]   # m, robot base frame (entrance)
+    position: [0.65000, 0.00950, 0.23675]   # m, robot base frame (entrance)
     rpy_deg: [30.0, 0.0, 0.0]            # roll, pitch, yaw: R = Rz Ry Rx
   clearance_m: 0.0005               # per side (19 mm peg)
   depth_m: 0.020
+  block_side_m: 0.8                   # the paper's 0.8 m plate around the hole (its four wall boxes)
   contact:                            # stiffer than MuJoCo's default: the peg sinks < 0.025 mm into a wall (docs/contact.md)
     solref: [0.0005, 1.0]             # time constant s (>= 2 physics steps), damping ratio: short enough for the
     solimp: [0.99, 0.999, 0.0001, 0.5, 2.0]  # torque-driven arm's impacts (up to 0.25 m/s); paper_hw_* take 2 ms

@@ -78,10 +78,11 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
             raise UsageError(f"two checkpoints for {ck.method}: {methods[ck.method].path} and {path}")
         methods[ck.method] = ck
     jobs = []
+    folders = _task_folders(tasks)
     for m, ck in methods.items():
         for t in tasks:
             for i in range(trials):
-                rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / t) if plot_trials else None
+                rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
     t0 = time.monotonic()
@@ -105,6 +106,15 @@ def markdown_table(summary: dict) -> str:
         lines.append(f"| {m} | " + " | ".join(f"{100.0 * row[t]['successes'] / row[t]['trials']:.0f}" for t in tasks) + " |")
     n = summary["trials_per_task"]
     return "\n".join(lines) + f"\n\nSuccess rate in %, {n} trial{'s' if n != 1 else ''} per task and method."
+
+
+def _task_folders(tasks: list[str]) -> dict[str, str]:
+    """A recordings folder name per task: its name, or a task file's stem (a path names no folder of its own)."""
+    out: dict[str, str] = {}
+    for t in tasks:
+        name = Path(t).stem if t.endswith((".yaml", ".yml")) else t.replace("/", "_")
+        out[t] = name if name not in out.values() else f"{name}_{len(out)}"
+    return out
 
 
 def plot_recordings(root: Path, out: Path) -> list[str]:

@@ -82,6 +82,11 @@ class HoleGeometry:
     def side(self) -> float:
         return self.peg_side + 2.0 * self.clearance
 
+    @property
+    def block_side(self) -> float:
+        """The square block's outer side (its top face around the entrance), m."""
+        return self.side + 2.0 * self.wall
+
 
 @dataclass(frozen=True)
 class CirclePlacement:
@@ -125,6 +130,9 @@ class HoleConfig:
     placement: CirclePlacement | None = None
     clearance_m: float = 0.0005  # per side
     depth_m: float = 0.020
+    # the side of the square block the hole is cut in (its top face, around the entrance), m; None: 30 mm walls. The
+    # paper's scenes use a 0.8 m plate, so a start beside the hole lands on it instead of passing the block
+    block_side_m: float | None = None
     pose_error: PoseErrorConfig = field(default_factory=PoseErrorConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
     mount: MountConfig = field(default_factory=MountConfig)
@@ -132,6 +140,11 @@ class HoleConfig:
     def __post_init__(self):
         _positive("clearance_m", self.clearance_m)
         _positive("depth_m", self.depth_m)
+        if self.block_side_m is not None:
+            inner = HoleGeometry(clearance=self.clearance_m).side
+            if not (np.isfinite(self.block_side_m) and self.block_side_m >= inner + 0.002):
+                raise ConfigValueError("block_side_m", f"must leave walls of at least 1 mm around the {inner * 1e3:g} mm hole "
+                                                       f"(>= {(inner + 0.002) * 1e3:g} mm), got {self.block_side_m * 1e3:g} mm")
         if (self.pose is None) == (self.placement is None):
             raise ConfigValueError("pose", "give the hole either a pose or a placement (one of the two)")
 
@@ -207,8 +220,11 @@ class Task:
         self.hole_pose = cfg.hole.matrix()
         self._hole_inv = G.se3_inverse(self.hole_pose)
         self.g_d = self.hole_pose @ cfg.goal.matrix()
-        self.hole_geometry = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact,
-                                          mount=cfg.hole.mount)
+        geom = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact,
+                            mount=cfg.hole.mount)
+        if cfg.hole.block_side_m is not None:
+            geom = replace(geom, wall=(cfg.hole.block_side_m - geom.side) / 2.0)
+        self.hole_geometry = geom
 
     def sample_start(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """A start tool pose: g_d . offset . uniform noise (position, then roll/pitch/yaw), in the goal frame."""

@@ -56,6 +56,8 @@ def add_hole(spec: mujoco.MjSpec, hole_pose: np.ndarray, geom: HoleGeometry = Ho
         **common,
     )
     add_mount(body, geom.mount, geom.depth)
+    if geom.mount.compliant:  # a moving block is no longer welded to the world: keep it from colliding with the floor
+        spec.add_exclude(bodyname1="world", bodyname2="hole")
 
 
 def add_mount(body: mujoco.MjsBody, mount: MountConfig, depth: float) -> None:
