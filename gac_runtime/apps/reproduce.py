@@ -37,7 +37,6 @@ FORCE_STOP_N = 1.0e6
 _COMMON = (
     "Demonstrations: this project's scripted expert (docs/expert.md) over the gain channel, labels its commanded "
     "action paired with the same tick; training with early stopping (patience 15) instead of 40 fixed epochs.",
-    "Hole: four walls 30 mm thick and a bottom plate, without the paper's 0.8 m base plate around the hole.",
 )
 
 
@@ -71,16 +70,18 @@ TABLE1 = TableSpec(
     force_stop_n=FORCE_STOP_N,
     workspace=PAPER_WORKSPACE,
     differences=(
-        "Tasks: the paper's hole placements (its scene files, in this base frame, which is its world frame), its test "
-        "starts (+-4 cm, +-12 deg) and time limits (10 s, 12 s for case 3), no stuck check in tests; training on its "
-        "+-5 cm / +-15 deg starts with 15 s and its stuck rule (5 mm/s for 3 s).",
+        "Tasks: the paper's hole placements (its scene files, in this base frame, which is its world frame), each moved "
+        "0.141 m out along the hole's axis: the paper's tool point is 0.240 m beyond the flange, this model's 0.099 m, "
+        "so the arm reaches each goal with the paper's J1-J5; its test starts (+-4 cm, +-12 deg) and time limits (10 s, "
+        "12 s for case 3), no stuck check in tests; training on its +-5 cm / +-15 deg starts with 15 s and its stuck "
+        "rule (5 mm/s for 3 s).",
         f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are "
         f"dropped ({FORCE_STOP_N:g} N instead of 150 N and 200 N; runtime.yaml in this folder). A 1 m/s tool-speed "
         f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3 lies 1.01 m "
         f"out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
         "torque-rate limits (TorqueDriveConfig), at the physics step of the tasks' contact (below); the paper used its "
-        "own LR Mate model at a 2 ms step, and a tool 0.26 m long (here 0.1 m).",
+        "own LR Mate model at a 2 ms step.",
     ) + _COMMON,
 )
 
@@ -98,6 +99,18 @@ TABLE3 = TableSpec(
     ) + _COMMON,
 )
 TABLES = {"table1": TABLE1, "table3": TABLE3}
+
+
+def _hole_note(task: str) -> str:
+    """The set-up line for a table's hole block, read from its task file."""
+    from gac_runtime.control.task import load_task
+
+    g = load_task(task).hole_geometry
+    if g.block_side >= 0.5:
+        return (f"Hole ({task} and its tests): four walls and a bottom plate cut in a {g.block_side:g} m square plate, "
+                "as the paper's scene (a peg that misses the hole lands on the plate).")
+    return (f"Hole ({task} and its tests): four walls {g.wall * 1e3:g} mm thick and a bottom plate, a {g.block_side * 1e3:g} "
+            "mm block without the paper's 0.8 m plate around the hole.")
 
 
 def _contact_note(task: str) -> str:
@@ -147,7 +160,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
         d["task"] = by_file.get(d["task"], d["task"])
-    differences = list(spec.differences) + [_contact_note(spec.train_task)] + _epochs_note(max_epochs)
+    differences = list(spec.differences) + [_hole_note(spec.train_task), _contact_note(spec.train_task)] + _epochs_note(max_epochs)
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
@@ -232,10 +245,11 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
         d["regime"] = regime_of[(d["method"], d["seed"], d["angle_deg"])]
     results = {m: {r: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["regime"] == r)}
                    for r in regimes} for m in checkpoints}
-    differences = list(TABLE1.differences[1:]) + [_contact_note("paper_tilt")] + _epochs_note(max_epochs) + [
+    differences = list(TABLE1.differences[1:]) + [_hole_note("paper_tilt"), _contact_note("paper_tilt")] + _epochs_note(max_epochs) + [
         f"Augmented data: {draws} tilts drawn from U(-90, 90) deg about x, {n_aug} demonstrations spread over them, on "
-        "the arbitrary-tilt placement (paper_tilt: radius 0.4 m about (0.65, 0, 0.6); the paper's 0.6 m circle is out of "
-        "this tool's reach at +-135 deg); the paper draws a tilt per demonstration.",
+        "the arbitrary-tilt placement (paper_tilt: the paper's circle about (0.65, 0, 0.65), its entrance 0.419 m from "
+        "the centre instead of 0.56 m, moved out by the tool-length difference as the Table I holes); the paper draws a "
+        "tilt per demonstration.",
         "Tests: one tilt drawn per trial, with the paper's test starts and 10 s limit (paper_default's protocol).",
         "Calibration: " + (f"every hole within +-{hole_error_m * 1e3:g} mm of where the controller is told."
                            if hole_error_m else "the controller is told the exact hole pose.")]
