@@ -197,6 +197,14 @@ def test_a_bad_mount_says_what_is_accepted(field, value, says):
         MountConfig(**{field: value})
 
 
+def test_a_block_too_small_for_its_hole_says_what_is_accepted():
+    from gac_runtime.common.errors import ConfigValueError
+
+    hole = load_task("paper_default").cfg.hole
+    with pytest.raises(ConfigValueError, match=r"walls of at least 1 mm around the 20 mm hole \(>= 22 mm\), got 15 mm"):
+        replace(hole, block_side_m=0.015)
+
+
 def test_a_contact_stiffer_than_the_physics_step_allows_is_one_line(tmp_path):
     from gac_runtime.common.errors import ConfigError
 

@@ -170,14 +170,21 @@ def test_a_udp_gain_command_overrides_the_policy(trained):
 
 @pytest.mark.long(13)
 def test_eval_trial_plots_and_tilt_sweep(trained, tmp_path):
+    from gac_runtime.control.task import load_task
+
     path, _ = trained
+    mine = tmp_path / "tasks" / "mine.yaml"  # a task given by its file: its recordings go in a folder of its name
+    mine.parent.mkdir()
+    mine.write_text(Path(load_task("default").source).read_text().replace("name: default", "name: mine"))
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),
-                        "--tasks", "default", "--trials", "1", "--workers", "1", "--plot", str(tmp_path / "e.png"),
+                        "--tasks", str(mine), "--trials", "1", "--workers", "1", "--plot", str(tmp_path / "e.png"),
                         "--plot-trials", str(tmp_path / "trials"), "--summary-json", str(tmp_path / "e.json")],
                        capture_output=True, text=True, timeout=300, env=ENV)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "e.json").read_text())
     assert len(s["trial_plots"]) == 1 and Path(s["trial_plots"][0]).stat().st_size > 1000
+    assert Path(s["trial_plots"][0]).name == "GAC_GCEV_mine_1000.png"
+    assert len(list((tmp_path / "trials" / "recordings" / "GAC_GCEV" / "mine").glob("*.gacrec"))) == 1
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),
                         "--sweep", "x:0:30:30", "--trials", "1", "--workers", "2", "--plot", str(tmp_path / "s.png"),
                         "--summary-json", str(tmp_path / "s.json")], capture_output=True, text=True, timeout=300, env=ENV)
