@@ -155,3 +155,19 @@ def test_hole_pose_error_moves_the_given_goal_within_its_bounds_and_only_it():
 
     with pytest.raises(ConfigValueError, match="must be >= 0"):
         PoseErrorConfig((-0.001, 0.0, 0.0))
+
+
+def test_a_recording_is_judged_against_the_hole_it_ran_with():
+    """A recording's meta carries the hole pose of its run: a task file moved since (as the paper's holes were) or a
+    tilted task named by its base file still gives the run's depth and lateral offset."""
+    from gac_runtime.control.task import recorded_task
+
+    now = load_task("paper_case2")
+    before = now.hole_pose.copy()
+    before[:3, 3] -= 0.141 * before[:3, 2]  # where paper_case2's hole stood before the move
+    g = before @ G.make_pose(G.exp_so3([0, np.pi, 0]), [0.0002, 0.0, -0.018])  # the peg 18 mm in that hole
+    meta = {"task": "paper_case2", "task_source": now.source, "hole_pose": before.tolist()}
+    assert recorded_task(meta).insertion(g) == pytest.approx((0.018, 0.0002))
+    assert recorded_task({k: v for k, v in meta.items() if k != "hole_pose"}).insertion(g)[0] == pytest.approx(0.159)
+    tilt = load_task("paper_tilt@30")
+    assert np.allclose(recorded_task({"task": "paper_tilt@30", "task_source": tilt.source}).hole_pose, tilt.hole_pose)

@@ -134,6 +134,7 @@ def test_gic_inserts_and_transfers_where_cic_does_not_with_the_fixed_schedule(tm
     assert out["cic", "case1"]["stop_reason"] in ("time_limit", "stuck", "force_limit")
     (ep,) = list(Dataset(tmp_path / "gic_case1").episodes())  # recorded as any run: e_G, the gains, law gic
     assert ep.complete and ep.success and ep.meta["law"] == "gic" and len(ep.records) > 100
+    assert np.allclose(ep.meta["hole_pose"], load_task("case1").hole_pose)  # where the hole stood, with the episode
     assert np.all(np.isfinite(ep.records["e_G"])) and np.all(ep.records["kp"] > 0)
 
 

@@ -63,7 +63,7 @@ def episode_plot(ep, path: str | Path, task=None) -> str:
 
 def episode_figure(ep, task=None):
     """The figure ``episode_plot`` saves."""
-    from gac_runtime.control.task import load_task
+    from gac_runtime.control.task import recorded_task
     from gac_runtime.transport.gain_protocol import SOURCES
 
     plt = _plt()
@@ -71,7 +71,7 @@ def episode_figure(ep, task=None):
     t = r["t"] - r["t"][0]
     if task is None:
         try:
-            task = load_task(ep.meta.get("task_source") or ep.meta.get("task", "default"))
+            task = recorded_task(ep.meta)
         except Exception:  # noqa: BLE001 - a recording whose task file is gone still plots, without the depth panel
             task = None
     fig, axs = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
@@ -92,8 +92,10 @@ def episode_figure(ep, task=None):
     force = np.linalg.norm(r["wrench"][:, :3], axis=1)
     ax.plot(t, force, "k", lw=1.2, label="|F|")
     limit = ep.meta.get("max_force_n")
-    if limit:
+    if limit and limit <= 3.0 * max(float(force.max(initial=0.0)), 1.0):  # a stop far above the forces would flatten them
         ax.axhline(limit, color="r", ls=":", label=f"force stop {limit:g} N")
+    elif limit:
+        ax.plot([], [], color="r", ls=":", label=f"force stop {limit:g} N (off the scale)")
     ax.set_ylabel("T_e force, N (tool axes)")
     ax.legend(fontsize=7, ncol=5, loc="upper right")
     ax = axs[2]

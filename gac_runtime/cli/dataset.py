@@ -99,11 +99,11 @@ def _render(args, src: Path) -> int:
     ep = D.read_episode(src)
     if not len(ep):
         return fail(f"dataset render: {src} holds no records")
-    from gac_runtime.control.task import load_task
+    from gac_runtime.control.task import recorded_task
     from gac_runtime.emulator.render import render_episode
     from gac_runtime.model.registry import get_robot
 
-    task = load_task(ep.meta.get("task_source") or ep.meta.get("task", "default"))
+    task = recorded_task(ep.meta)
     png = args.out or str(src.with_suffix("")) + "_scene.png"
     try:
         out = render_episode(ep, task, get_robot(ep.meta.get("robot", "lrmate200id7l")), png, args.mp4, args.frames)

@@ -217,14 +217,17 @@ class Task:
         self.cfg = cfg
         self.source = source
         self.name = cfg.name
-        self.hole_pose = cfg.hole.matrix()
-        self._hole_inv = G.se3_inverse(self.hole_pose)
-        self.g_d = self.hole_pose @ cfg.goal.matrix()
+        self._place(cfg.hole.matrix())
         geom = HoleGeometry(clearance=cfg.hole.clearance_m, depth=cfg.hole.depth_m, contact=cfg.hole.contact,
                             mount=cfg.hole.mount)
         if cfg.hole.block_side_m is not None:
             geom = replace(geom, wall=(cfg.hole.block_side_m - geom.side) / 2.0)
         self.hole_geometry = geom
+
+    def _place(self, hole_pose: np.ndarray) -> None:
+        self.hole_pose = hole_pose
+        self._hole_inv = G.se3_inverse(hole_pose)
+        self.g_d = hole_pose @ self.cfg.goal.matrix()
 
     def sample_start(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """A start tool pose: g_d . offset . uniform noise (position, then roll/pitch/yaw), in the goal frame."""
@@ -293,6 +296,17 @@ def load_task(name_or_path: str | Path) -> Task:
 
 
 shipped_tasks = resources.shipped_tasks
+
+
+def recorded_task(meta: dict) -> Task:
+    """The task a recorded episode ran, from its meta: its task file (a tilted name as named), with the hole where the
+    run had it (``hole_pose``; a recording without it gets the hole where the task file puts it today)."""
+    name = meta.get("task") or "default"
+    task = load_task(name if "@" in name or not meta.get("task_source") else meta["task_source"])
+    hole = meta.get("hole_pose")
+    if hole is not None:
+        task._place(G.check_se3(np.asarray(hole, dtype=float), "hole_pose"))
+    return task
 
 
 def sample_start_configuration(kin, task: Task, rng: np.random.Generator, q_home, tries: int = 20) -> np.ndarray:
