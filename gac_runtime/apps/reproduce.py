@@ -28,7 +28,7 @@ from gac_runtime.common.log import get_logger
 
 log = get_logger(__name__)
 
-# the runtime's workspace stop, widened: paper_case3's hole is 1.01 m out, paper_tilt's +-135 deg goals 0.91 m up (the
+# the runtime's workspace stop, widened: paper_case3's goal is 0.91 m out, paper_tilt's +-135 deg goals 0.97 m up (the
 # shipped box ends at x 0.90, z 0.90)
 PAPER_WORKSPACE = ((0.15, -0.6, 0.02), (1.10, 0.6, 1.05))
 # the paper had no force stop: "dropped" here means a limit no contact reaches (with the paper's armature and the
@@ -77,8 +77,8 @@ TABLE1 = TableSpec(
         "rule (5 mm/s for 3 s).",
         f"Safety: the paper had no force stop; here the runtime's force stop and the emulator's protective stop are "
         f"dropped ({FORCE_STOP_N:g} N instead of 150 N and 200 N; runtime.yaml in this folder). A 1 m/s tool-speed "
-        f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3 lies 1.01 m "
-        f"out).",
+        f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3's goal lies "
+        f"0.91 m out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
         "torque-rate limits (TorqueDriveConfig), at the physics step of the tasks' contact (below); the paper used its "
         "own LR Mate model at a 2 ms step.",
