@@ -167,6 +167,42 @@ def test_the_emulated_servo_moves_the_arm_as_its_reference_does():
     assert cf.peak_applied_accel_ratio == cr.peak_applied_accel_ratio <= 1.0 + 1e-12
 
 
+def test_the_emulators_safety_kernel_finds_the_joint_and_the_force_its_reference_does():
+    """EmulatedController._check_safety's kernel: the first joint beyond a limit (as argmax of the reference's mask)
+    and |-f - R^T m g| (contact_force's numbers) to 1e-12, on random rotations, forces and joints in and beyond limits;
+    then two controllers pressing the peg into the hole's bottom until the protective stop: the same statuses."""
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.robots import LRMATE200ID7L
+    from gac_runtime.transport.protocol import Command, CommandFlags
+
+    rng = np.random.default_rng(4)
+    lo, hi = -np.ones(6), np.ones(6)
+    for _ in range(2000):
+        q = rng.uniform(-1.05, 1.05, 6)
+        R = G.exp_so3(rng.normal(size=3))
+        f, mg = rng.normal(scale=50.0, size=3), rng.normal(scale=20.0, size=3)
+        j, force = K.emulator_safety(q, lo, hi, f, R.reshape(9), mg)
+        out = (q < lo) | (q > hi)
+        assert j == (int(np.argmax(out)) if out.any() else -1)
+        F = -f - R.T @ mg
+        assert force == pytest.approx(float(np.sqrt(F @ F)), rel=1e-12, abs=1e-12)
+    task = load_task("default")
+    fast, ref = EmulatedController(LRMATE200ID7L, task=task), EmulatedController(LRMATE200ID7L, task=task)
+    ref._servo_kernel = False
+    sf, sr = fast.start_session(), ref.start_session()
+    down = fast.kin.inverse(task.g_d, np.array(sf.q))  # the goal lies 20 mm below the bottom: pressing on it
+    v = np.zeros(6)
+    for k in range(2000):
+        v = v + np.clip(np.clip(2.0 * (down - np.array(sf.q)), -0.3, 0.3) - v, -0.004, 0.004)  # within the arm's limits
+        sf, sr = fast.cycle(Command(sf.seq, CommandFlags(0), tuple(v))), ref.cycle(Command(sr.seq, CommandFlags(0), tuple(v)))
+        assert sf == sr, k
+        if sf.bits.stopped:
+            break
+    assert fast.counters.protective_stops == ref.counters.protective_stops == 1
+    assert fast.counters.peak_force_n == pytest.approx(ref.counters.peak_force_n, rel=1e-12)
+
+
 def test_everything_the_loop_runs_is_compiled_before_the_link_connects():
     """``compile_all`` covers every kernel signature a run uses: nothing compiles inside the loop (a 1 s stall)."""
     from gac_runtime.runtime import make_robot

@@ -293,6 +293,21 @@ def servo_step(v_cmd, applied, applied_prev, room):
     return req, app
 
 
+@njit(**_JIT)
+def emulator_safety(q, q_min, q_max, f_sensor, xmat, mg):
+    """The emulated controller's per-cycle checks (EmulatedController._check_safety and contact_force): (the first
+    joint beyond its limits, -1 for none; |F| at the sensor, F = -f_sensor - R_s^T m g, xmat the row-major R_s)."""
+    j = -1
+    for i in range(q.shape[0]):
+        if q[i] < q_min[i] or q[i] > q_max[i]:
+            j = i
+            break
+    F0 = -f_sensor[0] - (xmat[0] * mg[0] + xmat[3] * mg[1] + xmat[6] * mg[2])
+    F1 = -f_sensor[1] - (xmat[1] * mg[0] + xmat[4] * mg[1] + xmat[7] * mg[2])
+    F2 = -f_sensor[2] - (xmat[2] * mg[0] + xmat[5] * mg[1] + xmat[8] * mg[2])
+    return j, math.sqrt(F0 * F0 + F1 * F1 + F2 * F2)
+
+
 def compile_all() -> bool:
     """Compile (or load from cache) every kernel with the runtime's argument types; False without numba."""
     if not AVAILABLE:
@@ -314,4 +329,5 @@ def compile_all() -> bool:
     tool_speed_or_outside(np.zeros(3), -np.ones(3), np.ones(3), m6, v6)
     tool_speed_or_outside(g[:3, 3], -np.ones(3), np.ones(3), m6, v6)  # p as the loop passes it: a column of g
     servo_step(np.zeros(6), np.zeros(6), np.zeros(6), o)
+    emulator_safety(np.zeros(6), -o, o, np.zeros(3), np.eye(3).reshape(9), np.zeros(3))
     return True

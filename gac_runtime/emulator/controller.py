@@ -42,6 +42,7 @@ from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, Sta
 __all__ = ["EmulatedController", "EmulatorConfig", "FtSensorConfig", "Counters"]
 
 log = get_logger(__name__)
+_LAST = int(CommandFlags.LAST)
 _NO_STATE = np.zeros(0)  # scale_into_limits scales a law's state with the command: the servo has none
 
 
@@ -308,7 +309,7 @@ class EmulatedController:
         if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
             self._standstill_logged = True
             log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
-        at_rest = float(np.abs(self.physics.qdot).max()) < 1e-3 if self.torque_driven else not np.any(self.qdot_cmd)
+        at_rest = float(np.abs(self.physics.qdot).max()) < 1e-3 if self.torque_driven else not self.qdot_cmd.any()
         if self._end_after_stop and at_rest:
             self.end_session()
         return self.status()
@@ -364,7 +365,7 @@ class EmulatedController:
             return  # a stop latches: commands are ignored until a new session
         if self.torque_driven:
             self.tau_cmd = np.clip(np.array(command.tau, dtype=float), -self._tau_max, self._tau_max)
-            if command.flags & CommandFlags.LAST:  # the last command: the brake takes the arm
+            if int(command.flags) & _LAST:  # the last command: the brake takes the arm
                 self._stopping = True
                 self._end_after_stop = True
             return
@@ -376,7 +377,7 @@ class EmulatedController:
         if scale < 1.0:
             self.counters.speed_clamped += 1
         self.qdot_cmd = qdot
-        if command.flags & CommandFlags.LAST:
+        if int(command.flags) & _LAST:
             self._stopping = True
             self._end_after_stop = True
 
@@ -409,14 +410,20 @@ class EmulatedController:
     def _check_safety(self) -> None:
         if self._stopping and self.bits.stopped:
             return
-        q = self.physics.q
-        if float((np.minimum(q - self.q_min, self.q_max - q)).min()) < 0.0:  # some joint beyond a limit
+        ph = self.physics
+        q = ph.q_view
+        if self._servo_kernel:  # the lines below and contact_force, compiled (tests/test_fast_path.py)
+            j, force = K.emulator_safety(q, self.q_min, self.q_max, ph.ft_force(), ph.data.site_xmat[ph.ft_site], self._mg_world)
+        else:
             out = (q < self.q_min) | (q > self.q_max)
-            j = int(np.argmax(out))
+            j = int(np.argmax(out)) if out.any() else -1
+            force = None
+        if j >= 0:  # a joint beyond its limits
             self._enter_stop(StatusBits.ERROR, ErrorCode.JOINT_LIMIT, "emulator_joint_limit_stop", joint=j + 1, q_deg=float(np.rad2deg(q[j])))
             self.counters.error_stops += 1
             return
-        force = self.contact_force()
+        if force is None:
+            force = self.contact_force()
         self.counters.peak_force_n = max(self.counters.peak_force_n, force)
         if force > self.cfg.force_limit_n:
             self._enter_stop(StatusBits.PROTECTIVE_STOP, ErrorCode.FORCE_LIMIT, "emulator_protective_stop", force_n=force)
@@ -443,10 +450,10 @@ class EmulatedController:
 
     def status(self) -> Status:
         ph = self.physics
-        qdot = ph.qdot
-        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, float(np.abs(qdot).max()) > 1e-3).with_bit(
+        qdot = ph.qdot_view.tolist()
+        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, max(map(abs, qdot)) > 1e-3).with_bit(
             StatusBits.TORQUE_DRIVEN, self.torque_driven)
-        wrench = self.true_load() + self._bias
+        wrench = self._bias - ph.ft_reading_view()  # the true load (the sensor reports the opposite), biased
         if self._noisy:
             wrench = wrench + self._ft_rng.normal(size=6) * self._noise
         self.last_wrench = wrench  # what the sensor read this cycle (also streamed as a Net F/T box)
@@ -457,7 +464,7 @@ class EmulatedController:
             error=self.error,
             cmd_missed=self.session_missed,
             cmd_stale=self.session_stale,
-            q=tuple(ph.q.tolist()),
-            qdot=tuple(qdot.tolist()),
+            q=tuple(ph.q_view.tolist()),
+            qdot=tuple(qdot),
             wrench=tuple(wrench.tolist()),
         )

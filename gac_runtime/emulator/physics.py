@@ -198,6 +198,16 @@ class ArmPhysics:
     def qdot(self) -> np.ndarray:
         return self.data.qvel[self._qvel_sl].copy()
 
+    @property
+    def q_view(self) -> np.ndarray:
+        """``q`` without the copy (a view when the joints' addresses are consecutive): read it, do not keep it."""
+        return self.data.qpos[self._qpos_sl]
+
+    @property
+    def qdot_view(self) -> np.ndarray:
+        """``qdot`` without the copy: read it, do not keep it."""
+        return self.data.qvel[self._qvel_sl]
+
     def tool_pose(self) -> np.ndarray:
         d = self.data
         return _pose_from(d.site_xpos[self.tool_site], d.site_xmat[self.tool_site])
@@ -214,6 +224,12 @@ class ArmPhysics:
         """Raw 6-axis reading [force; torque] in the sensor frame: what the tool side exerts on the sensor."""
         s = self.data.sensordata
         return np.concatenate((s[self._ft_force_adr : self._ft_force_adr + 3], s[self._ft_torque_adr : self._ft_torque_adr + 3]))
+
+    def ft_reading_view(self) -> np.ndarray:
+        """``ft_reading`` without the copy where the torque follows the force in sensordata (a view: read it only)."""
+        if self._ft_torque_adr == self._ft_force_adr + 3:
+            return self.data.sensordata[self._ft_force_adr : self._ft_force_adr + 6]
+        return self.ft_reading()
 
     def penetration(self) -> float:
         """How deep the peg is in the hole's walls or bottom right now, m (0 when apart): the deepest of their contacts."""
