@@ -6,7 +6,7 @@
 - in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
   number of mj_steps alone (issue 13: the controller at >= 50 % of it).
 Targets: 20x real time or faster at the 8 ms cycle (the runtime issue); issue 13: UDP >= 5 734 cycles/s.
-Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N]
+Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N] [--in-process-only]
 """
 
 import argparse
@@ -56,21 +56,23 @@ def in_process(cycles: int, repeats: int = 5) -> dict:
 
     c = EmulatedController(robot, task=load_task("default"))
     n_sub = int(round(CYCLE / c.physics.model.opt.timestep))
-    wall = bound = float("inf")
+    wall = bound = cpu = cpu_bound = float("inf")
     for _ in range(repeats):
         s = c.start_session()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for i in range(cycles):
             s = c.cycle(Command(s.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
-        wall = min(wall, time.perf_counter() - t0)
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.thread_time() - c0)
         m, d = c.physics.model, c.physics.data
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(cycles):
             mujoco.mj_step(m, d, nstep=n_sub)
-        bound = min(bound, time.perf_counter() - t0)
+        bound, cpu_bound = min(bound, time.perf_counter() - t0), min(cpu_bound, time.thread_time() - c0)
+    # thread CPU time beside the wall time: on a shared VM the hypervisor's and other processes' share shows as the gap
     return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall,
             "cycle_us": wall / cycles * 1e6, "mj_step_bound_us": bound / cycles * 1e6, "share_of_bound": bound / wall,
-            "target_share": 0.5}
+            "cycle_cpu_us": cpu / cycles * 1e6, "mj_step_bound_cpu_us": cpu_bound / cycles * 1e6,
+            "share_of_bound_cpu": cpu_bound / cpu, "target_share": 0.5}
 
 
 def main() -> None:
@@ -79,10 +81,14 @@ def main() -> None:
     ap.add_argument("--spin", type=float, default=0.0002,
                     help="the polling run's spin, s, on both ends (emulator --spin, link.udp.spin_s)")
     ap.add_argument("--repeats", type=int, default=3, help="UDP runs per setting, best kept")
+    ap.add_argument("--in-process-only", action="store_true", help="only the in-process controller against its bound")
     args = ap.parse_args()
     from gac_runtime.common import log
 
     log.configure("error")
+    if args.in_process_only:
+        print(json.dumps({"benchmark": "lockstep_throughput", "cycle_s": CYCLE, "in_process": in_process(args.cycles)}, indent=2))
+        return
     runs = {"sleeping": [udp(args.cycles) for _ in range(args.repeats)],
             "polling": [udp(args.cycles, args.spin) for _ in range(args.repeats)]}
     best = {k: max(v, key=lambda r: r["cycles_per_s"]) for k, v in runs.items()}
