@@ -219,7 +219,7 @@ def encode_status(s: Status) -> bytes:
         vals = getattr(s, name)
         if len(vals) != DOF:
             raise FieldValueError(f"STATUS.{name}: expected {DOF} values, got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
+        if not all(map(math.isfinite, vals)):
             raise NonFiniteValueError(f"STATUS.{name}: non-finite value in {list(vals)}")
     return _seal(_STATUS.pack(
         PacketType.STATUS,
@@ -258,7 +258,7 @@ def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0), versio
     vals = [float(v) for v in qdot]
     if len(vals) != DOF:
         raise FieldValueError(f"{name}.{field}: expected {DOF} values, got {len(vals)}")
-    if not all(math.isfinite(v) for v in vals):
+    if not all(map(math.isfinite, vals)):
         raise NonFiniteValueError(f"{name}.{field}: non-finite value in {vals}")
     return _seal(_COMMAND.pack(ptype, version, _u32("seq", seq, name), int(flags), *vals), version)
 

@@ -249,7 +249,7 @@ FromRobot = RobotStatus | ThresholdReply | Capability | CommandPositionReply | G
 
 def _finite(vals, what: str) -> tuple[float, ...]:
     vals = tuple(float(v) for v in vals)
-    if not all(math.isfinite(v) for v in vals):
+    if not all(map(math.isfinite, vals)):
         raise NonFiniteValueError(f"{what}: non-finite value in {list(vals)}")
     return vals
 
