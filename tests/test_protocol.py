@@ -201,3 +201,22 @@ def test_try_decode_handles_non_bytes():
     assert isinstance(P.try_decode(None), P.ProtocolError)
     assert isinstance(P.try_decode(memoryview(GOLDEN_START)), P.Start)
     assert isinstance(P.try_decode(memoryview(v2(GOLDEN_START))), P.Start)
+
+
+def test_status_bits_map_onto_the_neutral_robot_status_for_every_combination():
+    """robot_status reads the bits with int arithmetic: the same answer as the Flag operators, for all 128 bit sets and
+    every error code (the stop's cause in the order protective, watchdog, error)."""
+    from gac_runtime.robots.base import StopCause
+    from gac_runtime.transport.protocol import ErrorCode, StatusBits, robot_status
+
+    cause = {ErrorCode.WATCHDOG: StopCause.WATCHDOG, ErrorCode.FORCE_LIMIT: StopCause.PROTECTIVE,
+             ErrorCode.JOINT_LIMIT: StopCause.JOINT_LIMIT, ErrorCode.COMMAND_LIMIT: StopCause.ERROR}
+    for v in range(128):
+        bits = StatusBits(v)
+        for err in ErrorCode:
+            r = robot_status(bits, err)
+            want = (StopCause.PROTECTIVE if bits & StatusBits.PROTECTIVE_STOP else StopCause.WATCHDOG
+                    if bits & StatusBits.WATCHDOG_STOP else cause.get(err, StopCause.ERROR) if bits & StatusBits.ERROR
+                    else StopCause.NONE)
+            assert (r.ready, r.in_motion, r.stop, r.code, r.detail) == (
+                bool(bits & StatusBits.READY), bool(bits & StatusBits.IN_MOTION), want, v, err.name)

@@ -343,7 +343,8 @@ def decode(data: bytes) -> Packet:
             raise ValueError
     except ValueError:
         raise FieldValueError(f"STATUS.error: unknown error code {error}") from None
-    return Status(seq, time_us, StatusBits(bits), err, missed, stale, q, qdot, wrench, version)
+    return Status(seq, time_us, _BITS.get(bits) or _BITS.setdefault(bits, StatusBits(bits)), err, missed, stale, q, qdot,
+                  wrench, version)
 
 
 def try_decode(data: bytes) -> Packet | ProtocolError:
@@ -357,17 +358,21 @@ _STOP_CAUSE = {ErrorCode.WATCHDOG: StopCause.WATCHDOG, ErrorCode.FORCE_LIMIT: St
                ErrorCode.JOINT_LIMIT: StopCause.JOINT_LIMIT, ErrorCode.COMMAND_LIMIT: StopCause.ERROR}
 
 
+_READY, _IN_MOTION = int(StatusBits.READY), int(StatusBits.IN_MOTION)
+_PROTECTIVE, _WATCHDOG, _ERROR = int(StatusBits.PROTECTIVE_STOP), int(StatusBits.WATCHDOG_STOP), int(StatusBits.ERROR)
+
+
 def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:
     """This protocol's status bits and error code as a protocol-neutral ``RobotStatus``."""
+    b = int(bits)  # int arithmetic: Flag operators build a member per call (the loop reads a status every tick)
     stop = StopCause.NONE
-    if bits & StatusBits.PROTECTIVE_STOP:
+    if b & _PROTECTIVE:
         stop = StopCause.PROTECTIVE
-    elif bits & StatusBits.WATCHDOG_STOP:
+    elif b & _WATCHDOG:
         stop = StopCause.WATCHDOG
-    elif bits & StatusBits.ERROR:
+    elif b & _ERROR:
         stop = _STOP_CAUSE.get(error, StopCause.ERROR)
-    return RobotStatus(ready=bool(bits & StatusBits.READY), in_motion=bool(bits & StatusBits.IN_MOTION), stop=stop,
-                       code=int(bits), detail=error.name)
+    return RobotStatus(ready=bool(b & _READY), in_motion=bool(b & _IN_MOTION), stop=stop, code=b, detail=error.name)
 
 
 def robot_state(s: Status, received_ns: int) -> RobotState:
