@@ -31,6 +31,15 @@ def test_an_episode_plot_has_every_panel_labelled(episode, tmp_path):
     assert {"K_p,x", "K_p,z", "K_R,x", "K_R,z", "|F|", "success depth 16 mm", "force stop 150 N"} <= legend_text
     title = fig._suptitle.get_text()
     assert "default" in title and "GAC" in title and "success" in title
+    # a stop no contact reaches (Table I drops them: 1e6 N) is named in the legend, not drawn: it would flatten the forces
+    import copy
+
+    dropped = copy.copy(episode)
+    dropped.meta = {**episode.meta, "max_force_n": 1e6}
+    fig = P.episode_figure(dropped)
+    ax = next(a for a in fig.axes if a.get_ylabel() == "T_e force, N (tool axes)")
+    assert "force stop 1e+06 N (off the scale)" in {t.get_text() for t in ax.get_legend().get_texts()}
+    assert ax.get_ylim()[1] < 1e3
     out = tmp_path / "ep.png"
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "dataset", "plot", str(episode.path), "--out", str(out)],
                        capture_output=True, text=True, timeout=120)

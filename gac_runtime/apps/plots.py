@@ -92,7 +92,7 @@ def episode_figure(ep, task=None):
     force = np.linalg.norm(r["wrench"][:, :3], axis=1)
     ax.plot(t, force, "k", lw=1.2, label="|F|")
     limit = ep.meta.get("max_force_n")
-    if limit and limit <= 3.0 * max(float(force.max(initial=0.0)), 1.0):  # a stop far above the forces would flatten them
+    if limit and limit <= 20.0 * max(float(force.max(initial=0.0)), 10.0):  # a stop far above would flatten the forces
         ax.axhline(limit, color="r", ls=":", label=f"force stop {limit:g} N")
     elif limit:
         ax.plot([], [], color="r", ls=":", label=f"force stop {limit:g} N (off the scale)")
