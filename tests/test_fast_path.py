@@ -152,8 +152,8 @@ def test_the_emulated_servo_moves_the_arm_as_its_reference_does():
 
     task = load_task("default")
     fast, ref = EmulatedController(LRMATE200ID7L, task=task), EmulatedController(LRMATE200ID7L, task=task)
-    ref._servo_kernel = False
-    assert fast._servo_kernel
+    ref._kernels = False
+    assert fast._kernels
     fast.refuse_beyond_limits = ref.refuse_beyond_limits = False  # let the steps through to the servo
     rng = np.random.default_rng(9)
     sf, sr = fast.start_session(), ref.start_session()
@@ -189,7 +189,7 @@ def test_the_emulators_safety_kernel_finds_the_joint_and_the_force_its_reference
         assert force == pytest.approx(float(np.sqrt(F @ F)), rel=1e-12, abs=1e-12)
     task = load_task("default")
     fast, ref = EmulatedController(LRMATE200ID7L, task=task), EmulatedController(LRMATE200ID7L, task=task)
-    ref._servo_kernel = False
+    ref._kernels = False
     sf, sr = fast.start_session(), ref.start_session()
     down = fast.kin.inverse(task.g_d, np.array(sf.q))  # the goal lies 20 mm below the bottom: pressing on it
     v = np.zeros(6)

@@ -129,7 +129,7 @@ class EmulatedController:
         K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
         self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
         self._room = self._accel_max * cfg.cycle_s  # the largest velocity step the servo takes in a cycle
-        self._servo_kernel = K.AVAILABLE  # False: the servo's numpy reference lines (the same numbers)
+        self._kernels = K.AVAILABLE  # the servo and the safety checks compiled; False: their numpy reference lines
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
         self.episode = -1
         self.active = False
@@ -323,7 +323,7 @@ class EmulatedController:
 
         # what the servo executes: like a drive, it never steps its velocity by more than the acceleration limit allows
         # in a cycle, whatever order late and stale commands arrive in (the requested step is counted, not executed)
-        if self._servo_kernel:  # the same, compiled (tests/test_fast_path.py holds it to the lines below)
+        if self._kernels:  # the same, compiled (tests/test_fast_path.py holds it to the lines below)
             req, app = K.servo_step(self.qdot_cmd, self._applied, self._applied_prev, self._room)
         else:
             room = self._room
@@ -412,7 +412,7 @@ class EmulatedController:
             return
         ph = self.physics
         q = ph.q_view
-        if self._servo_kernel:  # the lines below and contact_force, compiled (tests/test_fast_path.py)
+        if self._kernels:  # the lines below and contact_force, compiled (tests/test_fast_path.py)
             j, force = K.emulator_safety(q, self.q_min, self.q_max, ph.ft_force(), ph.data.site_xmat[ph.ft_site], self._mg_world)
         else:
             out = (q < self.q_min) | (q > self.q_max)

@@ -117,6 +117,8 @@ class ArmPhysics:
         self.tool_body = m.site_bodyid[self.ft_site]  # body below the sensor: holder + peg
         self._ft_force_adr = m.sensor_adr[m.sensor("ft_force").id]
         self._ft_torque_adr = m.sensor_adr[m.sensor("ft_torque").id]
+        a = int(self._ft_force_adr)  # the 6-axis reading as one slice where the torque follows the force in sensordata
+        self._ft_six = slice(a, a + 6) if self._ft_torque_adr == a + 3 else None
         self.set_tool(robot.flange_T_tool if flange_T_tool is None else flange_T_tool)
         self._wrench_world = None  # external (F, tau) at the tool point, world axes
         hole = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "hole")
@@ -227,9 +229,7 @@ class ArmPhysics:
 
     def ft_reading_view(self) -> np.ndarray:
         """``ft_reading`` without the copy where the torque follows the force in sensordata (a view: read it only)."""
-        if self._ft_torque_adr == self._ft_force_adr + 3:
-            return self.data.sensordata[self._ft_force_adr : self._ft_force_adr + 6]
-        return self.ft_reading()
+        return self.data.sensordata[self._ft_six] if self._ft_six is not None else self.ft_reading()
 
     def penetration(self) -> float:
         """How deep the peg is in the hole's walls or bottom right now, m (0 when apart): the deepest of their contacts."""

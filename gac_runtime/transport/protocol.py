@@ -62,12 +62,19 @@ class StatusBits(enum.IntFlag):
 
     def with_bit(self, bit: StatusBits, on: bool) -> StatusBits:
         """These bits with ``bit`` set or cleared (one cached lookup, no Flag arithmetic)."""
-        v = (int(self) | int(bit)) if on else (int(self) & ~int(bit))
-        return _BITS.get(v) or _BITS.setdefault(v, StatusBits(v))
+        return _status_bits((int(self) | int(bit)) if on else (int(self) & ~int(bit)))
 
 
 _STOPPED = int(StatusBits.WATCHDOG_STOP | StatusBits.PROTECTIVE_STOP | StatusBits.ERROR)
 _BITS: dict[int, StatusBits] = {}
+
+
+def _status_bits(v: int) -> StatusBits:
+    """The StatusBits member for ``v``, built once (StatusBits(v) builds one per call; 0 is a falsy member)."""
+    b = _BITS.get(v)
+    if b is None:
+        b = _BITS[v] = StatusBits(v)
+    return b
 
 
 class ErrorCode(enum.IntEnum):
@@ -343,8 +350,7 @@ def decode(data: bytes) -> Packet:
             raise ValueError
     except ValueError:
         raise FieldValueError(f"STATUS.error: unknown error code {error}") from None
-    return Status(seq, time_us, _BITS.get(bits) or _BITS.setdefault(bits, StatusBits(bits)), err, missed, stale, q, qdot,
-                  wrench, version)
+    return Status(seq, time_us, _status_bits(bits), err, missed, stale, q, qdot, wrench, version)
 
 
 def try_decode(data: bytes) -> Packet | ProtocolError:
