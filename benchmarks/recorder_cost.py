@@ -29,7 +29,11 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=20000)
     args = ap.parse_args()
     log.configure("error")
-    tmp = tempfile.mkdtemp(prefix="gac_bench_rec_")
+    with tempfile.TemporaryDirectory(prefix="gac_bench_rec_") as tmp:
+        _measure(args, tmp)
+
+
+def _measure(args: argparse.Namespace, tmp: str) -> None:
     cfg = load_run_config(overrides={"record.dir": tmp, "record.auto": True, "gain_channel.enabled": False})
     task = load_task("default")
     rt = Runtime(cfg, SimRobot(LRMATE200ID7L), task)

@@ -44,7 +44,11 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=450_000)
     args = ap.parse_args()
     log.configure("error")
-    tmp = Path(tempfile.mkdtemp(prefix="gac_bench_train_"))
+    with tempfile.TemporaryDirectory(prefix="gac_bench_train_") as tmp:
+        _measure(args, Path(tmp))
+
+
+def _measure(args: argparse.Namespace, tmp: Path) -> None:
     if args.data:
         data = [args.data]
     else:
