@@ -49,7 +49,9 @@ BAD = [
     (("run", "--set", "loop.pacing"), "--set"),
     (("run", "--set", "loop.nosuch=1"), "unknown key"),
     (("run", "--set", "controller.inertia=[1, 2]"), "controller.inertia"),
+    (("run", "--set", "loop.rehearse_repeat=true"), "set rehearse_s > 0"),
     (("emulator", "--cycle", "0"), "--cycle"),
+    (("emulator", "--protocol", "stream-motion", "--spin", "0.001"), "gac protocol"),
     (("emulator", "--watchdog-cycles", "0"), "--watchdog-cycles"),
     (("emulator", "--port", "99999"), "--port"),
     (("collect", "--out", "x", "--episodes", "-1"), "--episodes"),
@@ -70,6 +72,11 @@ def test_a_bad_value_is_one_line_and_exit_2(args, words, tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and words in lines[0], r.stderr
     assert not (tmp_path / "x").exists()  # refused before any folder or worker was made
+
+
+def test_a_set_flag_names_its_key_once():
+    r = gac("run", "--set", "loop.rehearse_s=5")
+    assert r.returncode == 2 and r.stderr.strip() == "gac: error: --set loop.rehearse_s: must be in [0, 0.1) s, got 5.0"
 
 
 def test_global_flags_work_after_the_command_too(tmp_path):

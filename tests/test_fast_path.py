@@ -79,6 +79,45 @@ def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_s
     assert fast.lu_ticks > 1000 and fast.svd_ticks > 3000 // fast.SVD_EVERY  # both paths ran
 
 
+@pytest.mark.parametrize("law", ["gac", "cac"])
+def test_a_rehearsal_between_ticks_takes_the_svd_off_the_tick_and_changes_no_command(law):
+    """The runtime's rehearsal (loop.rehearse_s) hands the law the last tick's J_b before the next status: its SVD
+    becomes the Weyl reference, so far from singularities no tick takes one (not even every SVD_EVERY-th)."""
+    rng = np.random.default_rng(4)
+    qdot_max = np.array(get_robot("lrmate200id7l").qdot_max) * 0.5
+    ref = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams())
+    fast = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams(), fast=True)
+    plain = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams(), fast=True)  # the same, never rehearsed
+    g_d = random_pose(rng)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(6, 6)))
+    J_prev, svd_far = None, 0
+    for i in range(2000):
+        far = i < 1000  # sigma_min 0.2 .. 0.5 (well above the 0.02 threshold), then through it and back
+        s_min = 0.35 + 0.15 * np.sin(i / 40.0) if far else abs(0.2 * np.cos(i / 150.0))
+        J = U @ np.diag([2.0, 1.5, 1.0, 0.7, 0.6, s_min]) @ Vt + 1e-3 * np.sin(i / 7.0)
+        g = g_d @ random_pose(rng, 0.05)
+        T_e = rng.normal(scale=5.0, size=6)
+        k = np.exp(rng.uniform(2, 7, 6))
+        d = 8.0 * np.sqrt(k)
+        if J_prev is not None:
+            for _ in range(1 + i % 3):  # once, or again and again (loop.rehearse_repeat)
+                fast.rehearse(g, g_d, J_prev, T_e, k, d)
+        n_svd = fast.svd_ticks
+        a, b, c = ref.step(g, g_d, J, T_e, k, d), fast.step(g, g_d, J, T_e, k, d), plain.step(g, g_d, J, T_e, k, d)
+        if far and i > 0:  # the episode's first tick has no reference yet: it takes the SVD
+            svd_far += fast.svd_ticks - n_svd
+        np.testing.assert_allclose(b.qdot, a.qdot, rtol=0, atol=1e-12 * max(1.0, np.abs(a.qdot).max()))
+        np.testing.assert_allclose(fast.V, ref.V, rtol=0, atol=1e-12 * max(1.0, np.abs(ref.V).max()))
+        assert b.damped == a.damped and b.scale == pytest.approx(a.scale, abs=1e-12)
+        # the rehearsals changed nothing the robot is sent, beyond the round-off of LU against SVD on the 16th ticks
+        np.testing.assert_allclose(b.qdot, c.qdot, rtol=0, atol=1e-12 * max(1.0, np.abs(c.qdot).max()))
+        J_prev = J
+    assert svd_far == 0 and plain.svd_ticks >= 1000 // plain.SVD_EVERY  # without the rehearsal: every 16th tick
+    # one SVD per wait, however many rehearsals, and none after a tick that took its own (its J_b is the reference)
+    assert fast.svd_refreshes + fast.svd_ticks in (1999, 2000)
+    assert fast.svd_ticks > 10  # near the singularity the tick still takes its own
+
+
 @pytest.mark.parametrize("name", sorted(p.stem for p in DATA.glob("*.npz")))
 def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
     task, law = name.rsplit("_", 1)

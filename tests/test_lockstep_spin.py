@@ -1,9 +1,12 @@
-"""Lockstep over UDP with polling on both ends (`gac emulator --spin`, `link.udp.spin_s`): the same cycles as without."""
+"""Polling ends (`gac emulator --spin`, `link.udp.spin_s`): in lockstep the same cycles as without; in real time the
+cycle's command polled for after each status, with the runtime rehearsing its tick until the status is in."""
 
+import json
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.common import log
@@ -57,7 +60,30 @@ def test_a_spin_out_of_range_is_one_line():
 
 
 def test_a_spin_where_nothing_polls_is_one_line():
-    r = subprocess.run([sys.executable, "-m", "gac_runtime", "emulator", "--mode", "realtime", "--spin", "0.001"],
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "emulator", "--protocol", "stream-motion", "--spin", "0.001"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "Traceback" not in r.stderr
-    assert "spin_s" in r.stderr and "lockstep" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "spin_s" in r.stderr and "gac protocol" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+@pytest.mark.serial  # loop timing: a busy neighbour would make replies late whatever the code does
+def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_status_comes(tmp_path):
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
+                            "--port", str(port), "--sessions", "1", "--spin", "0.002", "--summary-json",
+                            str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), "--quiet",
+                            "--no-gain-channel", "--summary-json", str(tmp_path / "run.json"), "--set", "loop.rehearse_s=0.0012",
+                            "--set", "loop.rehearse_repeat=true"], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr[-500:]
+        assert emu.wait(timeout=20) == 0
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+    run, em = json.loads((tmp_path / "run.json").read_text()), json.loads((tmp_path / "emu.json").read_text())
+    assert run["success"] and run["ticks"] > 200
+    assert run["link"]["rehearsals"] > 3 * run["ticks"]  # again and again in each wait, not once
+    assert em["rx"]["command"] >= run["ticks"] and em["rx"].get("foreign_command", 0) == 0
+    assert run["robot_cmd_missed"] <= 3  # polling and rehearsing did not make the replies late

@@ -305,3 +305,34 @@ def test_a_missed_command_coasts_the_arm_at_the_streams_velocity_and_the_next_is
     assert srv.alarms == 0 and srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.check.peak["jerk"] <= 0.6
     assert c.session_missed == 3 and not c.bits.stopped
     srv.sock.close()
+
+
+def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(task):
+    """loop.rehearse_s over J519: the read breaks its wait rehearse_s before the status is due; rehearse_repeat keeps
+    rehearsing until the status is in. Every status is still read, none twice, none late."""
+    import time
+
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime", StreamMotionEmulatorConfig())
+    th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
+    th.start()
+    r = link(srv)
+    st = r.connect()
+    calls: list[int] = []
+    r.rehearsal, r.rehearse_s = (lambda: calls.append(time.perf_counter_ns())), 0.003
+    per_read = {}
+    for repeat in (False, True):
+        r.rehearse_repeat = repeat
+        n0, reads = len(calls), 25
+        for _ in range(reads):
+            r.send_velocity(st.seq, np.zeros(6))
+            nxt = r.read_state(0.1, due_ns=st.received_ns + 8_000_000)
+            assert nxt is not None and nxt.seq > st.seq
+            assert not calls or calls[-1] < nxt.received_ns  # the rehearsals came before the status, none after
+            st = nxt
+        per_read[repeat] = (len(calls) - n0) / reads
+    r.stop()
+    th.join(10)
+    assert 0.8 <= per_read[False] <= 1.0  # once per wait (a read that starts past rehearse_s before due skips it)
+    assert per_read[True] > 10  # again and again until the status came
+    assert r.rehearsals == len(calls) and srv.alarms == 0

@@ -20,7 +20,8 @@ class ConfigError(GacError):
         self.file = str(file)
         self.key = key
         self.message = message
-        super().__init__(f"{self.file}: {key}: {message}" if key else f"{self.file}: {message}")
+        named = key and self.file != f"--set {key}"  # a flag that names the key already: not twice
+        super().__init__(f"{self.file}: {key}: {message}" if named else f"{self.file}: {message}")
 
     def __reduce__(self):  # survives a process boundary (a worker's error reaches the parent whole)
         return type(self), (self.file, self.key, self.message)

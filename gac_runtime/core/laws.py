@@ -85,7 +85,7 @@ class AdmittanceLaw:
         n = len(qdot_max)
         self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
-        self.svd_ticks = self.lu_ticks = 0
+        self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0
 
     def reset(self, V=None) -> None:
         """Zero (or set) the twist state, e.g. at the start of an episode."""
@@ -121,9 +121,20 @@ class AdmittanceLaw:
         return LawOutput(qdot=x.copy(), V=V.copy(), wrench=f.copy(), scale=scale, sigma_min=s_min, damped=damped)
 
     def rehearse(self, g, g_d, J_b, T_e_b, k, d) -> None:
-        """A tick's kernels on scratch copies (nothing of the law's state changes): the caches warm before a tick."""
+        """A tick's kernels on scratch copies, the caches warm before a tick; and the fast path's sigma_min reference
+        taken from this J_b (the last tick's), so that the next tick's Weyl bound needs no SVD of its own.
+
+        Commands stay the same (to the round-off of an LU solve against the SVD, 1e-12; tests/test_fast_path.py): the
+        bound holds from any reference whose sigma_min is known, and a tick still takes the SVD when the bound does not
+        prove sigma_min above the DLS threshold.
+        """
         if not self.fast:
             return
+        if self._since_svd > 0 or self._sigma_ref < 0.0:  # not just taken (a repeated rehearsal)
+            self._sigma_ref = float(np.linalg.svd(J_b, compute_uv=False)[-1])
+            self._J_ref[:] = J_b
+            self._since_svd = 0
+            self.svd_refreshes += 1
         V, f, x = self.V.copy(), np.empty(6), np.empty(len(self.qdot_max))
         if self.name == "gac":
             K.gac_step(g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, f, np.empty((3, 3)))

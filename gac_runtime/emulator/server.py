@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import select
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -38,7 +37,8 @@ class ServerConfig:
     host: str = "127.0.0.1"
     port: int = 60015
     mode: Literal["realtime", "lockstep"] = "realtime"
-    # lockstep: poll for the next command this long before sleeping in select(). A sleeping process is woken by the
+    # poll for the next command this long before sleeping in select() (lockstep: from each wait's start; realtime: from
+    # each status, while the cycle has no command yet). A sleeping process is woken by the
     # kernel when the datagram comes (tens of us on a VM, and the sender's sendto pays for the wake-up); a polling
     # one is not. Worth it when the client has a core of its own (one emulator-runtime pair per two cores); with
     # more processes than cores the polling takes the CPU the others need. 0: off.
@@ -68,9 +68,9 @@ class EmulatorProcessConfig:
     def __post_init__(self):
         if self.ft == "status" and self.protocol != "stream-motion":
             raise ConfigValueError("ft", "'status' puts the wrench in the Stream Motion v4 status: needs protocol stream-motion")
-        if self.server.spin_s and (self.server.mode != "lockstep" or self.protocol != "gac"):
-            raise ConfigValueError("server.spin_s", f"polling is for lockstep on the gac protocol (got mode {self.server.mode}, "
-                                                    f"protocol {self.protocol}): use --mode lockstep --protocol gac, or 0")
+        if self.server.spin_s and self.protocol != "gac":
+            raise ConfigValueError("server.spin_s", f"polling is for the gac protocol's server (got protocol {self.protocol}): "
+                                                    "use --protocol gac, or 0")
 
 
 class EmulatorServer:
@@ -229,10 +229,12 @@ class EmulatorServer:
         c = self.controller
         rate = Rate(c.cfg.cycle_s, spin_s=0.0)
         self._late = TickStats(1 << 16)
+        spin_ns = int(self.cfg.spin_s * 1e9)
         rate.start()
         while not self._done(max_sessions, t_end):
             if c.active:
                 self._send_status(c.status())
+            sent_ns = time.perf_counter_ns()
             cycle_cmd: P.Command | None = None
             deadline = rate.next_deadline_ns
             while True:
@@ -251,7 +253,9 @@ class EmulatorServer:
                 remaining = (deadline - time.perf_counter_ns()) * 1e-9
                 if remaining <= 0:
                     break
-                select.select([self.sock], [], [], remaining)
+                # poll for the cycle's command spin_s after the status (the client's send wakes nobody), then sleep
+                poll = spin_ns - (time.perf_counter_ns() - sent_ns) if cycle_cmd is None and spin_ns else 0
+                wait_readable([self.sock], remaining, poll)
             late = rate.wait()
             if self.netft is not None:
                 self.netft.poll()

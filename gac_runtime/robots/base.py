@@ -49,6 +49,8 @@ class Robot(abc.ABC):
         self.commands_skipped_answered = 0  # commands not sent: their status was answered already
         self.rehearsal = None  # called once per waiting read, rehearse_s before the status is due (loop.rehearse_s)
         self.rehearse_s = 0.0
+        self.rehearsals = 0  # how many ran (robot links that wait for a status count them)
+        self.rehearse_repeat = False  # rehearse again after each rehearsal until the status is in (loop.rehearse_repeat)
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
         self.torque_limiter: TorqueLimiter | None = None  # a torque-driven link's
@@ -185,7 +187,8 @@ class Robot(abc.ABC):
 
     def counters(self) -> dict[str, int]:
         """What the link counted (bad packets, drops, ...)."""
-        return self.ft_sensor.counters() if self.ft_sensor is not None else {}
+        out = self.ft_sensor.counters() if self.ft_sensor is not None else {}
+        return {**out, "rehearsals": self.rehearsals} if self.rehearsals else out
 
     def episode_info(self) -> dict:
         """What the robot knows of the current episode (e.g. the emulator's start seed); recorded as metadata."""

@@ -47,6 +47,7 @@ class LoopConfig:
     pacing: Literal["fixed_rate", "robot"] = "fixed_rate"
     spin_s: float = 0.0003  # spin this long before each deadline instead of sleeping
     rehearse_s: float = 0.0  # robot pacing: this long before a status is due, run the tick's code once (warm caches); 0: off
+    rehearse_repeat: bool = False  # with rehearse_s: rehearse again and again until the status comes (a core kept busy)
     stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
     disable_gc: bool = True  # keep the garbage collector out of the loop
     progress_s: float = 0.5  # progress callback interval
@@ -57,6 +58,9 @@ class LoopConfig:
             raise ConfigValueError("spin_s", f"must be in [0, 0.1) s, got {self.spin_s}")
         if not 0 <= self.rehearse_s < 0.1:
             raise ConfigValueError("rehearse_s", f"must be in [0, 0.1) s, got {self.rehearse_s}")
+        if self.rehearse_repeat and not self.rehearse_s:
+            raise ConfigValueError("rehearse_repeat", "rehearses from loop.rehearse_s before each status: set rehearse_s "
+                                                      "> 0 (e.g. 0.0012), or leave rehearse_repeat false")
         if self.stale_ticks < 1:
             raise ConfigValueError("stale_ticks", f"must be >= 1, got {self.stale_ticks}")
         if not self.progress_s > 0:

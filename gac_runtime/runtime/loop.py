@@ -373,6 +373,7 @@ class Runtime:
         paced_by_robot = cfg.loop.pacing == "robot"
         if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
             robot.rehearsal, robot.rehearse_s = (lambda: self.step.rehearse(self._last_state)), cfg.loop.rehearse_s
+            robot.rehearse_repeat = cfg.loop.rehearse_repeat
         rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
         if rate is not None:
             rate.start()

@@ -182,14 +182,33 @@ class StreamMotionRobot(Robot):
         return gap < 1 << 16 and bool(np.all(np.abs(q - self._prev[0]) <= self._q_step_max * gap))
 
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
-        """The newest new status; a duplicated, older or implausible one is dropped and the wait goes on."""
+        """The newest new status; a duplicated, older or implausible one is dropped and the wait goes on.
+
+        With a rehearsal (``loop.rehearse_s``) and the status's due time, the wait breaks ``rehearse_s`` before it is
+        due for the tick's code once, or (``rehearse_repeat``) again and again until the status is in.
+        """
         if self.session is None:
             raise RobotError("read_state: not connected")
         end = time.monotonic() + timeout_s
+        rehearse_at = None if due_ns is None or self.rehearsal is None else due_ns - int(self.rehearse_s * 1e9)
+        if rehearse_at is not None and rehearse_at <= time.perf_counter_ns():
+            rehearse_at = None  # too late to rehearse: the status may come any moment
         while True:
-            st = self.session.newest_status(max(0.0, end - time.monotonic()))
-            if st is None:
-                return None
+            wait = max(0.0, end - time.monotonic())
+            if rehearse_at is not None:
+                now = time.perf_counter_ns()
+                if now >= rehearse_at:
+                    self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
+                    self.rehearsals += 1
+                    rehearse_at = now if self.rehearse_repeat else None
+                    wait = 0.0
+                else:
+                    wait = min(wait, (rehearse_at - now) * 1e-9)
+            st = self.session.newest_status(wait)
+            if st is None:  # time up, a rehearsal due, or only datagrams that were no status (counted by the session)
+                if time.monotonic() >= end:
+                    return None
+                continue
             if self._prev is not None and st.seq == self._prev[2]:
                 self.rx_duplicate += 1  # the same status twice (a duplicated datagram): answered once already
             elif not self._plausible(st):

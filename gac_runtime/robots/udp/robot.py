@@ -119,8 +119,10 @@ class UdpRobot(Robot):
             if now >= end:
                 break
             if now >= rehearse_at:
-                rehearse_at = end
+                rehearse_at = now if self.rehearse_repeat else end
                 self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
+                self.rehearsals += 1
+                newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
                 select.select([sock], [], [], (min(spin_from, rehearse_at) - now) * 1e-9)
