@@ -5,8 +5,11 @@
   no sockets or physics. Wall and thread CPU time per tick, p50/p99 per section.
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
   best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
+  Twice: with the defaults, and tuned for a core of its own (``TUNED``: SCHED_FIFO on CPU 1, the tick rehearsed
+  again and again from 1.2 ms before each status, the emulator polling for the command after each status).
 Targets (issue 13): full tick p50 <= 50 us in the tight loop; p99 <= 100 us (wall) in the real loop.
-Run: .venv/bin/python benchmarks/tick_full.py [--runs 3] [--episodes 20] [--laws gac,cac] [--run-extra FLAGS]
+Run: .venv/bin/python benchmarks/tick_full.py [--runs 3] [--episodes 20] [--laws gac,cac] [--no-tuned]
+     [--run-extra FLAGS] [--emu-extra FLAGS]
 """
 
 import argparse
@@ -27,6 +30,8 @@ from gac_runtime.robots.replay import ReplayRobot
 from gac_runtime.runtime import Runtime, load_run_config
 
 REPLAY = Path(__file__).resolve().parent.parent / "tests" / "data" / "replay"
+TUNED = {"run": ["--rt", "--rt-cpus", "1", "--set", "loop.rehearse_s=0.0012", "--set", "loop.rehearse_repeat=true"],
+         "emulator": ["--spin", "0.002"]}
 
 
 def tight(law: str, episodes: int) -> dict:
@@ -80,6 +85,7 @@ def main() -> None:
     ap.add_argument("--run-extra", default="", help="more `gac run` flags, e.g. '--rt --rt-cpus 1 --set loop.rehearse_s=0.0012'")
     ap.add_argument("--emu-extra", default="", help="more `gac emulator` flags")
     ap.add_argument("--no-tight", action="store_true")
+    ap.add_argument("--no-tuned", action="store_true", help="skip the real loop's tuned run")
     args = ap.parse_args()
     log.configure("error")
     laws = args.laws.split(",")
@@ -89,8 +95,15 @@ def main() -> None:
               "run_extra": args.run_extra, "emu_extra": args.emu_extra,
               "tight": {} if args.no_tight else {law: tight(law, args.episodes) for law in laws},
               "real": {law: real(law, args.runs, args.run_extra.split(), args.emu_extra.split()) for law in laws}}
+    if not args.no_tuned:
+        result["tuned_flags"] = {"gac run": " ".join(TUNED["run"]), "gac emulator": " ".join(TUNED["emulator"])}
+        result["real_tuned"] = {law: real(law, args.runs, args.run_extra.split() + TUNED["run"],
+                                          args.emu_extra.split() + TUNED["emulator"]) for law in laws}
+    best_real = {l: min(result[k][l]["best_of_runs"]["wall_us"]["p99"] for k in ("real", "real_tuned") if k in result)
+                 for l in laws}
+    result["real_p99_us_best"] = best_real
     result["meets_target"] = all(result["tight"][l]["tick_wall_p50_us"] <= 50.0 for l in result["tight"]) and all(
-        result["real"][l]["best_of_runs"]["wall_us"]["p99"] <= 100.0 for l in laws)
+        best_real[l] <= 100.0 for l in laws)
     print(json.dumps(result, indent=2))
 
 

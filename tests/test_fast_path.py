@@ -149,6 +149,7 @@ def test_the_compiled_limiter_shapes_any_stream_as_the_reference_does():
                 t = rng.uniform(-1, 1, 6) * V * rng.uniform(0, 3) * (rng.random(6) < 0.8)
                 if rng.random() < 0.05:
                     t[int(rng.integers(0, 6))] = np.nan
+            fast.rehearse(rng.uniform(-3, 3, 6) * V)  # a rehearsal between ticks (loop.rehearse_s) changes nothing
             a, b = ref.reference(t), fast(t)
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * max(1.0, np.abs(a).max()))
             np.testing.assert_allclose(fast.a, ref.a, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.a).max()))

@@ -86,4 +86,5 @@ def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_stat
     assert run["success"] and run["ticks"] > 200
     assert run["link"]["rehearsals"] > 3 * run["ticks"]  # again and again in each wait, not once
     assert em["rx"]["command"] >= run["ticks"] and em["rx"].get("foreign_command", 0) == 0
+    assert em["rx"]["command"] == run["link"]["tx_commands"]  # the rehearsals (send path included) sent nothing
     assert run["robot_cmd_missed"] <= 3  # polling and rehearsing did not make the replies late

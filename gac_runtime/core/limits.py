@@ -119,6 +119,12 @@ class JointLimiter:
             return self.v.copy()
         return self.reference(v_desired)
 
+    def rehearse(self, v_desired) -> None:
+        """``__call__``'s kernel on scratch copies (the limiter's state stays): warm before a tick (loop.rehearse_s)."""
+        if self.fast:
+            K.limiter_step(np.asarray(v_desired, dtype=float), self.V, self.V_hard, self.A, self.J, self.Jdt, self.dt,
+                           self.v.copy(), self.a.copy())
+
     def reference(self, v_desired) -> np.ndarray:
         """``__call__`` in numpy: the readable statement of the rules above."""
         v_t, _ = scale_to_limits(v_desired, self.V)

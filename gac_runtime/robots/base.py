@@ -121,6 +121,16 @@ class Robot(abc.ABC):
         self._answered_seq, self._last_sent = seq, sent
         return sent
 
+    def rehearse_send(self) -> None:
+        """The send path's computations on the last command (the limiter on scratch copies, the packing into a scratch
+        buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""
+        if self.limiter is not None:
+            self.limiter.rehearse(self._last_sent)
+        self._rehearse_pack(self._last_sent)
+
+    def _rehearse_pack(self, qdot: np.ndarray) -> None:
+        """A link's packing of ``qdot`` into a scratch buffer (links with a wire format override this)."""
+
     def _may_answer(self, what: str, seq: int) -> bool:
         """Connected (else RobotError), and status ``seq`` not answered already where a second answer would replace the
         first (``one_command_per_status``: then it is counted and skipped)."""

@@ -287,6 +287,11 @@ class Runtime:
         self._c_sent = time.thread_time_ns()
         return sent
 
+    def _rehearse(self) -> None:
+        """The tick's computations on the last state, then the send path's, changing nothing (loop.rehearse_s)."""
+        self.step.rehearse(self._last_state)
+        self.robot.rehearse_send()
+
     def _hold_torque(self) -> np.ndarray:
         """Torques that hold the joints where the hold began: G(q) and a critically damped joint hold (2 Hz on each
         joint's inertia in the model)."""
@@ -372,7 +377,7 @@ class Runtime:
         self.step.observe(state)  # g for the summary, even if nothing else happens
         paced_by_robot = cfg.loop.pacing == "robot"
         if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
-            robot.rehearsal, robot.rehearse_s = (lambda: self.step.rehearse(self._last_state)), cfg.loop.rehearse_s
+            robot.rehearsal, robot.rehearse_s = self._rehearse, cfg.loop.rehearse_s
             robot.rehearse_repeat = cfg.loop.rehearse_repeat
         rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
         if rate is not None:

@@ -36,6 +36,7 @@ class UdpRobot(Robot):
         self.sock: socket.socket | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
         self._cmd = P.command_buffer()
+        self._scratch_cmd = P.command_buffer()  # a rehearsal packs here (rehearse_send)
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
         self.tx_commands = 0
@@ -130,6 +131,9 @@ class UdpRobot(Robot):
         if newest is None:  # woke past the end (e.g. this process was descheduled): look once more
             newest = self._drain()
         return newest
+
+    def _rehearse_pack(self, qdot: np.ndarray) -> None:
+        P.pack_command_into(self._scratch_cmd, 0, qdot, 0, ptype=P.PacketType.COMMAND)
 
     def _drain(self) -> RobotState | None:
         newest: P.Status | None = None
