@@ -27,7 +27,8 @@ def add_arguments(p) -> None:
     config_flag(p, "--watchdog-cycles", "controller.watchdog_cycles", "watchdog stop after N cycles without a valid command",
                 type=int, metavar="N")
     config_flag(p, "--spin", "server.spin_s", "gac protocol: poll for the next command S s before sleeping (lockstep: "
-                "each wait; realtime: after each status); faster when the client has a core of its own; 0: off", type=float, metavar="S")
+                "each wait; realtime: after each status); faster when the client has a core of its own; 0: off",
+                type=float, metavar="S")
     config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
                 type=float, metavar="S")
     config_flag(p, "--protocol", "protocol", "the robot link it speaks: gac (the project's) or stream-motion (FANUC J519)",

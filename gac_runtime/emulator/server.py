@@ -254,7 +254,7 @@ class EmulatorServer:
                 if remaining <= 0:
                     break
                 # poll for the cycle's command spin_s after the status (the client's send wakes nobody), then sleep
-                poll = spin_ns - (time.perf_counter_ns() - sent_ns) if cycle_cmd is None and spin_ns else 0
+                poll = spin_ns - (time.perf_counter_ns() - sent_ns) if cycle_cmd is None and spin_ns and c.active else 0
                 wait_readable([self.sock], remaining, poll)
             late = rate.wait()
             if self.netft is not None:
