@@ -319,13 +319,22 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     r = link(srv)
     st = r.connect()
     calls: list[int] = []
-    r.rehearsal, r.rehearse_s = (lambda: calls.append(time.perf_counter_ns())), 0.003
+
+    def rehearsal():  # as Runtime._rehearse: the tick's code, then the send path's (limiter, packing), nothing sent
+        q_cmd = r.q_cmd.copy()
+        r.rehearse_send()
+        np.testing.assert_array_equal(r.q_cmd, q_cmd)
+        calls.append(time.perf_counter_ns())
+
+    r.rehearsal, r.rehearse_s = rehearsal, 0.003
+    sent, command = [0], r.session.command
+    r.session.command = lambda *a, **k: (sent.__setitem__(0, sent[0] + 1), command(*a, **k))  # what the link sent
     per_read = {}
     for repeat in (False, True):
         r.rehearse_repeat = repeat
         n0, reads = len(calls), 25
         for _ in range(reads):
-            r.send_velocity(st.seq, np.zeros(6))
+            r.send_velocity(st.seq, np.full(6, 0.01))
             nxt = r.read_state(0.1, due_ns=st.received_ns + 8_000_000)
             assert nxt is not None and nxt.seq > st.seq
             assert not calls or calls[-1] < nxt.received_ns  # the rehearsals came before the status, none after
@@ -336,3 +345,4 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     assert 0.8 <= per_read[False] <= 1.0  # once per wait (a read that starts past rehearse_s before due skips it)
     assert per_read[True] > 10  # again and again until the status came
     assert r.rehearsals == len(calls) and srv.alarms == 0
+    assert sent[0] >= 50 and srv.rx["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed

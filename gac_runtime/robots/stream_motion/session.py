@@ -78,6 +78,7 @@ class StreamMotionSession:
         self.tables: dict[S.ThresholdKind, S.ThresholdReply] = {}
         self.rx = Counter()
         self._cmd = S.command_buffer()
+        self._scratch_cmd = S.command_buffer()  # a rehearsal packs here (rehearse_command)
 
     RETRY_S = 0.25  # a request whose reply is lost (or late) on the way is sent again this often
 
@@ -151,6 +152,10 @@ class StreamMotionSession:
                 self.rx["unexpected_" + type(pkt).__name__] += 1
             data = self.t.recv(0.0)
         return newest
+
+    def rehearse_command(self, seq: int, joint_deg) -> None:
+        """``command``'s packing into a scratch buffer, nothing sent (a rehearsal, loop.rehearse_s)."""
+        S.pack_command_into(self._scratch_cmd, self.version, seq, joint_deg, False, True)
 
     def command(self, seq: int, joint_deg, last: bool = False, motion: bool = True) -> None:
         S.pack_command_into(self._cmd, self.version, seq, joint_deg, last, motion)
