@@ -4,7 +4,8 @@ The work is a tick's kinematics and solve (pinocchio: joint Jacobians, tool plac
 solve), kept hot by running it again and again while the status is awaited (``loop.rehearse_repeat``). A peer
 process sends a 200-byte datagram every 8 ms and waits for the reply: not at all (``none``), sleeping in
 ``select()`` (``sleep``: the emulator's default), or polling (``poll``: ``gac emulator --spin``). Timed: the work
-right after the status, the reply's ``sendto``, the work right after it; beside the same work in a tight loop.
+right after the status, the reply's ``sendto``, the work right after it; beside the same work and ``sendto`` in a
+tight loop.
 On a machine where the tick's code alone decides, every row is the tight loop's; the difference is what the
 machine (here: the hypervisor) takes from a loop that talks to another process.
 Run: .venv/bin/python benchmarks/peer_interference.py [--seconds 5]
@@ -66,16 +67,21 @@ def measure(wait: str, seconds: float) -> dict:
 
     for _ in range(2000):
         work()
-    if wait == "tight":
-        a = np.empty(20000, dtype=np.int64)
-        for i in range(len(a)):
-            t0 = time.perf_counter_ns()
-            work()
-            a[i] = time.perf_counter_ns() - t0
-        return {"work_us": _pct(a)}
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.setblocking(False)
+    if wait == "tight":  # the work, and a sendto to a socket of this process (drained after each), back to back
+        a, b = np.empty(20000, dtype=np.int64), np.empty(20000, dtype=np.int64)
+        tx, to, buf = socket.socket(socket.AF_INET, socket.SOCK_DGRAM), rx.getsockname(), bytearray(2048)
+        for i in range(len(a)):
+            t0 = time.perf_counter_ns()
+            work()
+            t1 = time.perf_counter_ns()
+            tx.sendto(bytes(100), to)
+            b[i] = time.perf_counter_ns() - t1
+            a[i] = t1 - t0
+            rx.recv_into(buf)
+        return {"work_us": _pct(a), "sendto_us": _pct(b)}
     proc = subprocess.Popen([sys.executable, __file__, "--peer", wait, "--port", str(rx.getsockname()[1]),
                              "--seconds", str(seconds)])
     after, send, after_send = [], [], []
