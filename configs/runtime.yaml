@@ -45,7 +45,7 @@ loop:                            # the loop's period is controller.period_s
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
   disable_gc: true
   progress_s: 0.5
-  rehearse_s: 0.0                # robot pacing: run the tick's code once this long before a status is due (warm
+  rehearse_s: 0.0012             # robot pacing: run the tick's code once this long before a status is due (warm
                                  #   caches, the law's SVD off the tick: docs/realtime.md); 0: off
   rehearse_repeat: false         # with rehearse_s: rehearse again and again until the status is in (a core kept busy)
   realtime:                      # gac run --rt; docs/realtime.md

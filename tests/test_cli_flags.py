@@ -49,7 +49,7 @@ BAD = [
     (("run", "--set", "loop.pacing"), "--set"),
     (("run", "--set", "loop.nosuch=1"), "unknown key"),
     (("run", "--set", "controller.inertia=[1, 2]"), "controller.inertia"),
-    (("run", "--set", "loop.rehearse_repeat=true"), "set rehearse_s > 0"),
+    (("run", "--set", "loop.rehearse_s=0", "--set", "loop.rehearse_repeat=true"), "set rehearse_s > 0"),
     (("emulator", "--cycle", "0"), "--cycle"),
     (("emulator", "--protocol", "stream-motion", "--spin", "0.001"), "gac protocol"),
     (("emulator", "--watchdog-cycles", "0"), "--watchdog-cycles"),

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+import structlog.testing
 
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.common import log
@@ -88,3 +89,38 @@ def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_stat
     assert em["rx"]["command"] >= run["ticks"] and em["rx"].get("foreign_command", 0) == 0
     assert em["rx"]["command"] == run["link"]["tx_commands"]  # the rehearsals (send path included) sent nothing
     assert run["robot_cmd_missed"] <= 3  # polling and rehearsing did not make the replies late
+
+
+@pytest.mark.serial  # loop timing, as above
+def test_a_rehearsal_that_fails_ends_the_rehearsals_not_the_run(monkeypatch):
+    from gac_runtime.control.task import load_task
+    from gac_runtime.runtime import Runtime, load_run_config, make_robot
+
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
+                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        cfg = load_run_config(overrides={"link.udp.robot_port": port, "gain_channel.enabled": False,
+                                         "loop.rehearse_repeat": True})
+        task = load_task(cfg.task)
+        rt = Runtime(cfg, make_robot(cfg, task), task)
+        calls = []
+
+        def broken(state):
+            calls.append(state.seq)
+            if len(calls) == 50:
+                raise np.linalg.LinAlgError("SVD did not converge")  # e.g. a J_b of non-finite numbers
+
+        monkeypatch.setattr(rt.step, "rehearse", broken)
+        with structlog.testing.capture_logs() as events:
+            s = rt.run()
+        rt.close()
+        assert emu.wait(timeout=20) == 0
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+    assert s.success, s.message
+    assert len(calls) == 50  # none after the failure
+    failed = [e for e in events if e["event"] == "rehearsal_failed"]
+    assert len(failed) == 1 and "LinAlgError" in failed[0]["error"]

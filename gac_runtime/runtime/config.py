@@ -46,7 +46,7 @@ class LoopConfig:
 
     pacing: Literal["fixed_rate", "robot"] = "fixed_rate"
     spin_s: float = 0.0003  # spin this long before each deadline instead of sleeping
-    rehearse_s: float = 0.0  # robot pacing: this long before a status is due, run the tick's code once (warm caches); 0: off
+    rehearse_s: float = 0.0012  # robot pacing: this long before a status is due, run the tick's code once (warm caches); 0: off
     rehearse_repeat: bool = False  # with rehearse_s: rehearse again and again until the status comes (a core kept busy)
     stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
     disable_gc: bool = True  # keep the garbage collector out of the loop

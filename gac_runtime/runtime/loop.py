@@ -288,9 +288,16 @@ class Runtime:
         return sent
 
     def _rehearse(self) -> None:
-        """The tick's computations on the last state, then the send path's, changing nothing (loop.rehearse_s)."""
-        self.step.rehearse(self._last_state)
-        self.robot.rehearse_send()
+        """The tick's computations on the last state, then the send path's, changing nothing (loop.rehearse_s).
+
+        An optimisation only: if it fails, rehearsals end for the episode (one warning) and the loop goes on without them.
+        """
+        try:
+            self.step.rehearse(self._last_state)
+            self.robot.rehearse_send()
+        except Exception as e:  # noqa: BLE001 - a warm-up must never stop the arm
+            self.robot.rehearsal = None
+            log.warning("rehearsal_failed", error=f"{type(e).__name__}: {e}", action="rehearsals off for this episode")
 
     def _hold_torque(self) -> np.ndarray:
         """Torques that hold the joints where the hold began: G(q) and a critically damped joint hold (2 Hz on each

@@ -200,7 +200,7 @@ class StreamMotionRobot(Robot):
                 if now >= rehearse_at:
                     self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
                     self.rehearsals += 1
-                    rehearse_at = now if self.rehearse_repeat else None
+                    rehearse_at = now if self.rehearse_repeat and self.rehearsal is not None else None  # None: it failed
                     wait = 0.0
                 else:
                     wait = min(wait, (rehearse_at - now) * 1e-9)

@@ -120,9 +120,9 @@ class UdpRobot(Robot):
             if now >= end:
                 break
             if now >= rehearse_at:
-                rehearse_at = now if self.rehearse_repeat else end
                 self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
                 self.rehearsals += 1
+                rehearse_at = now if self.rehearse_repeat and self.rehearsal is not None else end  # None: it failed
                 newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
