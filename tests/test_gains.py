@@ -51,3 +51,21 @@ def test_bad_action_and_gain_raise():
         PAPER_MAPPING.gains([0, 0, np.nan, 0, 0, 0])
     with pytest.raises(ValueError, match="gains: must be > 0"):
         PAPER_MAPPING.action([1, 1, 0, 1, 1, 1])
+
+
+def test_a_rehearsed_phase_schedule_tests_its_condition_but_stays_in_its_phase():
+    """loop.rehearse_s runs the schedule's end-condition test before each status; only the tick moves the phase on."""
+    from gac_runtime.control.gain_source import PhaseSchedule
+    from gac_runtime.runtime import load_run_config
+
+    cfg = load_run_config(task="default")
+    s = PhaseSchedule(cfg.schedule, ActionMapping())
+    assert len(s.phases) >= 2 and s.index == 0
+    e_G = np.zeros(6)  # at the goal: every end condition on e_G holds
+    for _ in range(5):
+        s.rehearse(e_G, 100.0)
+    assert s.index == 0
+    s.stiffness(e_G, 100.0)
+    assert s.index == len(s.phases) - 1
+    s.rehearse(e_G, 100.0)  # in the last phase: nothing to test
+    assert s.index == len(s.phases) - 1

@@ -4,6 +4,8 @@ The base source of the arbiter is one of: a ``PhaseSchedule`` (fixed gains per n
 the scripted expert in-process, or a learned policy (``gac_runtime.learning.policy.PolicySchedule``).
 A ``PhaseSchedule`` walks through named phases (e.g. approach -> insert); each phase has fixed gains and
 an ``until`` condition on e_G (and time) that moves the schedule on to the next phase, never back.
+A source may also offer ``rehearse(s, t)``: ``stiffness``'s work with no change of state, which the loop's rehearsal
+runs before each status (loop.rehearse_s).
 """
 
 from __future__ import annotations
@@ -94,6 +96,12 @@ class PhaseSchedule:
     @property
     def phase(self) -> str:
         return self.phases[self.index].name
+
+    def rehearse(self, e_G: np.ndarray, t: float) -> None:
+        """``stiffness``'s test of the phase's end condition, the phase left as it is (a rehearsal, loop.rehearse_s)."""
+        until = self.phases[self.index].until
+        if until is not None and self.index + 1 < len(self.phases):
+            until.holds(e_G, t)
 
     def stiffness(self, e_G: np.ndarray, t: float) -> np.ndarray:
         while self.index + 1 < len(self.phases):

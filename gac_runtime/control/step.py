@@ -152,14 +152,23 @@ class ControlStep:
 
         After the idle part of a period this VM runs the first tick's code several times slower than a hot one (cold
         caches, TLB); running the same code just before keeps it warm (``loop.rehearse_s``, benchmarks/tick_full.py).
+        A gain source with a ``rehearse(s, t)`` (the phase schedule's condition test, the policy's forward pass) runs it.
         """
         self.kin.update(state.q)
         g = self.kin.pose()
         J_b = self.kin.jacobian_body()
-        self.task.insertion(g)
+        depth, lateral = self.task.insertion(g)
+        self.task.inside(depth, lateral)  # the monitor's success test, its state left alone
         T_e = self.ft.process(state.wrench, g[:3, :3], commit=False)
+        float(np.linalg.norm(T_e[:3]))  # the F/T section's force
         e = np.empty(6)
         K.gcev_into(g, self.g_d, e)
+        rehearse_source = getattr(self.source, "rehearse", None)  # sources that can test without a change of state
+        if rehearse_source is not None:
+            s_in = e
+            if self.source.input != "gcev":
+                K.cev_into(g, self.g_d, s_in := np.empty(6))
+            rehearse_source(s_in, 0.0)  # the result is dropped: any control time serves
         k = self.arbiter.k if self.arbiter.k is not None else self.arbiter.safe_k
         K.slew_into(k.copy(), k, self.arbiter.alpha, self.arbiter.k_min, self.arbiter.k_max, self.arbiter.mapping.damping_factor,
                      d := np.empty(6))

@@ -177,3 +177,7 @@ class PolicySchedule:
 
     def stiffness(self, s: np.ndarray, t: float) -> np.ndarray:
         return self.mapping.gains(self.policy(s))
+
+    def rehearse(self, s: np.ndarray, t: float) -> None:
+        """The forward pass once, its result dropped (a rehearsal before the status, loop.rehearse_s): it is pure."""
+        self.mapping.gains(self.policy(s))
