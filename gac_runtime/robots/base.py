@@ -121,6 +121,21 @@ class Robot(abc.ABC):
         self._answered_seq, self._last_sent = seq, sent
         return sent
 
+    def _rehearsal_at(self, due_ns: int | None) -> int | None:
+        """When a waiting read breaks for a rehearsal (perf_counter_ns), or None: no rehearsal set, no due time, or
+        too late (the status may come any moment)."""
+        if due_ns is None or self.rehearsal is None:
+            return None
+        at = due_ns - int(self.rehearse_s * 1e9)
+        return at if at > time.perf_counter_ns() else None
+
+    def _run_rehearsal(self, now: int) -> int | None:
+        """One rehearsal; when the next is due (``rehearse_repeat``: at once), or None (once, or it failed and the
+        loop took it away)."""
+        self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
+        self.rehearsals += 1
+        return now if self.rehearse_repeat and self.rehearsal is not None else None
+
     def rehearse_send(self) -> None:
         """The send path's computations on the last command (the limiter on scratch copies, the packing into a scratch
         buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""

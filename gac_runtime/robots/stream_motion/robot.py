@@ -190,17 +190,13 @@ class StreamMotionRobot(Robot):
         if self.session is None:
             raise RobotError("read_state: not connected")
         end = time.monotonic() + timeout_s
-        rehearse_at = None if due_ns is None or self.rehearsal is None else due_ns - int(self.rehearse_s * 1e9)
-        if rehearse_at is not None and rehearse_at <= time.perf_counter_ns():
-            rehearse_at = None  # too late to rehearse: the status may come any moment
+        rehearse_at = self._rehearsal_at(due_ns)
         while True:
             wait = max(0.0, end - time.monotonic())
             if rehearse_at is not None:
                 now = time.perf_counter_ns()
                 if now >= rehearse_at:
-                    self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
-                    self.rehearsals += 1
-                    rehearse_at = now if self.rehearse_repeat and self.rehearsal is not None else None  # None: it failed
+                    rehearse_at = self._run_rehearsal(now)
                     wait = 0.0
                 else:
                     wait = min(wait, (rehearse_at - now) * 1e-9)

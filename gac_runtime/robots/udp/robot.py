@@ -111,18 +111,14 @@ class UdpRobot(Robot):
         now = time.perf_counter_ns()
         end = now + int(timeout_s * 1e9)
         spin_from = end if due_ns is None else min(end, due_ns - int(spin_s * 1e9))
-        rehearse_at = end if due_ns is None or self.rehearsal is None else due_ns - int(self.rehearse_s * 1e9)
-        if rehearse_at <= now:
-            rehearse_at = end  # too late to rehearse: the status may come any moment
+        rehearse_at = self._rehearsal_at(due_ns) or end
         poll_until = now + self._spin_ns if due_ns is None else 0
         while newest is None:
             now = time.perf_counter_ns()
             if now >= end:
                 break
             if now >= rehearse_at:
-                self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
-                self.rehearsals += 1
-                rehearse_at = now if self.rehearse_repeat and self.rehearsal is not None else end  # None: it failed
+                rehearse_at = self._run_rehearsal(now) or end
                 newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
