@@ -51,6 +51,57 @@ def test_lu_solve_matches_numpy_and_reports_a_singular_matrix():
     assert not K.solve_into(np.zeros((6, 6)), b, x, LU)
 
 
+def test_the_compiled_kinematics_give_pinocchios_pose_and_jacobians():
+    from gac_runtime.model.kinematics import Kinematics
+
+    desc = get_robot("lrmate200id7l")
+    rng = np.random.default_rng(7)
+    tool = G.make_pose(G.rotation_rpy(0.3, -0.2, 0.1), np.array([0.01, -0.02, 0.15]))
+    ref, fast = Kinematics(desc, tool), Kinematics(desc, tool, fast=True)
+    assert fast.fast and not ref.fast
+    q_min, q_max = desc.limits()[:2]
+    held = []
+    for i in range(2000):
+        q = rng.uniform(q_min, q_max) if i % 2 else np.zeros(6) + rng.normal(scale=1e-3, size=6) * (i % 3)
+        q_view = np.frombuffer(q.tobytes(), dtype=float)  # read-only, as a link's decoded status may be
+        ref.update(q)
+        fast.update(q_view)
+        np.testing.assert_allclose(fast.pose(), ref.pose(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.jacobian_body(), ref.jacobian_body(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.jacobian_world(), ref.jacobian_world(), rtol=0, atol=1e-12)  # pinocchio's, on demand
+        held.append((fast.pose(), fast.pose().copy()))
+    # what an earlier update returned keeps its values (the monitor keeps the last tool position across ticks)
+    assert all(np.array_equal(a, b) for a, b in held)
+    # after another computation in pinocchio's data (gravity at another q), the world Jacobian is still the update's
+    fast.update(q)
+    fast.gravity(np.zeros(6))
+    ref.update(q)
+    np.testing.assert_allclose(fast.jacobian_world(), ref.jacobian_world(), rtol=0, atol=1e-12)
+
+
+def test_the_compiled_task_and_ft_checks_give_the_reference_numbers():
+    from gac_runtime.control.ft import FtConfig, FtProcessor
+    from gac_runtime.control.task import load_task
+
+    desc = get_robot("lrmate200id7l")
+    rng = np.random.default_rng(8)
+    task = load_task("default")
+    for tau in (0.0, 0.02):
+        ref = FtProcessor(FtConfig(lowpass_tau_s=tau), desc, np.array(desc.flange_T_tool), 0.008)
+        fast = FtProcessor(FtConfig(lowpass_tau_s=tau), desc, np.array(desc.flange_T_tool), 0.008, fast=True)
+        for p in (ref, fast):  # a bias, as after zeroing
+            p.add_bias_sample(np.arange(6.0), np.eye(3))
+            p.finish_bias()
+        for i in range(500):
+            g = task.g_d @ random_pose(rng, 0.05)
+            raw = rng.normal(scale=20.0, size=6)
+            commit = i % 3 != 0  # a rehearsal's reading leaves the filter as it is
+            (T_r, f_r), (T_f, f_f) = ref.contact(raw, g, commit), fast.contact(np.frombuffer(raw.tobytes()), g, commit)
+            np.testing.assert_allclose(T_f, T_r, rtol=0, atol=1e-12)
+            assert f_f == pytest.approx(f_r, rel=1e-13, abs=1e-12)
+            np.testing.assert_allclose(task.insertion_fast(g), task.insertion(g), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("law", ["gac", "cac"])
 def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_singularities(law):
     rng = np.random.default_rng(2)

@@ -7,8 +7,11 @@ a whole period skips the deadlines it missed instead of bursting to catch up.
 from __future__ import annotations
 
 import time
+from array import array
 
 import numpy as np
+
+_perf_ns = time.perf_counter_ns
 
 
 class Rate:
@@ -90,15 +93,16 @@ class TickStats:
 class SectionTimer:
     """Named, timed sections of a hot loop (LeRobot's cycle timer): ``start()``, then ``lap(i)`` after section i.
 
-    Samples go into preallocated arrays (a ring per section); ``summary()`` gives p50/p99/max per section in µs.
+    Samples go into preallocated rings (``array.array``: a lap is Python int arithmetic and one store, no numpy
+    scalars); ``summary()`` gives p50/p99/max per section in µs.
     """
 
     def __init__(self, names: tuple[str, ...], capacity: int):
         self.names = names
         self.index = {n: i for i, n in enumerate(names)}
         self.capacity = max(1, int(capacity))
-        self.samples = np.zeros((len(names), self.capacity), dtype=np.int64)
-        self.counts = np.zeros(len(names), dtype=np.int64)
+        self._rings = [array("q", bytes(8 * self.capacity)) for _ in names]
+        self._counts = [0] * len(names)
         self._t = 0
 
     def start(self, now_ns: int | None = None) -> None:
@@ -107,18 +111,18 @@ class SectionTimer:
     def lap(self, i: int) -> None:
         """Section ``i`` (its index in ``names``) ended now (not counted before the first ``start``: a lap outside the
         loop, e.g. the kinematics at connect, would be timed from nothing)."""
-        now = time.perf_counter_ns()
-        if self._t == 0:
-            self._t = now
-            return
-        n = self.counts[i]
-        self.samples[i, n % self.capacity] = now - self._t
-        self.counts[i] = n + 1
+        now = _perf_ns()
+        t = self._t
         self._t = now
+        if t == 0:
+            return
+        n = self._counts[i]
+        self._rings[i][n % self.capacity] = now - t
+        self._counts[i] = n + 1
+
+    def samples(self, i: int) -> np.ndarray:
+        """Section i's samples so far (the newest ``capacity`` of them), ns."""
+        return np.frombuffer(self._rings[i], dtype=np.int64)[: min(self._counts[i], self.capacity)].copy()
 
     def summary(self) -> dict[str, dict[str, float]]:
-        out = {}
-        for i, name in enumerate(self.names):
-            k = int(min(self.counts[i], self.capacity))
-            out[name] = TickStats._pct(self.samples[i, :k])
-        return out
+        return {name: TickStats._pct(self.samples(i)) for i, name in enumerate(self.names)}

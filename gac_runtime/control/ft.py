@@ -15,6 +15,7 @@ import numpy as np
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.control.schema import PoseConfig, Vec3
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 from gac_runtime.core.statics import GRAVITY_WORLD, weight_load
 from gac_runtime.model.description import RobotDescription
 
@@ -44,19 +45,22 @@ class FtConfig:
 class FtProcessor:
     """Turns raw readings into T_e (tool frame). Call ``add_bias_sample`` at rest, then ``finish_bias``."""
 
-    def __init__(self, cfg: FtConfig, robot: RobotDescription, flange_T_tool: np.ndarray, dt: float):
+    def __init__(self, cfg: FtConfig, robot: RobotDescription, flange_T_tool: np.ndarray, dt: float, fast: bool = False):
         self.cfg = cfg
+        self.fast = fast and K.AVAILABLE  # ``contact`` in one compiled pass (same numbers)
         flange_T_sensor = np.array(robot.flange_T_ft) if cfg.sensor_in_flange is None else cfg.sensor_in_flange.matrix()
         mass = robot.tool_mass if cfg.tool_mass_kg is None else cfg.tool_mass_kg
         com = robot.tool_com_ft if cfg.tool_com_m is None else cfg.tool_com_m
         self.sensor_T_tool = G.se3_inverse(flange_T_sensor) @ flange_T_tool
         self._R_ts = self.sensor_T_tool[:3, :3].T  # tool-to-sensor rotation, transposed: R_ws = R_wt R_ts
-        self._AdT = G.adjoint(self.sensor_T_tool).T  # moves a wrench from the sensor frame to the tool frame
+        self._AdT = np.ascontiguousarray(G.adjoint(self.sensor_T_tool).T)  # moves a wrench from the sensor frame to the tool frame
         self._mg = mass * np.asarray(cfg.gravity, dtype=float)
         self._com = np.asarray(com, dtype=float)
         # weight_load(R_wt R_ts) = W R_wt^T m g with W = [R_ts^T; hat(com) R_ts^T]: T_e's weight term is AdT W R_wt^T m g
         self._AdT_W = self._AdT @ np.vstack((self._R_ts.T, G.hat(self._com) @ self._R_ts.T))
+        self._AdT_W = np.ascontiguousarray(self._AdT_W)
         self.alpha = 1.0 if cfg.lowpass_tau_s == 0.0 else dt / (cfg.lowpass_tau_s + dt)
+        self._raw = np.zeros(6)  # the reading as the kernel takes it, whatever array the link decoded into
         self.reset()
 
     def reset(self) -> None:
@@ -78,7 +82,7 @@ class FtProcessor:
     def finish_bias(self) -> np.ndarray:
         if self._bias_n:
             self.bias = self._bias_sum / self._bias_n
-            self._AdT_bias = self._AdT @ self.bias
+            self._AdT_bias = np.ascontiguousarray(self._AdT @ self.bias)
         return self.bias
 
     def contact_sensor(self, raw: np.ndarray, R_wt: np.ndarray) -> np.ndarray:
@@ -97,3 +101,16 @@ class FtProcessor:
             self._filtered = self._filtered + self.alpha * (T - self._filtered)
             return self._filtered
         return T
+
+    def contact(self, raw: np.ndarray, g: np.ndarray, commit: bool = True) -> tuple[np.ndarray, float]:
+        """(T_e, |T_e force|) at tool pose g: ``process`` and the force's magnitude, N (the fast path: one kernel)."""
+        if not self.fast:
+            T = self.process(raw, g[:3, :3], commit)
+            return T, float(np.linalg.norm(T[:3]))
+        self._raw[:] = raw
+        T = np.empty(6)
+        force = K.contact_wrench_into(self._AdT, self._raw, self._AdT_bias, self._AdT_W, g, self._mg, T)
+        if self.alpha < 1.0 and commit:
+            self._filtered = T = self._filtered + self.alpha * (T - self._filtered)
+            force = float(np.linalg.norm(T[:3]))
+        return T, force

@@ -60,6 +60,7 @@ class ControlStep:
         self.J_b: np.ndarray | None = None
         self.result = TickResult()
         self.peak_force = 0.0
+        self._insertion = task.insertion_fast if law.fast else task.insertion  # the fast path: compiled, same numbers
 
     def reset(self) -> None:
         """A new episode: the law's twist, the gain source, the F/T bias and filter, the monitor."""
@@ -83,10 +84,10 @@ class ControlStep:
     def control(self, state: RobotState, t: float, now: float) -> TickResult:
         """One tick of the law at control time t (s); ``now`` is the wall clock for the gain channel's timeouts."""
         r, g, timer = self.result, self.g, self.timer
-        R, p = g[:3, :3], g[:3, 3]
+        p = g[:3, 3]
 
         # --- task: a peg inserted deep enough ends the episode before anything else is computed
-        r.depth, r.lateral = self.task.insertion(g)
+        r.depth, r.lateral = self._insertion(g)
         if self.monitor.succeeded(r.depth, r.lateral, t):
             r.stop, r.message = StopReason.SUCCESS, self.monitor.message
             timer.lap(TASK)
@@ -94,9 +95,9 @@ class ControlStep:
         timer.lap(TASK)
 
         # --- F/T: bias and tool weight off, wrench moved to the tool point in tool axes
-        r.T_e = self.ft.process(state.wrench, R)
-        r.force = float(np.linalg.norm(r.T_e[:3]))
-        self.peak_force = max(self.peak_force, r.force)
+        r.T_e, r.force = self.ft.contact(state.wrench, g)
+        if r.force > self.peak_force:
+            self.peak_force = r.force
         timer.lap(FT)
 
         # --- gains: the base source reads its error vector; the arbiter bounds, slews and lets UDP override
@@ -157,10 +158,9 @@ class ControlStep:
         self.kin.update(state.q)
         g = self.kin.pose()
         J_b = self.kin.jacobian_body()
-        depth, lateral = self.task.insertion(g)
+        depth, lateral = self._insertion(g)
         self.task.inside(depth, lateral)  # the monitor's success test, its state left alone
-        T_e = self.ft.process(state.wrench, g[:3, :3], commit=False)
-        float(np.linalg.norm(T_e[:3]))  # the F/T section's force
+        T_e, _ = self.ft.contact(state.wrench, g, commit=False)
         e = np.empty(6)
         K.gcev_into(g, self.g_d, e)
         rehearse_source = getattr(self.source, "rehearse", None)  # sources that can test without a change of state

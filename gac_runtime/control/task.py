@@ -19,6 +19,7 @@ from gac_runtime.common.config import ConfigValueError, load
 from gac_runtime.common.config import positive as _positive
 from gac_runtime.control.schema import PoseConfig, Vec3
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 
 
 @dataclass(frozen=True)
@@ -226,7 +227,7 @@ class Task:
 
     def _place(self, hole_pose: np.ndarray) -> None:
         self.hole_pose = hole_pose
-        self._hole_inv = G.se3_inverse(hole_pose)
+        self._hole_inv = np.ascontiguousarray(G.se3_inverse(hole_pose))
         self.g_d = hole_pose @ self.cfg.goal.matrix()
 
     def sample_start(self, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -253,6 +254,10 @@ class Task:
         """(depth, lateral) of the tool point in the hole frame: depth > 0 inside the hole, m."""
         p = self._hole_inv[:3, :3] @ g[:3, 3] + self._hole_inv[:3, 3]
         return float(-p[2]), float(np.hypot(p[0], p[1]))
+
+    def insertion_fast(self, g: np.ndarray) -> tuple[float, float]:
+        """``insertion`` in one compiled pass (core.kernels.hole_depth_lateral; the same numbers)."""
+        return K.hole_depth_lateral(self._hole_inv, g)
 
     def inside(self, depth: float, lateral: float) -> bool:
         """The success test on an already computed (depth, lateral)."""

@@ -171,6 +171,114 @@ def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
 
 
 @njit(**_JIT)
+def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_ref, sigma_ref, use_bound, threshold, x,
+                    LU, qdot_max):
+    """One admittance tick in one pass: ``gac_step`` (or, ``cartesian``, ``cac_step``), then qdot = J^-1 V by LU into x
+    while Weyl's bound proves sigma_min >= threshold, then ``scale_into_limits``. Returns (bound, scale); bound < 0:
+    not solved (``use_bound`` False, the bound below threshold, or J singular): V is updated, the caller takes the SVD."""
+    if cartesian:
+        cac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, J_s)
+        J = J_s
+    else:
+        gac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A)
+        J = J_b
+    bound = weyl_margin(J_b, J_ref, sigma_ref) if use_bound else -1.0
+    if bound >= threshold and solve_into(J, V, x, LU):
+        return bound, scale_into_limits(x, qdot_max, V)
+    return -1.0, 1.0
+
+@njit(**_JIT)
+def chain_pose_jacobian(q, placements, axes, tool, R_w, p_w, g, J):
+    """Forward kinematics of a serial chain of revolute joints and the tool frame's body Jacobian J_b (LOCAL), into g, J.
+
+    Joint i turns about its unit axis a_i (its own frame) after its placement in its parent's frame, as pinocchio's
+    ``computeJointJacobians`` + ``updateFramePlacement`` + ``getFrameJacobian(LOCAL)``: oMi = oMi-1 placement_i exp(a_i q_i),
+    g = oMn tool; J_b column i = [R^T ((p_i - p) x w_i); R^T w_i] with w_i = R_i a_i (world). R_w, p_w: scratch (n,3,3), (n,3).
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px, py, pz = 0.0, 0.0, 0.0
+    for i in range(q.shape[0]):
+        P = placements[i]
+        # T <- T placement_i
+        nx = r00 * P[0, 3] + r01 * P[1, 3] + r02 * P[2, 3] + px
+        ny = r10 * P[0, 3] + r11 * P[1, 3] + r12 * P[2, 3] + py
+        nz = r20 * P[0, 3] + r21 * P[1, 3] + r22 * P[2, 3] + pz
+        px, py, pz = nx, ny, nz
+        a00 = r00 * P[0, 0] + r01 * P[1, 0] + r02 * P[2, 0]
+        a01 = r00 * P[0, 1] + r01 * P[1, 1] + r02 * P[2, 1]
+        a02 = r00 * P[0, 2] + r01 * P[1, 2] + r02 * P[2, 2]
+        a10 = r10 * P[0, 0] + r11 * P[1, 0] + r12 * P[2, 0]
+        a11 = r10 * P[0, 1] + r11 * P[1, 1] + r12 * P[2, 1]
+        a12 = r10 * P[0, 2] + r11 * P[1, 2] + r12 * P[2, 2]
+        a20 = r20 * P[0, 0] + r21 * P[1, 0] + r22 * P[2, 0]
+        a21 = r20 * P[0, 1] + r21 * P[1, 1] + r22 * P[2, 1]
+        a22 = r20 * P[0, 2] + r21 * P[1, 2] + r22 * P[2, 2]
+        # T <- T exp(a q): Rodrigues, R_q = c I + s [a]x + (1 - c) a a^T
+        ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
+        c, s = math.cos(q[i]), math.sin(q[i])
+        C = 1.0 - c
+        b00, b01, b02 = c + ux * ux * C, ux * uy * C - uz * s, ux * uz * C + uy * s
+        b10, b11, b12 = uy * ux * C + uz * s, c + uy * uy * C, uy * uz * C - ux * s
+        b20, b21, b22 = uz * ux * C - uy * s, uz * uy * C + ux * s, c + uz * uz * C
+        r00 = a00 * b00 + a01 * b10 + a02 * b20
+        r01 = a00 * b01 + a01 * b11 + a02 * b21
+        r02 = a00 * b02 + a01 * b12 + a02 * b22
+        r10 = a10 * b00 + a11 * b10 + a12 * b20
+        r11 = a10 * b01 + a11 * b11 + a12 * b21
+        r12 = a10 * b02 + a11 * b12 + a12 * b22
+        r20 = a20 * b00 + a21 * b10 + a22 * b20
+        r21 = a20 * b01 + a21 * b11 + a22 * b21
+        r22 = a20 * b02 + a21 * b12 + a22 * b22
+        R = R_w[i]
+        R[0, 0], R[0, 1], R[0, 2] = r00, r01, r02
+        R[1, 0], R[1, 1], R[1, 2] = r10, r11, r12
+        R[2, 0], R[2, 1], R[2, 2] = r20, r21, r22
+        p_w[i, 0], p_w[i, 1], p_w[i, 2] = px, py, pz
+    # the tool frame: g = oMn tool
+    Rn = R_w[q.shape[0] - 1]
+    for r in range(3):
+        for col in range(4):
+            g[r, col] = Rn[r, 0] * tool[0, col] + Rn[r, 1] * tool[1, col] + Rn[r, 2] * tool[2, col]
+        g[r, 3] += p_w[q.shape[0] - 1, r]
+    g[3, 0], g[3, 1], g[3, 2], g[3, 3] = 0.0, 0.0, 0.0, 1.0
+    # J_b: each joint's unit twist seen in the tool frame
+    for i in range(q.shape[0]):
+        R = R_w[i]
+        wx = R[0, 0] * axes[i, 0] + R[0, 1] * axes[i, 1] + R[0, 2] * axes[i, 2]
+        wy = R[1, 0] * axes[i, 0] + R[1, 1] * axes[i, 1] + R[1, 2] * axes[i, 2]
+        wz = R[2, 0] * axes[i, 0] + R[2, 1] * axes[i, 1] + R[2, 2] * axes[i, 2]
+        dx, dy, dz = p_w[i, 0] - g[0, 3], p_w[i, 1] - g[1, 3], p_w[i, 2] - g[2, 3]
+        vx, vy, vz = dy * wz - dz * wy, dz * wx - dx * wz, dx * wy - dy * wx
+        for r in range(3):
+            J[r, i] = g[0, r] * vx + g[1, r] * vy + g[2, r] * vz
+            J[r + 3, i] = g[0, r] * wx + g[1, r] * wy + g[2, r] * wz
+
+
+@njit(**_JIT)
+def hole_depth_lateral(hole_inv, g):
+    """(depth, lateral) of the tool point in the hole frame: p = hole^-1 g[:3, 3]; depth = -p_z, lateral = |p_xy|."""
+    x, y, z = g[0, 3], g[1, 3], g[2, 3]
+    p0 = hole_inv[0, 0] * x + hole_inv[0, 1] * y + hole_inv[0, 2] * z + hole_inv[0, 3]
+    p1 = hole_inv[1, 0] * x + hole_inv[1, 1] * y + hole_inv[1, 2] * z + hole_inv[1, 3]
+    p2 = hole_inv[2, 0] * x + hole_inv[2, 1] * y + hole_inv[2, 2] * z + hole_inv[2, 3]
+    return -p2, math.hypot(p0, p1)
+
+
+@njit(**_JIT)
+def contact_wrench_into(AdT, raw, AdT_bias, AdT_W, g, mg, T):
+    """T_e = Ad^T raw - Ad^T bias - Ad^T W R_wt^T m g (``FtProcessor.process``), into T; returns |T_e force|."""
+    w0 = g[0, 0] * mg[0] + g[1, 0] * mg[1] + g[2, 0] * mg[2]  # R_wt^T m g
+    w1 = g[0, 1] * mg[0] + g[1, 1] * mg[1] + g[2, 1] * mg[2]
+    w2 = g[0, 2] * mg[0] + g[1, 2] * mg[1] + g[2, 2] * mg[2]
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += AdT[i, j] * raw[j]
+        T[i] = s - AdT_bias[i] - (AdT_W[i, 0] * w0 + AdT_W[i, 1] * w1 + AdT_W[i, 2] * w2)
+    return math.sqrt(T[0] * T[0] + T[1] * T[1] + T[2] * T[2])
+
+
+@njit(**_JIT)
 def slew_into(k, target, alpha, lo, hi, damping_factor, d):
     """k <- k + alpha (clip(target, lo, hi) - k) (the arbiter's first-order approach), d = damping_factor sqrt(k)."""
     for i in range(k.shape[0]):
@@ -330,4 +438,11 @@ def compile_all() -> bool:
     tool_speed_or_outside(g[:3, 3], -np.ones(3), np.ones(3), m6, v6)  # p as the loop passes it: a column of g
     servo_step(np.zeros(6), np.zeros(6), np.zeros(6), o)
     emulator_safety(np.zeros(6), -o, o, np.zeros(3), np.eye(3).reshape(9), np.zeros(3))
+    chain_pose_jacobian(np.zeros(6), np.tile(g, (6, 1, 1)), np.ones((6, 3)), g, np.zeros((6, 3, 3)), np.zeros((6, 3)),
+                        np.zeros((4, 4)), np.zeros((6, 6)))
+    hole_depth_lateral(g, g)
+    for cartesian in (False, True):
+        admittance_tick(cartesian, g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), m3,
+                        np.zeros((6, 6)), m6, 1.0, True, 0.1, np.zeros(6), np.zeros((6, 6)), np.ones(6))
+    contact_wrench_into(m6, v6, v6, np.zeros((6, 3)), g, np.zeros(3), np.zeros(6))
     return True

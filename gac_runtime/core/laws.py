@@ -103,22 +103,25 @@ class AdmittanceLaw:
             self.V = self.V * scale  # anti-windup: the state follows what is actually commanded
         return LawOutput(qdot=qdot, V=self.V, wrench=f, scale=scale, sigma_min=s_min, damped=damped)
 
-    def _command_fast(self, J: np.ndarray, J_b: np.ndarray, f: np.ndarray) -> LawOutput:
-        """``_command`` on the kernels: qdot = J^-1 V by LU while provably undamped, else the DLS of the reference."""
+    def _step_fast(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
+        """``step`` on the kernels: the update and qdot = J^-1 V by LU in one pass while provably undamped
+        (``K.admittance_tick``), else the DLS of the reference on the updated V."""
         V, x = self.V, self._x
-        bound = K.weyl_margin(J_b, self._J_ref, self._sigma_ref) if self._since_svd < self.SVD_EVERY else -1.0
-        if bound >= self.dls.sigma_threshold and K.solve_into(J, V, x, self._LU):
+        bound, scale = K.admittance_tick(self._cartesian, g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, self._f, self._A,
+                                         self._J, self._J_ref, self._sigma_ref, self._since_svd < self.SVD_EVERY,
+                                         self.dls.sigma_threshold, x, self._LU, self.qdot_max)
+        if bound >= 0.0:
             self._since_svd += 1
             self.lu_ticks += 1
             s_min, damped = bound, False  # a lower bound on sigma_min: no damping below it
         else:
-            qd, s_min, damped = dls_inverse_apply(J, V, self.dls)
+            qd, s_min, damped = dls_inverse_apply(self._J if self._cartesian else J_b, V, self.dls)
             x[:] = qd
             self._J_ref[:] = J_b
             self._sigma_ref, self._since_svd = s_min, 0
             self.svd_ticks += 1
-        scale = K.scale_into_limits(x, self.qdot_max, V)
-        return LawOutput(qdot=x.copy(), V=V.copy(), wrench=f.copy(), scale=scale, sigma_min=s_min, damped=damped)
+            scale = K.scale_into_limits(x, self.qdot_max, V)
+        return LawOutput(qdot=x.copy(), V=V.copy(), wrench=self._f.copy(), scale=scale, sigma_min=s_min, damped=damped)
 
     def rehearse(self, g, g_d, J_b, T_e_b, k, d) -> None:
         """A tick's kernels on scratch copies, the caches warm before a tick; and the fast path's sigma_min reference
@@ -135,16 +138,9 @@ class AdmittanceLaw:
             self._J_ref[:] = J_b
             self._since_svd = 0
             self.svd_refreshes += 1
-        V, f, x = self.V.copy(), np.empty(6), np.empty(len(self.qdot_max))
-        if self.name == "gac":
-            K.gac_step(g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, f, np.empty((3, 3)))
-            J = J_b
-        else:
-            J = np.empty_like(self._J)
-            K.cac_step(g, g_d, J_b, T_e_b, k, d, V, self._dt_Minv, f, J)
-        K.weyl_margin(J_b, self._J_ref, self._sigma_ref)
-        if K.solve_into(J, V, x, np.empty_like(self._LU)):
-            K.scale_into_limits(x, self.qdot_max, V)
+        K.admittance_tick(self._cartesian, g, g_d, J_b, T_e_b, k, d, self.V.copy(), self._dt_Minv, np.empty(6),
+                          np.empty((3, 3)), np.empty_like(self._J), self._J_ref, self._sigma_ref, True,
+                          self.dls.sigma_threshold, np.empty(len(self.qdot_max)), np.empty_like(self._LU), self.qdot_max)
 
     def rescale(self, qdot: np.ndarray, s: float) -> np.ndarray:
         """Scale the command just produced by s <= 1 (a safety limit); the twist state follows (no wind-up)."""
@@ -168,6 +164,7 @@ class GeometricAdmittance(AdmittanceLaw):
     """GAC: the geometric admittance law in the end-effector body frame (eq. desired_admittance)."""
 
     name = "gac"
+    _cartesian = False  # the fast path's kernel: GAC's update
 
     def error(self, g, g_d):
         return G.gcev(g, g_d, check=False)
@@ -178,8 +175,7 @@ class GeometricAdmittance(AdmittanceLaw):
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b), qdot_d = J_b^-1 V_b(k+1) (eq. desired_admittance)."""
         if self.fast:
-            K.gac_step(g, g_d, J_b, T_e_b, k, d, self.V, self._dt_Minv, self._f, self._A)  # V in place
-            return self._command_fast(J_b, J_b, self._f)
+            return self._step_fast(g, g_d, J_b, T_e_b, k, d)
         f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
         self._integrate(T_e_b, f, d)
         return self._command(J_b, f)
@@ -189,6 +185,7 @@ class CartesianAdmittance(AdmittanceLaw):
     """CAC: the same admittance in world axes at the tool point, with e_C and J_s (eq. conventional_impedance)."""
 
     name = "cac"
+    _cartesian = True  # the fast path's kernel: CAC's update, J_s
 
     def error(self, g, g_d):
         return G.cev(g, g_d, check=False)
@@ -201,8 +198,7 @@ class CartesianAdmittance(AdmittanceLaw):
     def step(self, g, g_d, J_b, T_e_b, k, d) -> LawOutput:
         """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), qdot_d = J_s^-1 V_s(k+1)."""
         if self.fast:  # the same in the kernel; sigma(J_s) = sigma(J_b) (R is orthogonal): Weyl's bound on J_b
-            K.cac_step(g, g_d, J_b, T_e_b, k, d, self.V, self._dt_Minv, self._f, self._J)
-            return self._command_fast(self._J, J_b, self._f)
+            return self._step_fast(g, g_d, J_b, T_e_b, k, d)
         R = g[:3, :3]
         # J_s = blkdiag(R, R) J_b and T_e^s = blkdiag(R, R) T_e^b: both at the tool point, world axes
         J_s = np.empty_like(J_b)

@@ -2,6 +2,9 @@
 
 Model/data split as in pinocchio: one ``Kinematics`` owns a ``pin.Model`` and its ``pin.Data``;
 ``update(q)`` runs forward kinematics and the joint Jacobians once, the getters read the result.
+``fast=True`` (the runtime's ``controller.fast_path``): for a serial chain of revolute joints, ``update`` computes g and
+J_b in one compiled pass (``core.kernels.chain_pose_jacobian``) from the placements and axes pinocchio built; pinocchio
+stays the reference (tests/test_fast_path.py: equal within 1e-12) and computes everything else.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import pinocchio as pin
 
 from gac_runtime.common.errors import IKError, ModelError
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 from gac_runtime.model.description import RobotDescription
 
 TOOL_FRAME = "gac_tool"
@@ -21,7 +25,7 @@ __all__ = ["Kinematics", "IKError", "TOOL_FRAME"]
 class Kinematics:
     """Tool-frame kinematics of one arm; the tool frame is given in the flange frame."""
 
-    def __init__(self, robot: RobotDescription, flange_T_tool=None):
+    def __init__(self, robot: RobotDescription, flange_T_tool=None, fast: bool = False):
         self.robot = robot
         self.model = pin.buildModelFromMJCF(str(robot.model_path))
         if self.model.nq != robot.dof:
@@ -44,39 +48,86 @@ class Kinematics:
         self.data = self.model.createData()
         self.q_min, self.q_max, self.qdot_max = robot.limits()
         self._q = np.full(robot.dof, np.nan)
+        self._chain = self._revolute_chain() if fast and K.AVAILABLE else None
+        self.fast = self._chain is not None
+        self._g, self._J_b = np.eye(4), np.zeros((6, robot.dof))
+        self._pin_q: np.ndarray | None = None  # the q pinocchio's data was last computed at (fast path: on demand)
+
+    def _revolute_chain(self) -> tuple | None:
+        """The compiled path's inputs: each joint's placement (n,4,4) and axis (n,3), the tool frame in the last joint,
+        scratch; None when the model is not a serial chain of one-DoF revolute joints ending at the tool."""
+        m, n = self.model, self.model.nq
+        if m.njoints != n + 1 or m.nv != n or m.frames[self.tool_id].parentJoint != n:
+            return None
+        data = m.createData()
+        pin.computeJointJacobians(m, data, np.zeros(n))
+        placements, axes = np.zeros((n, 4, 4)), np.zeros((n, 3))
+        for j in range(1, n + 1):
+            if m.parents[j] != j - 1 or m.nqs[j] != 1 or m.idx_qs[j] != j - 1 or m.idx_vs[j] != j - 1:
+                return None
+            S = pin.getJointJacobian(m, data, j, pin.LOCAL)[:, j - 1]  # the joint's unit twist in its own frame
+            if np.linalg.norm(S[:3]) > 1e-12 or abs(np.linalg.norm(S[3:]) - 1.0) > 1e-12:
+                return None  # prismatic or helical: pinocchio only
+            placements[j - 1], axes[j - 1] = m.jointPlacements[j].homogeneous, S[3:]
+        tool = np.ascontiguousarray(m.frames[self.tool_id].placement.homogeneous)
+        return placements, axes, tool, np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros(n)
 
     # ------------------------------------------------------------------ forward
     def update(self, q) -> None:
         """Forward kinematics and Jacobians at q (rad)."""
         q = np.asarray(q, dtype=float)
+        if self.fast:
+            placements, axes, tool, R_w, p_w, q_c = self._chain
+            q_c[:] = q  # one array type for the kernel, whatever the link decoded into (views, read-only buffers)
+            self._g, self._J_b = np.empty((4, 4)), np.empty((6, q_c.shape[0]))  # new arrays: earlier ticks' stay
+            K.chain_pose_jacobian(q_c, placements, axes, tool, R_w, p_w, self._g, self._J_b)
+            self._q = q
+            return
+        self._pin_update(q)
+        self._q = q
+
+    def _pin_update(self, q: np.ndarray) -> None:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacement(self.model, self.data, self.tool_id)
-        self._q = q
+        self._pin_q = q
+
+    def _pin_data(self) -> pin.Data:
+        """pinocchio's data at the last update's q (on the fast path computed when first asked for)."""
+        if self._pin_q is not self._q:
+            self._pin_update(self._q)
+        return self.data
 
     def pose(self) -> np.ndarray:
         """Tool pose g in the world (base) frame, 4x4."""
+        if self.fast:
+            return self._g
         return self.data.oMf[self.tool_id].homogeneous
 
     def jacobian_body(self) -> np.ndarray:
         """Body Jacobian J_b (6xn): V^b = J_b qdot, twist [v; w] in the tool frame."""
+        if self.fast:
+            return self._J_b
         return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL)
 
     def jacobian_world(self) -> np.ndarray:
         """World-axes Jacobian J_s (6xn): tool-point velocity and angular velocity in world axes."""
-        return pin.getFrameJacobian(self.model, self.data, self.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        return pin.getFrameJacobian(self.model, self._pin_data(), self.tool_id, pin.LOCAL_WORLD_ALIGNED)
 
     def forward(self, q) -> np.ndarray:
         """Tool pose g at q."""
         q = np.asarray(q, dtype=float)
         pin.framesForwardKinematics(self.model, self.data, q)
+        self._pin_q = None  # the data now holds another q's placements
         return self.data.oMf[self.tool_id].homogeneous
 
     def gravity(self, q) -> np.ndarray:
         """Joint torques that hold the arm still against gravity, N m."""
+        self._pin_q = None
         return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
 
     def inertia_diagonal(self, q) -> np.ndarray:
         """The joint-space inertia matrix's diagonal M_ii(q) (rotor armature included where the model has it), kg m^2."""
+        self._pin_q = None
         return np.diag(pin.crba(self.model, self.data, np.asarray(q, dtype=float))).copy()
 
     def within_limits(self, q, margin: float = 0.0) -> bool:

@@ -95,13 +95,13 @@ class Runtime:
         c = cfg.controller
         self.dt = c.period_s
         flange_T_tool = np.array(self.desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
-        self.kin = Kinematics(self.desc, flange_T_tool)
+        self.kin = Kinematics(self.desc, flange_T_tool, fast=c.fast_path)
         self.mapping = c.mapping.mapping()
         self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params(),
                             fast=c.fast_path)
         self.source = make_gain_source(cfg, self.mapping) if source is None else source
         self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt, fast=c.fast_path)
-        self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt)
+        self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt, fast=c.fast_path)
         self.monitor = TaskMonitor(self.task, self.dt)
         self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
                                 self.task, SectionTimer(SECTIONS, 1))
@@ -205,6 +205,14 @@ class Runtime:
                 log.warning("operator_mark_not_applied", success=success, error=str(e))
         else:
             log.warning("operator_mark_not_applied", success=success, error="no recording open or ended in this run")
+
+    def _poll_gains(self, server: GainServer | None) -> None:
+        """The gain channel's datagrams (gains, subscriptions, the operator's controls), read between ticks: never
+        between a status and its command."""
+        if server is not None:
+            server.poll(time.monotonic())
+            if server.controls:
+                self._handle_controls(server)
 
     def _handle_controls(self, server: GainServer) -> None:
         for f in server.controls:
@@ -392,6 +400,7 @@ class Runtime:
         late = 0
         reason, message = StopReason.TIME_LIMIT, f"time limit {task.cfg.time_limit_s:g} s reached"
         try:
+            self._poll_gains(server)
             while True:
                 if self._stop_signal is not None:
                     reason, message = StopReason.SIGNAL, f"stopped by signal {signal.Signals(self._stop_signal).name}"
@@ -415,6 +424,7 @@ class Runtime:
                 if stop is not None:
                     reason, message = stop
                     break
+                self._poll_gains(server)  # after the command has left: what came in applies from the next status on
                 if rate is not None:
                     late = rate.wait()
         finally:
@@ -451,10 +461,6 @@ class Runtime:
             self._send(state.seq, self._zero)
             return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"
         self.step.observe(state)
-        if server is not None:
-            server.poll(time.monotonic())
-            if server.controls:
-                self._handle_controls(server)
         if self._phase is Phase.RESET:
             return self._reset(state)
         if self._phase is Phase.BIAS:
