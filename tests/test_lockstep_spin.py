@@ -107,12 +107,13 @@ def test_a_rehearsal_that_fails_ends_the_rehearsals_not_the_run(monkeypatch):
         rt = Runtime(cfg, make_robot(cfg, task), task)
         calls = []
 
-        def broken(state):
+        def broken(state, t, now):
             calls.append(state.seq)
             if len(calls) == 50:
                 raise np.linalg.LinAlgError("SVD did not converge")  # e.g. a J_b of non-finite numbers
 
         monkeypatch.setattr(rt.step, "rehearse", broken)
+        log.configure("info", console=False)  # an earlier test in this process may have raised the level past warnings
         with structlog.testing.capture_logs() as events:
             s = rt.run()
         rt.close()

@@ -7,6 +7,7 @@ franka_ros's ``update()``: pure per-tick compute under comment headers, safety a
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ from gac_runtime.core import kernels as K
 from gac_runtime.core.laws import AdmittanceLaw, ImpedanceLaw
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
+
+_LAW_SCRATCH = ("_f", "_A", "_x", "_LU", "_J")  # a law's arrays a tick writes in place besides V and _J_ref
 
 # the sections of one tick, in order; the loop times the last two (sending, recording + telemetry)
 SECTIONS = ("kinematics", "task", "ft", "gains", "law", "safety", "send", "record")
@@ -61,6 +64,7 @@ class ControlStep:
         self.result = TickResult()
         self.peak_force = 0.0
         self._insertion = task.insertion_fast if law.fast else task.insertion  # the fast path: compiled, same numbers
+        self._shadow_step: ControlStep | None = None  # what ``rehearse`` runs on
 
     def reset(self) -> None:
         """A new episode: the law's twist, the gain source, the F/T bias and filter, the monitor."""
@@ -148,32 +152,46 @@ class ControlStep:
         timer.lap(SAFETY)
         return r
 
-    def rehearse(self, state: RobotState) -> None:
-        """The tick's computations on the last state, changing nothing, shortly before the next status is due.
+    def rehearse(self, state: RobotState, t: float, now: float) -> None:
+        """The tick's own code (``observe``, then ``control``) on the last state, on a shadow of this step, changing
+        nothing, shortly before the next status is due (``loop.rehearse_s``).
 
-        After the idle part of a period this VM runs the first tick's code several times slower than a hot one (cold
-        caches, TLB); running the same code just before keeps it warm (``loop.rehearse_s``, benchmarks/tick_full.py).
-        A gain source with a ``rehearse(s, t)`` (the phase schedule's condition test, the policy's forward pass) runs it.
+        After the idle part of a period this VM runs code several times slower than hot code (cold caches, branch
+        predictors trained on other code); what the rehearsal runs is warm when the status comes, and what it does not
+        run is not (benchmarks/tick_full.py). So it runs the same methods the tick runs, in the same order, on
+        ``_shadow()``: shallow copies of the stateful parts taken now, with their own scratch arrays, so that the
+        branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the same commands to
+        the bit with and without rehearsals). The law's sigma_min reference is refreshed first (its SVD off the tick).
         """
-        self.kin.update(state.q)
-        g = self.kin.pose()
-        J_b = self.kin.jacobian_body()
-        depth, lateral = self._insertion(g)
-        self.task.inside(depth, lateral)  # the monitor's success test, its state left alone
-        T_e, _ = self.ft.contact(state.wrench, g, commit=False)
-        e = np.empty(6)
-        K.gcev_into(g, self.g_d, e)
-        rehearse_source = getattr(self.source, "rehearse", None)  # sources that can test without a change of state
-        if rehearse_source is not None:
-            s_in = e
-            if self.source.input != "gcev":
-                K.cev_into(g, self.g_d, s_in := np.empty(6))
-            rehearse_source(s_in, 0.0)  # the result is dropped: any control time serves
-        k = self.arbiter.k if self.arbiter.k is not None else self.arbiter.safe_k
-        K.slew_into(k.copy(), k, self.arbiter.alpha, self.arbiter.k_min, self.arbiter.k_max, self.arbiter.mapping.damping_factor,
-                     d := np.empty(6))
-        self.law.rehearse(g, self.g_d, J_b, T_e, k, d)
-        K.tool_speed_or_outside(g[:3, 3], self.safety._ws_min, self.safety._ws_max, J_b, np.zeros(J_b.shape[1]))
+        if self.J_b is not None:
+            self.law.refresh_reference(self.J_b)
+        shadow = self._shadow()
+        shadow.observe(state)
+        shadow.control(state, t, now)
+
+    def _shadow(self) -> ControlStep:
+        """This step with copies of its stateful parts as they are now (see ``rehearse``); kinematics, task and the
+        gain source's state are not copied: kinematics at the last q gives the last tick's pose again, the task is
+        read only, and the source is asked through its own pure ``rehearse`` where it has one."""
+        sh = self._shadow_step
+        if sh is None:
+            sh = self._shadow_step = _clone(self)
+            sh._shadow_step, sh.result, sh.timer = None, TickResult(), SectionTimer(self.timer.names, 1)
+            sh.source = _RehearsedSource(self.source, self.arbiter)
+            sh._law_scratch = {k: np.empty_like(v) for k, v in vars(self.law).items() if k in _LAW_SCRATCH}
+            sh._ft_raw = np.empty_like(self.ft._raw)
+        sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
+        sh.law = law = _clone(self.law)
+        law.V, law._J_ref = self.law.V.copy(), self.law._J_ref.copy()  # changed in place by a tick
+        law.__dict__.update(sh._law_scratch)
+        sh.arbiter = arbiter = _clone(self.arbiter)
+        arbiter.counters, arbiter.lease = Counter(), False  # no timeout, no count: those are the tick's to note
+        sh.monitor = _clone(self.monitor)
+        sh.ft = ft = _clone(self.ft)
+        ft._raw = sh._ft_raw
+        sh.safety = _clone(self.safety)
+        sh.source.arbiter = arbiter
+        return sh
 
     def warm_up(self, q) -> None:
         """One dry tick at q before the link connects, so first-call costs (compiling the kernels, LAPACK, pinocchio)
@@ -195,3 +213,26 @@ class ControlStep:
             self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
         self.task.inserted(g)
         self.reset()
+
+
+def _clone(obj):
+    """A shallow copy (``copy.copy`` without its protocol's cost: the parts are plain objects)."""
+    c = object.__new__(type(obj))
+    c.__dict__.update(obj.__dict__)
+    return c
+
+
+class _RehearsedSource:
+    """A gain source as a rehearsal asks it: its own pure ``rehearse(s, t)`` where it has one, then the stiffness the
+    arbiter applies now (a rehearsal must not move a phase schedule on)."""
+
+    def __init__(self, source: GainSource, arbiter: GainArbiter):
+        self.input = source.input
+        self._rehearse = getattr(source, "rehearse", None)
+        self.arbiter = arbiter
+
+    def stiffness(self, s: np.ndarray, t: float) -> np.ndarray:
+        if self._rehearse is not None:
+            self._rehearse(s, t)
+        a = self.arbiter
+        return a.k if a.k is not None else a.safe_k

@@ -133,14 +133,19 @@ class AdmittanceLaw:
         """
         if not self.fast:
             return
-        if self._since_svd > 0 or self._sigma_ref < 0.0:  # not just taken (a repeated rehearsal)
+        self.refresh_reference(J_b)
+        K.admittance_tick(self._cartesian, g, g_d, J_b, T_e_b, k, d, self.V.copy(), self._dt_Minv, np.empty(6),
+                          np.empty((3, 3)), np.empty_like(self._J), self._J_ref, self._sigma_ref, True,
+                          self.dls.sigma_threshold, np.empty(len(self.qdot_max)), np.empty_like(self._LU), self.qdot_max)
+
+    def refresh_reference(self, J_b: np.ndarray) -> None:
+        """The fast path's Weyl reference: sigma_min of this J_b (the last tick's), by SVD, unless just taken; the next
+        tick's bound then needs no SVD of its own (``rehearse``)."""
+        if self.fast and (self._since_svd > 0 or self._sigma_ref < 0.0):  # not just taken (a repeated rehearsal)
             self._sigma_ref = float(np.linalg.svd(J_b, compute_uv=False)[-1])
             self._J_ref[:] = J_b
             self._since_svd = 0
             self.svd_refreshes += 1
-        K.admittance_tick(self._cartesian, g, g_d, J_b, T_e_b, k, d, self.V.copy(), self._dt_Minv, np.empty(6),
-                          np.empty((3, 3)), np.empty_like(self._J), self._J_ref, self._sigma_ref, True,
-                          self.dls.sigma_threshold, np.empty(len(self.qdot_max)), np.empty_like(self._LU), self.qdot_max)
 
     def rescale(self, qdot: np.ndarray, s: float) -> np.ndarray:
         """Scale the command just produced by s <= 1 (a safety limit); the twist state follows (no wind-up)."""

@@ -301,7 +301,7 @@ class Runtime:
         An optimisation only: if it fails, rehearsals end for the episode (one warning) and the loop goes on without them.
         """
         try:
-            self.step.rehearse(self._last_state)
+            self.step.rehearse(self._last_state, self._control_ticks * self.dt, time.monotonic())
             self.robot.rehearse_send()
         except Exception as e:  # noqa: BLE001 - a warm-up must never stop the arm
             self.robot.rehearsal = None

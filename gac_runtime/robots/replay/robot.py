@@ -11,6 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from gac_runtime.core.limits import JointLimits
 from gac_runtime.model.state import RobotState
 from gac_runtime.robots.base import Robot
 from gac_runtime.transport.protocol import ErrorCode, Status, StatusBits, robot_state
@@ -19,9 +20,14 @@ FIELDS = ("seq", "bits", "q", "qdot", "wrench")
 
 
 class ReplayRobot(Robot):
-    def __init__(self, qdot_max, rec: Mapping[str, np.ndarray], *, keep: bool = True, repeat: int = 1):
-        """``keep``: store every command sent (``sent``); ``repeat``: play the recording this many times over."""
-        super().__init__(qdot_max)
+    def __init__(self, qdot_max, rec: Mapping[str, np.ndarray], *, keep: bool = True, repeat: int = 1,
+                 limits: JointLimits | None = None, dt: float | None = None, rehearsals: int = 0):
+        """``keep``: store every command sent (``sent``); ``repeat``: play the recording this many times over;
+        ``limits``, ``dt``: shape the commands with a link's joint limiter (as a real link does; else scale only);
+        ``rehearsals``: run the loop's rehearsal (when it set one) this many times before each state, as a link
+        waiting for its status does."""
+        super().__init__(qdot_max, limits, dt)
+        self.rehearsals_per_state = rehearsals
         missing = [f for f in FIELDS if f not in rec]
         if missing:
             raise ValueError(f"replay recording: missing arrays {missing}; expected {list(FIELDS)}")
@@ -40,6 +46,10 @@ class ReplayRobot(Robot):
         return self._states[0]
 
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
+        for _ in range(self.rehearsals_per_state):
+            if self.rehearsal is None:  # none set, or it failed and the loop took it away
+                break
+            self._run_rehearsal(0)
         return self._states[self.i] if self.i < len(self._states) else None
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:

@@ -37,6 +37,7 @@ class UdpRobot(Robot):
         self._buf = bytearray(P.MAX_PACKET + 64)
         self._cmd = P.command_buffer()
         self._scratch_cmd = P.command_buffer()  # a rehearsal packs here (rehearse_send)
+        self._last_status: bytes | None = None  # the newest status's datagram (a rehearsal decodes it again)
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
         self.tx_commands = 0
@@ -130,6 +131,10 @@ class UdpRobot(Robot):
 
     def _rehearse_pack(self, qdot: np.ndarray) -> None:
         P.pack_command_into(self._scratch_cmd, 0, qdot, 0, ptype=P.PacketType.COMMAND)
+        if self._last_status is not None:  # and the receive side: the newest status decoded again, nothing counted
+            pkt = P.try_decode(self._last_status)
+            if isinstance(pkt, P.Status):
+                P.robot_state(pkt, 0)
 
     def _drain(self) -> RobotState | None:
         newest: P.Status | None = None
@@ -162,7 +167,7 @@ class UdpRobot(Robot):
                 continue
             if newest is not None:
                 self.rx["status_dropped_for_newer"] += 1
-            newest = pkt
+            newest, self._last_status = pkt, data
             self._torque_driven = bool(int(pkt.bits) & _TORQUE_DRIVEN)
             t_rx = time.perf_counter_ns()
             self._last_seq = pkt.seq
