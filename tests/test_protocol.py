@@ -6,6 +6,7 @@ import re
 import struct
 import zlib
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -77,6 +78,17 @@ def test_golden_encodings_versions_3_2_and_1():
     assert bytes(buf) == v3(GOLDEN_COMMAND)
     P.pack_command_into(buf, 7, (0.1, -0.2, 0, 0, 0, 1.5), ptype=P.PacketType.TORQUE_COMMAND)
     assert bytes(buf) == GOLDEN_TORQUE_COMMAND_V3
+    packer = P.CommandPacker()  # the links' hot path: the same bytes
+    assert bytes(packer.pack(7, np.array((0.1, -0.2, 0, 0, 0, 1.5)), int(P.CommandFlags.LAST))) == v3(GOLDEN_COMMAND)
+    assert bytes(packer.pack(7, (0.1, -0.2, 0, 0, 0, 1.5), 0, int(P.PacketType.TORQUE_COMMAND))) == GOLDEN_TORQUE_COMMAND_V3
+    assert bytes(P.CommandPacker(1).pack(7, (0.1, -0.2, 0, 0, 0, 1.5), int(P.CommandFlags.LAST))) == GOLDEN_COMMAND
+    rng = np.random.default_rng(3)
+    for version in P.VERSIONS:
+        packer, ref = P.CommandPacker(version), P.command_buffer(version)
+        for _ in range(200):
+            seq, qdot, flags = int(rng.integers(0, 1 << 40)), rng.normal(scale=3.0, size=6), int(rng.integers(0, 2))
+            P.pack_command_into(ref, seq, qdot, flags, version)
+            assert bytes(packer.pack(seq, qdot, flags)) == bytes(ref)
     # version 2 is still spoken, byte for byte as before
     assert P.encode_start(2) == v2(GOLDEN_START) and P.encode_busy(2) == GOLDEN_BUSY
     assert P.encode_command(7, (0.1, -0.2, 0, 0, 0, 1.5), P.CommandFlags.LAST, version=2) == v2(GOLDEN_COMMAND)

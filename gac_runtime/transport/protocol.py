@@ -257,6 +257,29 @@ def pack_command_into(buf: bytearray, seq: int, qdot, flags: int = 0, version: i
         _CRC.pack_into(buf, _COMMAND.size, zlib.crc32(memoryview(buf)[: _COMMAND.size]))
 
 
+_COMMAND_HEAD = struct.Struct(">IIII")  # ptype, version, seq, flags: the head of COMMAND / TORQUE_COMMAND
+
+
+class CommandPacker:
+    """``pack_command_into`` for one reusable buffer, cheaper per packet (the link's hot path): the values go in
+    through a big-endian view of the buffer, the header and CRC by ``struct``; the same bytes (tests/test_protocol.py)."""
+
+    def __init__(self, version: int = VERSION):
+        self.version = version
+        self.buf = command_buffer(version)
+        self._values = np.frombuffer(self.buf, dtype=">f8", count=DOF, offset=_COMMAND_HEAD.size)
+        self._body = memoryview(self.buf)[: _COMMAND.size]
+
+    def pack(self, seq: int, qdot, flags: int = 0, ptype: int = PacketType.COMMAND) -> bytearray:
+        """The packet for ``seq`` with joint velocities (or, TORQUE_COMMAND, torques) ``qdot``, in ``buf``; the values
+        must already be finite and limited (the link's job)."""
+        self._values[:] = qdot
+        _COMMAND_HEAD.pack_into(self.buf, 0, ptype, self.version, seq & 0xFFFFFFFF, flags)
+        if self.version >= 2:
+            _CRC.pack_into(self.buf, _COMMAND.size, zlib.crc32(self._body))
+        return self.buf
+
+
 def encode_command(seq: int, qdot, flags: CommandFlags = CommandFlags(0), version: int = VERSION,
                    ptype: PacketType = PacketType.COMMAND) -> bytes:
     name, field = ("TORQUE_COMMAND", "tau") if ptype is PacketType.TORQUE_COMMAND else ("COMMAND", "qdot")

@@ -20,6 +20,7 @@ from gac_runtime.transport.udp import drain, open_udp
 
 log = get_logger(__name__)
 _TORQUE_DRIVEN = int(P.StatusBits.TORQUE_DRIVEN)
+_COMMAND, _TORQUE_COMMAND, _LAST = int(P.PacketType.COMMAND), int(P.PacketType.TORQUE_COMMAND), int(P.CommandFlags.LAST)
 
 
 class UdpRobot(Robot):
@@ -35,8 +36,8 @@ class UdpRobot(Robot):
                                                          "resolvable name") from None
         self.sock: socket.socket | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
-        self._cmd = P.command_buffer()
-        self._scratch_cmd = P.command_buffer()  # a rehearsal packs here (rehearse_send)
+        self._packer = P.CommandPacker()
+        self._scratch_packer = P.CommandPacker()  # a rehearsal packs here (rehearse_send)
         self._last_status: bytes | None = None  # the newest status's datagram (a rehearsal decodes it again)
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
@@ -130,7 +131,7 @@ class UdpRobot(Robot):
         return newest
 
     def _rehearse_pack(self, qdot: np.ndarray) -> None:
-        P.pack_command_into(self._scratch_cmd, 0, qdot, 0, ptype=P.PacketType.COMMAND)
+        self._scratch_packer.pack(0, qdot, 0, _COMMAND)
         if self._last_status is not None:  # and the receive side: the newest status decoded again, nothing counted
             pkt = P.try_decode(self._last_status)
             if isinstance(pkt, P.Status):
@@ -174,16 +175,16 @@ class UdpRobot(Robot):
             self.rx["status"] += 1
         return None if newest is None else P.robot_state(newest, t_rx)
 
-    def _send(self, seq: int, qdot: np.ndarray, last: bool, ptype: P.PacketType = P.PacketType.COMMAND) -> None:
-        P.pack_command_into(self._cmd, seq, qdot, int(P.CommandFlags.LAST) if last else 0, ptype=ptype)
+    def _send(self, seq: int, qdot: np.ndarray, last: bool, ptype: int = _COMMAND) -> None:
+        packet = self._packer.pack(seq, qdot, _LAST if last else 0, ptype)
         try:
-            self.sock.sendto(self._cmd, self.robot_addr)
+            self.sock.sendto(packet, self.robot_addr)
             self.tx_commands += 1
         except OSError as e:
             self.rx[f"send_error_{e.errno}"] += 1
 
     def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
-        self._send(seq, tau, last, P.PacketType.TORQUE_COMMAND)
+        self._send(seq, tau, last, _TORQUE_COMMAND)
 
     def _finish(self) -> None:
         if self.sock is None:
