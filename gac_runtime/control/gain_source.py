@@ -10,6 +10,7 @@ runs before each status (loop.rehearse_s).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
@@ -59,9 +60,9 @@ class PhaseCondition:
             raise ConfigValueError("", "give at least one condition")
 
     def holds(self, e_G: np.ndarray, t: float) -> bool:
-        if self.lateral_below_m is not None and np.hypot(e_G[0], e_G[1]) >= self.lateral_below_m:
+        if self.lateral_below_m is not None and math.hypot(e_G[0], e_G[1]) >= self.lateral_below_m:
             return False
-        if self.rotation_below is not None and np.linalg.norm(e_G[3:]) >= self.rotation_below:
+        if self.rotation_below is not None and math.hypot(e_G[3], e_G[4], e_G[5]) >= self.rotation_below:
             return False
         if self.axial_above_m is not None and e_G[2] <= self.axial_above_m:
             return False

@@ -119,11 +119,12 @@ class JointLimiter:
             return self.v.copy()
         return self.reference(v_desired)
 
-    def rehearse(self, v_desired) -> None:
-        """``__call__``'s kernel on scratch copies (the limiter's state stays): warm before a tick (loop.rehearse_s)."""
-        if self.fast:
-            K.limiter_step(np.asarray(v_desired, dtype=float), self.V, self.V_hard, self.A, self.J, self.Jdt, self.dt,
-                           self.v.copy(), self.a.copy())
+    def rehearse(self, v_desired) -> np.ndarray:
+        """``__call__`` itself on a shallow copy of this limiter (its state stays: ``__call__`` replaces v and a, never
+        writes into them): the tick's own code warm before the tick (loop.rehearse_s). Returns what it would send."""
+        shadow = object.__new__(JointLimiter)
+        shadow.__dict__.update(self.__dict__)
+        return shadow(v_desired)
 
     def reference(self, v_desired) -> np.ndarray:
         """``__call__`` in numpy: the readable statement of the rules above."""

@@ -139,9 +139,8 @@ class Robot(abc.ABC):
     def rehearse_send(self) -> None:
         """The send path's computations on the last command (the limiter on scratch copies, the packing into a scratch
         buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""
-        if self.limiter is not None:
-            self.limiter.rehearse(self._last_sent)
-        self._rehearse_pack(self._last_sent)
+        sent = self._last_sent if self.limiter is None else self.limiter.rehearse(self._last_sent)
+        self._rehearse_pack(sent)
 
     def _rehearse_pack(self, qdot: np.ndarray) -> None:
         """A link's packing of ``qdot`` into a scratch buffer (links with a wire format override this)."""

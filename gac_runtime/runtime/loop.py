@@ -409,8 +409,10 @@ class Runtime:
                     state, robot_late = self._next_state(rate, dt * cfg.loop.stale_ticks, self._last_state)
                     if rate is None:
                         late = robot_late
+                # its CPU time beside the wall time (what the hypervisor took shows as the difference), read first: the
+                # read is a system call, left out of the wall time it would lengthen
+                c0 = time.thread_time_ns()
                 t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
-                c0 = time.thread_time_ns()  # and its CPU time beside: what the hypervisor took shows as the difference
                 self._t_sent = 0
                 timer.start(t0)
                 stop = self._tick(state, server, paced_by_robot)
