@@ -1,8 +1,9 @@
 """The whole tick, per section: in a tight loop and in the real two-process loop. Prints JSON.
 
-- tight: ``Runtime`` over a ``ReplayRobot`` (recorded states, tests/data/replay), robot pacing: every tick from the
-  state in hand to the command sent (kinematics, task, F/T, gains, law, safety, send, record), back to back, with
-  no sockets or physics. Wall and thread CPU time per tick, p50/p99 per section.
+- tight: ``Runtime`` over a ``ReplayRobot`` (recorded states, tests/data/replay; commands through the joint limiter a
+  real link has), robot pacing: every tick from the state in hand to the command sent (kinematics, task, F/T, gains,
+  law, safety, send, record), back to back, with no sockets or physics. Wall and thread CPU time per tick, p50/p99
+  per section.
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
   best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
   Twice: with the defaults, and tuned for a core of its own (``TUNED``: SCHED_FIFO on CPU 1, the tick rehearsed
@@ -38,10 +39,12 @@ def tight(law: str, episodes: int) -> dict:
     rec = dict(np.load(REPLAY / f"default_{law}.npz"))
     cfg = load_run_config(task="default", overrides={"controller.law": law, "loop.pacing": "robot",
                                                      "gain_channel.enabled": False})
-    qdot_max = np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale
+    desc = get_robot(cfg.robot.model)
+    qdot_max = np.array(desc.qdot_max) * cfg.controller.joint_speed_scale
+    limits = desc.joint_limits(cfg.controller.joint_speed_scale)  # the send section as a real link's: the joint limiter
     walls, cpus, sections = [], [], {}
     for _ in range(episodes):
-        s = Runtime(cfg, ReplayRobot(qdot_max, rec, keep=False)).run()
+        s = Runtime(cfg, ReplayRobot(qdot_max, rec, keep=False, limits=limits, dt=cfg.controller.period_s)).run()
         walls.append(s.tick_compute_us["p50"])
         cpus.append(s.tick_cpu_us["p50"])
         for k, v in s.sections_us.items():

@@ -174,18 +174,21 @@ def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
     task, law = name.rsplit("_", 1)
     rec = dict(np.load(DATA / f"{name}.npz"))
     sent = {}
-    for fast, rehearsals in ((False, 0), (True, 0), (True, 3)):
+    for fast, rehearsals, kin in ((False, 0, False), (True, 0, False), (True, 3, False), (True, 3, True)):
         cfg = load_run_config(task=task, overrides={"controller.law": law, "controller.fast_path": fast,
+                                                    "controller.fast_kinematics": kin,
                                                     "loop.pacing": "robot", "gain_channel.enabled": False})
         robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec,
                             rehearsals=rehearsals)
         rt = Runtime(cfg, robot)
         s = rt.run()
-        sent[fast, rehearsals] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]), rt.step.peak_force,
+        assert rt.kin.fast == kin
+        sent[fast, rehearsals, kin] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]), rt.step.peak_force,
                                   dict(rt.arbiter.counters))
         assert (robot.rehearsals == 0) if rehearsals == 0 else (robot.rehearsals >= 3 * (s.ticks - 1))  # 3 before each read
-    ref = sent[False, 0]
-    for key in ((True, 0), (True, 3)):  # the fast path, and with rehearsals of the whole tick before every state
+    ref = sent[False, 0, False]
+    # the fast path; with rehearsals of the whole tick before every state; with the compiled kinematics too
+    for key in ((True, 0, False), (True, 3, False), (True, 3, True)):
         assert sent[key][:2] == ref[:2]
         np.testing.assert_allclose(sent[key][2], ref[2], rtol=0, atol=1e-12)
         assert sent[key][3] == pytest.approx(ref[3], rel=1e-12) and sent[key][4] == ref[4]

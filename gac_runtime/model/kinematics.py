@@ -2,9 +2,9 @@
 
 Model/data split as in pinocchio: one ``Kinematics`` owns a ``pin.Model`` and its ``pin.Data``;
 ``update(q)`` runs forward kinematics and the joint Jacobians once, the getters read the result.
-``fast=True`` (the runtime's ``controller.fast_path``): for a serial chain of revolute joints, ``update`` computes g and
-J_b in one compiled pass (``core.kernels.chain_pose_jacobian``) from the placements and axes pinocchio built; pinocchio
-stays the reference (tests/test_fast_path.py: equal within 1e-12) and computes everything else.
+``fast=True`` (the runtime's ``controller.fast_kinematics``): for a serial chain of revolute joints, ``update``
+computes g and J_b in one compiled pass (``core.kernels.chain_pose_jacobian``) from the placements and axes pinocchio
+built; pinocchio stays the reference (tests/test_fast_path.py: equal within 1e-12) and computes everything else.
 """
 
 from __future__ import annotations

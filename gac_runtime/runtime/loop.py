@@ -95,7 +95,7 @@ class Runtime:
         c = cfg.controller
         self.dt = c.period_s
         flange_T_tool = np.array(self.desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
-        self.kin = Kinematics(self.desc, flange_T_tool, fast=c.fast_path)
+        self.kin = Kinematics(self.desc, flange_T_tool, fast=c.fast_path and c.fast_kinematics)
         self.mapping = c.mapping.mapping()
         self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params(),
                             fast=c.fast_path)
