@@ -158,3 +158,42 @@ def test_an_unreachable_hole_is_refused_before_anything_moves(tmp_path):
 
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["stop_reason"] == "preflight" and s["ticks"] == 0
+
+
+def test_the_gain_channel_is_read_between_ticks_never_between_a_status_and_its_command(monkeypatch):
+    """A tick runs from its status to its command with nothing else in between: the gain channel's datagrams are read
+    after each command has left (and once before the first status), and what they carry applies from the next tick."""
+    from gac_runtime.model.registry import get_robot
+    from gac_runtime.robots.replay import ReplayRobot
+    from gac_runtime.runtime import load_run_config
+    from gac_runtime.runtime.gain_server import GainServer
+    from gac_runtime.transport.gain_client import GainClient
+
+    events = []
+
+    class Logged(ReplayRobot):
+        def _read_state(self, *a, **k):
+            state = super()._read_state(*a, **k)
+            events.append("read" if state is not None else "none")
+            return state
+
+        def _send(self, seq, qdot, last):
+            events.append("send")
+            super()._send(seq, qdot, last)
+
+    poll = GainServer.poll
+    monkeypatch.setattr(GainServer, "poll", lambda self, now: (events.append("poll"), poll(self, now))[1])
+    cfg = load_run_config(task="default", overrides={"loop.pacing": "robot", "gain_channel.port": 0})
+    rec = dict(np.load(Path(__file__).parent / "data" / "replay" / "default_gac.npz"))
+    rt = Runtime(cfg, Logged(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec, keep=False))
+    client = GainClient("127.0.0.1", rt.open_gain_channel().address[1])
+    try:
+        client.set([700.0, 700.0, 300.0], [120.0, 120.0, 120.0], persist=True)  # waits in the socket for the first read
+        s = rt.run()
+    finally:
+        client.close()
+        rt.close()
+    assert s.ticks > 100 and events.count("poll") >= s.ticks
+    after_read = [events[i + 1] for i, e in enumerate(events[:-1]) if e == "read"]
+    assert after_read and set(after_read) == {"send"}  # a status is answered before anything else happens
+    assert rt.arbiter.source == "udp" and rt.arbiter.gains_this_episode == 1  # and the gain was read and applied
