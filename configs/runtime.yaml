@@ -35,8 +35,7 @@ controller:
   inertia: [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]   # desired inertia M: kg x3, kg m^2 x3
   joint_speed_scale: 0.5
   fast_path: true                # compiled per-tick math (numba; same commands to 1e-12); false: the reference path
-  fast_kinematics: false         # with fast_path, the pose and J_b compiled as well (pinocchio's to 1e-15, not to the
-                                 # bit: contact outcomes shift with round-off; docs/realtime.md)
+  fast_kinematics: true          # with fast_path, the pose and J_b compiled as well (pinocchio's numbers to the bit)
   # mapping: the action-to-gain mapping h(a); default: the paper's (gac_runtime/core/mapping.py), e.g.
   #   mapping: {scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6], offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0], damping_factor: 8.0}
 loop:                            # the loop's period is controller.period_s

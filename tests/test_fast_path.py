@@ -51,7 +51,7 @@ def test_lu_solve_matches_numpy_and_reports_a_singular_matrix():
     assert not K.solve_into(np.zeros((6, 6)), b, x, LU)
 
 
-def test_the_compiled_kinematics_give_pinocchios_pose_and_jacobians():
+def test_the_compiled_kinematics_give_pinocchios_pose_and_jacobians_to_the_bit():
     from gac_runtime.model.kinematics import Kinematics
 
     desc = get_robot("lrmate200id7l")
@@ -66,8 +66,9 @@ def test_the_compiled_kinematics_give_pinocchios_pose_and_jacobians():
         q_view = np.frombuffer(q.tobytes(), dtype=float)  # read-only, as a link's decoded status may be
         ref.update(q)
         fast.update(q_view)
-        np.testing.assert_allclose(fast.pose(), ref.pose(), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fast.jacobian_body(), ref.jacobian_body(), rtol=0, atol=1e-12)
+        # pinocchio's products in pinocchio's order: the same bits (contact is chaotic in round-off, so this matters)
+        np.testing.assert_array_equal(fast.pose(), ref.pose())
+        np.testing.assert_array_equal(fast.jacobian_body(), ref.jacobian_body())
         np.testing.assert_allclose(fast.jacobian_world(), ref.jacobian_world(), rtol=0, atol=1e-12)  # pinocchio's, on demand
         held.append((fast.pose(), fast.pose().copy()))
     # what an earlier update returned keeps its values (the monitor keeps the last tool position across ticks)

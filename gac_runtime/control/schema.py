@@ -96,9 +96,9 @@ class ControllerConfig:
     mapping: MappingConfig = field(default_factory=MappingConfig)
     dls: DlsConfig = field(default_factory=DlsConfig)
     fast_path: bool = True  # the compiled kernels (same numbers to 1e-12); false: the readable reference path
-    # the tool pose and J_b compiled too (core.kernels.chain_pose_jacobian, with fast_path): pinocchio's numbers to
-    # 1e-15 but not to the bit, and contact is chaotic in round-off: the shipped measurements were taken on pinocchio's
-    fast_kinematics: bool = False
+    # the tool pose and J_b compiled too (core.kernels.chain_pose_jacobian, with fast_path): pinocchio's bits; false:
+    # pinocchio computes them
+    fast_kinematics: bool = True
 
     def __post_init__(self):
         _positive("period_s", self.period_s)

@@ -188,67 +188,86 @@ def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_
     return -1.0, 1.0
 
 @njit(**_JIT)
-def chain_pose_jacobian(q, placements, axes, tool, R_w, p_w, g, J):
+def _row3(M, r, x, y, z):
+    """Row r of M (3x3) times (x, y, z), summed as Eigen sums a fixed 3x3 product: rows 0 and 1 left to right (one packet
+    of two), row 2 as its scalar reduction, M[2,0] x + (M[2,1] y + M[2,2] z)."""
+    if r < 2:
+        return M[r, 0] * x + M[r, 1] * y + M[r, 2] * z
+    return M[r, 0] * x + (M[r, 1] * y + M[r, 2] * z)
+
+
+@njit(**_JIT)
+def chain_pose_jacobian(q, placements, axes, aligned, tool, R_w, p_w, g, J):
     """Forward kinematics of a serial chain of revolute joints and the tool frame's body Jacobian J_b (LOCAL), into g, J.
 
-    Joint i turns about its unit axis a_i (its own frame) after its placement in its parent's frame, as pinocchio's
-    ``computeJointJacobians`` + ``updateFramePlacement`` + ``getFrameJacobian(LOCAL)``: oMi = oMi-1 placement_i exp(a_i q_i),
-    g = oMn tool; J_b column i = [R^T ((p_i - p) x w_i); R^T w_i] with w_i = R_i a_i (world). R_w, p_w: scratch (n,3,3), (n,3).
+    pinocchio's ``computeJointJacobians`` + ``updateFramePlacement`` + ``getFrameJacobian(LOCAL)``, operation for operation
+    (the same products in the same order, so the same bits: tests/test_fast_path.py): liMi = placement_i exp(a_i q_i),
+    oMi = oMi-1 liMi, g = oMn tool; joint i's world column [p_i x w_i; w_i] with w_i = R_i a_i, then moved into the
+    tool frame: J_b column i = [R^T (p_i x w_i - p x w_i); R^T w_i]. ``aligned[i]``: 0, 1, 2 for a joint about its own
+    x, y, z (pinocchio's RX, RY, RZ: the rotation's other entries exactly 0 and 1), -1 for any other axis (Rodrigues as
+    Eigen's AngleAxis). R_w, p_w: scratch (n,3,3), (n,3).
     """
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    px, py, pz = 0.0, 0.0, 0.0
-    for i in range(q.shape[0]):
+    n = q.shape[0]
+    for i in range(n):
         P = placements[i]
-        # T <- T placement_i
-        nx = r00 * P[0, 3] + r01 * P[1, 3] + r02 * P[2, 3] + px
-        ny = r10 * P[0, 3] + r11 * P[1, 3] + r12 * P[2, 3] + py
-        nz = r20 * P[0, 3] + r21 * P[1, 3] + r22 * P[2, 3] + pz
-        px, py, pz = nx, ny, nz
-        a00 = r00 * P[0, 0] + r01 * P[1, 0] + r02 * P[2, 0]
-        a01 = r00 * P[0, 1] + r01 * P[1, 1] + r02 * P[2, 1]
-        a02 = r00 * P[0, 2] + r01 * P[1, 2] + r02 * P[2, 2]
-        a10 = r10 * P[0, 0] + r11 * P[1, 0] + r12 * P[2, 0]
-        a11 = r10 * P[0, 1] + r11 * P[1, 1] + r12 * P[2, 1]
-        a12 = r10 * P[0, 2] + r11 * P[1, 2] + r12 * P[2, 2]
-        a20 = r20 * P[0, 0] + r21 * P[1, 0] + r22 * P[2, 0]
-        a21 = r20 * P[0, 1] + r21 * P[1, 1] + r22 * P[2, 1]
-        a22 = r20 * P[0, 2] + r21 * P[1, 2] + r22 * P[2, 2]
-        # T <- T exp(a q): Rodrigues, R_q = c I + s [a]x + (1 - c) a a^T
-        ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
+        # exp(a q): Rodrigues as pinocchio's toRotationMatrix, R_q = c I + s [a]x + (1 - c) a a^T
         c, s = math.cos(q[i]), math.sin(q[i])
-        C = 1.0 - c
-        b00, b01, b02 = c + ux * ux * C, ux * uy * C - uz * s, ux * uz * C + uy * s
-        b10, b11, b12 = uy * ux * C + uz * s, c + uy * uy * C, uy * uz * C - ux * s
-        b20, b21, b22 = uz * ux * C - uy * s, uz * uy * C + ux * s, c + uz * uz * C
-        r00 = a00 * b00 + a01 * b10 + a02 * b20
-        r01 = a00 * b01 + a01 * b11 + a02 * b21
-        r02 = a00 * b02 + a01 * b12 + a02 * b22
-        r10 = a10 * b00 + a11 * b10 + a12 * b20
-        r11 = a10 * b01 + a11 * b11 + a12 * b21
-        r12 = a10 * b02 + a11 * b12 + a12 * b22
-        r20 = a20 * b00 + a21 * b10 + a22 * b20
-        r21 = a20 * b01 + a21 * b11 + a22 * b21
-        r22 = a20 * b02 + a21 * b12 + a22 * b22
+        k = aligned[i]
+        if k == 0:
+            b00, b01, b02, b10, b11, b12, b20, b21, b22 = 1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c
+        elif k == 1:
+            b00, b01, b02, b10, b11, b12, b20, b21, b22 = c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c
+        elif k == 2:
+            b00, b01, b02, b10, b11, b12, b20, b21, b22 = c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0
+        else:
+            ux, uy, uz = axes[i, 0], axes[i, 1], axes[i, 2]
+            C = 1.0 - c
+            b00, b11, b22 = C * ux * ux + c, C * uy * uy + c, C * uz * uz + c
+            t = C * ux * uy
+            b01, b10 = t - s * uz, t + s * uz
+            t = C * ux * uz
+            b02, b20 = t + s * uy, t - s * uy
+            t = C * uy * uz
+            b12, b21 = t - s * ux, t + s * ux
+        # liMi = placement_i exp(a q): rotation P.R R_q, translation P.t
+        a00 = P[0, 0] * b00 + P[0, 1] * b10 + P[0, 2] * b20
+        a01 = P[0, 0] * b01 + P[0, 1] * b11 + P[0, 2] * b21
+        a02 = P[0, 0] * b02 + P[0, 1] * b12 + P[0, 2] * b22
+        a10 = P[1, 0] * b00 + P[1, 1] * b10 + P[1, 2] * b20
+        a11 = P[1, 0] * b01 + P[1, 1] * b11 + P[1, 2] * b21
+        a12 = P[1, 0] * b02 + P[1, 1] * b12 + P[1, 2] * b22
+        a20 = P[2, 0] * b00 + (P[2, 1] * b10 + P[2, 2] * b20)  # row 2: Eigen's scalar reduction (``_row3``)
+        a21 = P[2, 0] * b01 + (P[2, 1] * b11 + P[2, 2] * b21)
+        a22 = P[2, 0] * b02 + (P[2, 1] * b12 + P[2, 2] * b22)
         R = R_w[i]
-        R[0, 0], R[0, 1], R[0, 2] = r00, r01, r02
-        R[1, 0], R[1, 1], R[1, 2] = r10, r11, r12
-        R[2, 0], R[2, 1], R[2, 2] = r20, r21, r22
-        p_w[i, 0], p_w[i, 1], p_w[i, 2] = px, py, pz
+        if i == 0:  # the universe's child: oMi = liMi
+            R[0, 0], R[0, 1], R[0, 2] = a00, a01, a02
+            R[1, 0], R[1, 1], R[1, 2] = a10, a11, a12
+            R[2, 0], R[2, 1], R[2, 2] = a20, a21, a22
+            p_w[i, 0], p_w[i, 1], p_w[i, 2] = P[0, 3], P[1, 3], P[2, 3]
+        else:  # oMi = oMi-1 liMi
+            Rp = R_w[i - 1]
+            for r in range(3):
+                R[r, 0] = _row3(Rp, r, a00, a10, a20)
+                R[r, 1] = _row3(Rp, r, a01, a11, a21)
+                R[r, 2] = _row3(Rp, r, a02, a12, a22)
+                p_w[i, r] = _row3(Rp, r, P[0, 3], P[1, 3], P[2, 3]) + p_w[i - 1, r]
     # the tool frame: g = oMn tool
-    Rn = R_w[q.shape[0] - 1]
+    Rn = R_w[n - 1]
     for r in range(3):
         for col in range(4):
-            g[r, col] = Rn[r, 0] * tool[0, col] + Rn[r, 1] * tool[1, col] + Rn[r, 2] * tool[2, col]
-        g[r, 3] += p_w[q.shape[0] - 1, r]
+            g[r, col] = _row3(Rn, r, tool[0, col], tool[1, col], tool[2, col])
+        g[r, 3] += p_w[n - 1, r]
     g[3, 0], g[3, 1], g[3, 2], g[3, 3] = 0.0, 0.0, 0.0, 1.0
-    # J_b: each joint's unit twist seen in the tool frame
-    for i in range(q.shape[0]):
+    px, py, pz = g[0, 3], g[1, 3], g[2, 3]
+    for i in range(n):
         R = R_w[i]
-        wx = R[0, 0] * axes[i, 0] + R[0, 1] * axes[i, 1] + R[0, 2] * axes[i, 2]
-        wy = R[1, 0] * axes[i, 0] + R[1, 1] * axes[i, 1] + R[1, 2] * axes[i, 2]
-        wz = R[2, 0] * axes[i, 0] + R[2, 1] * axes[i, 1] + R[2, 2] * axes[i, 2]
-        dx, dy, dz = p_w[i, 0] - g[0, 3], p_w[i, 1] - g[1, 3], p_w[i, 2] - g[2, 3]
-        vx, vy, vz = dy * wz - dz * wy, dz * wx - dx * wz, dx * wy - dy * wx
+        wx = _row3(R, 0, axes[i, 0], axes[i, 1], axes[i, 2])
+        wy = _row3(R, 1, axes[i, 0], axes[i, 1], axes[i, 2])
+        wz = _row3(R, 2, axes[i, 0], axes[i, 1], axes[i, 2])
+        ox, oy, oz = p_w[i, 0], p_w[i, 1], p_w[i, 2]
+        vx, vy, vz = oy * wz - oz * wy, oz * wx - ox * wz, ox * wy - oy * wx  # p_i x w_i: the world column
+        vx, vy, vz = vx - (py * wz - pz * wy), vy - (pz * wx - px * wz), vz - (px * wy - py * wx)  # - p x w_i
         for r in range(3):
             J[r, i] = g[0, r] * vx + g[1, r] * vy + g[2, r] * vz
             J[r + 3, i] = g[0, r] * wx + g[1, r] * wy + g[2, r] * wz
@@ -438,8 +457,8 @@ def compile_all() -> bool:
     tool_speed_or_outside(g[:3, 3], -np.ones(3), np.ones(3), m6, v6)  # p as the loop passes it: a column of g
     servo_step(np.zeros(6), np.zeros(6), np.zeros(6), o)
     emulator_safety(np.zeros(6), -o, o, np.zeros(3), np.eye(3).reshape(9), np.zeros(3))
-    chain_pose_jacobian(np.zeros(6), np.tile(g, (6, 1, 1)), np.ones((6, 3)), g, np.zeros((6, 3, 3)), np.zeros((6, 3)),
-                        np.zeros((4, 4)), np.zeros((6, 6)))
+    chain_pose_jacobian(np.zeros(6), np.tile(g, (6, 1, 1)), np.ones((6, 3)), np.arange(-1, 5, dtype=np.int64) % 4 - 1, g,
+                        np.zeros((6, 3, 3)), np.zeros((6, 3)), np.zeros((4, 4)), np.zeros((6, 6)))
     hole_depth_lateral(g, g)
     for cartesian in (False, True):
         admittance_tick(cartesian, g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), m3,

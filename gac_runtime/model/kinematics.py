@@ -4,7 +4,9 @@ Model/data split as in pinocchio: one ``Kinematics`` owns a ``pin.Model`` and it
 ``update(q)`` runs forward kinematics and the joint Jacobians once, the getters read the result.
 ``fast=True`` (the runtime's ``controller.fast_kinematics``): for a serial chain of revolute joints, ``update``
 computes g and J_b in one compiled pass (``core.kernels.chain_pose_jacobian``) from the placements and axes pinocchio
-built; pinocchio stays the reference (tests/test_fast_path.py: equal within 1e-12) and computes everything else.
+built, in pinocchio's own order of operations (Eigen's for its 3x3 products): the same bits as pinocchio 4.1's
+(tests/test_fast_path.py), which stays the reference and computes everything else. The bits matter: contact in the
+emulator is chaotic in round-off (a 1e-16 change in the pose moved an insertion's deepest penetration by 40 %).
 """
 
 from __future__ import annotations
@@ -61,8 +63,9 @@ class Kinematics:
             return None
         data = m.createData()
         pin.computeJointJacobians(m, data, np.zeros(n))
-        placements, axes = np.zeros((n, 4, 4)), np.zeros((n, 3))
+        placements, axes, aligned = np.zeros((n, 4, 4)), np.zeros((n, 3)), np.full(n, -1, dtype=np.int64)
         for j in range(1, n + 1):
+            aligned[j - 1] = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}.get(m.joints[j].shortname(), -1)
             if m.parents[j] != j - 1 or m.nqs[j] != 1 or m.idx_qs[j] != j - 1 or m.idx_vs[j] != j - 1:
                 return None
             S = pin.getJointJacobian(m, data, j, pin.LOCAL)[:, j - 1]  # the joint's unit twist in its own frame
@@ -70,17 +73,17 @@ class Kinematics:
                 return None  # prismatic or helical: pinocchio only
             placements[j - 1], axes[j - 1] = m.jointPlacements[j].homogeneous, S[3:]
         tool = np.ascontiguousarray(m.frames[self.tool_id].placement.homogeneous)
-        return placements, axes, tool, np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros(n)
+        return placements, axes, aligned, tool, np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros(n)
 
     # ------------------------------------------------------------------ forward
     def update(self, q) -> None:
         """Forward kinematics and Jacobians at q (rad)."""
         q = np.asarray(q, dtype=float)
         if self.fast:
-            placements, axes, tool, R_w, p_w, q_c = self._chain
+            placements, axes, aligned, tool, R_w, p_w, q_c = self._chain
             q_c[:] = q  # one array type for the kernel, whatever the link decoded into (views, read-only buffers)
             self._g, self._J_b = np.empty((4, 4)), np.empty((6, q_c.shape[0]))  # new arrays: earlier ticks' stay
-            K.chain_pose_jacobian(q_c, placements, axes, tool, R_w, p_w, self._g, self._J_b)
+            K.chain_pose_jacobian(q_c, placements, axes, aligned, tool, R_w, p_w, self._g, self._J_b)
             self._q = q
             return
         self._pin_update(q)
