@@ -9,6 +9,7 @@ Run: .venv/bin/python benchmarks/fault_soak.py [--episodes 200] [--loss 0.05] [-
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -56,6 +57,7 @@ def main() -> None:
     for e in episodes:
         reasons[e["stop_reason"]] = reasons.get(e["stop_reason"], 0) + 1
     c = json.loads((tmp / "emu.json").read_text())["controller"]
+    shutil.rmtree(tmp, ignore_errors=True)  # the two summaries are read: nothing is left in /tmp
     ok = sum(e["success"] for e in episodes)
     unnamed = [r for r in reasons if r != "success" and r not in FAULT_REASONS]
     result = {

@@ -32,20 +32,25 @@ def udp(cycles: int, spin_s: float = 0.0) -> dict:
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime.cli", "--log-level", "error", "emulator", "--mode", "lockstep",
                             "--port", str(port), "--sessions", "1", "--spin", str(spin_s)],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    emu.stdout.readline()
-    r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
-    s = r.connect()
-    qdot = np.array([0.05, 0, 0, 0, 0, 0])
-    t0 = time.perf_counter()
-    for i in range(cycles):
-        r.send_velocity(s.seq, qdot if (i // 200) % 2 == 0 else -qdot)
-        s = r.read_state(1.0)
-        if s is None:
-            raise RuntimeError(f"no status after cycle {i}")
-    wall = time.perf_counter() - t0
-    r.stop()
-    r.disconnect()
-    emu.wait(timeout=10)
+    try:  # the emulator never outlives the measurement
+        emu.stdout.readline()
+        r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
+        s = r.connect()
+        qdot = np.array([0.05, 0, 0, 0, 0, 0])
+        t0 = time.perf_counter()
+        for i in range(cycles):
+            r.send_velocity(s.seq, qdot if (i // 200) % 2 == 0 else -qdot)
+            s = r.read_state(1.0)
+            if s is None:
+                raise RuntimeError(f"no status after cycle {i}")
+        wall = time.perf_counter() - t0
+        r.stop()
+        r.disconnect()
+        emu.wait(timeout=10)
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+            emu.wait()
     return {"cycles": cycles, "spin_s": spin_s, "wall_s": wall, "cycles_per_s": cycles / wall,
             "real_time_factor": cycles * CYCLE / wall}
 

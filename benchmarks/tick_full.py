@@ -6,6 +6,7 @@
   per section.
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
   best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
+  The CPUs' steal time over each run beside it (/proc/stat: what the hypervisor gave to others).
   Twice: with the defaults, and tuned for a core of its own (``TUNED``: SCHED_FIFO on CPU 1, the tick rehearsed
   again and again from 1.2 ms before each status, the emulator polling for the command after each status).
 Targets (issue 13): full tick p50 <= 50 us in the tight loop; p99 <= 100 us (wall) in the real loop.
@@ -54,6 +55,15 @@ def tight(law: str, episodes: int) -> dict:
             "sections_p50_us": {k: round(float(np.median(v)), 2) for k, v in sections.items()}}
 
 
+def cpu_jiffies() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs from /proc/stat: the hypervisor's share of a run (None where not Linux)."""
+    try:
+        f = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (f[7] if len(f) > 7 else 0), sum(f)
+
+
 def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dict:
     out = []
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -63,21 +73,30 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
             emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode",
                                     "realtime", "--port", str(port), "--sessions", "1", *emu_extra],
                                    stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
-            emu.stdout.readline()
-            summary = Path(d) / f"run{i}.json"
-            r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
-                                "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary), *run_extra],
-                               capture_output=True, text=True, env=env, timeout=120)
-            emu.wait(timeout=20)
+            try:  # the emulator never outlives its run (a failed run would leave it waiting for a session)
+                emu.stdout.readline()
+                summary = Path(d) / f"run{i}.json"
+                j0 = cpu_jiffies()
+                r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
+                                    "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary), *run_extra],
+                                   capture_output=True, text=True, env=env, timeout=120)
+                j1 = cpu_jiffies()
+                emu.wait(timeout=20)
+            finally:
+                if emu.poll() is None:
+                    emu.kill()
+                    emu.wait()
+            steal = None if j0 is None or j1 is None or j1[1] == j0[1] else round(100.0 * (j1[0] - j0[0]) / (j1[1] - j0[1]), 2)
             if not summary.exists():
                 raise RuntimeError(f"gac run wrote no summary: {r.stderr.strip()[-300:]}")
             s = json.loads(summary.read_text())
             out.append({"success": s["success"], "ticks": s["ticks"], "wall_us": s["tick_compute_us"],
-                        "cpu_us": s["tick_cpu_us"], "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
+                        "cpu_us": s["tick_cpu_us"], "steal_percent": steal, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
                         "sections_p99_us": {k: round(v["p99"], 2) for k, v in s["sections_us"].items()}})
     best = min(out, key=lambda o: o["wall_us"]["p99"])
     return {"runs": runs, "best_of_runs": best, "wall_p99_us_each": [round(o["wall_us"]["p99"], 1) for o in out],
-            "wall_p50_us_each": [round(o["wall_us"]["p50"], 1) for o in out]}
+            "wall_p50_us_each": [round(o["wall_us"]["p50"], 1) for o in out],
+            "steal_percent_each": [o["steal_percent"] for o in out]}
 
 
 def main() -> None:
