@@ -160,8 +160,8 @@ class ControlStep:
         predictors trained on other code); what the rehearsal runs is warm when the status comes, and what it does not
         run is not (benchmarks/tick_full.py). So it runs the same methods the tick runs, in the same order, on
         ``_shadow()``: shallow copies of the stateful parts taken now, with their own scratch arrays, so that the
-        branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the same commands to
-        the bit with and without rehearsals). The law's sigma_min reference is refreshed first (its SVD off the tick).
+        branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the reference's
+        commands within 1e-12 with three rehearsals before every state). The law's sigma_min reference is refreshed first (its SVD off the tick).
         """
         if self.J_b is not None:
             self.law.refresh_reference(self.J_b)

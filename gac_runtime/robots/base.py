@@ -137,8 +137,8 @@ class Robot(abc.ABC):
         return now if self.rehearse_repeat and self.rehearsal is not None else None
 
     def rehearse_send(self) -> None:
-        """The send path's computations on the last command (the limiter on scratch copies, the packing into a scratch
-        buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""
+        """The send path's code on the last command (the joint limiter's own ``__call__`` on a copy of it, the packing
+        into a scratch buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""
         sent = self._last_sent if self.limiter is None else self.limiter.rehearse(self._last_sent)
         self._rehearse_pack(sent)
 
