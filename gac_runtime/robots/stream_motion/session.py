@@ -79,6 +79,7 @@ class StreamMotionSession:
         self.rx = Counter()
         self._cmd = S.command_buffer()
         self._scratch_cmd = S.command_buffer()  # a rehearsal packs here (rehearse_command)
+        self._last_status: bytes | None = None  # the newest status datagram (a rehearsal decodes it again)
 
     RETRY_S = 0.25  # a request whose reply is lost (or late) on the way is sent again this often
 
@@ -139,6 +140,7 @@ class StreamMotionSession:
             pkt = S.try_decode_from_robot(data)
             if isinstance(pkt, S.RobotStatus):
                 self.rx["status"] += 1
+                self._last_status = data
                 if newest is None:
                     newest = pkt
                 elif 0 < (pkt.seq - newest.seq) & 0xFFFFFFFF < 1 << 31:  # later in sequence (arrival order may differ)
@@ -154,8 +156,11 @@ class StreamMotionSession:
         return newest
 
     def rehearse_command(self, seq: int, joint_deg) -> None:
-        """``command``'s packing into a scratch buffer, nothing sent (a rehearsal, loop.rehearse_s)."""
+        """``command``'s packing into a scratch buffer, nothing sent, and the last status decoded again, nothing counted
+        (a rehearsal, loop.rehearse_s)."""
         S.pack_command_into(self._scratch_cmd, self.version, seq, joint_deg, False, True)
+        if self._last_status is not None:
+            S.try_decode_from_robot(self._last_status)
 
     def command(self, seq: int, joint_deg, last: bool = False, motion: bool = True) -> None:
         S.pack_command_into(self._cmd, self.version, seq, joint_deg, last, motion)
