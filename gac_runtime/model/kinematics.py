@@ -56,8 +56,9 @@ class Kinematics:
         self._pin_q: np.ndarray | None = None  # the q pinocchio's data was last computed at (fast path: on demand)
 
     def _revolute_chain(self) -> tuple | None:
-        """The compiled path's inputs: each joint's placement (n,4,4) and axis (n,3), the tool frame in the last joint,
-        scratch; None when the model is not a serial chain of one-DoF revolute joints ending at the tool."""
+        """The compiled path's inputs: each joint's placement (n,4,4), axis (n,3) and whether it turns about its own x,
+        y or z (pinocchio's RX/RY/RZ, 0/1/2; else -1), the tool frame in the last joint, scratch; None when the model
+        is not a serial chain of one-DoF revolute joints ending at the tool."""
         m, n = self.model, self.model.nq
         if m.njoints != n + 1 or m.nv != n or m.frames[self.tool_id].parentJoint != n:
             return None
