@@ -6,7 +6,9 @@
   per section.
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
   best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
-  The CPUs' steal time over each run beside it (/proc/stat: what the hypervisor gave to others).
+  The CPUs' steal time over each run beside it (/proc/stat: what the hypervisor gave to others), and a speed probe
+  taken just before it (pinocchio kinematics hot and after a 7 ms sleep, µs: the cold figure grows on a busy host,
+  whatever the code under test does).
   Twice: with the defaults, and tuned for a core of its own (``TUNED``: SCHED_FIFO on CPU 1, the tick rehearsed
   again and again from 1.2 ms before each status, the emulator polling for the command after each status).
 Targets (issue 13): full tick p50 <= 50 us in the tight loop; p99 <= 100 us (wall) in the real loop.
@@ -21,6 +23,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +67,27 @@ def cpu_jiffies() -> tuple[int, int] | None:
     return (f[7] if len(f) > 7 else 0), sum(f)
 
 
+def speed_probe(n_hot: int = 2000, n_cold: int = 60) -> dict:
+    """This machine's state right now, beside each real-loop run: the median µs of a pinocchio kinematics update hot
+    (back to back) and cold (each after a 7 ms sleep, as a tick after the idle part of its period). A busy host
+    shows in the cold figure far more than in the hot one: other tenants evict the caches between ticks."""
+    from gac_runtime.model.kinematics import Kinematics
+
+    kin, q = Kinematics(get_robot("lrmate200id7l")), np.full(6, 0.3)
+
+    def one() -> int:
+        t0 = time.perf_counter_ns()
+        kin.update(q)
+        return time.perf_counter_ns() - t0
+
+    hot = [one() for _ in range(n_hot)]
+    cold = []
+    for _ in range(n_cold):
+        time.sleep(0.007)
+        cold.append(one())
+    return {"hot_us": round(float(np.median(hot)) / 1e3, 2), "cold_us": round(float(np.median(cold)) / 1e3, 2)}
+
+
 def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dict:
     out = []
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -76,6 +100,7 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
             try:  # the emulator never outlives its run (a failed run would leave it waiting for a session)
                 emu.stdout.readline()
                 summary = Path(d) / f"run{i}.json"
+                probe = speed_probe()
                 j0 = cpu_jiffies()
                 r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port),
                                     "--quiet", "--no-gain-channel", "--law", law, "--summary-json", str(summary), *run_extra],
@@ -91,12 +116,13 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
                 raise RuntimeError(f"gac run wrote no summary: {r.stderr.strip()[-300:]}")
             s = json.loads(summary.read_text())
             out.append({"success": s["success"], "ticks": s["ticks"], "wall_us": s["tick_compute_us"],
-                        "cpu_us": s["tick_cpu_us"], "steal_percent": steal, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
+                        "cpu_us": s["tick_cpu_us"], "steal_percent": steal, "speed_probe_us": probe, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
                         "sections_p99_us": {k: round(v["p99"], 2) for k, v in s["sections_us"].items()}})
     best = min(out, key=lambda o: o["wall_us"]["p99"])
     return {"runs": runs, "best_of_runs": best, "wall_p99_us_each": [round(o["wall_us"]["p99"], 1) for o in out],
             "wall_p50_us_each": [round(o["wall_us"]["p50"], 1) for o in out],
-            "steal_percent_each": [o["steal_percent"] for o in out]}
+            "steal_percent_each": [o["steal_percent"] for o in out],
+            "speed_probe_us_each": [o["speed_probe_us"] for o in out]}
 
 
 def main() -> None:
