@@ -153,7 +153,8 @@ def test_a_rehearsal_between_ticks_takes_the_svd_off_the_tick_and_changes_no_com
         d = 8.0 * np.sqrt(k)
         if J_prev is not None:
             for _ in range(1 + i % 3):  # once, or again and again (loop.rehearse_repeat)
-                fast.rehearse(g, g_d, J_prev, T_e, k, d)
+                fast.refresh_reference(J_prev)  # what ControlStep.rehearse does with the law: the reference, then
+                fast.shadow().step(g, g_d, J_prev, T_e, k, d)  # the last tick again on a shadow
         n_svd = fast.svd_ticks
         a, b, c = ref.step(g, g_d, J, T_e, k, d), fast.step(g, g_d, J, T_e, k, d), plain.step(g, g_d, J, T_e, k, d)
         if far and i > 0:  # the episode's first tick has no reference yet: it takes the SVD

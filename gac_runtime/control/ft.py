@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gac_runtime.common.config import ConfigValueError
+from gac_runtime.common.objects import shallow_copy
 from gac_runtime.control.schema import PoseConfig, Vec3
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
@@ -101,6 +102,13 @@ class FtProcessor:
             self._filtered = self._filtered + self.alpha * (T - self._filtered)
             return self._filtered
         return T
+
+    def shadow(self) -> FtProcessor:
+        """A copy whose ``contact`` leaves this processor as it is (a rehearsal's): the filter state is replaced, never
+        written into, and the kernel's input buffer is its own."""
+        s = shallow_copy(self)
+        s._raw = np.zeros(6)
+        return s
 
     def contact(self, raw: np.ndarray, g: np.ndarray, commit: bool = True) -> tuple[np.ndarray, float]:
         """(T_e, |T_e force|) at tool pose g: ``process`` and the force's magnitude, N (the fast path: one kernel)."""

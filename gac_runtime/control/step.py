@@ -7,11 +7,11 @@ franka_ros's ``update()``: pure per-tick compute under comment headers, safety a
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 
+from gac_runtime.common.objects import shallow_copy
 from gac_runtime.common.timing import SectionTimer
 from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.ft import FtProcessor
@@ -25,8 +25,6 @@ from gac_runtime.core import kernels as K
 from gac_runtime.core.laws import AdmittanceLaw, ImpedanceLaw
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
-
-_LAW_SCRATCH = ("_f", "_A", "_x", "_LU", "_J")  # a law's arrays a tick writes in place besides V and _J_ref
 
 # the sections of one tick, in order; the loop times the last two (sending, recording + telemetry)
 SECTIONS = ("kinematics", "task", "ft", "gains", "law", "safety", "send", "record")
@@ -170,27 +168,19 @@ class ControlStep:
         shadow.control(state, t, now)
 
     def _shadow(self) -> ControlStep:
-        """This step with copies of its stateful parts as they are now (see ``rehearse``); kinematics, task and the
-        gain source's state are not copied: kinematics at the last q gives the last tick's pose again, the task is
-        read only, and the source is asked through its own pure ``rehearse`` where it has one."""
+        """This step with copies of its stateful parts as they are now (see ``rehearse``; each part's ``shadow``
+        knows what a tick writes into); kinematics, task and the gain source's state are not copied: kinematics at the
+        last q gives the last tick's pose again, the task is read only, and the source is asked through its own pure
+        ``rehearse`` where it has one."""
         sh = self._shadow_step
         if sh is None:
-            sh = self._shadow_step = _clone(self)
+            sh = self._shadow_step = shallow_copy(self)
             sh._shadow_step, sh.result, sh.timer = None, TickResult(), SectionTimer(self.timer.names, 1)
             sh.source = _RehearsedSource(self.source, self.arbiter)
-            sh._law_scratch = {k: np.empty_like(v) for k, v in vars(self.law).items() if k in _LAW_SCRATCH}
-            sh._ft_raw = np.empty_like(self.ft._raw)
         sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
-        sh.law = law = _clone(self.law)
-        law.V, law._J_ref = self.law.V.copy(), self.law._J_ref.copy()  # changed in place by a tick
-        law.__dict__.update(sh._law_scratch)
-        sh.arbiter = arbiter = _clone(self.arbiter)
-        arbiter.counters, arbiter.lease = Counter(), False  # no timeout, no count: those are the tick's to note
-        sh.monitor = _clone(self.monitor)
-        sh.ft = ft = _clone(self.ft)
-        ft._raw = sh._ft_raw
-        sh.safety = _clone(self.safety)
-        sh.source.arbiter = arbiter
+        sh.law, sh.arbiter, sh.ft = self.law.shadow(), self.arbiter.shadow(), self.ft.shadow()
+        sh.monitor, sh.safety = shallow_copy(self.monitor), shallow_copy(self.safety)  # scalars and strings only
+        sh.source.arbiter = sh.arbiter
         return sh
 
     def warm_up(self, q) -> None:
@@ -213,13 +203,6 @@ class ControlStep:
             self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
         self.task.inserted(g)
         self.reset()
-
-
-def _clone(obj):
-    """A shallow copy (``copy.copy`` without its protocol's cost: the parts are plain objects)."""
-    c = object.__new__(type(obj))
-    c.__dict__.update(obj.__dict__)
-    return c
 
 
 class _RehearsedSource:

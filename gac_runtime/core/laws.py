@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gac_runtime.common.objects import shallow_copy
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import DlsParams, dls_inverse_apply, scale_to_limits
@@ -86,6 +87,7 @@ class AdmittanceLaw:
         self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
         self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0
+        self._shadow_scratch: tuple | None = None  # ``shadow``'s scratch arrays, made once
 
     def reset(self, V=None) -> None:
         """Zero (or set) the twist state, e.g. at the start of an episode."""
@@ -123,24 +125,21 @@ class AdmittanceLaw:
             scale = K.scale_into_limits(x, self.qdot_max, V)
         return LawOutput(qdot=x.copy(), V=V.copy(), wrench=self._f.copy(), scale=scale, sigma_min=s_min, damped=damped)
 
-    def rehearse(self, g, g_d, J_b, T_e_b, k, d) -> None:
-        """A tick's kernels on scratch copies, the caches warm before a tick; and the fast path's sigma_min reference
-        taken from this J_b (the last tick's), so that the next tick's Weyl bound needs no SVD of its own.
-
-        Commands stay the same (to the round-off of an LU solve against the SVD, 1e-12; tests/test_fast_path.py): the
-        bound holds from any reference whose sigma_min is known, and a tick still takes the SVD when the bound does not
-        prove sigma_min above the DLS threshold.
-        """
-        if not self.fast:
-            return
-        self.refresh_reference(J_b)
-        K.admittance_tick(self._cartesian, g, g_d, J_b, T_e_b, k, d, self.V.copy(), self._dt_Minv, np.empty(6),
-                          np.empty((3, 3)), np.empty_like(self._J), self._J_ref, self._sigma_ref, True,
-                          self.dls.sigma_threshold, np.empty(len(self.qdot_max)), np.empty_like(self._LU), self.qdot_max)
+    def shadow(self) -> AdmittanceLaw:
+        """A copy whose ``step`` leaves this law as it is (a rehearsal's, loop.rehearse_s): the state a tick writes in
+        place (V, the Weyl reference) copied, the kernels' scratch arrays its own."""
+        s = shallow_copy(self)
+        s.V, s._J_ref = self.V.copy(), self._J_ref.copy()
+        if self._shadow_scratch is None:
+            self._shadow_scratch = tuple(np.empty_like(a) for a in (self._f, self._A, self._x, self._LU, self._J))
+        s._f, s._A, s._x, s._LU, s._J = self._shadow_scratch
+        return s
 
     def refresh_reference(self, J_b: np.ndarray) -> None:
         """The fast path's Weyl reference: sigma_min of this J_b (the last tick's), by SVD, unless just taken; the next
-        tick's bound then needs no SVD of its own (``rehearse``)."""
+        tick's bound then needs no SVD of its own. Commands stay the reference's (to the round-off of an LU solve
+        against the SVD, 1e-12; tests/test_fast_path.py): the bound holds from any reference whose sigma_min is known,
+        and a tick still takes the SVD when the bound does not prove sigma_min above the DLS threshold."""
         if self.fast and (self._since_svd > 0 or self._sigma_ref < 0.0):  # not just taken (a repeated rehearsal)
             self._sigma_ref = float(np.linalg.svd(J_b, compute_uv=False)[-1])
             self._J_ref[:] = J_b

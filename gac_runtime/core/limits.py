@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gac_runtime.common.objects import shallow_copy
 from gac_runtime.core import kernels as K
 
 
@@ -122,9 +123,7 @@ class JointLimiter:
     def rehearse(self, v_desired) -> np.ndarray:
         """``__call__`` itself on a shallow copy of this limiter (its state stays: ``__call__`` replaces v and a, never
         writes into them): the tick's own code warm before the tick (loop.rehearse_s). Returns what it would send."""
-        shadow = object.__new__(JointLimiter)
-        shadow.__dict__.update(self.__dict__)
-        return shadow(v_desired)
+        return shallow_copy(self)(v_desired)
 
     def reference(self, v_desired) -> np.ndarray:
         """``__call__`` in numpy: the readable statement of the rules above."""

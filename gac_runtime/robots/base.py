@@ -140,10 +140,11 @@ class Robot(abc.ABC):
         """The send path's code on the last command (the joint limiter's own ``__call__`` on a copy of it, the packing
         into a scratch buffer): nothing changes, nothing is sent. Part of the loop's rehearsal (loop.rehearse_s)."""
         sent = self._last_sent if self.limiter is None else self.limiter.rehearse(self._last_sent)
-        self._rehearse_pack(sent)
+        self._rehearse_wire(sent)
 
-    def _rehearse_pack(self, qdot: np.ndarray) -> None:
-        """A link's packing of ``qdot`` into a scratch buffer (links with a wire format override this)."""
+    def _rehearse_wire(self, qdot: np.ndarray) -> None:
+        """A link's wire code, nothing sent or counted: ``qdot`` packed into a scratch buffer, the newest status decoded
+        again (links with a wire format override this)."""
 
     def _may_answer(self, what: str, seq: int) -> bool:
         """Connected (else RobotError), and status ``seq`` not answered already where a second answer would replace the

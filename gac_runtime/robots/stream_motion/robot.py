@@ -223,7 +223,7 @@ class StreamMotionRobot(Robot):
         self.dry.feed(qdot)
         self.session.command(seq, np.degrees(self.q_cmd).tolist(), last=last, motion=not self.cfg.dry_run)
 
-    def _rehearse_pack(self, qdot: np.ndarray) -> None:
+    def _rehearse_wire(self, qdot: np.ndarray) -> None:
         if self.session is not None and self._prev is not None:
             self.session.rehearse_command(self._prev[2], np.degrees(self.q_cmd + qdot * self.dt).tolist())
 

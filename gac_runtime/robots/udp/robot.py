@@ -130,7 +130,7 @@ class UdpRobot(Robot):
             newest = self._drain()
         return newest
 
-    def _rehearse_pack(self, qdot: np.ndarray) -> None:
+    def _rehearse_wire(self, qdot: np.ndarray) -> None:
         self._scratch_packer.pack(0, qdot, 0, _COMMAND)
         if self._last_status is not None:  # and the receive side: the newest status decoded again, nothing counted
             pkt = P.try_decode(self._last_status)
