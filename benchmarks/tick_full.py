@@ -5,7 +5,9 @@
   law, safety, send, record), back to back, with no sockets or physics. Wall and thread CPU time per tick, p50/p99
   per section.
 - real: ``gac run`` against ``gac emulator --mode realtime`` (two processes, UDP on 127.0.0.1, the 8 ms cycle),
-  best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows.
+  best of 3 runs by the tick's wall p99; its CPU time beside it, so that what the hypervisor took shows; and each
+  status from its arrival at the runtime's socket (the kernel's receive stamp) to its command sent (``reply``: the
+  tick and the wait before it, a wake-up or a rehearsal still running).
   The CPUs' steal time over each run beside it (/proc/stat: what the hypervisor gave to others), and a speed probe
   taken just before it (pinocchio kinematics hot and after a 7 ms sleep, µs: the cold figure grows on a busy host,
   whatever the code under test does).
@@ -116,11 +118,14 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
                 raise RuntimeError(f"gac run wrote no summary: {r.stderr.strip()[-300:]}")
             s = json.loads(summary.read_text())
             out.append({"success": s["success"], "ticks": s["ticks"], "wall_us": s["tick_compute_us"],
-                        "cpu_us": s["tick_cpu_us"], "steal_percent": steal, "speed_probe_us": probe, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
+                        "cpu_us": s["tick_cpu_us"], "reply_us": s.get("reply_us", {}), "steal_percent": steal, "speed_probe_us": probe, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
                         "sections_p99_us": {k: round(v["p99"], 2) for k, v in s["sections_us"].items()}})
     best = min(out, key=lambda o: o["wall_us"]["p99"])
     return {"runs": runs, "best_of_runs": best, "wall_p99_us_each": [round(o["wall_us"]["p99"], 1) for o in out],
             "wall_p50_us_each": [round(o["wall_us"]["p50"], 1) for o in out],
+            # status arrival at the socket (kernel stamp) to command sent: the tick and the wait before it
+            "reply_p99_us_each": [round(o["reply_us"].get("p99", float("nan")), 1) for o in out],
+            "reply_p50_us_each": [round(o["reply_us"].get("p50", float("nan")), 1) for o in out],
             "steal_percent_each": [o["steal_percent"] for o in out],
             "speed_probe_us_each": [o["speed_probe_us"] for o in out]}
 

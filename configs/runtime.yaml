@@ -12,6 +12,8 @@ link:
     local_host: 127.0.0.1
     local_port: 0                # 0: any free port
     connect_timeout_s: 5.0
+    rehearse_sendto: true        # a rehearsal (loop.rehearse_s) sends its scratch command to a socket of the link's own on
+                                 #   local_host (never the robot) and reads it back: the kernel's send path is warm
   stream_motion:                 # a FANUC controller (docs/hardware.md)
     robot_host: 127.0.0.1
     robot_port: 60015

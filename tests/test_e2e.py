@@ -74,6 +74,9 @@ def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
     s = json.loads((tmp_path / "run.json").read_text())
     assert REQUIRED <= set(s) and s["success"] is True and s["stop_reason"] == "success"
     assert s["final_depth_m"] >= 0.016
+    # each status from its arrival at the socket (the kernel's stamp) to its command: the tick and the wait before it
+    assert set(s["reply_us"]) == {"p50", "p99", "max"}
+    assert s["reply_us"]["p50"] >= s["tick_compute_us"]["p50"] and s["reply_us"]["max"] < 1e6
     e = json.loads((tmp_path / "emu.json").read_text())
     assert e["controller"]["commands_valid"] == s["ticks"] or e["controller"]["commands_valid"] >= s["ticks"] - 1
     assert e["controller"]["protective_stops"] == 0 and e["sessions_done"] == 1

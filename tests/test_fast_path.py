@@ -176,21 +176,25 @@ def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
     task, law = name.rsplit("_", 1)
     rec = dict(np.load(DATA / f"{name}.npz"))
     sent = {}
-    for fast, rehearsals, kin in ((False, 0, False), (True, 0, False), (True, 3, False), (True, 3, True)):
+    runs = ((False, 0, False, 0), (True, 0, False, 0), (True, 3, False, 0), (True, 3, True, 0), (True, 3, True, 7))
+    for fast, rehearsals, kin, cut_every in runs:
         cfg = load_run_config(task=task, overrides={"controller.law": law, "controller.fast_path": fast,
                                                     "controller.fast_kinematics": kin,
                                                     "loop.pacing": "robot", "gain_channel.enabled": False})
         robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec,
-                            rehearsals=rehearsals)
+                            rehearsals=rehearsals, cut_every=cut_every)
         rt = Runtime(cfg, robot)
         s = rt.run()
         assert rt.kin.fast == kin
-        sent[fast, rehearsals, kin] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]), rt.step.peak_force,
-                                  dict(rt.arbiter.counters))
+        sent[fast, rehearsals, kin, cut_every] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]),
+                                                  rt.step.peak_force, dict(rt.arbiter.counters))
         assert (robot.rehearsals == 0) if rehearsals == 0 else (robot.rehearsals >= 3 * (s.ticks - 1))  # 3 before each read
-    ref = sent[False, 0, False]
-    # the fast path; with rehearsals of the whole tick before every state; with the compiled kinematics too
-    for key in ((True, 0, False), (True, 3, False), (True, 3, True)):
+        # every 7th ask of status_waiting says a status is in: rehearsals cut short after varying sections
+        assert (robot.rehearsals_cut > robot.rehearsals // 2) if cut_every else robot.rehearsals_cut == 0
+    ref = sent[False, 0, False, 0]
+    # the fast path; with rehearsals of the whole tick before every state; with the compiled kinematics too; with
+    # those rehearsals cut short anywhere
+    for key in runs[1:]:
         assert sent[key][:2] == ref[:2]
         np.testing.assert_allclose(sent[key][2], ref[2], rtol=0, atol=1e-12)
         assert sent[key][3] == pytest.approx(ref[3], rel=1e-12) and sent[key][4] == ref[4]

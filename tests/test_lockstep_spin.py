@@ -107,7 +107,7 @@ def test_a_rehearsal_that_fails_ends_the_rehearsals_not_the_run(monkeypatch):
         rt = Runtime(cfg, make_robot(cfg, task), task)
         calls = []
 
-        def broken(state, t, now):
+        def broken(state, t, now, interrupted=None):
             calls.append(state.seq)
             if len(calls) == 50:
                 raise np.linalg.LinAlgError("SVD did not converge")  # e.g. a J_b of non-finite numbers

@@ -193,7 +193,9 @@ def run(args) -> int:
         f"peak contact force {s.peak_force_n:.1f} N\n"
         f"  loop: {s.ticks} ticks, {s.deadline_misses} deadline misses, tick compute p50/p99/max "
         f"{s.tick_compute_us['p50']:.0f}/{s.tick_compute_us['p99']:.0f}/{s.tick_compute_us['max']:.0f} us, "
-        f"wake-up lateness p50/p99/max {s.wake_late_us['p50']:.0f}/{s.wake_late_us['p99']:.0f}/{s.wake_late_us['max']:.0f} us",
+        f"wake-up lateness p50/p99/max {s.wake_late_us['p50']:.0f}/{s.wake_late_us['p99']:.0f}/{s.wake_late_us['max']:.0f} us"
+        + (f", status arrival to command p50/p99/max {s.reply_us['p50']:.0f}/{s.reply_us['p99']:.0f}/{s.reply_us['max']:.0f} us"
+           if s.reply_us else ""),
         flush=True,
     )
     if s.stop_reason == "signal" and runtime.stop_signal is not None:

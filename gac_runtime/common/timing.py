@@ -67,7 +67,9 @@ class TickStats:
         self.compute_ns = np.zeros(self.capacity, dtype=np.int64)
         self.late_ns = np.zeros(self.capacity, dtype=np.int64)
         self.cpu_ns = np.zeros(self.capacity, dtype=np.int64)
+        self.reply_ns = np.zeros(self.capacity, dtype=np.int64)
         self.n = 0
+        self.n_reply = 0
 
     def add(self, compute_ns: int, late_ns: int, cpu_ns: int = 0) -> None:
         """One tick: its wall time, the wake-up lateness before it, and its thread CPU time (thread_time_ns)."""
@@ -76,6 +78,11 @@ class TickStats:
         self.late_ns[i] = late_ns
         self.cpu_ns[i] = cpu_ns
         self.n += 1
+
+    def add_reply(self, reply_ns: int) -> None:
+        """One tick's status arrival (at this host's socket) to its command sent, where the link can tell."""
+        self.reply_ns[self.n_reply % self.capacity] = reply_ns
+        self.n_reply += 1
 
     @staticmethod
     def _pct(a: np.ndarray) -> dict[str, float]:
@@ -86,8 +93,11 @@ class TickStats:
 
     def summary(self) -> dict[str, dict[str, float]]:
         k = min(self.n, self.capacity)
-        return {"tick_compute_us": self._pct(self.compute_ns[:k]), "wake_late_us": self._pct(self.late_ns[:k]),
-                "tick_cpu_us": self._pct(self.cpu_ns[:k])}
+        out = {"tick_compute_us": self._pct(self.compute_ns[:k]), "wake_late_us": self._pct(self.late_ns[:k]),
+               "tick_cpu_us": self._pct(self.cpu_ns[:k]), "reply_us": {}}
+        if self.n_reply:
+            out["reply_us"] = self._pct(self.reply_ns[:min(self.n_reply, self.capacity)])
+        return out
 
 
 class SectionTimer:

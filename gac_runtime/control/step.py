@@ -31,6 +31,25 @@ SECTIONS = ("kinematics", "task", "ft", "gains", "law", "safety", "send", "recor
 KINEMATICS, TASK, FT, GAINS, LAW, SAFETY, SEND, RECORD = range(len(SECTIONS))
 
 
+class RehearsalCut(Exception):
+    """A status came in during a rehearsal: the rehearsal stops where it is, the tick it warmed for is due now."""
+
+
+class _RehearsalTimer(SectionTimer):
+    """A shadow's timer: each section's end, timed as the tick's are, also asks ``interrupted()`` (a status in?) and
+    cuts the rehearsal short (RehearsalCut) when it says so: a rehearsal never holds a status up longer than a
+    section."""
+
+    def __init__(self, names: tuple[str, ...]):
+        super().__init__(names, 1)
+        self.interrupted = None
+
+    def lap(self, i: int) -> None:
+        SectionTimer.lap(self, i)
+        if self.interrupted is not None and self.interrupted():
+            raise RehearsalCut
+
+
 @dataclass(slots=True)
 class TickResult:
     """What one control tick computed (one instance, rewritten every tick)."""
@@ -150,7 +169,7 @@ class ControlStep:
         timer.lap(SAFETY)
         return r
 
-    def rehearse(self, state: RobotState, t: float, now: float) -> None:
+    def rehearse(self, state: RobotState, t: float, now: float, interrupted=None) -> None:
         """The tick's own code (``observe``, then ``control``) on the last state, on a shadow of this step, changing
         nothing, shortly before the next status is due (``loop.rehearse_s``).
 
@@ -160,10 +179,15 @@ class ControlStep:
         ``_shadow()``: shallow copies of the stateful parts taken now, with their own scratch arrays, so that the
         branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the reference's
         commands within 1e-12 with three rehearsals before every state). The law's sigma_min reference is refreshed first (its SVD off the tick).
+        ``interrupted()`` (the link's ``status_waiting``) is asked before that and after each section: True raises
+        RehearsalCut there, so that a status never waits for a rehearsal (a cold one can take longer than a tick).
         """
+        if interrupted is not None and interrupted():
+            raise RehearsalCut
         if self.J_b is not None:
             self.law.refresh_reference(self.J_b)
         shadow = self._shadow()
+        shadow.timer.interrupted = interrupted
         shadow.observe(state)
         shadow.control(state, t, now)
 
@@ -175,7 +199,7 @@ class ControlStep:
         sh = self._shadow_step
         if sh is None:
             sh = self._shadow_step = shallow_copy(self)
-            sh._shadow_step, sh.result, sh.timer = None, TickResult(), SectionTimer(self.timer.names, 1)
+            sh._shadow_step, sh.result, sh.timer = None, TickResult(), _RehearsalTimer(self.timer.names)
             sh.source = _RehearsedSource(self.source, self.arbiter)
         sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
         sh.law, sh.arbiter, sh.ft = self.law.shadow(), self.arbiter.shadow(), self.ft.shadow()

@@ -50,6 +50,7 @@ class Robot(abc.ABC):
         self.rehearsal = None  # called once per waiting read, rehearse_s before the status is due (loop.rehearse_s)
         self.rehearse_s = 0.0
         self.rehearsals = 0  # how many ran (robot links that wait for a status count them)
+        self.rehearsals_cut = 0  # how many a status cut short (status_waiting)
         self.rehearse_repeat = False  # rehearse again after each rehearsal until the status is in (loop.rehearse_repeat)
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
@@ -210,10 +211,22 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def disconnect(self) -> None: ...
 
+    def status_waiting(self) -> bool:
+        """A datagram is waiting to be read (a status, most likely): a rehearsal asks after each section and stops.
+        Links that cannot tell say False."""
+        return False
+
+    def status_arrival_ns(self) -> int:
+        """When the newest status reached this host (its socket's kernel timestamp, perf_counter_ns), 0 where the link
+        cannot tell: asked after its command has left, so the loop can time status arrival -> command sent."""
+        return 0
+
     def counters(self) -> dict[str, int]:
         """What the link counted (bad packets, drops, ...)."""
         out = self.ft_sensor.counters() if self.ft_sensor is not None else {}
-        return {**out, "rehearsals": self.rehearsals} if self.rehearsals else out
+        if self.rehearsals:
+            out = {**out, "rehearsals": self.rehearsals, "rehearsals_cut": self.rehearsals_cut}
+        return out
 
     def episode_info(self) -> dict:
         """What the robot knows of the current episode (e.g. the emulator's start seed); recorded as metadata."""

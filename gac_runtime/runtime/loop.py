@@ -34,7 +34,7 @@ from gac_runtime.control.gain_source import GainSource, PhaseSchedule
 from gac_runtime.control.monitor import TaskMonitor
 from gac_runtime.control.motion import arrived, joint_move_velocity
 from gac_runtime.control.safety import Safety
-from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, TickResult
+from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, RehearsalCut, TickResult
 from gac_runtime.control.stop import StopReason, robot_stop_reason
 from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
@@ -271,7 +271,9 @@ class Runtime:
         """The next status and the wake-up lateness (ns): on the local clock, or the robot's."""
         if rate is not None:
             return self.robot.read_state(0.0), 0
-        due = last.received_ns + self._period_ns
+        # the next status is due a period after the last one arrived: its arrival at the socket where the link can tell,
+        # so that a late wake-up for one status does not make the next one look early
+        due = (self._arrived_ns or last.received_ns) + self._period_ns
         state = self.robot.read_state(timeout_s, due_ns=due, spin_s=self.cfg.loop.spin_s)
         if state is None:
             return None, 0
@@ -300,9 +302,13 @@ class Runtime:
 
         An optimisation only: if it fails, rehearsals end for the episode (one warning) and the loop goes on without them.
         """
+        waiting = self.robot.status_waiting
         try:
-            self.step.rehearse(self._last_state, self._control_ticks * self.dt, time.monotonic())
-            self.robot.rehearse_send()
+            self.step.rehearse(self._last_state, self._control_ticks * self.dt, time.monotonic(), waiting)
+            if not waiting():
+                self.robot.rehearse_send()
+        except RehearsalCut:  # the status is in: the tick it rehearsed for is due now
+            self.robot.rehearsals_cut += 1
         except Exception as e:  # noqa: BLE001 - a warm-up must never stop the arm
             self.robot.rehearsal = None
             log.warning("rehearsal_failed", error=f"{type(e).__name__}: {e}", action="rehearsals off for this episode")
@@ -389,6 +395,7 @@ class Runtime:
             robot.use_torque()
         log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
         self._last_state = state
+        self._arrived_ns = robot.status_arrival_ns()  # the robot's cadence, where the link can tell (else: reception)
         self.step.observe(state)  # g for the summary, even if nothing else happens
         paced_by_robot = cfg.loop.pacing == "robot"
         if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
@@ -413,7 +420,7 @@ class Runtime:
                 # read is a system call, left out of the wall time it would lengthen
                 c0 = time.thread_time_ns()
                 t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
-                self._t_sent = 0
+                self._t_sent = self._arrived_ns = 0
                 timer.start(t0)
                 stop = self._tick(state, server, paced_by_robot)
                 # --- epilogue: a tick counts unless a fault or a signal cut it short
@@ -421,6 +428,10 @@ class Runtime:
                     self._ticks += 1
                     if self._t_sent:
                         stats.add(self._t_sent - t0, late, self._c_sent - c0)
+                        arrived = robot.status_arrival_ns()  # asked now that the command has left
+                        if arrived and 0 <= self._t_sent - arrived < 1_000_000_000:  # (a stepped wall clock: not timed)
+                            stats.add_reply(self._t_sent - arrived)
+                            self._arrived_ns = arrived
                     else:
                         stats.add(time.perf_counter_ns() - t0, late, time.thread_time_ns() - c0)
                 if stop is not None:
@@ -661,6 +672,7 @@ class Runtime:
             tick_compute_us=timing["tick_compute_us"],
             wake_late_us=timing["wake_late_us"],
             tick_cpu_us=timing["tick_cpu_us"],
+            reply_us=timing["reply_us"],
             peak_force_n=self.step.peak_force if last is not None else 0.0,
             final_depth_m=depth,
             final_lateral_m=lateral,

@@ -45,6 +45,9 @@ class RunSummary:
     sections_us: dict[str, dict[str, float]] = field(default_factory=dict)  # per section of the tick: p50/p99/max
     recording_error: str | None = None  # a write error stopped the recording (the run went on)
     realtime: dict = field(default_factory=dict)  # loop.realtime: what the OS applied and refused
+    # status arrival at this host's socket (kernel timestamp) -> command sent, p50/p99/max: the tick plus the wait
+    # before it (a wake-up, a rehearsal running on); {} where the link cannot tell (emulated in-process, replay)
+    reply_us: dict[str, float] = field(default_factory=dict)
 
     @property
     def is_fault(self) -> bool:

@@ -8,9 +8,15 @@ from __future__ import annotations
 
 import select
 import socket
+import struct
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
+
+try:
+    import fcntl
+except ImportError:  # not a POSIX system: no receive stamps (ArrivalClock says 0)
+    fcntl = None
 
 
 def open_udp(host: str, port: int, *, rcvbuf: int | None = None) -> socket.socket:
@@ -25,6 +31,35 @@ def open_udp(host: str, port: int, *, rcvbuf: int | None = None) -> socket.socke
         raise
     sock.setblocking(False)
     return sock
+
+
+_SIOCGSTAMPNS = 0x8907  # linux/sockios.h: the receive time of the last datagram read (struct timespec, CLOCK_REALTIME)
+_TIMESPEC = struct.Struct("qq")
+
+
+class ArrivalClock:
+    """When the last datagram read from a socket reached it (the kernel's receive timestamp), on this process's
+    ``time.perf_counter_ns`` clock; 0 where the kernel keeps none. The first ask turns the stamps on (datagrams
+    queued before it carry none). One system call an ask: asked after the reply has left, it costs the reply nothing."""
+
+    def __init__(self, sock: socket.socket):
+        self._fd = sock.fileno()
+        self._buf = bytearray(_TIMESPEC.size)
+        self.available = fcntl is not None
+        self.ask()  # turns the kernel's stamps on for this socket (ENOENT: nothing read yet)
+
+    def ask(self) -> int:
+        if not self.available:
+            return 0
+        try:
+            fcntl.ioctl(self._fd, _SIOCGSTAMPNS, self._buf, True)
+        except OSError as e:
+            if e.errno != 2:  # ENOENT: no datagram read yet; anything else: this kernel or socket keeps none
+                self.available = False
+            return 0
+        sec, nsec = _TIMESPEC.unpack_from(self._buf)
+        ago = time.time_ns() - (sec * 1_000_000_000 + nsec)
+        return time.perf_counter_ns() - ago
 
 
 def wait_readable(socks, timeout_s: float, spin_ns: int = 0) -> list:

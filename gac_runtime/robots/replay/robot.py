@@ -21,13 +21,15 @@ FIELDS = ("seq", "bits", "q", "qdot", "wrench")
 
 class ReplayRobot(Robot):
     def __init__(self, qdot_max, rec: Mapping[str, np.ndarray], *, keep: bool = True, repeat: int = 1,
-                 limits: JointLimits | None = None, dt: float | None = None, rehearsals: int = 0):
+                 limits: JointLimits | None = None, dt: float | None = None, rehearsals: int = 0, cut_every: int = 0):
         """``keep``: store every command sent (``sent``); ``repeat``: play the recording this many times over;
         ``limits``, ``dt``: shape the commands with a link's joint limiter (as a real link does; else scale only);
         ``rehearsals``: run the loop's rehearsal (when it set one) this many times before each state, as a link
-        waiting for its status does."""
+        waiting for its status does; ``cut_every``: ``status_waiting`` says True at every cut_every-th ask (0: never),
+        so that rehearsals are cut short after varying sections, as a status coming in during one cuts it."""
         super().__init__(qdot_max, limits, dt)
         self.rehearsals_per_state = rehearsals
+        self.cut_every, self.waiting_asks = cut_every, 0
         missing = [f for f in FIELDS if f not in rec]
         if missing:
             raise ValueError(f"replay recording: missing arrays {missing}; expected {list(FIELDS)}")
@@ -51,6 +53,10 @@ class ReplayRobot(Robot):
                 break
             self._run_rehearsal(0)
         return self._states[self.i] if self.i < len(self._states) else None
+
+    def status_waiting(self) -> bool:
+        self.waiting_asks += 1
+        return self.cut_every > 0 and self.waiting_asks % self.cut_every == 0
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
         if not last:

@@ -16,7 +16,7 @@ from gac_runtime.common.log import get_logger
 from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.udp.config import UdpRobotConfig
 from gac_runtime.transport import protocol as P
-from gac_runtime.transport.udp import drain, open_udp
+from gac_runtime.transport.udp import ArrivalClock, drain, open_udp
 
 log = get_logger(__name__)
 _TORQUE_DRIVEN = int(P.StatusBits.TORQUE_DRIVEN)
@@ -35,9 +35,15 @@ class UdpRobot(Robot):
             raise ConfigError("link.udp.robot_host", "", f"unknown host {cfg.robot_host!r}: expected an IP address or a "
                                                          "resolvable name") from None
         self.sock: socket.socket | None = None
+        self._arrival: ArrivalClock | None = None
+        self._sock_list: list[socket.socket] = []
+        self._status_read_last = False
+        self._sink: socket.socket | None = None  # where a rehearsal's scratch command goes (cfg.rehearse_sendto)
+        self._sink_addr: tuple[str, int] | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
         self._packer = P.CommandPacker()
         self._scratch_packer = P.CommandPacker()  # a rehearsal packs here (rehearse_send)
+        self._sink_buf = bytearray(P.MAX_PACKET + 64)
         self._last_status: bytes | None = None  # the newest status's datagram (a rehearsal decodes it again)
         self._last_seq = -1
         self.rx = Counter()  # datagrams by outcome: status, stale_status, foreign, <ErrorClass>
@@ -62,6 +68,11 @@ class UdpRobot(Robot):
         except OSError as e:
             raise RobotError(f"cannot bind {self.cfg.local_host}:{self.cfg.local_port}: {e.strerror}") from None
         self.sock = sock
+        self._sock_list = [sock]
+        self._arrival = ArrivalClock(sock)
+        self._status_read_last = False  # the newest status was the last datagram read (its arrival is the socket's)
+        if self.cfg.rehearse_sendto:
+            self._open_sink(sock.getsockname()[0])
         self._last_seq = -1
         self._busy = False
         self._start_stream()
@@ -130,8 +141,25 @@ class UdpRobot(Robot):
             newest = self._drain()
         return newest
 
+    def _open_sink(self, host: str) -> None:
+        """The socket a rehearsal's scratch command is sent to: this process's own, on the link's address."""
+        try:
+            self._sink = open_udp("127.0.0.1" if host == "0.0.0.0" else host, 0, rcvbuf=1 << 12)
+        except OSError as e:
+            log.warning("udp_robot_rehearse_sendto_off", reason=e.strerror)
+            return
+        self._sink_addr = self._sink.getsockname()
+
     def _rehearse_wire(self, qdot: np.ndarray) -> None:
-        self._scratch_packer.pack(0, qdot, 0, _COMMAND)
+        packet = self._scratch_packer.pack(0, qdot, 0, _COMMAND)
+        if self._sink_addr is not None:  # the send path too, to this link's own sink (never the robot), and read back
+            try:
+                self.sock.sendto(packet, self._sink_addr)
+                self._sink.recv_into(self._sink_buf)
+            except OSError as e:  # BlockingIOError: dropped on the way; anything else: this warm-up is not for here
+                if not isinstance(e, BlockingIOError):
+                    self._close_sink()
+                    log.warning("udp_robot_rehearse_sendto_off", reason=e.strerror or str(e))
         if self._last_status is not None:  # and the receive side: the newest status decoded again, nothing counted
             pkt = P.try_decode(self._last_status)
             if isinstance(pkt, P.Status):
@@ -141,6 +169,7 @@ class UdpRobot(Robot):
         newest: P.Status | None = None
         t_rx = 0
         for data, addr in drain(self.sock, self._buf, self.rx):
+            self._status_read_last = False
             pkt = P.try_decode(data)
             if addr != self.robot_addr:  # not from the robot: counted by what it was, never used
                 self.rx["foreign"] += 1
@@ -172,6 +201,7 @@ class UdpRobot(Robot):
             self._torque_driven = bool(int(pkt.bits) & _TORQUE_DRIVEN)
             t_rx = time.perf_counter_ns()
             self._last_seq = pkt.seq
+            self._status_read_last = True
             self.rx["status"] += 1
         return None if newest is None else P.robot_state(newest, t_rx)
 
@@ -201,7 +231,21 @@ class UdpRobot(Robot):
             pass
         log.info("udp_robot_stop_sent", seq=seq)
 
+    def status_waiting(self) -> bool:
+        return self.sock is not None and bool(select.select(self._sock_list, (), (), 0.0)[0])
+
+    def status_arrival_ns(self) -> int:
+        if self.sock is None or not self._status_read_last:  # something read after it: its stamp is that one's
+            return 0
+        return self._arrival.ask()
+
+    def _close_sink(self) -> None:
+        if self._sink is not None:
+            self._sink.close()
+        self._sink = self._sink_addr = None
+
     def disconnect(self) -> None:
+        self._close_sink()
         if self.sock is not None:
             self.sock.close()
             self.sock = None

@@ -1,0 +1,129 @@
+"""The gac UDP link's rehearsal of its wire (link.udp.rehearse_sendto): the send path warmed on a socket of its own,
+never a datagram to the robot, nothing counted."""
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from gac_runtime.robots import LRMATE200ID7L
+from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+from gac_runtime.transport import protocol as P
+
+
+def _status(seq: int) -> bytes:
+    return P.encode_status(P.Status(seq, 0, P.StatusBits.READY, P.ErrorCode.NONE, 0, 0, (0.0,) * 6, (0.0,) * 6, (0.0,) * 6))
+
+
+@pytest.fixture
+def fake_robot():
+    """A robot socket that answers START with one status; yields (socket, link factory)."""
+    robot_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    robot_sock.bind(("127.0.0.1", 0))
+    robot_sock.settimeout(2)
+    links = []
+
+    def link(**cfg) -> UdpRobot:
+        def serve():
+            _, client = robot_sock.recvfrom(256)  # START
+            robot_sock.sendto(_status(0), client)
+
+        th = threading.Thread(target=serve, daemon=True)
+        th.start()
+        r = UdpRobot(cfg=UdpRobotConfig(robot_port=robot_sock.getsockname()[1], **cfg),
+                     limits=LRMATE200ID7L.joint_limits(0.5), dt=0.008)
+        assert r.connect(2.0).seq == 0
+        th.join(2)
+        links.append(r)
+        return r
+
+    yield robot_sock, link
+    for r in links:
+        r.disconnect()
+    robot_sock.close()
+
+
+def _nothing_waiting(sock: socket.socket) -> bool:
+    sock.setblocking(False)
+    try:
+        sock.recv(256)
+    except BlockingIOError:
+        return True
+    finally:
+        sock.settimeout(2)
+    return False
+
+
+def test_a_rehearsal_sends_its_scratch_command_to_its_own_sink_never_to_the_robot(fake_robot):
+    robot_sock, link = fake_robot
+    r = link()
+    sent = []
+    r.sock = _Spy(r.sock, sent)
+    r.send_velocity(0, np.full(6, 0.01))  # one real command: the robot gets it
+    assert P.try_decode(robot_sock.recv(256)).seq == 0
+    counters = r.counters()
+    for _ in range(5):
+        r.rehearse_send()
+    assert _nothing_waiting(robot_sock)  # not one rehearsal datagram reached the robot
+    assert [a for _, a in sent[1:]] == [r._sink_addr] * 5  # each went to the link's own sink ...
+    cmd = P.try_decode(sent[-1][0])
+    assert isinstance(cmd, P.Command) and cmd.seq == 0  # ... as the scratch packet it packed
+    assert _nothing_waiting(r._sink)  # and was read back there
+    assert r.counters() == counters  # nothing counted: no tx_commands, no rx
+
+
+def test_rehearse_sendto_off_opens_no_sink_and_a_failing_sink_turns_itself_off(fake_robot):
+    robot_sock, link = fake_robot
+    r = link(rehearse_sendto=False)
+    assert r._sink is None
+    r.rehearse_send()  # packs only
+    assert _nothing_waiting(robot_sock)
+
+    r2 = link()
+    assert r2._sink is not None
+    r2._sink_addr = ("127.0.0.1", 0)  # a destination the kernel refuses (port 0): the warm-up goes, the link stays
+    r2.rehearse_send()
+    assert r2._sink is None and r2._sink_addr is None
+    r2.rehearse_send()  # and from then on packs only
+    r2.send_velocity(0, np.zeros(6))
+    assert P.try_decode(robot_sock.recv(256)).seq == 0
+
+
+class _Spy:
+    """A socket whose sendto calls are recorded (payload, address), then made."""
+
+    def __init__(self, sock: socket.socket, log: list):
+        self._sock, self._log = sock, log
+
+    def sendto(self, data, addr):
+        self._log.append((bytes(data), addr))
+        return self._sock.sendto(data, addr)
+
+    def __getattr__(self, name):
+        return getattr(self._sock, name)
+
+
+def test_status_waiting_and_the_kernel_arrival_time_of_the_newest_status(fake_robot):
+    robot_sock, link = fake_robot
+    r = link()
+    client = r.local_address
+    assert not r.status_waiting()
+    robot_sock.sendto(_status(1), client)
+    t_sent = time.perf_counter_ns()
+    time.sleep(0.03)
+    assert r.status_waiting()  # what a rehearsal asks after each section
+    st = r.read_state(0.5)
+    assert st is not None and st.seq == 1 and not r.status_waiting()
+    arrived = r.status_arrival_ns()
+    # the kernel stamped it on arrival, 30 ms before it was read (the clocks' conversion is good to well under 5 ms)
+    assert t_sent - 5_000_000 < arrived < t_sent + 5_000_000
+    assert st.received_ns - arrived > 25_000_000
+    # a datagram read after the newest status (here a foreign one) carries the socket's stamp: not the status's
+    other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    other.sendto(b"not a status", client)
+    time.sleep(0.01)
+    assert r.read_state(0.0) is None and r.rx["foreign"] == 1
+    assert r.status_arrival_ns() == 0
+    other.close()
