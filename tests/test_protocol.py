@@ -232,3 +232,58 @@ def test_status_bits_map_onto_the_neutral_robot_status_for_every_combination():
                     else StopCause.NONE)
             assert (r.ready, r.in_motion, r.stop, r.code, r.detail) == (
                 bool(bits & StatusBits.READY), bool(bits & StatusBits.IN_MOTION), want, v, err.name)
+
+
+def _same_state(got, ref):
+    assert got is not None
+    for f in ("seq", "time_s", "status", "received_ns", "wrench_source", "cmd_missed", "cmd_stale", "sensor_fault"):
+        assert getattr(got, f) == getattr(ref, f), f
+    for f in ("q", "qdot", "wrench"):
+        np.testing.assert_array_equal(getattr(got, f), getattr(ref, f))
+        assert getattr(got, f).dtype == np.float64 and getattr(got, f).shape == (6,)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2**64 - 1), st.integers(0, 127), st.sampled_from(list(P.ErrorCode)), six,
+       six, six, st.sampled_from([2, 3]))
+def test_the_status_reader_gives_decode_and_robot_states_state(seq, t, bits, err, q, qdot, w, version):
+    if version == 2:
+        bits &= 63  # TORQUE_DRIVEN is version 3's
+    data = P.encode_status(P.Status(seq, t, P.StatusBits(bits), err, 3, 4, q, qdot, w, version))
+    _same_state(P.StatusReader().read(data, 17), P.robot_state(P.decode(data), 17))
+
+
+@given(st.sampled_from([v3(GOLDEN_STATUS), v2(GOLDEN_STATUS), GOLDEN_STATUS, v3(GOLDEN_COMMAND), GOLDEN_BUSY]),
+       st.lists(st.tuples(st.integers(0, 183), st.integers(0, 255)), max_size=8), st.booleans())
+def test_the_status_reader_takes_what_decode_takes_and_nothing_else(packet, flips, reseal):
+    data = bytearray(packet)
+    for i, b in flips:
+        if i < len(data):
+            data[i] = b
+    data = bytes(data)
+    if reseal and len(data) > 8:  # a valid CRC over the changed bytes: the field checks must refuse what is wrong
+        data = data[:-4] + struct.pack(">I", zlib.crc32(data[:-4]))
+    r, got = P.try_decode(data), P.StatusReader().read(data, 0)
+    if isinstance(r, P.Status) and r.version >= 2:
+        _same_state(got, P.robot_state(r, 0))
+    else:
+        assert got is None  # decode names what is wrong (or it is another packet, or version 1's)
+
+
+@pytest.mark.parametrize("data", [
+    v3(GOLDEN_STATUS[:-8] + struct.pack(">d", math.inf)),  # CRC good, a value not finite
+    v3(GOLDEN_STATUS[:-8] + struct.pack(">d", math.nan)),
+    v2(GOLDEN_STATUS[:20] + b"\0\0\0\x40" + GOLDEN_STATUS[24:]),  # TORQUE_DRIVEN in version 2
+    v3(GOLDEN_STATUS[:20] + b"\0\0\0\x80" + GOLDEN_STATUS[24:]),  # an unknown bit
+    v3(GOLDEN_STATUS[:24] + b"\0\0\0\x63" + GOLDEN_STATUS[28:]),  # an unknown error code
+    v3(GOLDEN_STATUS)[:-1] + b"\0",  # the CRC
+    v3(GOLDEN_STATUS)[:-1],  # the length
+    GOLDEN_STATUS,  # version 1: decode's
+])
+def test_the_status_reader_refuses_each_fault_decode_names(data):
+    assert P.StatusReader().read(data, 0) is None
+    assert isinstance(P.try_decode(data), P.ProtocolError) or P.decode(data).version == 1
+
+
+def test_a_status_too_large_to_sum_is_still_read():
+    data = v3(GOLDEN_STATUS[:-16] + struct.pack(">dd", 1e308, 1e308))  # finite values whose sum is not
+    _same_state(P.StatusReader().read(data, 0), P.robot_state(P.decode(data), 0))

@@ -388,6 +388,7 @@ _STOP_CAUSE = {ErrorCode.WATCHDOG: StopCause.WATCHDOG, ErrorCode.FORCE_LIMIT: St
 
 
 _READY, _IN_MOTION = int(StatusBits.READY), int(StatusBits.IN_MOTION)
+_ERROR_NAMES = {e: e.name for e in ErrorCode}  # (an enum's .name is a property lookup each time)
 _PROTECTIVE, _WATCHDOG, _ERROR = int(StatusBits.PROTECTIVE_STOP), int(StatusBits.WATCHDOG_STOP), int(StatusBits.ERROR)
 
 
@@ -401,7 +402,44 @@ def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:
         stop = StopCause.WATCHDOG
     elif b & _ERROR:
         stop = _STOP_CAUSE.get(error, StopCause.ERROR)
-    return RobotStatus(ready=bool(b & _READY), in_motion=bool(b & _IN_MOTION), stop=stop, code=b, detail=error.name)
+    return RobotStatus(ready=bool(b & _READY), in_motion=bool(b & _IN_MOTION), stop=stop, code=b, detail=_ERROR_NAMES[error])
+
+
+class StatusReader:
+    """STATUS datagrams of versions 2 and 3 read straight into a ``RobotState``, for a link's receive loop: the checks
+    ``decode`` makes (length, CRC-32, finite values, known bits and error code) in one pass, and ``robot_state``'s
+    mapping, without the ``Status`` between (a status every tick: ``decode`` + ``robot_state`` cost ~20 us, this
+    a third). ``read`` returns None for any datagram it does not take whole (another type or version, or one that
+    fails a check): decode that one with ``try_decode``, which names what is wrong. tests/test_protocol.py holds the
+    two to the same states and the same refusals."""
+
+    _HEAD = {struct.pack(">II", PacketType.STATUS, v): (v, _ALL_BITS if v >= 3 else _V2_BITS) for v in (2, 3)}
+    _N = _STATUS.size + _CRC.size
+
+    def __init__(self):
+        self._errors = {int(e): e for e in ErrorCode}
+
+    def read(self, data: bytes, received_ns: int) -> RobotState | None:
+        if len(data) != self._N:
+            return None
+        head = self._HEAD.get(data[:8])
+        if head is None:
+            return None
+        version, allowed = head
+        n = _STATUS.size
+        if _CRC.unpack_from(data, n)[0] != zlib.crc32(memoryview(data)[:n]):
+            return None
+        f = _STATUS.unpack_from(data, 0)
+        _, _, seq, time_us, bits, error, missed, stale = f[:8]
+        values = f[8:26]
+        err = self._errors.get(error)
+        if err is None or bits & ~allowed:
+            return None
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # (a finite sum: all are finite)
+            return None
+        a = np.array(values)
+        return RobotState(seq=seq, time_s=time_us * 1e-6, status=robot_status(bits, err), q=a[0:6], qdot=a[6:12], wrench=a[12:18],
+                          received_ns=received_ns, wrench_source=WrenchSource.ROBOT, cmd_missed=missed, cmd_stale=stale)
 
 
 def robot_state(s: Status, received_ns: int) -> RobotState:

@@ -42,6 +42,7 @@ class UdpRobot(Robot):
         self._sink_addr: tuple[str, int] | None = None
         self._buf = bytearray(P.MAX_PACKET + 64)
         self._packer = P.CommandPacker()
+        self._reader = P.StatusReader()
         self._scratch_packer = P.CommandPacker()  # a rehearsal packs here (rehearse_send)
         self._sink_buf = bytearray(P.MAX_PACKET + 64)
         self._last_status: bytes | None = None  # the newest status's datagram (a rehearsal decodes it again)
@@ -160,50 +161,51 @@ class UdpRobot(Robot):
                 if not isinstance(e, BlockingIOError):
                     self._close_sink()
                     log.warning("udp_robot_rehearse_sendto_off", reason=e.strerror or str(e))
-        if self._last_status is not None:  # and the receive side: the newest status decoded again, nothing counted
-            pkt = P.try_decode(self._last_status)
-            if isinstance(pkt, P.Status):
-                P.robot_state(pkt, 0)
+        if self._last_status is not None:  # and the receive side: the newest status read again, nothing counted
+            self._reader.read(self._last_status, 0)
 
     def _drain(self) -> RobotState | None:
-        newest: P.Status | None = None
-        t_rx = 0
+        newest: RobotState | None = None
+        read = self._reader.read
         for data, addr in drain(self.sock, self._buf, self.rx):
             self._status_read_last = False
-            pkt = P.try_decode(data)
             if addr != self.robot_addr:  # not from the robot: counted by what it was, never used
                 self.rx["foreign"] += 1
-                self.rx[f"foreign_{type(pkt).__name__}"] += 1
+                self.rx[f"foreign_{type(P.try_decode(data)).__name__}"] += 1
                 continue
-            if isinstance(pkt, P.ProtocolError):
-                self.rx[type(pkt).__name__] += 1
-                if self.rx[type(pkt).__name__] <= 3:
-                    log.warning("udp_robot_bad_packet", error=str(pkt), bytes=len(data))
-                continue
-            if isinstance(pkt, P.Busy):
-                self.rx["busy"] += 1
-                self._busy = True
-                continue
-            if not isinstance(pkt, P.Status):
-                self.rx[f"unexpected_{type(pkt).__name__}"] += 1
-                continue
-            if pkt.seq <= self._last_seq and self._last_seq - pkt.seq < (1 << 31):
+            st = read(data, 0)  # a well-formed v2/v3 status in one pass; anything else decoded (and named) below
+            if st is None:
+                pkt = P.try_decode(data)
+                if isinstance(pkt, P.ProtocolError):
+                    self.rx[type(pkt).__name__] += 1
+                    if self.rx[type(pkt).__name__] <= 3:
+                        log.warning("udp_robot_bad_packet", error=str(pkt), bytes=len(data))
+                    continue
+                if isinstance(pkt, P.Busy):
+                    self.rx["busy"] += 1
+                    self._busy = True
+                    continue
+                if not isinstance(pkt, P.Status):
+                    self.rx[f"unexpected_{type(pkt).__name__}"] += 1
+                    continue
+                st = P.robot_state(pkt, 0)  # a version 1 status (the reader takes 2 and 3)
+            if st.seq <= self._last_seq and self._last_seq - st.seq < (1 << 31):
                 self.rx["stale_status"] += 1
                 continue
-            if self._last_seq >= 0 and pkt.seq - self._last_seq > self.cfg.max_seq_jump:
+            if self._last_seq >= 0 and st.seq - self._last_seq > self.cfg.max_seq_jump:
                 # one corrupted sequence number is a fault of one packet, not of the session (a restarted robot
                 # starts again from 0, a new session: its statuses are stale here, and the link ends as stale)
                 self.rx["implausible_seq"] += 1
                 continue
             if newest is not None:
                 self.rx["status_dropped_for_newer"] += 1
-            newest, self._last_status = pkt, data
-            self._torque_driven = bool(int(pkt.bits) & _TORQUE_DRIVEN)
-            t_rx = time.perf_counter_ns()
-            self._last_seq = pkt.seq
+            newest, self._last_status = st, data
+            self._torque_driven = bool(st.status.code & _TORQUE_DRIVEN)
+            st.received_ns = time.perf_counter_ns()
+            self._last_seq = st.seq
             self._status_read_last = True
             self.rx["status"] += 1
-        return None if newest is None else P.robot_state(newest, t_rx)
+        return newest
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool, ptype: int = _COMMAND) -> None:
         packet = self._packer.pack(seq, qdot, _LAST if last else 0, ptype)
