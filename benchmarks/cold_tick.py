@@ -3,7 +3,9 @@
 The tight loop of tick_full.py (``Runtime`` over recorded states, tests/data/replay, the joint limiter of a real link),
 with before each state: nothing (back to back), a sleep of ``--sleep-ms`` (the idle part of an 8 ms period), and the
 sleep followed by 1 or ``--many`` rehearsals (``loop.rehearse_s``: the tick's own code on a shadow of the step, then
-the send path; the ReplayRobot runs them as a link waiting for its status does). One process on one CPU.
+the send path; the ReplayRobot runs them as a link waiting for its status does), and the same idle time spent
+spinning on the clock instead of sleeping (the CPU never idles, nothing of the tick runs: whatever else evicts the
+tick's code from the caches shows here, a sleep's own cost does not). One process on one CPU.
 Run: .venv/bin/python benchmarks/cold_tick.py [--episodes 4] [--sleep-ms 7] [--many 40] [--cpu 1]
 """
 
@@ -26,17 +28,21 @@ REPLAY = Path(__file__).resolve().parent.parent / "tests" / "data" / "replay"
 class IdleReplay(ReplayRobot):
     """A replay whose reads first sleep (the idle part of a period), then rehearse as the base class does."""
 
-    def __init__(self, *a, idle_s: float = 0.0, **kw):
+    def __init__(self, *a, idle_s: float = 0.0, spin: bool = False, **kw):
         super().__init__(*a, **kw)
-        self.idle_s = idle_s
+        self.idle_s, self.spin = idle_s, spin
 
     def _read_state(self, timeout_s=0.0, due_ns=None, spin_s=0.0003):
-        if self.idle_s:
+        if self.idle_s and self.spin:
+            end = time.perf_counter() + self.idle_s
+            while time.perf_counter() < end:
+                pass
+        elif self.idle_s:
             time.sleep(self.idle_s)
         return super()._read_state(timeout_s, due_ns, spin_s)
 
 
-def case(law: str, episodes: int, idle_s: float, rehearsals: int) -> dict:
+def case(law: str, episodes: int, idle_s: float, rehearsals: int, spin: bool = False) -> dict:
     rec = dict(np.load(REPLAY / f"default_{law}.npz"))
     cfg = load_run_config(task="default", overrides={"controller.law": law, "loop.pacing": "robot",
                                                      "gain_channel.enabled": False})
@@ -45,13 +51,13 @@ def case(law: str, episodes: int, idle_s: float, rehearsals: int) -> dict:
     walls, p99s, sections = [], [], {}
     for _ in range(episodes):
         robot = IdleReplay(qdot_max, rec, keep=False, limits=desc.joint_limits(cfg.controller.joint_speed_scale),
-                           dt=cfg.controller.period_s, rehearsals=rehearsals, idle_s=idle_s)
+                           dt=cfg.controller.period_s, rehearsals=rehearsals, idle_s=idle_s, spin=spin)
         s = Runtime(cfg, robot).run()
         walls.append(s.tick_compute_us["p50"])
         p99s.append(s.tick_compute_us["p99"])
         for k, v in s.sections_us.items():
             sections.setdefault(k, []).append(v["p50"])
-    return {"idle_ms": idle_s * 1e3, "rehearsals_per_state": rehearsals, "tick_p50_us": round(float(np.median(walls)), 1),
+    return {"idle_ms": idle_s * 1e3, "idle": "spin" if spin else "sleep", "rehearsals_per_state": rehearsals, "tick_p50_us": round(float(np.median(walls)), 1),
             "tick_p99_us": round(float(np.median(p99s)), 1),
             "sections_p50_us": {k: round(float(np.median(v)), 1) for k, v in sections.items()}}
 
@@ -68,9 +74,10 @@ def main() -> None:
     if args.cpu >= 0 and hasattr(os, "sched_setaffinity") and args.cpu < (os.cpu_count() or 1):
         os.sched_setaffinity(0, {args.cpu})
     idle = args.sleep_ms * 1e-3
-    cases = [(0.0, 0), (0.0, args.many), (idle, 0), (idle, 1), (idle, args.many)]
+    cases = [(0.0, 0, False), (0.0, args.many, False), (idle, 0, False), (idle, 1, False), (idle, args.many, False),
+             (idle, 0, True)]
     out = {"benchmark": "cold_tick", "law": args.law, "cpus": os.cpu_count(), "load_1min": os.getloadavg()[0],
-           "cases": [case(args.law, args.episodes, i, r) for i, r in cases]}
+           "cases": [case(args.law, args.episodes, i, r, sp) for i, r, sp in cases]}
     print(json.dumps(out, indent=2))
 
 
