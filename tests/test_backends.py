@@ -3,6 +3,7 @@ real local Ray instance (`ray start --head`), and the files a job needs shipped 
 
 import json
 import os
+import secrets
 import socket
 import subprocess
 import sys
@@ -25,18 +26,25 @@ def gac(*args, timeout=300):
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
-    """A Ray head on this machine, as `ray start --head` starts one for a cluster; stopped afterwards."""
+    """A Ray head on this machine, as `ray start --head` starts one for a cluster, with token authentication where
+    this Ray has it (the default for `ray start` since Ray 2.5x: a token file every node and client is given, here
+    through RAY_AUTH_TOKEN_PATH in the env of every process the tests start); stopped afterwards."""
     ray_bin = str(Path(sys.executable).with_name("ray"))
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    token = tmp_path_factory.mktemp("ray") / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    ENV["RAY_AUTH_TOKEN_PATH"] = str(token)
     r = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
                         "--disable-usage-stats"], capture_output=True, text=True, timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
     try:
         yield f"127.0.0.1:{port}"
     finally:
-        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, timeout=120)
+        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, timeout=120, env=ENV)
+        ENV.pop("RAY_AUTH_TOKEN_PATH", None)
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +123,17 @@ def test_backend_mistakes_are_one_line(policy, tmp_path):
                        (("--backend", "spark"), "invalid choice")):
         r = gac("eval", "--policy", str(policy), "--tasks", "default", "--trials", "1", *args, timeout=60)
         assert r.returncode == 2 and want in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+
+
+@pytest.mark.slow
+def test_joining_a_token_cluster_without_its_token_is_one_line(cluster, policy, tmp_path):
+    env = {k: v for k, v in ENV.items() if not k.startswith("RAY_AUTH")}
+    env["HOME"] = str(tmp_path)  # no ~/.ray/auth_token either
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(policy),
+                        "--tasks", "default", "--trials", "1", "--workers", "1", "--backend", "ray", "--address", cluster],
+                       capture_output=True, text=True, timeout=180, env=env)
+    if "token" not in r.stderr and r.returncode == 0:
+        pytest.skip("this Ray has no token authentication")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith("gac: error: --address: cannot join a Ray cluster") and "RAY_AUTH_TOKEN_PATH" in lines[0]
