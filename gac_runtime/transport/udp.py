@@ -6,9 +6,11 @@ error (e.g. an ICMP port-unreachable surfaced as ECONNREFUSED) ends the drain an
 
 from __future__ import annotations
 
+import errno
 import select
 import socket
 import struct
+import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -45,7 +47,7 @@ class ArrivalClock:
     def __init__(self, sock: socket.socket):
         self._fd = sock.fileno()
         self._buf = bytearray(_TIMESPEC.size)
-        self.available = fcntl is not None
+        self.available = fcntl is not None and sys.platform.startswith("linux")  # (the request number is Linux's)
         self.ask()  # turns the kernel's stamps on for this socket (ENOENT: nothing read yet)
 
     def ask(self) -> int:
@@ -54,7 +56,7 @@ class ArrivalClock:
         try:
             fcntl.ioctl(self._fd, _SIOCGSTAMPNS, self._buf, True)
         except OSError as e:
-            if e.errno != 2:  # ENOENT: no datagram read yet; anything else: this kernel or socket keeps none
+            if e.errno != errno.ENOENT:  # ENOENT: no datagram read yet; anything else: no stamps on this socket
                 self.available = False
             return 0
         sec, nsec = _TIMESPEC.unpack_from(self._buf)
