@@ -49,7 +49,8 @@ loop:                            # the loop's period is controller.period_s
   disable_gc: true
   progress_s: 0.5
   rehearse_s: 0.0012             # robot pacing: run the tick's code once this long before a status is due (warm
-                                 #   caches, the law's SVD off the tick: docs/realtime.md); 0: off
+                                 #   caches, the law's SVD off the tick: docs/realtime.md), and again and again
+                                 #   through the spin_s before it (the gac link); 0: off
   rehearse_repeat: false         # with rehearse_s: rehearse again and again until the status is in (a core kept busy)
   realtime:                      # gac run --rt; docs/realtime.md
     priority: null               # SCHED_FIFO priority 1..99; null: the normal scheduler

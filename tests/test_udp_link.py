@@ -127,3 +127,30 @@ def test_status_waiting_and_the_kernel_arrival_time_of_the_newest_status(fake_ro
     assert r.read_state(0.0) is None and r.rx["foreign"] == 1
     assert r.status_arrival_ns() == 0
     other.close()
+
+
+@pytest.mark.serial  # wall-clock timing of one wait (a busy neighbour could delay the wake-up past the spin's start)
+def test_one_rehearsal_early_then_again_and_again_through_the_spin_cut_by_the_status(fake_robot):
+    robot_sock, link = fake_robot
+    r = link()
+    client = r.local_address
+    calls = []
+
+    def rehearsal():
+        calls.append(time.perf_counter_ns())
+        time.sleep(0.00005)  # a section's worth of work
+
+    r.rehearsal, r.rehearse_s, r.rehearse_repeat = rehearsal, 0.004, False
+    now = time.perf_counter_ns()
+    due = now + 6_000_000  # the status is due in 6 ms: one rehearsal at 2 ms, the spin from 4 ms (spin_s 2 ms)
+    timer = threading.Timer(0.0065, robot_sock.sendto, (_status(1), client))
+    timer.start()
+    st = r.read_state(0.1, due_ns=due, spin_s=0.002)
+    timer.join()
+    assert st is not None and st.seq == 1
+    spin_from = due - 2_000_000
+    early = [c for c in calls if c < spin_from]
+    assert calls[0] >= due - 4_000_000  # none before rehearse_s before it is due
+    assert len(early) <= 1  # once before the spin (a late wake-up: none), asleep between
+    assert len(calls) - 1 > 5  # and again and again through the spin until the status was in
+    assert st.received_ns - calls[-1] < 2_000_000  # the last one just before it (at most a rehearsal before)

@@ -133,6 +133,8 @@ class UdpRobot(Robot):
                 break
             if now >= rehearse_at:
                 rehearse_at = self._run_rehearsal(now) or end
+                if rehearse_at == end and self.rehearsal is not None:  # once: and again through the spin before the
+                    rehearse_at = max(spin_from, now)  # status (spinning anyway, the core may as well keep warm)
                 newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
