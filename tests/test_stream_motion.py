@@ -307,6 +307,30 @@ def test_a_missed_command_coasts_the_arm_at_the_streams_velocity_and_the_next_is
     srv.sock.close()
 
 
+@pytest.mark.serial  # "not yet" holds for the 8 ms to the next status: a busy neighbour could stretch the check past it
+def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
+    """Runtime._rehearse asks status_waiting after each section (RehearsalCut): over J519 the connected socket tells."""
+    import time
+
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime", StreamMotionEmulatorConfig())
+    th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
+    th.start()
+    r = link(srv)
+    st = r.connect()
+    assert not r.status_waiting()  # the first status read, the next one 8 ms away
+    r.send_velocity(st.seq, np.zeros(6))
+    deadline = time.monotonic() + 1.0
+    while not r.status_waiting() and time.monotonic() < deadline:
+        time.sleep(0.001)
+    assert r.status_waiting()  # the next status is in, not yet read
+    nxt = r.read_state(0.0)
+    assert nxt is not None and nxt.seq > st.seq and not r.status_waiting()
+    r.stop()
+    th.join(10)
+    assert not r.status_waiting()  # disconnected: nothing to tell
+
+
 def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(task):
     """loop.rehearse_s over J519: the read breaks its wait rehearse_s before the status is due; rehearse_repeat keeps
     rehearsing until the status is in. Every status is still read, none twice, none late."""

@@ -223,6 +223,12 @@ class StreamMotionRobot(Robot):
         self.dry.feed(qdot)
         self.session.command(seq, np.degrees(self.q_cmd).tolist(), last=last, motion=not self.cfg.dry_run)
 
+    def status_waiting(self) -> bool:
+        if self.session is None:
+            return False
+        waiting = getattr(self.session.t, "waiting", None)  # optional in a Transport (a scripted one may not tell)
+        return waiting is not None and waiting()
+
     def _rehearse_wire(self, qdot: np.ndarray) -> None:
         if self.session is not None and self._prev is not None:
             self.session.rehearse_command(self._prev[2], np.degrees(self.q_cmd + qdot * self.dt).tolist())

@@ -25,6 +25,9 @@ class Transport(Protocol):
     def recv(self, timeout_s: float) -> bytes | None:
         """One datagram, waiting at most timeout_s (0: only if one is waiting)."""
 
+    def waiting(self) -> bool:
+        """A datagram is waiting to be read (a rehearsal asks after each section; optional: without it, False)."""
+
     def close(self) -> None: ...
 
 
@@ -38,6 +41,7 @@ class UdpTransport:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.connect(addr)
         self.sock.setblocking(False)
+        self._socks = [self.sock]
         self.address = addr
         self._buf = bytearray(S.MAX_PACKET + 64)
         self.errors = Counter()
@@ -47,6 +51,9 @@ class UdpTransport:
             self.sock.send(data)
         except OSError as e:  # e.g. ECONNREFUSED from an earlier ICMP port unreachable
             self.errors[f"send_error_{e.errno}"] += 1
+
+    def waiting(self) -> bool:
+        return bool(select.select(self._socks, (), (), 0.0)[0])
 
     def recv(self, timeout_s: float) -> bytes | None:
         end = time.monotonic() + max(0.0, timeout_s)
