@@ -326,6 +326,13 @@ def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
     assert r.status_waiting()  # the next status is in, not yet read
     nxt = r.read_state(0.0)
     assert nxt is not None and nxt.seq > st.seq and not r.status_waiting()
+    # and when it came: the kernel's stamp, before it was read (status arrival -> command, the summary's reply_us)
+    arrived = r.status_arrival_ns()
+    assert 0 < nxt.received_ns - arrived < 8_000_000
+    r.send_velocity(nxt.seq, np.zeros(6))
+    time.sleep(0.03)  # three or four statuses queue up; the newest is read last
+    late = r.read_state(0.0)
+    assert late is not None and 0 < late.received_ns - r.status_arrival_ns() < 8_500_000
     r.stop()
     th.join(10)
     assert not r.status_waiting()  # disconnected: nothing to tell

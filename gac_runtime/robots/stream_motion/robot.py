@@ -229,6 +229,11 @@ class StreamMotionRobot(Robot):
         waiting = getattr(self.session.t, "waiting", None)  # optional in a Transport (a scripted one may not tell)
         return waiting is not None and waiting()
 
+    def status_arrival_ns(self) -> int:
+        s = self.session
+        arrival = None if s is None or not s.newest_read_last else getattr(s.t, "arrival_ns", None)  # optional
+        return arrival() if arrival is not None else 0
+
     def _rehearse_wire(self, qdot: np.ndarray) -> None:
         if self.session is not None and self._prev is not None:
             self.session.rehearse_command(self._prev[2], np.degrees(self.q_cmd + qdot * self.dt).tolist())

@@ -17,6 +17,7 @@ import numpy as np
 
 from gac_runtime.common.errors import ConfigError, RobotError
 from gac_runtime.transport import stream_motion as S
+from gac_runtime.transport.udp import ArrivalClock
 
 
 class Transport(Protocol):
@@ -27,6 +28,9 @@ class Transport(Protocol):
 
     def waiting(self) -> bool:
         """A datagram is waiting to be read (a rehearsal asks after each section; optional: without it, False)."""
+
+    def arrival_ns(self) -> int:
+        """When the last datagram read reached this host (perf_counter_ns), 0 if unknown (optional: without it, 0)."""
 
     def close(self) -> None: ...
 
@@ -42,6 +46,7 @@ class UdpTransport:
         self.sock.connect(addr)
         self.sock.setblocking(False)
         self._socks = [self.sock]
+        self._arrival = ArrivalClock(self.sock)  # the kernel's receive stamps
         self.address = addr
         self._buf = bytearray(S.MAX_PACKET + 64)
         self.errors = Counter()
@@ -54,6 +59,9 @@ class UdpTransport:
 
     def waiting(self) -> bool:
         return bool(select.select(self._socks, (), (), 0.0)[0])
+
+    def arrival_ns(self) -> int:
+        return self._arrival.ask()
 
     def recv(self, timeout_s: float) -> bytes | None:
         end = time.monotonic() + max(0.0, timeout_s)
@@ -87,6 +95,7 @@ class StreamMotionSession:
         self._cmd = S.command_buffer()
         self._scratch_cmd = S.command_buffer()  # a rehearsal packs here (rehearse_command)
         self._last_status: bytes | None = None  # the newest status datagram (a rehearsal decodes it again)
+        self.newest_read_last = False  # newest_status's answer was the last datagram it read (its arrival is the socket's)
 
     RETRY_S = 0.25  # a request whose reply is lost (or late) on the way is sent again this often
 
@@ -144,15 +153,16 @@ class StreamMotionSession:
         newest = None
         data = self.t.recv(timeout_s)
         while data is not None:
+            self.newest_read_last = False  # (True again below if this datagram is the newest status)
             pkt = S.try_decode_from_robot(data)
             if isinstance(pkt, S.RobotStatus):
                 self.rx["status"] += 1
                 self._last_status = data
                 if newest is None:
-                    newest = pkt
+                    newest, self.newest_read_last = pkt, True
                 elif 0 < (pkt.seq - newest.seq) & 0xFFFFFFFF < 1 << 31:  # later in sequence (arrival order may differ)
                     self.rx["status_dropped_for_newer"] += 1
-                    newest = pkt
+                    newest, self.newest_read_last = pkt, True
                 else:
                     self.rx["status_dropped_older"] += 1
             elif isinstance(pkt, S.ProtocolError):
