@@ -122,9 +122,9 @@ def task():
     return load_task("default")
 
 
-def serve(task, **sm):
+def serve(task, mode="lockstep", **sm):
     c = EmulatedController(LRMATE200ID7L, EmulatorConfig(lockstep_timeout_s=5.0), task, seed=1)
-    srv = StreamMotionServer(c, "127.0.0.1", 0, "lockstep", StreamMotionEmulatorConfig(**sm))
+    srv = StreamMotionServer(c, "127.0.0.1", 0, mode, StreamMotionEmulatorConfig(**sm))
     th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
     th.start()
     return srv, th
@@ -312,10 +312,7 @@ def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
     """Runtime._rehearse asks status_waiting after each section (RehearsalCut): over J519 the connected socket tells."""
     import time
 
-    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
-    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime", StreamMotionEmulatorConfig())
-    th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
-    th.start()
+    srv, th = serve(task, "realtime")
     r = link(srv)
     st = r.connect()
     assert not r.status_waiting()  # the first status read, the next one 8 ms away

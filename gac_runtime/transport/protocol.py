@@ -408,12 +408,12 @@ def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:
 class StatusReader:
     """STATUS datagrams of versions 2 and 3 read straight into a ``RobotState``, for a link's receive loop: the checks
     ``decode`` makes (length, CRC-32, finite values, known bits and error code) in one pass, and ``robot_state``'s
-    mapping, without the ``Status`` between (a status every tick: ``decode`` + ``robot_state`` cost ~20 us, this
-    a third). ``read`` returns None for any datagram it does not take whole (another type or version, or one that
+    mapping, without the ``Status`` between (a status every tick: ``decode`` + ``robot_state`` took 14.4 us in a tight
+    loop on the 2-core VM, this 10.1). ``read`` returns None for any datagram it does not take whole (another type or version, or one that
     fails a check): decode that one with ``try_decode``, which names what is wrong. tests/test_protocol.py holds the
     two to the same states and the same refusals."""
 
-    _HEAD = {struct.pack(">II", PacketType.STATUS, v): (v, _ALL_BITS if v >= 3 else _V2_BITS) for v in (2, 3)}
+    _HEAD = {struct.pack(">II", PacketType.STATUS, v): _ALL_BITS if v >= 3 else _V2_BITS for v in (2, 3)}  # -> bits
     _N = _STATUS.size + _CRC.size
 
     def __init__(self):
@@ -422,10 +422,9 @@ class StatusReader:
     def read(self, data: bytes, received_ns: int) -> RobotState | None:
         if len(data) != self._N:
             return None
-        head = self._HEAD.get(data[:8])
-        if head is None:
+        allowed = self._HEAD.get(data[:8])  # the status bits this version knows
+        if allowed is None:
             return None
-        version, allowed = head
         n = _STATUS.size
         if _CRC.unpack_from(data, n)[0] != zlib.crc32(memoryview(data)[:n]):
             return None
