@@ -415,9 +415,7 @@ class StatusReader:
 
     _HEAD = {struct.pack(">II", PacketType.STATUS, v): _ALL_BITS if v >= 3 else _V2_BITS for v in (2, 3)}  # -> bits
     _N = _STATUS.size + _CRC.size
-
-    def __init__(self):
-        self._errors = {int(e): e for e in ErrorCode}
+    _ERRORS = {int(e): e for e in ErrorCode}
 
     def read(self, data: bytes, received_ns: int) -> RobotState | None:
         if len(data) != self._N:
@@ -431,7 +429,7 @@ class StatusReader:
         f = _STATUS.unpack_from(data, 0)
         _, _, seq, time_us, bits, error, missed, stale = f[:8]
         values = f[8:26]
-        err = self._errors.get(error)
+        err = self._ERRORS.get(error)
         if err is None or bits & ~allowed:
             return None
         if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # (a finite sum: all are finite)

@@ -17,7 +17,7 @@ import numpy as np
 
 from gac_runtime.common.errors import ConfigError, RobotError
 from gac_runtime.transport import stream_motion as S
-from gac_runtime.transport.udp import ArrivalClock
+from gac_runtime.transport.udp import ArrivalClock, wait_readable
 
 
 class Transport(Protocol):
@@ -58,7 +58,7 @@ class UdpTransport:
             self.errors[f"send_error_{e.errno}"] += 1
 
     def waiting(self) -> bool:
-        return bool(select.select(self._socks, (), (), 0.0)[0])
+        return bool(wait_readable(self._socks, 0.0))
 
     def arrival_ns(self) -> int:
         return self._arrival.ask()

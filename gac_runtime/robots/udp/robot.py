@@ -16,7 +16,7 @@ from gac_runtime.common.log import get_logger
 from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.udp.config import UdpRobotConfig
 from gac_runtime.transport import protocol as P
-from gac_runtime.transport.udp import ArrivalClock, drain, open_udp
+from gac_runtime.transport.udp import ArrivalClock, drain, open_udp, wait_readable
 
 log = get_logger(__name__)
 _TORQUE_DRIVEN = int(P.StatusBits.TORQUE_DRIVEN)
@@ -132,9 +132,10 @@ class UdpRobot(Robot):
             if now >= end:
                 break
             if now >= rehearse_at:
-                rehearse_at = self._run_rehearsal(now) or end
-                if rehearse_at == end and self.rehearsal is not None:  # once: and again through the spin before the
-                    rehearse_at = max(spin_from, now)  # status (spinning anyway, the core may as well keep warm)
+                nxt = self._run_rehearsal(now)
+                if nxt is None and self.rehearsal is not None:  # once: and again through the spin before the status
+                    nxt = max(spin_from, now)  # (spinning anyway, the core may as well keep warm)
+                rehearse_at = end if nxt is None else nxt
                 newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
@@ -236,7 +237,7 @@ class UdpRobot(Robot):
         log.info("udp_robot_stop_sent", seq=seq)
 
     def status_waiting(self) -> bool:
-        return self.sock is not None and bool(select.select(self._sock_list, (), (), 0.0)[0])
+        return self.sock is not None and bool(wait_readable(self._sock_list, 0.0))
 
     def status_arrival_ns(self) -> int:
         if self.sock is None or not self._status_read_last:  # something read after it: its stamp is that one's
