@@ -38,9 +38,10 @@ def _mujoco_default(task_name: str, **hole) -> Task:
 
 
 def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearance_where_mujocos_default_does_not():
-    """paper_hw_default (0.05 mm per side): six expert insertions touch the walls; with the shipped contact the peg sinks
-    less than half the clearance (issue 11's bound; measured 0.0065 mm at most), with MuJoCo's default more than twice
-    it (0.21 mm)."""
+    """paper_hw_default (0.05 mm per side): six expert insertions touch the walls; with the shipped contact (1 ms on a
+    0.25 ms step, 1 kg mount) the peg sinks less than half the clearance (issue 11's bound; measured 0.0097 mm at most),
+    with MuJoCo's default more than twice it (0.21 mm). The 2 ms contact before held 0.0205 mm on one CPU and 0.027 on
+    another (an AMD EPYC's round-off sent seed 1 on another path): no margin; this one stays under half the bound."""
     shipped = load_task("paper_hw_default")
     clearance = shipped.hole_geometry.clearance
     ours = [_expert(shipped, seed) for seed in range(6)]
@@ -141,8 +142,8 @@ def test_the_contact_steps_the_emulator_at_its_own_physics_step_and_refuses_one_
     from gac_runtime.emulator.controller import physics_step
 
     task = load_task("paper_hw_default")
-    assert physics_step(EmulatorConfig(), task) == 0.0005  # the emulator's 1 ms refined for this contact
-    assert physics_step(EmulatorConfig(physics_timestep_s=0.00025), task) == 0.00025  # a finer one stays
+    assert physics_step(EmulatorConfig(), task) == 0.00025  # the emulator's 1 ms refined for this contact
+    assert physics_step(EmulatorConfig(physics_timestep_s=0.000125), task) == 0.000125  # a finer one stays
     assert physics_step(EmulatorConfig(), load_task("paper_default")) == 0.000125  # the torque-driven arm's tasks
     assert physics_step(EmulatorConfig(), load_task("default")) == 0.001
     odd = _with("paper_hw_default", contact=replace(task.hole_geometry.contact, physics_step_s=0.0003))

@@ -213,7 +213,7 @@ def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose
     assert copy["hole"]["pose_error"]["position_m"] == [2e-5, 2e-5, 0.0] and copy["hole"]["clearance_m"] == 5e-5
     md = (tmp_path / "table3.md").read_text()
     assert "+-0.02 mm" in md and "shipped force stops stay on" in md
-    assert "solref 2 ms" in md and "0.5 ms physics step" in md  # the contact the hardware tasks ran with, from their file
+    assert "solref 1 ms" in md and "0.25 ms physics step" in md and "(1 kg)" in md  # the contact the hardware tasks ran with, from their file
     r = gac("reproduce", "table3", "--hole-error-mm", "-1", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--hole-error-mm" in r.stderr and "Traceback" not in r.stderr
 

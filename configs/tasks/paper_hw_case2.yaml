@@ -10,12 +10,12 @@ hole:
   clearance_m: 0.00005              # per side (19 mm peg)
   depth_m: 0.020
   contact:                            # stiffer than MuJoCo's default: the peg sinks < 0.025 mm into a wall (docs/contact.md)
-    solref: [0.002, 1.0]              # time constant s (>= 2 physics steps), damping ratio: for the admittance law's
+    solref: [0.001, 1.0]              # time constant s (>= 2 physics steps), damping ratio: for the admittance law's
     solimp: [0.99, 0.999, 0.0001, 0.5, 2.0]  # impacts (<= 30 mm/s); the torque-driven paper_* tasks need 0.5 ms
-    physics_step_s: 0.0005            # the emulator steps at most this long with this contact (4 steps per time constant)
+    physics_step_s: 0.00025           # the emulator steps at most this long with this contact (4 steps per time constant)
   mount:                              # the fixture gives along the hole axis: stiff walls without impacts of the whole arm
     stiffness_n_m: [0.0, 0.0, 1.0e+5] # hole frame x, y, z (0: rigid); 100 N/mm
-    mass_kg: 2.0
+    mass_kg: 1.0
     damping_ratio: 1.0
 goal:                                 # g_d in the hole frame: 20 mm below the bottom (the paper's xd), peg pointing in
   position: [0.0, 0.0, -0.040]
