@@ -76,7 +76,7 @@ def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_stat
     try:
         assert "gac emulator:" in emu.stdout.readline()
         r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), "--quiet",
-                            "--no-gain-channel", "--summary-json", str(tmp_path / "run.json"), "--set", "loop.rehearse_s=0.0012",
+                            "--no-gain-channel", "--summary-json", str(tmp_path / "run.json"), "--set", "loop.rehearse_s=0.004",
                             "--set", "loop.rehearse_repeat=true"], capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr[-500:]
         assert emu.wait(timeout=20) == 0
@@ -85,7 +85,9 @@ def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_stat
             emu.kill()
     run, em = json.loads((tmp_path / "run.json").read_text()), json.loads((tmp_path / "emu.json").read_text())
     assert run["success"] and run["ticks"] > 200
-    assert run["link"]["rehearsals"] > 3 * run["ticks"]  # again and again in each wait, not once
+    # again and again in each wait, not once: a 4 ms window holds three rehearsals of up to 1.3 ms each (a busy CI host
+    # took 0.43 ms a rehearsal; the tuned 1.2 ms window there held only 2.8 of them, too close to the bound to tell)
+    assert run["link"]["rehearsals"] > 3 * run["ticks"]
     assert em["rx"]["command"] >= run["ticks"] and em["rx"].get("foreign_command", 0) == 0
     assert em["rx"]["command"] == run["link"]["tx_commands"]  # the rehearsals (send path included) sent nothing
     assert run["robot_cmd_missed"] <= 3  # polling and rehearsing did not make the replies late
