@@ -245,7 +245,8 @@ def test_a_duplicated_status_is_answered_once_and_the_wait_goes_on_for_the_next(
     # every copy was dropped: by the read (it came alone) or by the drain (it came with the next status, before it:
     # dropped for the newer one; after it: dropped as older). No real status was (each read gave the next seq).
     rx = r.session.rx
-    assert r.rx_duplicate + rx["status_dropped_older"] + rx["status_dropped_for_newer"] >= 59 and r.rx_duplicate > 30
+    # (which way each went is timing: rx_duplicate 69 on an idle VM, 30 with three busy test workers beside it)
+    assert r.rx_duplicate + rx["status_dropped_older"] + rx["status_dropped_for_newer"] >= 59 and r.rx_duplicate >= 20
     assert r.commands_skipped_answered == 60
     assert srv.rx["command"] == 60 and srv.rx["command_out_of_step"] == 0 and srv.alarms == 0
     r.stop()
