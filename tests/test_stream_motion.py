@@ -336,6 +336,7 @@ def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
     assert not r.status_waiting()  # disconnected: nothing to tell
 
 
+@pytest.mark.serial  # wall-clock timing: rehearsals counted in the 3 ms before each status (a saturated host: no status in 0.1 s)
 def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(task):
     """loop.rehearse_s over J519: the read breaks its wait rehearse_s before the status is due; rehearse_repeat keeps
     rehearsing until the status is in. Every status is still read, none twice, none late."""
@@ -352,7 +353,7 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     def rehearsal():  # as Runtime._rehearse: the tick's code, then the send path's (limiter, packing), nothing sent
         q_cmd = r.q_cmd.copy()
         r.rehearse_send()
-        np.testing.assert_array_equal(r.q_cmd, q_cmd)
+        assert np.array_equal(r.q_cmd, q_cmd)  # (not np.testing's: 87 against 5 us, it crowded the window)
         calls.append(time.perf_counter_ns())
 
     r.rehearsal, r.rehearse_s = rehearsal, 0.003
@@ -372,6 +373,8 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     r.stop()
     th.join(10)
     assert 0.8 <= per_read[False] <= 1.0  # once per wait (a read that starts past rehearse_s before due skips it)
-    assert per_read[True] > 10  # again and again until the status came
+    # again and again until the status came: more than thrice what once-per-wait can give (5.8-12 seen on one VM,
+    # by how busy it was; a rehearsal here takes 0.1-0.5 ms of the 3 ms window)
+    assert per_read[True] > 3
     assert r.rehearsals == len(calls) and srv.alarms == 0
     assert sent[0] >= 50 and srv.rx["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
