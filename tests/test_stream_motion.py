@@ -374,7 +374,7 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     th.join(10)
     assert 0.8 <= per_read[False] <= 1.0  # once per wait (a read that starts past rehearse_s before due skips it)
     # again and again until the status came: more than thrice what once-per-wait can give (5.8-12 seen on one VM,
-    # by how busy it was; a rehearsal here takes 0.1-0.5 ms of the 3 ms window)
+    # by how busy it was; a rehearsal here took 86 us p50 warm, 300 cold, of the 3 ms window)
     assert per_read[True] > 3
     assert r.rehearsals == len(calls) and srv.alarms == 0
     assert sent[0] >= 50 and srv.rx["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
