@@ -118,7 +118,9 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
                 raise RuntimeError(f"gac run wrote no summary: {r.stderr.strip()[-300:]}")
             s = json.loads(summary.read_text())
             out.append({"success": s["success"], "ticks": s["ticks"], "wall_us": s["tick_compute_us"],
-                        "cpu_us": s["tick_cpu_us"], "reply_us": s.get("reply_us", {}), "steal_percent": steal, "speed_probe_us": probe, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
+                        "cpu_us": s["tick_cpu_us"], "reply_us": s.get("reply_us", {}),
+                        "cmd_missed": s["robot_cmd_missed"], "rehearsals_per_tick": round(s["link"].get("rehearsals", 0) / max(1, s["ticks"]), 2),
+                        "steal_percent": steal, "speed_probe_us": probe, "sections_p50_us": {k: round(v["p50"], 2) for k, v in s["sections_us"].items()},
                         "sections_p99_us": {k: round(v["p99"], 2) for k, v in s["sections_us"].items()}})
     best = min(out, key=lambda o: o["wall_us"]["p99"])
     return {"runs": runs, "best_of_runs": best, "wall_p99_us_each": [round(o["wall_us"]["p99"], 1) for o in out],
@@ -126,6 +128,9 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str]) -> dic
             # status arrival at the socket (kernel stamp) to command sent: the tick and the wait before it
             "reply_p99_us_each": [round(o["reply_us"].get("p99", float("nan")), 1) for o in out],
             "reply_p50_us_each": [round(o["reply_us"].get("p50", float("nan")), 1) for o in out],
+            # cycles the emulator ran with no command answering its status (the robot's count, in its last status)
+            "missed_each": [o["cmd_missed"] for o in out],
+            "rehearsals_per_tick_each": [o["rehearsals_per_tick"] for o in out],
             "steal_percent_each": [o["steal_percent"] for o in out],
             "speed_probe_us_each": [o["speed_probe_us"] for o in out]}
 
