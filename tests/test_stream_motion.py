@@ -336,45 +336,76 @@ def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
     assert not r.status_waiting()  # disconnected: nothing to tell
 
 
-@pytest.mark.serial  # wall-clock timing: rehearsals counted in the 3 ms before each status (a saturated host: no status in 0.1 s)
-def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(task):
+@pytest.mark.serial  # wall-clock timing: rehearsals counted in the 3 ms before each status
+def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(tmp_path):
     """loop.rehearse_s over J519: the read breaks its wait rehearse_s before the status is due; rehearse_repeat keeps
-    rehearsing until the status is in. Every status is still read, none twice, none late."""
+    rehearsing until the status is in. Every status is still read, none twice; the controller sees no rehearsal.
+
+    Counted per read, so a busy host changes which reads count, not what is asserted: a read that began inside the
+    window, or whose status came before the window was 1.5 ms open, may rehearse at once or not at all; the others
+    must rehearse once (once) or again and again (repeat). The controller is a `gac emulator` process: a thread of
+    this one would wait on the GIL while the read rehearses, and hold it while preempted."""
+    import json
+    import subprocess
+    import sys
     import time
 
-    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
-    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime", StreamMotionEmulatorConfig())
-    th = threading.Thread(target=srv.serve, kwargs={"max_sessions": 1, "max_duration_s": 30}, daemon=True)
-    th.start()
-    r = link(srv)
-    st = r.connect()
-    calls: list[int] = []
+    from gac_runtime.apps.procs import free_udp_port
+    from gac_runtime.core import kernels as K
 
-    def rehearsal():  # as Runtime._rehearse: the tick's code, then the send path's (limiter, packing), nothing sent
-        q_cmd = r.q_cmd.copy()
-        r.rehearse_send()
-        assert np.array_equal(r.q_cmd, q_cmd)  # (not np.testing's: 87 against 5 us, it crowded the window)
-        calls.append(time.perf_counter_ns())
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
+                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
+                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        K.compile_all()  # as the runtime does before it connects (here the limiter's first command would load them)
+        r = StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
+        st = r.connect()
+        calls: list[int] = []
 
-    r.rehearsal, r.rehearse_s = rehearsal, 0.003
-    sent, command = [0], r.session.command
-    r.session.command = lambda *a, **k: (sent.__setitem__(0, sent[0] + 1), command(*a, **k))  # what the link sent
-    per_read = {}
-    for repeat in (False, True):
-        r.rehearse_repeat = repeat
-        n0, reads = len(calls), 25
-        for _ in range(reads):
-            r.send_velocity(st.seq, np.full(6, 0.01))
-            nxt = r.read_state(0.1, due_ns=st.received_ns + 8_000_000)
-            assert nxt is not None and nxt.seq > st.seq
-            assert not calls or calls[-1] < nxt.received_ns  # the rehearsals came before the status, none after
-            st = nxt
-        per_read[repeat] = (len(calls) - n0) / reads
-    r.stop()
-    th.join(10)
-    assert 0.8 <= per_read[False] <= 1.0  # once per wait (a read that starts past rehearse_s before due skips it)
-    # again and again until the status came: more than thrice what once-per-wait can give (5.8-12 seen on one VM,
-    # by how busy it was; a rehearsal here took 86 us p50 warm, 300 cold, of the 3 ms window)
-    assert per_read[True] > 3
-    assert r.rehearsals == len(calls) and srv.alarms == 0
-    assert sent[0] >= 50 and srv.rx["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
+        def rehearsal():  # as Runtime._rehearse: the tick's code, then the send path's (limiter, packing), nothing sent
+            q_cmd = r.q_cmd.copy()
+            r.rehearse_send()
+            assert np.array_equal(r.q_cmd, q_cmd)  # (not np.testing's: 87 against 5 us, it crowded the window)
+            calls.append(time.perf_counter_ns())
+
+        window = 3_000_000
+        r.rehearsal, r.rehearse_s = rehearsal, window * 1e-9
+        sent, command = [0], r.session.command
+        r.session.command = lambda *a, **k: (sent.__setitem__(0, sent[0] + 1), command(*a, **k))  # what the link sent
+        per_read: dict[bool, list[tuple]] = {}
+        for repeat in (False, True):
+            r.rehearse_repeat = repeat
+            per_read[repeat] = []
+            for _ in range(25):
+                r.send_velocity(st.seq, np.full(6, 0.01))
+                due, n0 = st.received_ns + 8_000_000, len(calls)
+                began = time.perf_counter_ns()
+                nxt = r.read_state(0.1, due_ns=due)
+                assert nxt is not None and nxt.seq > st.seq
+                assert not calls[n0:] or calls[-1] < nxt.received_ns  # the rehearsals came before the status, none after
+                arrived = r.status_arrival_ns() or nxt.received_ns  # the kernel's stamp
+                per_read[repeat].append((began < due - window - 500_000 < arrived - 2_000_000, len(calls) - n0,
+                                         (began - due) // 1000, (arrived - due) // 1000))  # (us from due, to read them)
+                st = nxt
+        r.stop()
+        r.disconnect()
+        assert emu.wait(timeout=20) == 0, emu.stderr.read()[-500:]
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+    em = json.loads((tmp_path / "emu.json").read_text())
+    for repeat, reads in per_read.items():
+        in_time = [n for ok, n, *_ in reads if ok]
+        assert len(in_time) >= 5, reads  # most reads begin well before the window (the tick takes microseconds)
+        if not repeat:
+            assert all(n <= 1 for _, n, *_ in reads), reads  # once a wait, never more
+            # and once in the window, unless the process woke only after the status had come (a host busy past 2 ms)
+            assert sum(n == 1 for n in in_time) >= 0.8 * len(in_time), reads
+        else:
+            # again and again until the status came: a rehearsal takes 86 us p50 warm, 300 cold, of the 3 ms window
+            assert np.mean(in_time) > 3, reads  # (once-per-wait gives at most 1; 10-35 a read seen here, 0 to 35 hogged)
+    assert r.rehearsals == len(calls) and em["alarms"] == 0
+    assert sent[0] >= 50 and em["rx"]["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
