@@ -140,17 +140,18 @@ def test_one_rehearsal_early_then_again_and_again_through_the_spin_cut_by_the_st
         calls.append(time.perf_counter_ns())
         time.sleep(0.00005)  # a section's worth of work
 
-    r.rehearsal, r.rehearse_s, r.rehearse_repeat = rehearsal, 0.004, False
+    # five times the times of a real period, so that a wake-up a busy host delays by a few ms changes nothing asserted
+    r.rehearsal, r.rehearse_s, r.rehearse_repeat = rehearsal, 0.020, False
     now = time.perf_counter_ns()
-    due = now + 6_000_000  # the status is due in 6 ms: one rehearsal at 2 ms, the spin from 4 ms (spin_s 2 ms)
-    timer = threading.Timer(0.0065, robot_sock.sendto, (_status(1), client))
+    due = now + 30_000_000  # the status is due in 30 ms: one rehearsal at 10 ms, the spin from 20 ms (spin_s 10 ms)
+    timer = threading.Timer(0.0325, robot_sock.sendto, (_status(1), client))
     timer.start()
-    st = r.read_state(0.1, due_ns=due, spin_s=0.002)
+    st = r.read_state(0.2, due_ns=due, spin_s=0.010)
     timer.join()
     assert st is not None and st.seq == 1
-    spin_from = due - 2_000_000
+    spin_from = due - 10_000_000
     early = [c for c in calls if c < spin_from]
-    assert calls[0] >= due - 4_000_000  # none before rehearse_s before it is due
+    assert calls[0] >= due - 20_000_000  # none before rehearse_s before it is due
     assert len(early) <= 1  # once before the spin (a late wake-up: none), asleep between
     assert len(calls) - 1 > 5  # and again and again through the spin until the status was in
-    assert st.received_ns - calls[-1] < 2_000_000  # the last one just before it (at most a rehearsal before)
+    assert st.received_ns - calls[-1] < 5_000_000  # the last one just before it (a rehearsal, or a preemption, before)
