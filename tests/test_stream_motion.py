@@ -409,3 +409,58 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
             assert np.mean(in_time) > 3, reads  # (once-per-wait gives at most 1; 10-35 a read seen here, 0 to 35 hogged)
     assert r.rehearsals == len(calls) and em["alarms"] == 0
     assert sent[0] >= 50 and em["rx"]["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
+
+
+def _stream_after_a_stall(tmp_path, name: str, detect: bool) -> tuple[dict, StreamMotionRobot, float]:
+    """Connect to a real-time `gac emulator --protocol stream-motion`, stall 0.2 s (25 statuses go by), then stream
+    0.01 rad/s for 100 cycles answering each newest status; the emulator's summary, the link, joint 1's travel."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    from gac_runtime.apps.procs import free_udp_port
+    from gac_runtime.core import kernels as K
+
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
+                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
+                            "--summary-json", str(tmp_path / f"{name}.json")], stdout=subprocess.PIPE,
+                           stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert "gac emulator:" in emu.stdout.readline()
+        K.compile_all()
+        r = StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
+        st = r.connect()
+        q0 = st.q.copy()
+        if not detect:
+            r.status_waiting = lambda: False  # the link blind to the statuses gone by: it answers as if in time
+            r.status_arrival_ns = lambda: 0
+        time.sleep(0.2)
+        for _ in range(100):
+            r.send_velocity(st.seq, np.full(6, 0.01))
+            nxt = r.read_state(0.5)
+            assert nxt is not None
+            st = nxt
+        r.stop()
+        r.disconnect()
+        assert emu.wait(timeout=20) == 0
+    finally:
+        if emu.poll() is None:
+            emu.kill()
+    return json.loads((tmp_path / f"{name}.json").read_text()), r, float(st.q[0] - q0[0])
+
+
+def test_a_first_command_after_a_stall_holds_the_start_so_the_controller_takes_no_jerk(tmp_path):
+    """The stream's first command answers the connect's status; after a stall the controller has passed it and drops
+    it. The link holds the start until a command goes out with no newer status waiting, so the first command the
+    controller takes is one step from the start."""
+    em, r, travel = _stream_after_a_stall(tmp_path, "held", detect=True)
+    assert r.start_commands_held >= 1 and r.counters()["start_commands_held"] == r.start_commands_held
+    assert em["alarms"] == 0 and em["peak_ratio"]["jerk"] <= 1.0 + 1e-9, em
+    assert em["rx"]["command_out_of_step"] >= 1  # the held answer to the passed status, dropped
+    assert em["rx"]["command_out_of_step"] <= r.start_commands_held + 3  # (later, a host's late answers: rare)
+    assert travel > 0.003  # and the stream went on (0.01 rad/s for most of 0.8 s)
+    # the same stall with the link blind to it: the dropped step counted, the jump in one cycle beyond the jerk table
+    em, r, _ = _stream_after_a_stall(tmp_path, "blind", detect=False)
+    assert r.start_commands_held == 0 and em["alarms"] == 1, em

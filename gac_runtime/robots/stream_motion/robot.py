@@ -78,6 +78,8 @@ class StreamMotionRobot(Robot):
         self._q_step_max = np.array(robot.qdot_max) * dt * 1.5  # a joint step no real status can show in one cycle
         self.rx_implausible = 0
         self.rx_duplicate = 0
+        self.start_commands_held = 0  # commands held at a stream's start: each answered a status already passed
+        self._in_step = False  # a command of this stream has gone out with no newer status waiting (taken in time)
         self._rx_kept: dict = {}
         self._v_sent = np.zeros(robot.dof)
 
@@ -121,7 +123,7 @@ class StreamMotionRobot(Robot):
             raise
         self._streaming = True
         self._start_stream()
-        self._answered_seq, self._v_sent = None, np.zeros(self.desc.dof)
+        self._answered_seq, self._v_sent, self._in_step = None, np.zeros(self.desc.dof), False
         self.q_cmd = first.q.copy()  # the commanded position starts at the measured one
         return self._deliver(first)
 
@@ -214,6 +216,25 @@ class StreamMotionRobot(Robot):
             if time.monotonic() >= end:
                 return None
 
+    def send_velocity(self, seq: int, qdot, *, last: bool = False) -> np.ndarray:
+        """As ``Robot.send_velocity``; but until a command of the stream has gone out in time, one that may be late (a
+        newer status already in, or its status arrived more than half a cycle ago: the process stalled) holds the start
+        position. The controller drops an answer to a status it has passed; a step counted here but not there would
+        make the first command it takes two steps (or, with the statuses gone by, more) from the start in one cycle,
+        a jerk beyond its tables. Later in the stream a dropped step is what the controller's reference coasts
+        meanwhile, as ``_send`` counts it."""
+        if not self._in_step and self._streaming and not last:
+            arrived = self.status_arrival_ns()  # the kernel's stamp of the status answered (0: not known)
+            if self.status_waiting() or (arrived and time.perf_counter_ns() - arrived > self.dt * 5e8):
+                if not self.start_commands_held:
+                    log.warning("stream_motion_start_late", seq=seq, action="held at the start until a command "
+                                "answers the newest status")
+                self.start_commands_held += 1
+                qdot = np.zeros(self.desc.dof)
+            else:
+                self._in_step = True
+        return super().send_velocity(seq, qdot, last=last)
+
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
         gap = 1 if self._answered_seq is None else (seq - self._answered_seq) & 0xFFFFFFFF
         if 1 < gap < 100:  # statuses went by unanswered: the controller went on at the last velocity meanwhile
@@ -269,5 +290,6 @@ class StreamMotionRobot(Robot):
         out = dict(self.session.rx) if self.session is not None else dict(self._rx_kept)
         out["implausible_status"] = self.rx_implausible
         out["duplicate_status"] = self.rx_duplicate
+        out["start_commands_held"] = self.start_commands_held
         out.update({f"would_send_peak_{k}_ratio": round(v, 4) for k, v in self.dry.peak.items()})
         return {**out, **super().counters()}
