@@ -134,6 +134,25 @@ def link(srv, **cfg):
     return StreamMotionRobot(StreamMotionConfig(robot_port=srv.address[1], connect_timeout_s=1.0, **cfg), LRMATE200ID7L, 0.5, 0.008)
 
 
+def realtime_sm_emulator(tmp_path, name: str):
+    """A one-session real-time `gac emulator --protocol stream-motion` process (its summary: tmp_path/NAME.json), and
+    a link to it with the kernels loaded first, as the runtime loads them before it connects."""
+    import subprocess
+    import sys
+
+    from gac_runtime.apps.procs import free_udp_port
+    from gac_runtime.core import kernels as K
+
+    port = free_udp_port()
+    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
+                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
+                            "--summary-json", str(tmp_path / f"{name}.json")], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    assert "gac emulator:" in emu.stdout.readline()
+    K.compile_all()  # (without, the limiter's first command would load them, 1 s late)
+    return emu, StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
+
+
 def test_preflight_reads_the_controllers_tables_and_starts_at_the_measured_position(task):
     srv, th = serve(task)
     r = link(srv)
@@ -346,22 +365,10 @@ def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(t
     must rehearse once (once) or again and again (repeat). The controller is a `gac emulator` process: a thread of
     this one would wait on the GIL while the read rehearses, and hold it while preempted."""
     import json
-    import subprocess
-    import sys
     import time
 
-    from gac_runtime.apps.procs import free_udp_port
-    from gac_runtime.core import kernels as K
-
-    port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
-                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
-                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
+    emu, r = realtime_sm_emulator(tmp_path, "emu")
     try:
-        assert "gac emulator:" in emu.stdout.readline()
-        K.compile_all()  # as the runtime does before it connects (here the limiter's first command would load them)
-        r = StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
         st = r.connect()
         calls: list[int] = []
 
@@ -415,22 +422,10 @@ def _stream_after_a_stall(tmp_path, name: str, detect: bool) -> tuple[dict, Stre
     """Connect to a real-time `gac emulator --protocol stream-motion`, stall 0.2 s (25 statuses go by), then stream
     0.01 rad/s for 100 cycles answering each newest status; the emulator's summary, the link, joint 1's travel."""
     import json
-    import subprocess
-    import sys
     import time
 
-    from gac_runtime.apps.procs import free_udp_port
-    from gac_runtime.core import kernels as K
-
-    port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
-                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
-                            "--summary-json", str(tmp_path / f"{name}.json")], stdout=subprocess.PIPE,
-                           stderr=subprocess.DEVNULL, text=True)
+    emu, r = realtime_sm_emulator(tmp_path, name)
     try:
-        assert "gac emulator:" in emu.stdout.readline()
-        K.compile_all()
-        r = StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
         st = r.connect()
         q0 = st.q.copy()
         if not detect:

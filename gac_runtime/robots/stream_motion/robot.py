@@ -79,7 +79,7 @@ class StreamMotionRobot(Robot):
         self.rx_implausible = 0
         self.rx_duplicate = 0
         self.start_commands_held = 0  # commands held at a stream's start: each answered a status already passed
-        self._in_step = False  # a command of this stream has gone out with no newer status waiting (taken in time)
+        self._in_step = False  # a command of this stream has gone out in time (no newer status in, its own fresh)
         self._rx_kept: dict = {}
         self._v_sent = np.zeros(robot.dof)
 
