@@ -22,7 +22,8 @@ controller:
 stream_motion:               # the emulated J519 controller (protocol: stream-motion)
   version: 4                 # available_version (4+: status with the F/T block)
   start_move: 0
-  delay_s: 0.0               # command-to-motion delay (users report ~60 ms on real controllers); gac emulator --delay-ms
+  delay_s: 0.016             # command-to-motion delay (users report ~60 ms on real controllers); gac emulator --delay-ms
+  filter_s: [0.032, 0.032]   # the servo's two acc/dec filters (moving averages), s
   e_stopped: false           # test switches for the runtime's pre-flight
   teach_pendant_enabled: false
   in_error: false

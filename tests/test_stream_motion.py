@@ -301,7 +301,8 @@ def test_the_newest_status_is_the_latest_in_sequence_not_the_last_to_arrive():
 
 def test_a_missed_command_coasts_the_arm_at_the_streams_velocity_and_the_next_is_no_step(task):
     """As a real J519 (facts.md: it coasts ~120 ms at the last velocity): a command that missed its cycle leaves the
-    reference moving, and the next command on the client's own trajectory is within the tables."""
+    reference moving, and the next command on the client's own trajectory is within the tables; the servo, its
+    reference interpolated and filtered, is asked for nothing beyond the limits and ends at the stream's velocity."""
     c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
     srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime")
     addr = ("127.0.0.1", srv.address[1])  # statuses go back to the server's own socket: nobody listens to them
@@ -314,16 +315,43 @@ def test_a_missed_command_coasts_the_arm_at_the_streams_velocity_and_the_next_is
     for k in range(60):
         v[:6] = np.degrees(lim(np.array([0.4, 0.3, 0, 0, 0, 0])))
         q = q + v * dt
-        if k in (4, 5, 9):  # these commands came too late: the controller saw no command in their cycles
+        if k in (4, 5, 9, 20, 21, 22, 23):  # these came too late: the controller saw no command in their cycles
+            before = c.qdot_cmd[0]
             srv._cycle()
-            assert np.degrees(c.qdot_cmd[0]) > 0.5 * v[0]  # coasting at about the last velocity, not stopping
+            assert c.qdot_cmd[0] >= before - 1e-9 and before > 0  # the reference goes on (a ramp up still ramps), not stopping
             continue
         srv._handle(S.Command(4, srv._seq(), False, True, tuple(q)), addr)
         srv._cycle()
     assert srv.alarms == 0 and srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.check.peak["jerk"] <= 1.0
     # the stream the client shaped at 0.5 of the tables, judged over its gaps: about as shaped, no alarm
     assert srv.alarms == 0 and srv.check.peak["acceleration"] <= 0.5 + 1e-6 and srv.check.peak["jerk"] <= 0.6
-    assert c.session_missed == 3 and not c.bits.stopped
+    assert c.session_missed == 7 and not c.bits.stopped
+    assert c.counters.limit_violations == 0 and c.counters.peak_jerk_ratio <= 1.0, c.counters
+    assert np.degrees(c.qdot_cmd[0]) == pytest.approx(v[0], rel=1e-3)  # through the lag, at the stream's velocity
+    srv.sock.close()
+
+
+def test_the_arm_ends_at_the_last_commanded_position_through_the_servos_lag(task):
+    """FANUC's client ends a move with its last command: the reference (delayed, filtered) still goes there and the
+    arm stands at it; it neither stops short by the lag nor drifts on at the velocity of the cycle before."""
+    c = EmulatedController(LRMATE200ID7L, EmulatorConfig(), task, seed=1)
+    srv = StreamMotionServer(c, "127.0.0.1", 0, "realtime")
+    addr = ("127.0.0.1", srv.address[1])
+    srv._handle(S.Start(4), addr)
+    q = np.zeros(9)
+    q[:6] = np.degrees(c.servo_reference())
+    q_end = q.copy()
+    q_end[5] += 2.0
+    n = 60
+    for k in range(n + 1):  # J6 2 degrees on a cosine ramp, as FANUC's own test move, the last at rest at the end
+        target = q + (q_end - q) * 0.5 * (1 - np.cos(np.pi * k / n))
+        srv._handle(S.Command(4, srv._seq(), k == n, True, tuple(target)), addr)
+        srv._cycle()
+    for _ in range(40):
+        srv._cycle()
+    assert np.degrees(c.servo_reference()[5]) == pytest.approx(q_end[5], abs=1e-6)
+    assert np.degrees(c.physics.q[5]) == pytest.approx(q_end[5], abs=0.01)
+    assert np.all(np.abs(c.physics.qdot) < 1e-3) and srv.alarms == 0 and c.counters.limit_violations == 0
     srv.sock.close()
 
 

@@ -268,7 +268,7 @@ class EmulatedController:
             command = None
         if command is not None:
             if command.seq == self.seq:
-                ok = self._check_torque(command) if self.torque_driven else self._check_stream(command)
+                ok = self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot)
                 self.watchdog_armed = True
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
@@ -337,7 +337,13 @@ class EmulatedController:
         c.peak_applied_accel_ratio = max(c.peak_applied_accel_ratio, app)
         self.physics.step(self._applied, self.cfg.cycle_s)
 
-    def _check_stream(self, command: Command) -> bool:
+    def reference_velocity(self, qdot: np.ndarray) -> None:
+        """A velocity the controller's own reference asks of the servo in a cycle without a command (J519 coasting)."""
+        if not self._stopping:
+            self._check_stream(qdot)
+            self.qdot_cmd = np.asarray(qdot, dtype=float)
+
+    def _check_stream(self, qdot) -> bool:
         """Velocity, acceleration and jerk of the command stream (from the commands, with their cycle spacing).
 
         False: the command is refused (it implied an acceleration beyond the limits) and the robot stops.
@@ -346,7 +352,7 @@ class EmulatedController:
             return True
         gap = 1 if self._last_checked_cycle < 0 else self.cycle_index - self._last_checked_cycle
         self._last_checked_cycle = self.cycle_index
-        broke = self.stream_check.feed(command.qdot, gap)
+        broke = self.stream_check.feed(qdot, gap)
         pk = self.stream_check.peaks  # velocity, acceleration, jerk
         self.counters.peak_accel_ratio = float(pk[1])
         self.counters.peak_jerk_ratio = float(pk[2])

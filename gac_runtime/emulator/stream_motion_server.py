@@ -12,7 +12,6 @@ stream. e-stop, teach-pendant and error bits can be set for tests (``StreamMotio
 
 from __future__ import annotations
 
-import collections
 import math
 import select
 import time
@@ -26,6 +25,7 @@ from gac_runtime.common.log import get_logger
 from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate
 from gac_runtime.emulator.controller import EmulatedController
+from gac_runtime.emulator.stream_reference import StreamReference
 from gac_runtime.core.limits import StreamCheck
 from gac_runtime.transport import protocol as P
 from gac_runtime.transport import stream_motion as S
@@ -43,7 +43,8 @@ class StreamMotionEmulatorConfig:
     version: int = 4  # available_version in the capability reply (4+: status with force)
     start_move: int = 0  # commands buffered before motion starts (adds to the delay)
     rob_status_use_tcp: int = 0  # status positions: 0 face plate, 1 TCP
-    delay_s: float = 0.0  # command-to-motion delay (users report the status trailing commands by ~60 ms)
+    delay_s: float = 0.016  # command-to-motion delay: a missed command or two is bridged, not coasted (real: ~60 ms)
+    filter_s: tuple[float, float] = (0.032, 0.032)  # the servo's two acc/dec filters (moving averages), s; 0: none
     max_cartesian_speed: int = 2000  # mm/s, in the threshold replies
     no_payload_factor: float = 1.25  # the no-payload tables are this much above the full-payload ones
     ft_in_status: bool = False  # v4 status carries the sensor's wrench (fs_type external)
@@ -59,6 +60,8 @@ class StreamMotionEmulatorConfig:
             raise ConfigValueError("start_move", f"must be 0..9, got {self.start_move}")
         if not 0 <= self.delay_s <= 1.0:
             raise ConfigValueError("delay_s", f"must be in [0, 1] s, got {self.delay_s}")
+        if len(self.filter_s) != 2 or not all(0.0 <= f <= 0.5 for f in self.filter_s):
+            raise ConfigValueError("filter_s", f"expected two filter lengths in [0, 0.5] s, got {list(self.filter_s)}")
         if self.ft_in_status and self.version < 4:
             raise ConfigValueError("ft_in_status", "the force block needs version 4 or later")
 
@@ -102,10 +105,8 @@ class StreamMotionServer:
     def _reset_stream(self) -> None:
         c = self.controller
         self.q_cmd = c.servo_reference()  # the commanded position: the measured one until a command says otherwise
-        self.q_ref = self.q_cmd.copy()  # the servo's reference: the (delayed) commanded one, coasting through misses
-        self._pending: collections.deque = collections.deque()
         n = self.start_move + int(round(self.cfg.delay_s / c.cfg.cycle_s))
-        self._delay = n
+        self.ref = StreamReference(self.q_cmd, c.cycle_index, n, tuple(int(round(f / c.cfg.cycle_s)) for f in self.cfg.filter_s))
         self._last_cmd_cycle = -1
         self._cmd_this_cycle: S.Command | None = None
         self._last_seen = False
@@ -237,26 +238,24 @@ class StreamMotionServer:
                     c.alarm(f"command beyond the threshold tables: {broke}")
                 self.q_cmd = q_new
             self._last_cmd_cycle = c.cycle_index
-            self._pending.append(self.q_cmd.copy())
+            self.ref.add(c.cycle_index, self.q_cmd)
             if cmd.last:
+                self.ref.end()
                 self._last_seen = True
                 self._last_at = time.monotonic()
             gac_cmd = True
-        # the delayed target the servo tracks this cycle; with none due, the reference coasts at the stream's velocity
-        if len(self._pending) > self._delay:
-            self.q_ref = self._pending.popleft()
-        elif self._pending or self._last_cmd_cycle >= 0:
-            self.q_ref = self.q_ref + self.check.v * dt  # a missed command: coast (a real J519 does, ~120 ms)
-        qdot = (self.q_ref - c.servo_reference()) / dt
+        # the target the servo tracks this cycle: the samples interpolated, coasting past the newest, filtered
+        qdot = (self.ref.step(c.cycle_index) - c.servo_reference()) / dt
         if gac_cmd:
             c.cycle(P.Command(c.seq, P.CommandFlags(0), tuple(qdot.tolist())))
         else:
-            if not c.bits.stopped and not self._last_seen:
-                c.qdot_cmd = qdot  # the reference still moves the arm while the client is silent
+            if not c.bits.stopped:  # the reference still moves the arm while the client is silent, and to the last
+                c.reference_velocity(qdot)
             c.cycle(None)
         if self.netft is not None:
             self.netft.publish()
-        if self._last_seen and (c.bits.stopped or np.all(np.abs(c.physics.qdot) < 1e-4)) and not self._pending:
+        if self._last_seen and (c.bits.stopped or np.all(np.abs(c.physics.qdot) < 1e-4)) \
+                and self.ref.settled(c.cycle_index):
             if time.monotonic() - (self._last_at or 0.0) > self.cfg.after_last_s:
                 self._end("no stop packet after the last command")
         elif self._streaming and c.session_expired():  # stopped, its client silent: a lost STOP wedges nothing

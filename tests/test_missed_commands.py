@@ -1,0 +1,54 @@
+"""Commands that miss their cycle over Stream Motion: the emulated J519's servo reference (interpolated behind the
+newest sample, coasting past it, re-joined without a jump, filtered)."""
+
+import numpy as np
+import pytest
+
+from gac_runtime.emulator.stream_reference import StreamReference
+
+DT = 0.008
+
+
+def servo_velocities(taken: list[bool], a: float = 5.0, delay: int = 2, filters=(4, 4)) -> tuple[np.ndarray, np.ndarray]:
+    """A stream accelerating at ``a`` rad/s^2 sampled in the cycles marked taken: the servo's velocity per cycle (rad/s)
+    and the stream's own."""
+    ref = StreamReference(np.zeros(1), 0, delay, filters)
+    prev = np.zeros(1)
+    vs, path = [], []
+    for k, ok in enumerate(taken):
+        q = np.array([0.5 * a * ((k + 1) * DT) ** 2])
+        if ok:
+            ref.add(k, q)
+        target = ref.step(k)
+        vs.append((target - prev)[0] / DT)
+        prev = target
+        path.append(a * (k + 1) * DT)
+    return np.array(vs), np.array(path)
+
+
+def test_a_gap_shorter_than_the_delay_is_interpolated_not_coasted():
+    """Two commands missed at 5 rad/s^2: the servo's velocity stays within one cycle's step of the unbroken stream's, its
+    acceleration about the stream's (the old reference -- no delay, no filter -- asked 6x: 30 rad/s^2)."""
+    full, _ = servo_velocities([True] * 60)
+    gap, _ = servo_velocities([True] * 20 + [False] * 2 + [True] * 38)
+    assert np.max(np.abs(gap - full)) < 5.0 * DT
+    assert np.max(np.abs(np.diff(gap))) / DT <= 1.1 * 5.0
+
+
+def test_a_long_gap_coasts_at_the_last_velocity_and_rejoins_without_a_jump():
+    """Ten missed (80 ms): the servo coasts, never slower than before the gap, and re-joins the stream with at most 5x its
+    acceleration (the old reference jumped: 66x, 330 rad/s^2);"""
+    v, path = servo_velocities([True] * 20 + [False] * 10 + [True] * 40)
+    assert np.all(v[20:30] >= v[19] - 1e-12)  # coasting, not stopping
+    assert np.max(np.abs(np.diff(v))) / DT <= 5.0 * 5.0
+    assert v[-1] == pytest.approx(path[-1 - 2 - 3], rel=0.01)  # back on the stream, behind by delay and filters
+
+
+def test_the_reference_stands_still_before_the_first_sample_and_settles_after_the_last():
+    ref = StreamReference(np.array([0.3]), 100, 2, (4, 4))
+    for k in range(100, 110):
+        assert ref.step(k)[0] == 0.3
+    ref.add(110, np.array([0.31]))
+    for k in range(110, 140):
+        ref.step(k)
+    assert ref.settled(140) and ref.step(140)[0] == pytest.approx(0.31)
