@@ -46,6 +46,8 @@ loop:                            # the loop's period is controller.period_s
                                  #   controllers); fixed_rate: local clock, sleep + spin (in-process robot)
   spin_s: 0.0003
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
+  taken_window: 25               # of the last this many commands the controller reported on (J519: COMMAND_RECEIVED) ...
+  max_not_taken: 12              # ... more not taken (late, lost) -> zero velocity, fault (link_degraded)
   disable_gc: true
   progress_s: 0.5
   rehearse_s: 0.0012             # robot pacing: run the tick's code once this long before a status is due (warm

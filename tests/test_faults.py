@@ -58,12 +58,12 @@ def faulty_run(tmp_path, faults: Faults, emu_extra=(), run_extra=()) -> tuple[di
     e = json.loads((tmp_path / "emu.json").read_text())
     if e.get("protocol") == "stream-motion":  # what the arm was sent is the position stream the J519 check judged
         if e["alarms"] == 0:  # an alarm stops the arm for a command beyond the tables (a flipped bit: no checksum)
-            assert e["peak_ratio"]["acceleration"] <= 1.0 + 1e-9, e
+            assert max(e["peak_ratio"].values()) <= 1.0 + 1e-9, e
         else:
             assert s["stop_reason"] == "robot_error", (s, e)
-        assert e["controller"]["peak_applied_accel_ratio"] <= 1.0 + 1e-9, e
-    else:
-        check_limits(e["controller"])
+    # and what the servo was asked for: over J519, the controller's reference through missed and late commands
+    assert e["controller"]["limit_violations"] == 0, e
+    check_limits(e["controller"])
     return s, e
 
 
@@ -141,7 +141,8 @@ def test_a_faulty_stream_motion_link_ends_in_success_or_a_named_safe_fault(tmp_p
         assert s["stop_reason"] in ("stale_state", "robot_error"), s
     if name in ("duplication 10%", "reordering 10%"):
         assert s["success"], s
-    if name.startswith("jitter"):  # ~80 % of commands miss their cycle: the arm coasts, or 25 misses in a row trip
-        assert s["success"] or s["stop_reason"] == "robot_error", s  # the watchdog (an error on J519)
+    if name.startswith("jitter"):  # ~80 % of commands miss their cycle: the controller coasts, the runtime stops
+        assert s["stop_reason"] == "link_degraded", s
+        assert s["link"]["commands_not_taken"] > 12, s
     if name.startswith(("loss 1", "loss 5")):
         assert s["success"], s

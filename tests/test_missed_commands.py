@@ -1,10 +1,13 @@
 """Commands that miss their cycle over Stream Motion: the emulated J519's servo reference (interpolated behind the
-newest sample, coasting past it, re-joined without a jump, filtered)."""
+newest sample, coasting past it, re-joined without a jump, filtered) and the runtime's word on a link that loses
+too many (link_degraded)."""
 
 import numpy as np
 import pytest
 
+from gac_runtime.common.config import ConfigValueError
 from gac_runtime.emulator.stream_reference import StreamReference
+from gac_runtime.runtime.config import LoopConfig
 
 DT = 0.008
 
@@ -37,7 +40,7 @@ def test_a_gap_shorter_than_the_delay_is_interpolated_not_coasted():
 
 def test_a_long_gap_coasts_at_the_last_velocity_and_rejoins_without_a_jump():
     """Ten missed (80 ms): the servo coasts, never slower than before the gap, and re-joins the stream with at most 5x its
-    acceleration (the old reference jumped: 66x, 330 rad/s^2);"""
+    acceleration (the old reference jumped: 66x, 330 rad/s^2); a link that loses this many stops (link_degraded)."""
     v, path = servo_velocities([True] * 20 + [False] * 10 + [True] * 40)
     assert np.all(v[20:30] >= v[19] - 1e-12)  # coasting, not stopping
     assert np.max(np.abs(np.diff(v))) / DT <= 5.0 * 5.0
@@ -52,3 +55,9 @@ def test_the_reference_stands_still_before_the_first_sample_and_settles_after_th
     for k in range(110, 140):
         ref.step(k)
     assert ref.settled(140) and ref.step(140)[0] == pytest.approx(0.31)
+
+
+@pytest.mark.parametrize("field,value", [("max_not_taken", 25), ("max_not_taken", -1), ("taken_window", 0)])
+def test_the_link_degraded_bounds_are_checked(field, value):
+    with pytest.raises(ConfigValueError, match=field):
+        LoopConfig(**{field: value})

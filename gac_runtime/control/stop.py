@@ -17,6 +17,7 @@ class StopReason(enum.StrEnum):
     NO_ROBOT = "no_robot"
     NO_GAIN_SOURCE = "no_gain_source"
     STALE_STATE = "stale_state"
+    LINK_DEGRADED = "link_degraded"  # too many of the last commands were not taken by the controller (late or lost)
     ROBOT_WATCHDOG_STOP = "robot_watchdog_stop"
     ROBOT_PROTECTIVE_STOP = "robot_protective_stop"
     ROBOT_ERROR = "robot_error"

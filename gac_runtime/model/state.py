@@ -64,3 +64,4 @@ class RobotState:
     sensor_fault: str | None = None  # the F/T link failed (status, silence): the runtime stops safely
     cmd_missed: int = 0  # the robot's count of cycles without a command answering their status (0: not reported)
     cmd_stale: int = 0  # the robot's count of commands that answered an older status
+    command_taken: bool | None = None  # the controller took the command answering the previous status (None: not known)

@@ -50,6 +50,8 @@ class LoopConfig:
     rehearse_s: float = 0.0012  # robot pacing: this long before a status is due, run the tick's code once (warm caches); 0: off
     rehearse_repeat: bool = False  # with rehearse_s: rehearse again and again until the status comes (a core kept busy)
     stale_ticks: int = 10  # this many ticks without a new status -> zero velocity, fault
+    taken_window: int = 25  # over the last this many commands whose fate the controller reported ...
+    max_not_taken: int = 12  # ... more than this many not taken (late, lost) -> zero velocity, fault (link_degraded)
     disable_gc: bool = True  # keep the garbage collector out of the loop
     progress_s: float = 0.5  # progress callback interval
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)  # SCHED_FIFO, CPU affinity, locked memory (gac run --rt)
@@ -64,6 +66,11 @@ class LoopConfig:
                                                       "> 0 (e.g. 0.0012), or leave rehearse_repeat false")
         if self.stale_ticks < 1:
             raise ConfigValueError("stale_ticks", f"must be >= 1, got {self.stale_ticks}")
+        if not 1 <= self.taken_window <= 100_000:
+            raise ConfigValueError("taken_window", f"must be in [1, 100000] commands, got {self.taken_window}")
+        if not 0 <= self.max_not_taken < self.taken_window:
+            raise ConfigValueError("max_not_taken", f"must be in [0, taken_window) = [0, {self.taken_window}), got "
+                                                    f"{self.max_not_taken}")
         if not self.progress_s > 0:
             raise ConfigValueError("progress_s", f"must be > 0, got {self.progress_s}")
 

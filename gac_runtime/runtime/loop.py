@@ -9,6 +9,7 @@ due, spins until it arrives and answers at once. ``fixed_rate``: the local clock
 
 from __future__ import annotations
 
+import collections
 import enum
 import gc
 import hashlib
@@ -348,6 +349,7 @@ class Runtime:
         server = self.open_gain_channel()
         self._robot_misses = 0
         self._ticks = self._control_ticks = self._stale = self._stale_total = 0
+        self._taken = collections.deque(maxlen=cfg.loop.taken_window)  # the controller's word on recent commands
         self._t_success: float | None = None
         self._wait_since: float | None = None
         self._operator_started = False
@@ -486,6 +488,13 @@ class Runtime:
         self._last_state = state
         if state.status.stopped:
             return robot_stop_reason(state.status.stop, state.status.detail)
+        if state.command_taken is not None:
+            self._taken.append(state.command_taken)
+            lost = len(self._taken) - sum(self._taken)
+            if lost > self.cfg.loop.max_not_taken:
+                self._send(state.seq, self._zero)
+                return StopReason.LINK_DEGRADED, (f"robot link degraded: the controller did not take {lost} of the last "
+                                                  f"{len(self._taken)} commands (late or lost); commanded zero velocity")
         if state.sensor_fault is not None:
             self._send(state.seq, self._zero)
             return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"

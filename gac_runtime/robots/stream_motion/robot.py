@@ -82,6 +82,8 @@ class StreamMotionRobot(Robot):
         self._in_step = False  # a command of this stream has gone out in time (no newer status in, its own fresh)
         self._rx_kept: dict = {}
         self._v_sent = np.zeros(robot.dof)
+        self._sent: dict[int, bool] = {}  # the recent statuses answered, until the next status says if it was taken
+        self.commands_not_taken = 0
 
     @property
     def is_connected(self) -> bool:
@@ -125,6 +127,7 @@ class StreamMotionRobot(Robot):
         self._start_stream()
         self._answered_seq, self._v_sent, self._in_step = None, np.zeros(self.desc.dof), False
         self.q_cmd = first.q.copy()  # the commanded position starts at the measured one
+        self._sent = {}
         return self._deliver(first)
 
     def _await_ready(self, s: StreamMotionSession) -> RobotState:
@@ -168,12 +171,15 @@ class StreamMotionRobot(Robot):
             h = (st.time_stamp_ms - t0) * 1e-3 if st.time_stamp_ms > t0 else max(1, gap) * self.dt
             qdot = (q - q0) / h
         self._prev = (q, st.time_stamp_ms, st.seq)
+        # the command that answered the previous status: taken, or not (late, lost); the loop judges the link by it
+        taken = bool(st.status & S.Status.COMMAND_RECEIVED) if self._sent.pop(st.seq - 1, None) else None
+        self.commands_not_taken += taken is False
         if self.wrench_from_status and st.force is not None and st.fs_type in (S.FS_EMBEDDED, S.FS_EXTERNAL):
             wrench, src = np.array(st.force, dtype=float), WrenchSource.ROBOT
         else:
             wrench, src = np.zeros(6), WrenchSource.NONE
         return RobotState(seq=st.seq, time_s=st.time_stamp_ms * 1e-3, status=robot_status_of(st, self._streaming), q=q,
-                          qdot=qdot, wrench=wrench, received_ns=now, wrench_source=src)
+                          qdot=qdot, wrench=wrench, received_ns=now, wrench_source=src, command_taken=taken)
 
     def _plausible(self, st: S.RobotStatus) -> bool:
         """Stream Motion has no checksum: a status whose joints moved more than the speed limits allow is not believed."""
@@ -241,6 +247,9 @@ class StreamMotionRobot(Robot):
             self.q_cmd = self.q_cmd + self._v_sent * self.dt * (gap - 1)
         self._v_sent = qdot
         self.q_cmd = self.q_cmd + qdot * self.dt
+        self._sent[seq] = True
+        if len(self._sent) > 64:
+            del self._sent[next(iter(self._sent))]  # the oldest: its status never came
         self.dry.feed(qdot)
         self.session.command(seq, np.degrees(self.q_cmd).tolist(), last=last, motion=not self.cfg.dry_run)
 
@@ -291,5 +300,6 @@ class StreamMotionRobot(Robot):
         out["implausible_status"] = self.rx_implausible
         out["duplicate_status"] = self.rx_duplicate
         out["start_commands_held"] = self.start_commands_held
+        out["commands_not_taken"] = self.commands_not_taken
         out.update({f"would_send_peak_{k}_ratio": round(v, 4) for k, v in self.dry.peak.items()})
         return {**out, **super().counters()}
