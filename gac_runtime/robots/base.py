@@ -69,7 +69,12 @@ class Robot(abc.ABC):
 
     @abc.abstractmethod
     def connect(self, timeout_s: float = 2.0) -> RobotState:
-        """Open the link and start streaming; returns the first state. Raises RobotError."""
+        """Open the link and start streaming; returns the first state. Raises RobotError.
+
+        Every link keeps the same contract: a start the robot refuses because another client holds its session (a BUSY
+        reply, or silence) is retried until ``timeout_s``, then ends in one line naming the robot; each state says, where
+        the protocol tells, whether the command answering the status before was taken (``command_taken``: the loop
+        stops a link that loses too many)."""
 
     def read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         """The newest state not returned before (older ones are dropped), or None if none came in time.
