@@ -1,3 +1,7 @@
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -15,6 +19,21 @@ def pytest_collection_modifyitems(config, items):
         if m is not None and m.args:
             longest[item.module] = max(longest.get(item.module, 0.0), float(m.args[0]))
     items.sort(key=lambda item: -longest.get(item.module, 0.0))
+
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}  # every `gac` subprocess of the tests: its lines as they come
+
+
+def gac_argv(*args: str) -> list[str]:
+    """The command line of ``gac ARGS`` in this interpreter."""
+    return [sys.executable, "-m", "gac_runtime", *args]
+
+
+def gac(*args: str, timeout: float = 120, log_level: str | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
+    """Run ``gac ARGS`` to its end (``log_level``: put before the command), its output captured as text."""
+    pre = ("--log-level", log_level) if log_level else ()
+    return subprocess.run(gac_argv(*pre, *args), capture_output=True, text=True, timeout=timeout, cwd=cwd,
+                          env=ENV if env is None else env)
 
 
 @pytest.fixture(scope="session")

@@ -15,13 +15,14 @@ import pytest
 from gac_runtime.apps.backends import _remote_call, materialize
 from gac_runtime.data.dataset import Dataset
 
+from conftest import gac as run_gac
+
 ray = pytest.importorskip("ray", reason="the [ray] extra is not installed")
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def gac(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", *args], capture_output=True,
-                          text=True, timeout=timeout, env=ENV)
+    return run_gac(*args, timeout=timeout, log_level="error")
 
 
 @pytest.fixture(scope="module")

@@ -1,20 +1,14 @@
 """The `gac` console script, run as a real subprocess."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from conftest import gac
+
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-
-def gac(*args, timeout=120):
-    return subprocess.run(
-        [sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=timeout
-    )
 
 
 def test_help_lists_subcommands():

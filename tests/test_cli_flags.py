@@ -8,6 +8,8 @@ import pytest
 
 from gac_runtime.cli import COMMANDS, build_parser
 
+from conftest import gac
+
 
 def _subparsers(p):
     for a in p._actions:
@@ -28,10 +30,6 @@ def test_every_flag_has_help_and_every_command_an_example():
         if " " not in name and name not in ("gains", "config"):
             assert sp.epilog and "example" in sp.epilog, f"gac {name} --help shows no example"
     assert "default: 1" in subs["run"].format_help()  # defaults are shown
-
-
-def gac(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=timeout)
 
 
 BAD = [

@@ -2,8 +2,6 @@
 robomimic's HDF5 layout round-tripped with h5py. Both carry task, seed, law, mapping and the train/validation split."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -11,6 +9,8 @@ import pytest
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.data.dataset import read_episode, split_episodes
 from gac_runtime.data.recorder import EpisodeRecorder
+
+from conftest import gac
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -26,10 +26,6 @@ V3_DEFAULT_FEATURES = {"timestamp": "float32", "frame_index": "int64", "episode_
 V3_EPISODE_COLUMNS = {"episode_index", "tasks", "length", "data/chunk_index", "data/file_index", "dataset_from_index",
                       "dataset_to_index", "meta/episodes/chunk_index", "meta/episodes/file_index"}
 V3_STATS = {"min", "max", "mean", "std", "count"}
-
-
-def gac(*args):
-    return subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=120)
 
 
 @pytest.fixture(scope="module")

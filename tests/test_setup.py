@@ -11,10 +11,11 @@ import yaml
 from gac_runtime.control.task import Task, TaskConfig, load_task
 from gac_runtime.common.config import from_dict
 
+from conftest import gac as run_gac
+
 
 def gac(*args, timeout=120, cwd=None):
-    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "warning", *args], capture_output=True,
-                          text=True, timeout=timeout, cwd=cwd)
+    return run_gac(*args, timeout=timeout, log_level="warning", cwd=cwd)
 
 
 def test_teach_puts_the_hole_where_the_peg_is(tmp_path):

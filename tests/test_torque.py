@@ -20,12 +20,13 @@ from gac_runtime.emulator.physics import ArmPhysics
 from gac_runtime.robots import LRMATE200ID7L
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, StatusBits, TorqueCommand
 
+from conftest import gac as run_gac
+
 TORQUE = EmulatorConfig(cycle_s=0.002, actuation="torque")
 
 
 def gac(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return run_gac(*args, timeout=timeout, log_level="error")
 
 
 def test_the_torque_driven_arm_needs_the_models_gravity_and_holds_with_it(kin):
