@@ -116,6 +116,8 @@ def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
     s = json.loads((tmp_path / "r.json").read_text())
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["success"] and s["phase"] == "policy"
+    banner = r.stdout.splitlines()[0]  # the run names the checkpoint that schedules its gains
+    assert f"gains from policy {path}, gain channel udp://127.0.0.1:" in banner, banner
 
 
 def test_gac_eval_writes_a_well_formed_summary(trained, tmp_path):

@@ -25,11 +25,13 @@ def run_two_processes(
     extra_run_args: tuple[str, ...] = (),
     link_timeout_cycles: int | None = None,
     link: str = "gac",
+    gain_port: int | None = None,
 ) -> tuple[int, dict | None, dict | None]:
     """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries).
 
     ``link`` gac: the project's protocol, the wrench in its status; stream-motion: FANUC's J519 packets and the
-    sensor as an ATI Net F/T box (RDT), as on a real cell.
+    sensor as an ATI Net F/T box (RDT), as on a real cell. ``gain_port``: the runtime's gain channel there (None:
+    off; the demo's gains come from the schedule).
     """
     port = free_udp_port()
     emu_link, run_link = [], []
@@ -52,7 +54,8 @@ def run_two_processes(
             text=True,
         )
         run_args = ["--log-level", "warning", "run", "--config", runtime_config, "--task", task, "--port", str(port),
-                    "--summary-json", str(run_json), *timeouts_run, *run_link, *extra_run_args]
+                    "--summary-json", str(run_json), *timeouts_run, *run_link, *extra_run_args,
+                    *(["--gain-port", str(gain_port)] if gain_port is not None else ["--no-gain-channel"])]
         if law:
             run_args += ["--law", law]
         try:

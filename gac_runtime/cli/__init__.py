@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        gac_log.configure(args.log_level, args.log_json)
+        gac_log.configure(args.log_level or ("warning" if getattr(args, "quiet", False) else "info"), args.log_json)
     except OSError as e:
         return fail(f"--log-json: cannot write {args.log_json}: {e.strerror}")
     why = check_outputs(args)  # outputs checked before any work: nothing is done for a path that cannot take it

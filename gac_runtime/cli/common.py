@@ -170,9 +170,9 @@ def overrides(args: argparse.Namespace, transform: dict[str, Callable[[Any], Any
 
 def global_flags(p: argparse.ArgumentParser, top: bool) -> None:
     """--log-level / --log-json: before the subcommand or after it."""
-    default = "info" if top else argparse.SUPPRESS
+    default = None if top else argparse.SUPPRESS  # None: info, or warning with a command's --quiet
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], default=default,
-                   help="log events at this level and above, on stderr")
+                   help="log events at this level and above, on stderr (default: info; warning with --quiet)")
     p.add_argument("--log-json", metavar="PATH", default=None if top else argparse.SUPPRESS,
                    help="also write every log event as a JSON line to PATH")
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gac_runtime.cli.common import nonneg_float, shipped, write_json
+from gac_runtime.cli.common import nonneg_float, port, shipped, write_json
 
 NAME = "demo"
 HELP = "the main job: emulator (realtime) + runtime on a task, two processes"
@@ -23,6 +23,8 @@ def add_arguments(p) -> None:
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     p.add_argument("--emulator-config", metavar="PATH", help="emulator config (default: the shipped emulator.yaml)")
     p.add_argument("--summary-json", metavar="PATH", help="write both processes' summaries as JSON")
+    p.add_argument("--gain-port", type=port, metavar="P", help="open the runtime's gain channel on P, to tune the demo "
+                   "live (gac teleop --port P); default: off, the gains come from the schedule")
     p.add_argument("--link-timeout-ms", type=nonneg_float, default=200.0,
                    help="runtime stale-state and emulator watchdog timeout (a shared VM freezes processes for up to "
                         "~150 ms; the configs keep J519's 80 ms; 0: the configs' values)")
@@ -38,7 +40,7 @@ def run(args) -> int:
     rc, run_s, emu = run_two_processes(args.task, str(shipped(args.config, "runtime.yaml")),
                                        str(shipped(args.emulator_config, "emulator.yaml")), args.law,
                                        lambda s: print(s, flush=True), mode=args.mode, link_timeout_cycles=cycles,
-                                       link=args.link)
+                                       link=args.link, gain_port=args.gain_port)
     if emu is not None:
         c = emu["controller"]
         limits = (f"limit alarms {emu['alarms']}" if "alarms" in emu else f"commands beyond the limits {c['limit_violations']}")

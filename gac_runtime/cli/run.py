@@ -69,7 +69,7 @@ def _add_loop_arguments(p) -> None:
     p.add_argument("--paced", action="store_true", help="operator-paced: each episode holds still at its start pose until "
                                                        "the operator starts it (the tuner's space bar) [config: episode.paced]")
     p.add_argument("--episodes", type=nonneg_int, default=1, metavar="N", help="run N episodes (0: until Ctrl-C)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true", help="no progress lines, and only warnings and errors logged")
     p.add_argument("--meta", action="append", metavar="KEY=VALUE", help="extra metadata for recorded episodes (repeatable)")
     p.add_argument("--summary-json", metavar="PATH", help="write the outcome and loop timing as JSON at exit")
     p.add_argument("--events", metavar="PATH", help="JSON lines for a driving process: ready (gain port), one per episode")
@@ -147,6 +147,9 @@ def run(args) -> int:
     from gac_runtime.runtime import Progress, Runtime, make_robot
 
     cfg = load_config(args)
+    if args.dry_run and cfg.link.kind != "stream-motion":
+        raise UsageError(f"--dry-run: only the stream-motion link has a dry run (do_motn_ctrl = 0); link {cfg.link.kind} "
+                         "would move the arm")
     task = load_task(cfg.task)
     meta = _meta(args.meta)
 
@@ -166,9 +169,12 @@ def run(args) -> int:
              "sim": "in-process robot"}.get(cfg.link.kind, f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}")
     if cfg.link.ft.source == "rdt":
         where += f", F/T rdt://{cfg.link.ft.host}:{cfg.link.ft.port}"
-    gains = f", gains udp://{server.address[0]}:{server.address[1]}" if server is not None else ""
-    print(f"gac run: {cfg.controller.law.upper()} on task {task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, "
-          f"pacing {cfg.loop.pacing}{gains}", flush=True)
+    source = f"policy {cfg.policy.checkpoint}" if cfg.policy.checkpoint else "schedule"
+    channel = f"udp://{server.address[0]}:{server.address[1]}" if server is not None else "off"
+    dry = cfg.link.kind == "stream-motion" and cfg.link.stream_motion.dry_run
+    print(f"gac run: {'DRY RUN (do_motn_ctrl = 0: nothing moves) ' if dry else ''}{cfg.controller.law.upper()} on task "
+          f"{task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, pacing {cfg.loop.pacing}, gains from "
+          f"{source}, gain channel {channel}", flush=True)
     events.emit("ready", gain_port=None if server is None else server.address[1])
 
     def episode_done(i, ep) -> None:
@@ -187,8 +193,9 @@ def run(args) -> int:
         print(f"episodes: {len(summaries)}, inserted {sum(x.success for x in summaries)}", flush=True)
     write_json(args.summary_json, s.to_dict() if len(summaries) == 1 else {**s.to_dict(), "episodes": [x.to_dict() for x in summaries]})
     t = f"{s.time_to_success_s:.2f} s" if s.time_to_success_s is not None else "-"
+    outcome = "DRY RUN ENDED" if dry else "INSERTED" if s.success else "NOT INSERTED"
     print(
-        f"{'INSERTED' if s.success else 'NOT INSERTED'} ({s.stop_reason}): {s.message}\n"
+        f"{outcome} ({s.stop_reason}): {s.message}\n"
         f"  time to insert {t}, depth {s.final_depth_m * 1e3:.1f} mm, off axis {s.final_lateral_m * 1e3:.2f} mm, "
         f"peak contact force {s.peak_force_n:.1f} N\n"
         f"  loop: {s.ticks} ticks, {s.deadline_misses} deadline misses, tick compute p50/p99/max "
@@ -198,6 +205,12 @@ def run(args) -> int:
            if s.reply_us else ""),
         flush=True,
     )
+    if dry:
+        peaks = {k: s.link.get(f"would_send_peak_{k}_ratio", 0.0) for k in ("velocity", "acceleration", "jerk")}
+        within = max(peaks.values()) <= 1.0
+        print(f"DRY RUN: nothing moved. The stream it would have sent peaked at velocity {peaks['velocity']:.3f}, "
+              f"acceleration {peaks['acceleration']:.3f}, jerk {peaks['jerk']:.3f} of the controller's tables (1 = the "
+              f"limit): {'within them' if within else 'BEYOND them: the controller would alarm'}", flush=True)
     if s.stop_reason == "signal" and runtime.stop_signal is not None:
         return 128 + int(runtime.stop_signal)  # the shell convention: 130 for SIGINT, 143 for SIGTERM
     failed = next((x.recording_error for x in summaries if x.recording_error), None)
@@ -208,4 +221,6 @@ def run(args) -> int:
     if s.is_fault:
         print(f"gac run: fault: {s.message}", file=sys.stderr)
         return EXIT_FAULT
+    if dry:  # its task cannot succeed (nothing moves): it passes when its stream stayed within the tables
+        return EXIT_OK if within else EXIT_FAILED
     return EXIT_OK if s.success else EXIT_FAILED

@@ -1,0 +1,68 @@
+"""What a new user meets on screen (issue 25): a dry run says so and what it would have sent, the demo's gain channel
+is off unless asked for, --quiet is quiet, the banner names where the gains come from."""
+
+import subprocess
+
+import pytest
+
+from conftest import ENV, gac, gac_argv
+from gac_runtime.apps.procs import free_udp_port
+
+
+def sm_emulator(tmp_path):
+    port = free_udp_port()
+    emu = subprocess.Popen(gac_argv("--log-level", "warning", "emulator", "--protocol", "stream-motion", "--ft", "status",
+                                    "--mode", "lockstep", "--port", str(port), "--sessions", "1",
+                                    "--summary-json", str(tmp_path / "emu.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    assert "gac emulator:" in emu.stdout.readline()
+    return emu, port
+
+
+@pytest.mark.slow
+def test_a_dry_run_says_so_and_what_it_would_have_sent(tmp_path):
+    emu, port = sm_emulator(tmp_path)
+    try:
+        r = gac("run", "--link", "stream-motion", "--ft", "status", "--port", str(port), "--dry-run", "--no-gain-channel",
+                "--quiet", "--summary-json", str(tmp_path / "run.json"), timeout=60)
+    finally:
+        emu.wait(timeout=20)
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("gac run: DRY RUN (do_motn_ctrl = 0: nothing moves)"), r.stdout
+    assert any(x.startswith("DRY RUN ENDED (stuck)") for x in lines), r.stdout  # not "NOT INSERTED"
+    assert "NOT INSERTED" not in r.stdout
+    last = [x for x in lines if x.startswith("DRY RUN: nothing moved.")]
+    assert last and "of the controller's tables" in last[0] and "within them" in last[0], r.stdout
+    assert r.returncode == 0, (r.stdout, r.stderr)  # a dry run within the tables passes
+
+
+def test_a_dry_run_over_a_link_that_would_move_is_refused():
+    r = gac("run", "--link", "sim", "--no-gain-channel", "--dry-run", timeout=60)
+    assert r.returncode == 2 and r.stdout == "", (r.stdout, r.stderr)
+    assert r.stderr.strip().splitlines() == ["gac: error: --dry-run: only the stream-motion link has a dry run "
+                                             "(do_motn_ctrl = 0); link sim would move the arm"], r.stderr
+
+
+@pytest.mark.slow
+def test_the_demo_keeps_its_gain_channel_off_so_a_taken_port_does_not_matter():
+    import socket
+
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 60020))  # the shipped gain port, held by someone else
+    try:
+        r = gac("demo", "--mode", "lockstep", timeout=120)
+    finally:
+        taken.close()
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    banner = next(x for x in r.stdout.splitlines() if x.startswith("gac run:"))
+    assert banner.endswith("gains from schedule, gain channel off"), banner
+    assert "RESULT: INSERTED" in r.stdout
+
+
+def test_quiet_logs_only_warnings_and_errors():
+    q = gac("run", "--link", "sim", "--no-gain-channel", "--quiet", timeout=120)
+    assert q.returncode == 0, q.stderr
+    assert "[info" not in q.stderr and q.stderr.strip() == "", q.stderr  # nothing logged below warning
+    assert not any(x.startswith("t=") for x in q.stdout.splitlines())  # no progress lines
+    v = gac("run", "--link", "sim", "--no-gain-channel", "--quiet", "--log-level", "info", timeout=120)
+    assert "[info" in v.stderr  # an explicit level wins over --quiet
