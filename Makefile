@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: test demo bench install browser clean
+.PHONY: test test-fast demo bench install browser clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,10 @@ test: $(STAMP) browser
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not serial" --durations=10 || fail=1; \
 	$(BIN)/python -m pytest -q -m serial --durations=5 || fail=1; \
 	exit $$fail
+
+# The inner loop: the suite without the end-to-end runs and long sweeps (markers slow, long), in parallel.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow and not long and not serial" --durations=5
 
 demo: $(STAMP)
 	$(BIN)/gac demo
