@@ -66,3 +66,25 @@ def test_quiet_logs_only_warnings_and_errors():
     assert not any(x.startswith("t=") for x in q.stdout.splitlines())  # no progress lines
     v = gac("run", "--link", "sim", "--no-gain-channel", "--quiet", "--log-level", "info", timeout=120)
     assert "[info" in v.stderr  # an explicit level wins over --quiet
+
+
+def test_no_machines_timing_in_the_code():
+    """Comments and docstrings say what and why; a VM's timings live in docs/benchmarks.md and docs/results.md."""
+    import ast
+    import io
+    import re
+    import tokenize
+    from pathlib import Path
+
+    pat = re.compile(r"\b\d+(\.\d+)? ?(µs|us)\b|\bVM\b")
+    found = []
+    for f in sorted(Path(__file__).resolve().parents[1].joinpath("gac_runtime").rglob("*.py")):
+        src = f.read_text()
+        texts = [t.string for t in tokenize.generate_tokens(io.StringIO(src).readline) if t.type == tokenize.COMMENT]
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+                doc = ast.get_docstring(node, clean=False)
+                if doc:
+                    texts.append(doc)
+        found += [f"{f.name}: {m.group(0)!r} in {t.strip()[:80]!r}" for t in texts for m in [pat.search(t)] if m]
+    assert not found, "\n".join(found)

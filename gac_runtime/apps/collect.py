@@ -77,7 +77,7 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
     run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, *robot_args,
                 "--pacing", "robot", "--gain-port", "0", "--episodes", str(episodes), "--record", str(out),
                 "--record-auto", "--quiet", "--wait-for-gains", "10", "--summary-json", str(out / f".worker{i}_run.json"),
-                # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this shared VM must not
+                # lockstep: nothing moves while the link is quiet, so a wall-clock stall of a shared host must not
                 # end an episode; 5 s instead of the realtime 80 ms
                 "--stale-ticks", str(int(5.0 / (period or 0.008))), "--meta", f"seed={seed}", "--meta", f"worker={i}",
                 "--set", f"episode.seed={seed}",  # a task's hole-pose errors drawn per episode from (seed, i)

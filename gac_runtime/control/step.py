@@ -178,9 +178,9 @@ class ControlStep:
         """The tick's own code (``observe``, then ``control``) on the last state, on a shadow of this step, changing
         nothing, shortly before the next status is due (``loop.rehearse_s``).
 
-        After the idle part of a period this VM runs code several times slower than hot code (cold caches, branch
-        predictors trained on other code); what the rehearsal runs is warm when the status comes, and what it does not
-        run is not (benchmarks/tick_full.py). So it runs the same methods the tick runs, in the same order, on
+        After the idle part of a period code runs slower than hot code (cold caches, branch predictors trained on other
+        code; docs/realtime.md measures it); what the rehearsal runs is warm when the status comes, and what it does not
+        run is not. So it runs the same methods the tick runs, in the same order, on
         ``_shadow()``: shallow copies of the stateful parts taken now, with their own scratch arrays, so that the
         branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the reference's
         commands within 1e-12 with three rehearsals before every state). The law's sigma_min reference is refreshed first (its SVD off the tick).

@@ -165,7 +165,7 @@ class EpisodeRecorder:
 
     def commit(self, now: float | None = None) -> None:
         i = self._n
-        self._crc[i] = zlib.crc32(self._raw[i, :-4])  # ~1 us: straight from the row's buffer, no copy
+        self._crc[i] = zlib.crc32(self._raw[i, :-4])  # straight from the row's buffer, no copy
         self._n += 1
         self.records += 1
         now = time.monotonic() if now is None else now

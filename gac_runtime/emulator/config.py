@@ -33,8 +33,8 @@ class TorqueDriveConfig:
     damping 1 N m s/rad); torque and torque-rate limits are assumed (a 7 kg-payload arm's), not FANUC's.
 
     With the MJCF's lighter armature (1.2 / 1.2 / 0.8 / 0.2 / 0.15 / 0.1) GIC's wrist torques wanted to change faster
-    than the rate limit on 90 % of the ticks: the limiter, not the law, set the motion, and it differed from hole to
-    hole (the expert took 1.7 s on the paper's default, 4.3 s on its case 1; with these values 2.3 s and 3.1 s)."""
+    than the rate limit on most ticks: the limiter, not the law, set the motion, and it differed from hole to hole
+    (docs/results.md, "What had to change in the set-up")."""
 
     armature: Vec6 = (5.0, 2.5, 1.667, 1.25, 1.0, 0.833)  # kg m^2
     damping: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # N m s/rad (the velocity-servoed model: 2.0)

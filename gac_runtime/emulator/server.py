@@ -39,7 +39,7 @@ class ServerConfig:
     mode: Literal["realtime", "lockstep"] = "realtime"
     # poll for the next command this long before sleeping in select() (lockstep: from each wait's start; realtime: from
     # each status, while the cycle has no command yet). A sleeping process is woken by the
-    # kernel when the datagram comes (tens of us on a VM, and the sender's sendto pays for the wake-up); a polling
+    # kernel when the datagram comes (slow, and the sender's sendto pays for the wake-up); a polling
     # one is not. Worth it when the client has a core of its own (one emulator-runtime pair per two cores); with
     # more processes than cores the polling takes the CPU the others need. 0: off.
     spin_s: float = 0.0

@@ -408,8 +408,8 @@ def robot_status(bits: StatusBits, error: ErrorCode) -> RobotStatus:
 class StatusReader:
     """STATUS datagrams of versions 2 and 3 read straight into a ``RobotState``, for a link's receive loop: the checks
     ``decode`` makes (length, CRC-32, finite values, known bits and error code) in one pass, and ``robot_state``'s
-    mapping, without the ``Status`` between (a status every tick: ``decode`` + ``robot_state`` took 14.4 us in a tight
-    loop on the 2-core VM, this 10.1). ``read`` returns None for any datagram it does not take whole (another type or version, or one that
+    mapping, without the ``Status`` between (a status every tick: one pass, no object between; benchmarks/tick_full.py
+    measures it). ``read`` returns None for any datagram it does not take whole (another type or version, or one that
     fails a check): decode that one with ``try_decode``, which names what is wrong. tests/test_protocol.py holds the
     two to the same states and the same refusals."""
 

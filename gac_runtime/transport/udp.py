@@ -66,8 +66,8 @@ class ArrivalClock:
 
 def wait_readable(socks, timeout_s: float, spin_ns: int = 0) -> list:
     """The sockets readable within ``timeout_s``: polled without sleeping (zero-timeout select) for the first
-    ``spin_ns``, then by sleeping in select(). Polling spares the kernel's wake-up of a sleeping process (tens of us
-    on a VM); it only pays with a core to spare."""
+    ``spin_ns``, then by sleeping in select(). Polling spares the kernel's wake-up of a sleeping process
+    (docs/benchmarks.md); it only pays with a core to spare."""
     if spin_ns > 0:
         end = time.perf_counter_ns() + spin_ns
         while True:

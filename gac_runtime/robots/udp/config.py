@@ -16,11 +16,11 @@ class UdpRobotConfig:
     connect_timeout_s: float = 2.0
     start_retry_s: float = 0.2  # resend START this often until the first status arrives
     # waiting for a status that has no due time (a lockstep robot): poll this long before sleeping in select(); the
-    # wake-up of a sleeping process costs tens of us on a VM. Worth it when this process has a core of its own. 0: off
+    # wake-up of a sleeping process is slow (docs/benchmarks.md). Worth it when this process has a core of its own. 0: off
     spin_s: float = 0.0
     # a rehearsal (loop.rehearse_s) also sends its scratch command, from this link's socket, to a socket of the link's
     # own on local_host (never to the robot), and reads it back: the kernel's send and receive paths are then warm
-    # when the real command goes (the reply's sendto after an idle spell costs 2x its hot time). false: pack only
+    # when the real command goes (a sendto after an idle spell is slower than a hot one). false: pack only
     rehearse_sendto: bool = True
     max_seq_jump: int = 1000  # a status this many sequence numbers ahead of the last is not believed (8 s at 8 ms)
     # a torque-driven arm (its statuses say TORQUE_DRIVEN): what every torque command is limited to; null: the
