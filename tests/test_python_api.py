@@ -36,3 +36,19 @@ def test_the_trajectory_is_the_run_tick_by_tick():
     assert tr["e_G"].shape == (n, 6) and tr["g"].shape == (n, 4, 4)
     np.testing.assert_allclose(np.abs(tr["e_G"][-1]).max(), np.abs(s.final_e_G).max(), rtol=0.05)  # the same run
     assert Runtime(cfg, make_robot(cfg, None)).trajectory is None  # only when asked
+
+
+def test_every_documented_snippet_runs_without_a_deprecated_name(tmp_path):
+    """docs/python.md's "library in brief" blocks (the laws on their own, a run from Python) run as written, and none
+    of them imports a name deprecated in 0.2 (the warnings are errors here)."""
+    brief = DOC.read_text().split("## The library in brief", 1)[1]
+    for code in re.findall(r"```python\n(.*?)```", brief, re.S):
+        r = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code], capture_output=True, text=True,
+                           timeout=180, cwd=tmp_path)
+        assert r.returncode == 0, (code, r.stderr)
+
+
+def test_the_old_module_names_still_import_and_warn():
+    for name in ("geometry", "kinematics", "admittance", "gains", "dataset", "gain_client"):
+        r = subprocess.run([sys.executable, "-c", f"import gac_runtime.{name}"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and "DeprecationWarning" in r.stderr and f"gac_runtime.{name} is deprecated" in r.stderr, r
