@@ -88,3 +88,26 @@ def test_no_machines_timing_in_the_code():
                     texts.append(doc)
         found += [f"{f.name}: {m.group(0)!r} in {t.strip()[:80]!r}" for t in texts for m in [pat.search(t)] if m]
     assert not found, "\n".join(found)
+
+
+def test_a_protocol_mismatch_and_an_empty_port_are_named():
+    """The gac link at a J519 controller is told so (a J519 capability request moves nothing); a port nobody listens on
+    is told apart from a silent robot (the kernel's port-unreachable), on both links."""
+    port = free_udp_port()
+    emu = subprocess.Popen(gac_argv("--log-level", "error", "emulator", "--protocol", "stream-motion", "--port", str(port),
+                                    "--duration", "20"), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+    assert "gac emulator:" in emu.stdout.readline()
+    try:
+        r = gac("run", "--port", str(port), "--no-gain-channel", "--quiet", "--set", "link.udp.connect_timeout_s=1",
+                timeout=60)
+    finally:
+        emu.terminate()
+        emu.wait(timeout=10)
+    assert r.returncode == 3
+    assert "it speaks FANUC Stream Motion (J519), not the gac protocol: use --link stream-motion" in r.stderr, r.stderr
+    empty = free_udp_port()
+    r = gac("run", "--port", str(empty), "--no-gain-channel", "--quiet", "--set", "link.udp.connect_timeout_s=1", timeout=60)
+    assert r.returncode == 3 and "nothing listens on that port" in r.stderr, r.stderr
+    r = gac("run", "--link", "stream-motion", "--ft", "status", "--port", str(empty), "--no-gain-channel", "--quiet",
+            "--set", "link.stream_motion.connect_timeout_s=1", timeout=60)
+    assert r.returncode == 3 and "nothing listens on that port" in r.stderr, r.stderr

@@ -7,6 +7,7 @@ acceleration and jerk tables of every axis -> (set capability) -> start; then on
 
 from __future__ import annotations
 
+import errno
 import select
 import socket
 import time
@@ -120,7 +121,12 @@ class StreamMotionSession:
             if isinstance(pkt, kind) and match(pkt):
                 return pkt
             self.rx["unexpected_" + (type(pkt).__name__)] += 1
-        raise RobotError(f"no {what} from the controller within {self.timeout_s:g} s (is it reachable, and J519 installed?)")
+        errors = getattr(self.t, "errors", {})
+        if any(k.endswith(f"_{errno.ECONNREFUSED}") for k in errors):  # the kernel's ICMP port unreachable
+            raise RobotError(f"no {what} from the controller within {self.timeout_s:g} s: nothing listens on that port "
+                             "(is the emulator running, and on this port?)")
+        raise RobotError(f"no {what} from the controller within {self.timeout_s:g} s (is it reachable, and J519 running? a "
+                         "gac emulator answers only its own protocol: --link gac)")
 
     def stop(self) -> None:
         self.t.send(S.encode_stop(self.version))

@@ -16,11 +16,33 @@ from gac_runtime.common.log import get_logger
 from gac_runtime.robots.base import Robot, RobotError, RobotState
 from gac_runtime.robots.udp.config import UdpRobotConfig
 from gac_runtime.transport import protocol as P
+from gac_runtime.transport import stream_motion as S
 from gac_runtime.transport.udp import ArrivalClock, drain, open_udp, wait_readable
 
 log = get_logger(__name__)
 _TORQUE_DRIVEN = int(P.StatusBits.TORQUE_DRIVEN)
 _COMMAND, _TORQUE_COMMAND, _LAST = int(P.PacketType.COMMAND), int(P.PacketType.TORQUE_COMMAND), int(P.CommandFlags.LAST)
+
+
+def probe_silent_peer(addr: tuple[str, int], timeout_s: float = 0.3) -> str | None:
+    """Why a robot address answered no START: nothing listens there (the kernel's port-unreachable), or a FANUC Stream
+    Motion controller does (it answers a J519 capability request, which moves nothing). None: neither could be told."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.connect(addr)  # connected: an ICMP port-unreachable comes back as ECONNREFUSED
+        sock.settimeout(timeout_s)
+        sock.send(S.encode_capability(S.Capability(False, 3)))
+        data = sock.recv(S.MAX_PACKET)
+    except ConnectionRefusedError:
+        return "nothing listens on that port (is the emulator running, and on this port?)"
+    except OSError:
+        return None
+    finally:
+        sock.close()
+    if isinstance(S.try_decode_from_robot(data), S.Capability):
+        return ("it speaks FANUC Stream Motion (J519), not the gac protocol: use --link stream-motion "
+                "(link.kind: stream-motion)")
+    return None
 
 
 class UdpRobot(Robot):
@@ -97,6 +119,10 @@ class UdpRobot(Robot):
                 log.info("udp_robot_connected", robot=f"{self.robot_addr[0]}:{self.robot_addr[1]}", local=sock.getsockname()[1], seq=state.seq)
                 return self._deliver(state)
         self.disconnect()
+        other = None if busy else probe_silent_peer(self.robot_addr)
+        if other:
+            raise RobotError(f"no status from the robot at {self.robot_addr[0]}:{self.robot_addr[1]} within {timeout_s:g} s: "
+                             f"{other}")
         if busy:
             raise RobotError(f"the robot at {self.robot_addr[0]}:{self.robot_addr[1]} stayed busy for {timeout_s:g} s: "
                              "another client holds its session (BUSY); stop that client, or wait for its session to expire")
