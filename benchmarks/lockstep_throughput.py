@@ -2,7 +2,7 @@
 
 - udp: `gac emulator --mode lockstep` as a subprocess, a UdpRobot client answering each status at once
   (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path; both ends
-  sleeping in select() between packets (the default), and both polling (`--spin`, `link.udp.spin_s`). Best of 3.
+  sleeping in select() between packets (the default), and both polling (`--spin`, `link.gac.spin_s`). Best of 3.
 - in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
   number of mj_steps alone (issue 13: the controller at >= 50 % of it).
 Targets: 20x real time or faster at the 8 ms cycle (the runtime issue); issue 13: UDP >= 5 734 cycles/s.
@@ -84,7 +84,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cycles", type=int, default=5000)
     ap.add_argument("--spin", type=float, default=0.0002,
-                    help="the polling run's spin, s, on both ends (emulator --spin, link.udp.spin_s)")
+                    help="the polling run's spin, s, on both ends (emulator --spin, link.gac.spin_s)")
     ap.add_argument("--repeats", type=int, default=3, help="UDP runs per setting, best kept")
     ap.add_argument("--in-process-only", action="store_true", help="only the in-process controller against its bound")
     args = ap.parse_args()

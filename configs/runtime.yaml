@@ -6,7 +6,7 @@ robot:
 link:
   kind: gac                      # gac: the project's protocol (gac emulator, or a relay; 'udp' is its old name);
                                  # stream-motion: a FANUC controller's J519 (docs/stream_motion.md); sim: in-process
-  udp:                           # the gac link
+  gac:                           # the gac link's settings (called udp until 0.2: still read)
     robot_host: 127.0.0.1
     robot_port: 60015
     local_host: 127.0.0.1

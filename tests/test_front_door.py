@@ -98,7 +98,7 @@ def test_a_protocol_mismatch_and_an_empty_port_are_named():
                                     "--duration", "20"), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
     assert "gac emulator:" in emu.stdout.readline()
     try:
-        r = gac("run", "--port", str(port), "--no-gain-channel", "--quiet", "--set", "link.udp.connect_timeout_s=1",
+        r = gac("run", "--port", str(port), "--no-gain-channel", "--quiet", "--set", "link.gac.connect_timeout_s=1",
                 timeout=60)
     finally:
         emu.terminate()
@@ -106,7 +106,7 @@ def test_a_protocol_mismatch_and_an_empty_port_are_named():
     assert r.returncode == 3
     assert "it speaks FANUC Stream Motion (J519), not the gac protocol: use --link stream-motion" in r.stderr, r.stderr
     empty = free_udp_port()
-    r = gac("run", "--port", str(empty), "--no-gain-channel", "--quiet", "--set", "link.udp.connect_timeout_s=1", timeout=60)
+    r = gac("run", "--port", str(empty), "--no-gain-channel", "--quiet", "--set", "link.gac.connect_timeout_s=1", timeout=60)
     assert r.returncode == 3 and "nothing listens on that port" in r.stderr, r.stderr
     r = gac("run", "--link", "stream-motion", "--ft", "status", "--port", str(empty), "--no-gain-channel", "--quiet",
             "--set", "link.stream_motion.connect_timeout_s=1", timeout=60)

@@ -1,4 +1,4 @@
-"""Polling ends (`gac emulator --spin`, `link.udp.spin_s`): in lockstep the same cycles as without; in real time the
+"""Polling ends (`gac emulator --spin`, `link.gac.spin_s`): in lockstep the same cycles as without; in real time the
 cycle's command polled for after each status, with the runtime rehearsing its tick until the status is in."""
 
 import json
@@ -107,7 +107,7 @@ def test_a_rehearsal_that_fails_ends_the_rehearsals_not_the_run(monkeypatch):
                             "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         assert "gac emulator:" in emu.stdout.readline()
-        cfg = load_run_config(overrides={"link.udp.robot_port": port, "gain_channel.enabled": False,
+        cfg = load_run_config(overrides={"link.gac.robot_port": port, "gain_channel.enabled": False,
                                          "loop.rehearse_repeat": True})
         task = load_task(cfg.task)
         rt = Runtime(cfg, make_robot(cfg, task), task)

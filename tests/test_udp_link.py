@@ -1,4 +1,4 @@
-"""The gac UDP link's rehearsal of its wire (link.udp.rehearse_sendto): the send path warmed on a socket of its own,
+"""The gac UDP link's rehearsal of its wire (link.gac.rehearse_sendto): the send path warmed on a socket of its own,
 never a datagram to the robot, nothing counted."""
 
 import socket

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gac_runtime.apps.procs import gac_command, free_udp_port
+from gac_runtime.robots.registry import get_link
 
 
 def run_two_processes(
@@ -29,16 +30,17 @@ def run_two_processes(
 ) -> tuple[int, dict | None, dict | None]:
     """Start emulator + runtime; stream the runtime's stdout lines to ``out``; return (rc, run, emulator summaries).
 
-    ``link`` gac: the project's protocol, the wrench in its status; stream-motion: FANUC's J519 packets and the
-    sensor as an ATI Net F/T box (RDT), as on a real cell. ``gain_port``: the runtime's gain channel there (None:
+    ``link``: a link with an emulator side (robots/registry.py), run with its ``demo_ft`` source (stream-motion: the
+    sensor as an ATI Net F/T box, as on a real cell). ``gain_port``: the runtime's gain channel there (None:
     off; the demo's gains come from the schedule).
     """
     port = free_udp_port()
-    emu_link, run_link = [], []
-    if link == "stream-motion":
+    kind = get_link(link)
+    emu_link, run_link = ["--protocol", kind.name], ["--link", kind.name]
+    if kind.demo_ft == "rdt":  # the sensor as a Net F/T box beside the arm, as on a real cell
         ft_port = free_udp_port()
-        emu_link = ["--protocol", "stream-motion", "--ft", "rdt", "--ft-port", str(ft_port)]
-        run_link = ["--link", "stream-motion", "--ft", "rdt", "--ft-port", str(ft_port)]
+        emu_link += ["--ft", "rdt", "--ft-port", str(ft_port)]
+        run_link += ["--ft", "rdt", "--ft-port", str(ft_port)]
         if link_timeout_cycles:
             run_link += ["--set", f"link.ft.timeout_s={link_timeout_cycles * 0.008:g}"]
     with tempfile.TemporaryDirectory(prefix="gac_demo_") as tmp:

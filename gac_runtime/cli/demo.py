@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from gac_runtime.cli.common import nonneg_float, port, shipped, write_json
+from gac_runtime.robots.registry import emulated, get_link
 
 NAME = "demo"
 HELP = "the main job: emulator (realtime) + runtime on a task, two processes"
@@ -18,8 +19,9 @@ def add_arguments(p) -> None:
     p.add_argument("--task", default="default", help="task name or YAML path")
     p.add_argument("--law", choices=["gac", "cac"], help="the law (default: the runtime config's)")
     p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime", help="the emulator's mode")
-    p.add_argument("--link", choices=["gac", "stream-motion"], default="gac",
-                   help="gac: the project's protocol; stream-motion: FANUC J519 packets + the sensor as a Net F/T box")
+    p.add_argument("--link", choices=emulated(), default="gac", help="; ".join(
+        f"{n}: {get_link(n).summary}" + (" + the sensor as a Net F/T box" if get_link(n).demo_ft == "rdt" else "")
+        for n in emulated()))
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     p.add_argument("--emulator-config", metavar="PATH", help="emulator config (default: the shipped emulator.yaml)")
     p.add_argument("--summary-json", metavar="PATH", help="write both processes' summaries as JSON")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, overrides, port,
                                     positive_float, positive_int, shipped, write_json)
+from gac_runtime.robots.registry import emulated, get_link
 
 NAME = "emulator"
 HELP = "the emulated robot behind the UDP protocol (a separate process)"
@@ -31,8 +32,8 @@ def add_arguments(p) -> None:
                 type=float, metavar="S")
     config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
                 type=float, metavar="S")
-    config_flag(p, "--protocol", "protocol", "the robot link it speaks: gac (the project's) or stream-motion (FANUC J519)",
-                choices=["gac", "stream-motion"])
+    config_flag(p, "--protocol", "protocol", "the robot link it speaks: " + "; ".join(
+                f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()), choices=emulated())
     config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
                 choices=["none", "rdt", "status"])
     config_flag(p, "--ft-port", "netft.port", "the Net F/T box's RDT port", type=port)
@@ -50,30 +51,23 @@ def run(args) -> int:
     from gac_runtime.common.config import load_with
     from gac_runtime.control.task import load_task
     from gac_runtime.emulator.controller import EmulatedController
-    from gac_runtime.emulator.server import EmulatorProcessConfig, EmulatorServer
-    from gac_runtime.model.registry import get_robot
-
-    from dataclasses import replace
-
     from gac_runtime.emulator.netft_server import NetFtServer
-    from gac_runtime.emulator.stream_motion_server import StreamMotionServer
+    from gac_runtime.emulator.server import EmulatorProcessConfig
+    from gac_runtime.model.registry import get_robot
 
     cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig,
                     overrides(args, {"task": lambda t: None if t == "none" else t, "delay_ms": lambda ms: ms / 1000.0}))
-    if cfg.protocol == "stream-motion" and cfg.controller.actuation == "torque":
-        return fail("--actuation torque: a J519 controller streams positions to velocity-servoed joints; a torque-driven "
-                    "arm speaks --protocol gac (version 3)")
+    link = get_link(cfg.protocol)
+    if cfg.controller.actuation == "torque" and not link.torque:
+        return fail(f"--actuation torque: link {link.name} carries no joint torques; a torque-driven arm speaks --protocol "
+                    f"{' or '.join(n for n in emulated() if get_link(n).torque)}")
     task = None if cfg.task is None else load_task(cfg.task)
     controller = EmulatedController(get_robot(cfg.robot), cfg.controller, task, seed=cfg.seed)
     netft = None
     try:
         if cfg.ft == "rdt":
             netft = NetFtServer(cfg.netft, lambda: controller.last_wrench)
-        if cfg.protocol == "stream-motion":
-            sm = replace(cfg.stream_motion, ft_in_status=cfg.stream_motion.ft_in_status or cfg.ft == "status")
-            emu = StreamMotionServer(controller, cfg.server.host, cfg.server.port, cfg.server.mode, sm, netft)
-        else:
-            emu = EmulatorServer(controller, cfg.server, viewer=args.viewer, netft=netft)
+        emu = link.serve(controller, cfg, netft, args.viewer)
     except OSError as e:
         if netft is not None:
             netft.close()

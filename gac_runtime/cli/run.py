@@ -9,6 +9,7 @@ from gac_runtime.cli.common import (EXIT_FAILED, EXIT_FAULT, EXIT_OK, Events, ad
                                     overrides, port, write_json)
 from gac_runtime.common.config import Override
 from gac_runtime.common.errors import UsageError
+from gac_runtime.robots.registry import LINKS, choices, get_link
 
 NAME = "run"
 HELP = "the fixed-rate GAC loop on task episodes against a robot link"
@@ -32,11 +33,12 @@ def add_link_arguments(p) -> None:
     """The run config and the robot link: what every command that drives the arm takes (run, teach, ft-calibrate)."""
     config_arg(p, "runtime.yaml", "runtime config")
     config_flag(p, "--task", "task", "task name or YAML path")
-    config_flag(p, "--link", "link.kind", "gac: the project's protocol (emulator or relay; 'udp' is its old name); "
-                "stream-motion: a FANUC controller's J519; sim: the in-process robot", choices=["gac", "udp", "stream-motion", "sim"])
-    p.add_argument("--host", help="the chosen link's robot host [config: link.udp.robot_host or link.stream_motion.robot_host]")
-    p.add_argument("--port", type=port, help="the chosen link's robot UDP port [config: link.udp.robot_port or "
-                                               "link.stream_motion.robot_port]")
+    config_flag(p, "--link", "link.kind", "; ".join(f"{k.name}: {k.summary}" for k in LINKS.values())
+                + " ('udp' is gac's old name)", choices=choices())
+    addressed = " or ".join(f"link.{k.section}.robot_%s" for k in LINKS.values() if k.addressed)
+    p.add_argument("--host", help=f"the chosen link's robot host [config: {addressed % (('host',) * addressed.count('%s'))}]")
+    p.add_argument("--port", type=port, help=f"the chosen link's robot UDP port [config: "
+                                             f"{addressed % (('port',) * addressed.count('%s'))}]")
     config_flag(p, "--ft", "link.ft.source", "F/T source: robot (the gac status), status (the J519 v4 status), rdt (a Net F/T box)",
                 choices=["robot", "status", "rdt"])
     config_flag(p, "--ft-host", "link.ft.host", "the Net F/T box's host")
@@ -46,7 +48,7 @@ def add_link_arguments(p) -> None:
 
 
 def _add_loop_arguments(p) -> None:
-    config_flag(p, "--local-port", "link.udp.local_port", "local UDP port to bind (0: any)", type=port)
+    config_flag(p, "--local-port", "link.gac.local_port", "local UDP port to bind (0: any)", type=port)
     config_flag(p, "--pacing", "loop.pacing", "robot: the robot is the clock; fixed_rate: the local clock", choices=["fixed_rate", "robot"])
     config_flag(p, "--stale-ticks", "loop.stale_ticks", "fault after N ticks without a new status", type=int, metavar="N")
     config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick)",
@@ -110,9 +112,11 @@ def load_config(args):
         if getattr(args, "rt_priority", None) is None:
             ov.append(Override("loop.realtime.priority", 80, "--rt"))
     cfg = load_run_config(args.config, ov)
-    section = "stream_motion" if cfg.link.kind == "stream-motion" else "udp"  # --host/--port: the chosen link's
-    link_ov = [Override(f"link.{section}.robot_{name}", getattr(args, name), f"--{name}")
-               for name in ("host", "port") if getattr(args, name, None) is not None]
+    link = get_link(cfg.link.kind)  # --host/--port: the chosen link's
+    given = [name for name in ("host", "port") if getattr(args, name, None) is not None]
+    if given and not link.addressed:
+        raise UsageError(f"--{given[0]}: link {link.name} has no robot address (it is {link.where(None)})")
+    link_ov = [Override(f"link.{link.section}.robot_{name}", getattr(args, name), f"--{name}") for name in given]
     if link_ov:
         ov += link_ov
         cfg = load_run_config(args.config, ov)
@@ -147,9 +151,10 @@ def run(args) -> int:
     from gac_runtime.runtime import Progress, Runtime, make_robot
 
     cfg = load_config(args)
-    if args.dry_run and cfg.link.kind != "stream-motion":
-        raise UsageError(f"--dry-run: only the stream-motion link has a dry run (do_motn_ctrl = 0); link {cfg.link.kind} "
-                         "would move the arm")
+    link = get_link(cfg.link.kind)
+    if args.dry_run and not link.dry_run:
+        raise UsageError(f"--dry-run: only the {', '.join(k.name for k in LINKS.values() if k.dry_run)} link has a dry "
+                         f"run (do_motn_ctrl = 0); link {cfg.link.kind} would move the arm")
     task = load_task(cfg.task)
     meta = _meta(args.meta)
 
@@ -165,13 +170,12 @@ def run(args) -> int:
         server = runtime.open_gain_channel()
     except OSError as e:
         return fail(f"cannot bind the gain channel on {cfg.gain_channel.host}:{cfg.gain_channel.port}: {e.strerror}", EXIT_FAULT)
-    where = {"stream-motion": f"stream-motion://{cfg.link.stream_motion.robot_host}:{cfg.link.stream_motion.robot_port}",
-             "sim": "in-process robot"}.get(cfg.link.kind, f"udp://{cfg.link.udp.robot_host}:{cfg.link.udp.robot_port}")
+    where = link.where(getattr(cfg.link, link.section))
     if cfg.link.ft.source == "rdt":
         where += f", F/T rdt://{cfg.link.ft.host}:{cfg.link.ft.port}"
     source = f"policy {cfg.policy.checkpoint}" if cfg.policy.checkpoint else "schedule"
     channel = f"udp://{server.address[0]}:{server.address[1]}" if server is not None else "off"
-    dry = cfg.link.kind == "stream-motion" and cfg.link.stream_motion.dry_run
+    dry = link.dry_run and getattr(cfg.link, link.section).dry_run
     print(f"gac run: {'DRY RUN (do_motn_ctrl = 0: nothing moves) ' if dry else ''}{cfg.controller.law.upper()} on task "
           f"{task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, pacing {cfg.loop.pacing}, gains from "
           f"{source}, gain channel {channel}", flush=True)

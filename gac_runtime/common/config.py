@@ -157,6 +157,15 @@ def _convert(tp: Any, value: Any, file: str, path: str) -> Any:
 def _build(cls: type[T], data: dict, file: str, path: str) -> T:
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for old, new in getattr(cls, "KEY_ALIASES", {}).items():  # a key's old name, still read
+        if old in data:
+            value = data[old]
+            if new in data:  # both (a file's new section, an old flag's key): merged, the later key winning
+                if not (isinstance(data[new], dict) and isinstance(value, dict)):
+                    raise ConfigError(file, _join(path, old), f"both {old!r} and {new!r}: {old!r} is the old name of "
+                                                              f"{new!r}, keep one")
+                value = {**data[new], **value}
+            data = {**{k: v for k, v in data.items() if k != old}, new: value}
     for key in data:
         if key not in fields:
             raise ConfigError(file, _join(path, str(key)), f"unknown key; {cls.__name__} takes: {', '.join(fields)}")

@@ -323,3 +323,9 @@ class EmulatorServer:
                     self.sessions_done += 1
                     log.info("emulator_session_closed", why="last command", sessions_done=self.sessions_done)
                 self._sync_viewer()
+
+
+def serve_gac(controller: EmulatedController, cfg: EmulatorProcessConfig, netft=None, viewer: bool = False) -> EmulatorServer:
+    """The gac protocol's side of `gac emulator` (robots/registry.py names it)."""
+    return EmulatorServer(controller, cfg.server, viewer=viewer, netft=netft)
+

@@ -345,3 +345,13 @@ class StreamMotionServer:
         if self.rx["command"] != self._idle_n:
             self._idle_t, self._idle_n = time.monotonic(), self.rx["command"]
         return self._idle_t
+
+
+def serve_stream_motion(controller: EmulatedController, cfg, netft=None, viewer: bool = False) -> StreamMotionServer:
+    """The J519 side of `gac emulator --protocol stream-motion` (robots/registry.py names it); ``cfg``: the process's
+    EmulatorProcessConfig (its ft: status puts the wrench in the v4 status)."""
+    from dataclasses import replace
+
+    sm = replace(cfg.stream_motion, ft_in_status=cfg.stream_motion.ft_in_status or cfg.ft == "status")
+    return StreamMotionServer(controller, cfg.server.host, cfg.server.port, cfg.server.mode, sm, netft)
+

@@ -17,6 +17,7 @@ from gac_runtime.control.gain_source import PhaseConfig
 from gac_runtime.control.safety import SafetyConfig
 from gac_runtime.control.schema import ControllerConfig, RobotConfig
 from gac_runtime.robots.netft.config import FtLinkConfig
+from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
 from gac_runtime.robots.udp.config import UdpRobotConfig
@@ -24,21 +25,25 @@ from gac_runtime.robots.udp.config import UdpRobotConfig
 
 @dataclass(frozen=True)
 class LinkConfig:
-    """The robot link and the F/T source. kind: gac (the project's protocol; udp is its old name), stream-motion
-    (a FANUC controller's J519), sim (the emulated robot in-process)."""
+    """The robot link and the F/T source. ``kind``: a link of robots/registry.py (gac, stream-motion, sim; ``udp`` is
+    gac's old name); one section of settings per link kind (a new link adds its own here and registers it)."""
 
-    kind: Literal["gac", "udp", "stream-motion", "sim"]
-    udp: UdpRobotConfig = field(default_factory=UdpRobotConfig)  # the gac link's settings
+    KEY_ALIASES = {"udp": "gac"}  # the gac link's section was called udp until 0.2: still read
+
+    kind: str
+    gac: UdpRobotConfig = field(default_factory=UdpRobotConfig)  # the gac link's settings
     stream_motion: StreamMotionConfig = field(default_factory=StreamMotionConfig)
     sim: SimRobotConfig = field(default_factory=SimRobotConfig)
     ft: FtLinkConfig = field(default_factory=FtLinkConfig)  # where the wrench comes from (the ft: section processes it)
 
     def __post_init__(self):
-        if self.ft.source == "status" and self.kind != "stream-motion":
-            raise ConfigValueError("ft.source", f"'status' is the force block of a Stream Motion v4 status; link.kind is {self.kind!r}")
-        if self.ft.source == "robot" and self.kind == "stream-motion":
-            raise ConfigValueError("ft.source", "'robot' is the wrench the gac protocol carries: with stream-motion use "
-                                                "'status' (the controller's own F/T) or 'rdt' (a Net F/T box)")
+        link = get_link(self.kind)  # ConfigValueError("kind", ...) naming the known links
+        object.__setattr__(self, "kind", link.name)  # an old spelling reads as today's
+        if self.ft.source not in link.ft_sources:
+            why = {"status": "'status' is the force block of a Stream Motion v4 status",
+                   "robot": "'robot' is the wrench the gac protocol's status (or the in-process robot) carries"}
+            raise ConfigValueError("ft.source", f"{why.get(self.ft.source, repr(self.ft.source))}; link {link.name} takes "
+                                                f"{', '.join(repr(s) for s in link.ft_sources)}")
 
 
 @dataclass(frozen=True)

@@ -84,3 +84,13 @@ class SimRobot(Robot):
 
     def episode_info(self) -> dict:
         return {"seed": self.controller.seed, "robot_episode": self.controller.episode}
+
+
+def build(ctx) -> SimRobot:
+    """The in-process link for the registry (robots/registry.py)."""
+    from gac_runtime.model.registry import get_robot
+
+    desc = get_robot(ctx.robot.model)
+    flange_T_tool = None if ctx.robot.tool is None else ctx.robot.tool.matrix()
+    return SimRobot(desc, ctx.settings, ctx.task, flange_T_tool, limits=desc.joint_limits(ctx.joint_speed_scale),
+                    dt=ctx.period_s)

@@ -303,3 +303,11 @@ class StreamMotionRobot(Robot):
         out["commands_not_taken"] = self.commands_not_taken
         out.update({f"would_send_peak_{k}_ratio": round(v, 4) for k, v in self.dry.peak.items()})
         return {**out, **super().counters()}
+
+
+def build(ctx) -> StreamMotionRobot:
+    """The J519 link for the registry (robots/registry.py)."""
+    from gac_runtime.model.registry import get_robot
+
+    return StreamMotionRobot(ctx.settings, get_robot(ctx.robot.model), ctx.joint_speed_scale, ctx.period_s,
+                             wrench_from_status=ctx.ft_source == "status")

@@ -54,7 +54,7 @@ class UdpRobot(Robot):
         try:
             self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
         except OSError:
-            raise ConfigError("link.udp.robot_host", "", f"unknown host {cfg.robot_host!r}: expected an IP address or a "
+            raise ConfigError("link.gac.robot_host", "", f"unknown host {cfg.robot_host!r}: expected an IP address or a "
                                                          "resolvable name") from None
         self.sock: socket.socket | None = None
         self._arrival: ArrivalClock | None = None
@@ -293,3 +293,10 @@ class UdpRobot(Robot):
     def counters(self) -> dict[str, int]:
         return {**dict(self.rx), "tx_commands": self.tx_commands, "starts_refused_busy": self.starts_refused_busy,
                 **super().counters()}
+
+
+def build(ctx) -> UdpRobot:
+    """The gac link for the registry (robots/registry.py)."""
+    from gac_runtime.model.registry import get_robot
+
+    return UdpRobot(cfg=ctx.settings, limits=get_robot(ctx.robot.model).joint_limits(ctx.joint_speed_scale), dt=ctx.period_s)
