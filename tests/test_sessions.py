@@ -43,10 +43,11 @@ def test_a_busy_packet_from_its_own_client_is_counted_and_the_emulator_goes_on(t
 def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp_path, link):
     """A stranger's START holds the idle robot and never commands: the runtime's START is refused (BUSY over the gac
     link, no answer over J519), retried within the link's timeout, and the run inserts once the stranger's session
-    expires (the watchdog's stop, then 2 s without a command)."""
+    expires (the watchdog's stop, then 5 s without a command)."""
     port = free_udp_port()
     emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "realtime",
                             "--protocol", link, *(("--ft", "status") if link == "stream-motion" else ()), "--port", str(port),
+                            "--set", "controller.session_expiry_s=5",  # longer than the runtime's start on a busy host
                             "--summary-json", str(tmp_path / "emu.json")],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
     assert "gac emulator:" in emu.stdout.readline()
@@ -58,7 +59,7 @@ def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp
         t0 = time.monotonic()
         ft = ("--ft", "status") if link == "stream-motion" else ()
         run = subprocess.run(gac("run", "--link", link, *ft, "--port", str(port), "--quiet", "--no-gain-channel", "--stale-ticks",
-                                 "25", "--set", f"link.{'udp' if link == 'gac' else 'stream_motion'}.connect_timeout_s=6",
+                                 "25", "--set", f"link.{'gac' if link == 'gac' else 'stream_motion'}.connect_timeout_s=9",
                                  "--summary-json", str(tmp_path / "run.json")),
                              capture_output=True, text=True, timeout=90, env=ENV)
     finally:
@@ -69,7 +70,7 @@ def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp
     assert run.returncode == 0 and s["success"], (s["stop_reason"], s["message"], run.stderr[-400:])
     if link == "gac":
         assert s["link"]["starts_refused_busy"] >= 1
-    assert time.monotonic() - t0 > 2.0  # it had to wait the stranger out
+    assert time.monotonic() - t0 > 5.0  # it had to wait the stranger out
 
 
 def test_a_robot_that_stays_busy_ends_the_run_in_one_line(tmp_path):
@@ -97,7 +98,7 @@ def test_a_robot_that_stays_busy_ends_the_run_in_one_line(tmp_path):
     try:
         time.sleep(0.3)
         run = subprocess.run(gac("run", "--port", str(port), "--quiet", "--no-gain-channel", "--set",
-                                 "link.udp.connect_timeout_s=1.5"), capture_output=True, text=True, timeout=60, env=ENV)
+                                 "link.gac.connect_timeout_s=1.5"), capture_output=True, text=True, timeout=60, env=ENV)
     finally:
         stop.set()
         th.join(3)
