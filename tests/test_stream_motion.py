@@ -289,7 +289,7 @@ class Script:
 
 def test_the_newest_status_is_the_latest_in_sequence_not_the_last_to_arrive():
     def status(seq):
-        return S.encode_status(S.RobotStatus(4, seq, S.Status(1), S.RobotStatusBits(0), S.ContactStop.NONE, 8 * seq,
+        return S.encode_status(S.StatusPacket(4, seq, S.Status(1), S.RobotStatusBits(0), S.ContactStop.NONE, 8 * seq,
                                              (0.0,) * 6, (0.0,) * 6, (0.0,) * 9, 1.0, (0.0,) * 6, S.FS_UNAVAILABLE))
     from gac_runtime.robots.stream_motion.session import StreamMotionSession
     s = StreamMotionSession(Script([status(5), status(7), status(6), status(7)]), 4)
@@ -511,7 +511,7 @@ def test_each_streams_first_statuses_are_sequence_1_2_3_as_a_raw_client_reads_th
             seqs = []
             while len(seqs) < 3:
                 st = S.decode_from_robot(sock.recv(1024))
-                assert isinstance(st, S.RobotStatus)
+                assert isinstance(st, S.StatusPacket)
                 seqs.append(st.seq)
                 if mode == "lockstep" or len(seqs) == 3:  # answer each status (lockstep: the next comes after it)
                     sock.send(S.encode_command(S.Command(4, st.seq, len(seqs) == 3, True, st.joint_deg)))
@@ -555,7 +555,7 @@ def test_the_link_counts_and_logs_once_a_stream_that_starts_elsewhere_or_skips(t
     class Script:  # the statuses a controller sent, in order
         def __init__(self, seqs):
             st = S.decode_from_robot(GOLDEN_STATUS_V4)
-            self.q = [S.encode_status(S.RobotStatus(*(getattr(st, f) if f != "seq" else s for f in st.__dataclass_fields__)))
+            self.q = [S.encode_status(S.StatusPacket(*(getattr(st, f) if f != "seq" else s for f in st.__dataclass_fields__)))
                       for s in seqs]
 
         def send(self, data):
@@ -585,7 +585,7 @@ def test_a_nan_anywhere_in_a_status_or_a_command_position_reply_is_refused():
     """Issue 24.14: NaN was accepted in the status's currents, in its force block when fs_type was not a sensor's, and
     in a COMMAND POSITION reply. Offsets (v4): current at 92, force at 132, fs_type at 156."""
     nan = struct.pack(">f", float("nan"))
-    assert isinstance(S.try_decode_from_robot(GOLDEN_STATUS_V4), S.RobotStatus)
+    assert isinstance(S.try_decode_from_robot(GOLDEN_STATUS_V4), S.StatusPacket)
     for off, fs in ((92, None), (124, None), (132, S.FS_UNAVAILABLE), (152, S.FS_UNSELECTED), (132, S.FS_EXTERNAL)):
         data = bytearray(GOLDEN_STATUS_V4)
         data[off:off + 4] = nan

@@ -133,7 +133,7 @@ class StreamMotionServer:
     def _seq(self) -> int:
         return self.controller.seq + 1  # Stream Motion counts statuses from 1
 
-    def status(self) -> S.RobotStatus:
+    def status(self) -> S.StatusPacket:
         c = self.controller
         gs = c.status()  # the gac-protocol status of the same cycle: bits, q, wrench
         ph = c.physics
@@ -161,7 +161,7 @@ class StreamMotionServer:
         if self.cfg.version >= 4:
             force, fs = ((tuple(c.last_wrench.tolist()), S.FS_EXTERNAL) if self.cfg.ft_in_status else ((0.0,) * 6, S.FS_UNAVAILABLE))
         t_ms = int(c.cycle_index * c.cfg.cycle_s * 1000) // 2 * 2  # 2 ms resolution
-        return S.RobotStatus(self.cfg.version, self._seq(), status, robot, contact, t_ms, position,
+        return S.StatusPacket(self.cfg.version, self._seq(), status, robot, contact, t_ms, position,
                              tuple(np.degrees(gs.q).tolist()), (0.0,) * 9, 1.0, force, fs)
 
     def _send_status(self) -> None:

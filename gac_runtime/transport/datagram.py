@@ -1,4 +1,5 @@
-"""What every codec of this layer shares for the bytes it receives: a length, and decoding that never raises."""
+"""What every codec of this layer shares for the bytes it receives: the errors a datagram can have, a length, and
+decoding that never raises."""
 
 from __future__ import annotations
 
@@ -8,6 +9,30 @@ from typing import TypeVar
 from gac_runtime.common.errors import ProtocolError
 
 T = TypeVar("T")
+
+
+class PacketLengthError(ProtocolError):
+    """A datagram of a size its type does not have."""
+
+
+class UnknownPacketTypeError(ProtocolError):
+    """A type field this codec does not know (or one that does not travel in this direction)."""
+
+
+class VersionMismatchError(ProtocolError):
+    """A version this codec does not speak."""
+
+
+class NonFiniteValueError(ProtocolError):
+    """A NaN or an infinity in a number field."""
+
+
+class FieldValueError(ProtocolError):
+    """A field outside its range (a flag, an enum, a count)."""
+
+
+class ChecksumError(ProtocolError):
+    """A packet whose checksum does not match its bytes (corrupted on the way)."""
 
 
 def length(data, error: type[ProtocolError] = ProtocolError) -> int:

@@ -27,9 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gac_runtime.common.errors import ProtocolError
-from gac_runtime.transport.datagram import length
-from gac_runtime.transport.datagram import try_decode as _try_decode
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
+from gac_runtime.transport.datagram import (ChecksumError, FieldValueError, NonFiniteValueError,  # noqa: F401 (shared)
+                                            PacketLengthError, UnknownPacketTypeError, VersionMismatchError, length)
+from gac_runtime.transport.datagram import try_decode as _try_decode
 
 VERSION = 3
 VERSIONS = (1, 2, 3)
@@ -92,28 +93,7 @@ class CommandFlags(enum.IntFlag):
 # ----------------------------------------------------------------------------- errors
 
 
-class PacketLengthError(ProtocolError):
-    pass
-
-
-class UnknownPacketTypeError(ProtocolError):
-    pass
-
-
-class VersionMismatchError(ProtocolError):
-    pass
-
-
-class NonFiniteValueError(ProtocolError):
-    pass
-
-
-class FieldValueError(ProtocolError):
-    pass
-
-
-class ChecksumError(ProtocolError):
-    """A v2 packet whose CRC-32 does not match its bytes (corrupted on the way)."""
+# the datagram errors are transport/datagram.py's, shared by every codec (imported above)
 
 
 # ----------------------------------------------------------------------------- layouts

@@ -28,7 +28,8 @@ import struct
 from dataclasses import dataclass, field
 
 from gac_runtime.common.errors import ProtocolError
-from gac_runtime.transport.datagram import length, try_decode
+from gac_runtime.transport.datagram import (FieldValueError, NonFiniteValueError, PacketLengthError,  # noqa: F401 (shared)
+                                            UnknownPacketTypeError, VersionMismatchError, length, try_decode)
 
 AXES = 9  # every joint array carries 9 axes (6 arm axes + up to 3 extended)
 IO_SIZE = 256
@@ -84,27 +85,11 @@ FS_UNSELECTED, FS_EMBEDDED, FS_EXTERNAL, FS_UNAVAILABLE = 0, 1, 2, 0xFFFFFFFF
 
 
 class StreamMotionError(ProtocolError):
-    """A datagram that is not a valid Stream Motion packet."""
+    """A datagram that is not a valid Stream Motion packet, for no reason the shared errors name (a decoder's bug on
+    hostile bytes, something that is not bytes)."""
 
 
-class PacketLengthError(StreamMotionError):
-    pass
-
-
-class UnknownPacketTypeError(StreamMotionError):
-    pass
-
-
-class VersionError(StreamMotionError):
-    pass
-
-
-class NonFiniteValueError(StreamMotionError):
-    pass
-
-
-class FieldValueError(StreamMotionError):
-    pass
+# the datagram errors are transport/datagram.py's, shared by every codec (imported above)
 
 
 # ----------------------------------------------------------------------------- layouts (big-endian, packed)
@@ -194,7 +179,7 @@ class CommandPositionReply:
 
 
 @dataclass(frozen=True, slots=True)
-class RobotStatus:
+class StatusPacket:
     version: int
     seq: int
     status: Status
@@ -241,7 +226,7 @@ class ForceSensorConfig:
 
 
 FromClient = Start | Stop | Command | ThresholdRequest | Capability | CommandPositionRequest | GpioConfig | ForceSensorConfig
-FromRobot = RobotStatus | ThresholdReply | Capability | CommandPositionReply | GpioResult
+FromRobot = StatusPacket | ThresholdReply | Capability | CommandPositionReply | GpioResult
 
 
 # ----------------------------------------------------------------------------- encode
@@ -300,7 +285,7 @@ def encode_command_position_reply(r: CommandPositionReply) -> bytes:
                                *_axes(r.position, "position"), *_axes(r.joint_deg, "joint_angle"))
 
 
-def encode_status(s: RobotStatus) -> bytes:
+def encode_status(s: StatusPacket) -> bytes:
     head = _STATUS_HEAD.pack(
         PacketType.STATUS if s.version >= 4 else PacketType.STATUS_V3, s.version, s.seq & 0xFFFFFFFF, int(s.status),
         int(s.robot_status), int(s.contact_stop), 0, s.time_stamp_ms & 0xFFFFFFFF, *_axes(s.position, "position"),
@@ -360,7 +345,7 @@ def _size(name: str, n: int, want: str) -> None:
 
 def _version(name: str, v: int) -> None:
     if v not in SUPPORTED_VERSIONS:
-        raise VersionError(f"{name}: version {v}, this codec speaks {', '.join(map(str, SUPPORTED_VERSIONS))}")
+        raise VersionMismatchError(f"{name}: version {v}, this codec speaks {', '.join(map(str, SUPPORTED_VERSIONS))}")
 
 
 def decode_from_client(data) -> FromClient:
@@ -419,7 +404,7 @@ def decode_from_robot(data) -> FromRobot:
         want = "status_v4" if t == PacketType.STATUS else "status_v3"
         _size("STATUS", n, want)
         if (t == PacketType.STATUS) != (v >= 4):
-            raise VersionError(f"STATUS: type {t} with version {v} (202 is v3, 204 is v4+)")
+            raise VersionMismatchError(f"STATUS: type {t} with version {v} (202 is v3, 204 is v4+)")
         _version("STATUS", v)
         f = _STATUS_HEAD.unpack_from(data, 0)
         seq, st, rst, cs, ts = f[2], f[3], f[4], f[5], f[7]
@@ -438,7 +423,7 @@ def decode_from_robot(data) -> FromRobot:
             force = tuple(force)
             off += _FORCE.size
             _finite(force, "STATUS.force")  # whatever fs_type says: a NaN there is a corrupted datagram
-        return RobotStatus(v, seq, Status(st & 0x0F), RobotStatusBits(rst & 0x07), contact, ts, position, joints, current,
+        return StatusPacket(v, seq, Status(st & 0x0F), RobotStatusBits(rst & 0x07), contact, ts, position, joints, current,
                            scale, force, fs, bytes(data[off:]))
     if t == PacketType.THRESHOLD:
         _size("THRESHOLD reply", n, "threshold_reply")

@@ -41,7 +41,7 @@ def limits_from_tables(tables: dict, dof: int, payload: str) -> JointLimits:
                        tuple(lim[S.ThresholdKind.JERK]))
 
 
-def robot_status_of(st: S.RobotStatus, streaming: bool) -> RobotStatus:
+def robot_status_of(st: S.StatusPacket, streaming: bool) -> RobotStatus:
     """Stream Motion's status bytes as the protocol-neutral ``RobotStatus``."""
     stop = StopCause.NONE
     detail = ""
@@ -161,7 +161,7 @@ class StreamMotionRobot(Robot):
                              "and nothing else holding the arm?)")
 
     # ------------------------------------------------------------------ the stream
-    def _state(self, st: S.RobotStatus) -> RobotState:
+    def _state(self, st: S.StatusPacket) -> RobotState:
         now = time.perf_counter_ns()
         q = np.radians(np.array(st.joint_deg[: self.desc.dof], dtype=float))
         qdot = np.zeros_like(q)
@@ -181,7 +181,7 @@ class StreamMotionRobot(Robot):
         return RobotState(seq=st.seq, time_s=st.time_stamp_ms * 1e-3, status=robot_status_of(st, self._streaming), q=q,
                           qdot=qdot, wrench=wrench, received_ns=now, wrench_source=src, command_taken=taken)
 
-    def _plausible(self, st: S.RobotStatus) -> bool:
+    def _plausible(self, st: S.StatusPacket) -> bool:
         """Stream Motion has no checksum: a status whose joints moved more than the speed limits allow is not believed."""
         if self._prev is None:
             return True

@@ -177,14 +177,14 @@ class StreamMotionSession:
                 self.rx["status_seq_skipped"] += d - 1
         self._seq_seen = seq
 
-    def newest_status(self, timeout_s: float) -> S.RobotStatus | None:
+    def newest_status(self, timeout_s: float) -> S.StatusPacket | None:
         """Drain; the newest status (waiting up to timeout_s for one when none is in)."""
         newest = None
         data = self.t.recv(timeout_s)
         while data is not None:
             self.newest_read_last = False  # (True again below if this datagram is the newest status)
             pkt = S.try_decode_from_robot(data)
-            if isinstance(pkt, S.RobotStatus):
+            if isinstance(pkt, S.StatusPacket):
                 self.rx["status"] += 1
                 self._last_status = data
                 self._note_seq(pkt.seq)
