@@ -104,6 +104,12 @@ def test_set_and_flags_reach_the_config_and_the_flag_wins_over_the_file(tmp_path
     ("train", "--data", "d", "--out", "{f}/x.pt"),
     ("collect", "--out", "{f}"),
     ("run", "--link", "sim", "--summary-json", "{d}"),
+    ("reproduce", "table3", "--out", "{f}/r"),
+    ("dataset", "export", "{d}", "--out", "{f}/x.npz"),
+    ("dataset", "export", "{d}", "--format", "lerobot", "--out", "{f}/l"),
+    ("dataset", "export", "{d}", "--format", "hdf5", "--out", "{f}/x.hdf5"),
+    ("dataset", "plot", "{d}/ep.gacrec", "--out", "{f}/p.png"),
+    ("dataset", "render", "{d}/ep.gacrec", "--mp4", "{f}/v.mp4"),
 ])
 def test_an_output_path_that_cannot_be_written_is_one_line_before_any_work(tmp_path, args):
     """Issue 24.12/15: an --events path under a file gave a traceback; --summary-json under a file said 'File exists'
@@ -117,5 +123,16 @@ def test_an_output_path_that_cannot_be_written_is_one_line_before_any_work(tmp_p
     r = gac(*argv)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     line = r.stderr.strip()
-    assert len(line.splitlines()) == 1 and any(flag in line for flag in ("--summary-json", "--events", "--out")), line
+    assert len(line.splitlines()) == 1 and any(flag in line for flag in ("--summary-json", "--events", "--out", "--mp4")), line
     assert "folder" in line and time.monotonic() - t0 < 20  # refused at once, nothing run
+
+
+def test_an_export_into_a_folder_not_there_yet_creates_it(tmp_path, recorded_sim):
+    """`dataset export --out /new/dir/x.npz` tracebacked while the LeRobot export created its folders: every format
+    (and plot) now creates the folders its output goes in."""
+    for fmt, out in (("npz", "a/b/x.npz"), ("hdf5", "c/d/x.hdf5"), ("lerobot", "e/f/l")):
+        r = gac("dataset", "export", str(recorded_sim), "--format", fmt, "--out", str(tmp_path / out), timeout=120)
+        assert r.returncode == 0 and (tmp_path / out).exists(), (fmt, r.stderr)
+    ep = next(recorded_sim.glob("*.gacrec"))
+    r = gac("dataset", "plot", str(ep), "--out", str(tmp_path / "g/h/p.png"), timeout=120)
+    assert r.returncode == 0 and (tmp_path / "g/h/p.png").stat().st_size > 10_000, r.stderr

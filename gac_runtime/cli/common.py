@@ -56,6 +56,10 @@ def check_outputs(args) -> str | None:
     out = getattr(args, "out", None)
     if out and args.command in OUT_KIND:
         return check_output("--out", out, OUT_KIND[args.command])
+    if out and args.command == "dataset" and getattr(args, "action", None) in ("export", "plot", "render"):
+        return check_output("--out", out, "dir" if args.action == "export" and args.format == "lerobot" else "file")
+    if getattr(args, "mp4", None):
+        return check_output("--mp4", args.mp4, "file")
     return None
 
 

@@ -74,8 +74,12 @@ def run(args) -> int:
         ep = D.read_episode(src)
         if not len(ep):
             return fail(f"dataset plot: {src} holds no records")
-        print(f"wrote {episode_plot(ep, args.out or str(src.with_suffix('.png')))}")
+        out = Path(args.out or src.with_suffix(".png"))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        print(f"wrote {episode_plot(ep, out)}")
         return EXIT_OK
+    if args.out:
+        (Path(args.out) if args.format == "lerobot" else Path(args.out).parent).mkdir(parents=True, exist_ok=True)
     if args.format == "npz":
         out = args.out or (str(src.with_suffix(".npz")) if src.is_file() else str(src) + ".npz")
         rep = D.export_npz(args.path, out, success_only=args.success_only, skip_unreadable=args.skip_unreadable)
@@ -127,6 +131,9 @@ def _render(args, src: Path) -> int:
 
     task = recorded_task(ep.meta)
     png = args.out or str(src.with_suffix("")) + "_scene.png"
+    for p in (png, args.mp4):
+        if p:
+            Path(p).parent.mkdir(parents=True, exist_ok=True)
     try:
         out = render_episode(ep, task, get_robot(ep.meta.get("robot", "lrmate200id7l")), png, args.mp4, args.frames)
     except ImportError as e:
