@@ -87,7 +87,7 @@ def start_hover_runtime(tmp_path, *extra: str):
                              "--pacing", "fixed_rate", "--task", str(task), "--gain-port", str(port), "--quiet",
                              "--record", str(tmp_path / "rec"), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    assert "gains udp://" in proc.stdout.readline()
+    assert "gain channel udp://" in proc.stdout.readline()
     return proc, port, tmp_path / "rec"
 
 

@@ -4,9 +4,11 @@ real local Ray instance (`ray start --head`), and the files a job needs shipped 
 import json
 import os
 import secrets
+import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +24,7 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def gac(*args, timeout=300):
-    return run_gac(*args, timeout=timeout, log_level="error")
+    return run_gac(*args, timeout=timeout, log_level="error", env=ENV)  # this module's ENV: the Ray token's path
 
 
 @pytest.fixture(scope="module")
@@ -38,14 +40,45 @@ def cluster(tmp_path_factory):
     token.write_text(secrets.token_hex(32))
     token.chmod(0o600)
     ENV["RAY_AUTH_TOKEN_PATH"] = str(token)
+    # a temp dir of its own (short: Ray's socket paths must stay under 108 bytes), so that the teardown stops this
+    # head's processes only: `ray stop` would stop every Ray on the machine, another pytest worker's head included
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
     r = subprocess.run([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
-                        "--disable-usage-stats"], capture_output=True, text=True, timeout=120, env=ENV)
+                        "--disable-usage-stats", "--temp-dir", temp], capture_output=True, text=True, timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
     try:
         yield f"127.0.0.1:{port}"
     finally:
-        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, timeout=120, env=ENV)
+        _stop_processes_mentioning(temp)
         ENV.pop("RAY_AUTH_TOKEN_PATH", None)
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def _stop_processes_mentioning(text: str, grace_s: float = 5.0) -> None:
+    """SIGTERM, then SIGKILL, every process whose command line holds ``text`` (Linux /proc)."""
+    import signal
+    import time
+
+    def pids():
+        out = []
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit() and int(d.name) != os.getpid():
+                try:
+                    if text.encode() in (d / "cmdline").read_bytes():
+                        out.append(int(d.name))
+                except OSError:
+                    pass
+        return out
+
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in pids():
+            try:
+                os.kill(pid, sig)
+            except OSError:
+                pass
+        end = time.monotonic() + grace_s
+        while pids() and time.monotonic() < end:
+            time.sleep(0.1)
 
 
 @pytest.fixture(scope="module")

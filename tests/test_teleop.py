@@ -160,7 +160,7 @@ def test_an_operator_paced_episode_waits_at_its_start_until_started(tmp_path):
                              "--gain-port", str(port), "--quiet", "--record", str(tmp_path / "rec"), "--summary-json",
                              str(tmp_path / "s.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     try:
-        assert "gains udp://" in proc.stdout.readline()
+        assert "gain channel udp://" in proc.stdout.readline()
         with GainClient("127.0.0.1", port) as c:
             t0 = c.join(5.0)
             assert t0 is not None
