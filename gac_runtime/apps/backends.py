@@ -45,18 +45,38 @@ def run_jobs(fn: Callable[[dict], object], jobs: list[dict], workers: int, *, ba
 
 
 def _bar(total: int, desc: str, progress: bool):
-    from tqdm import tqdm
+    from gac_runtime.common.progress import progress as bar
 
-    return tqdm(total=total, desc=desc, unit="job", disable=not progress)
+    return bar(total=total, desc=desc, unit="job", enabled=progress)
+
+
+def _ignore_sigint() -> None:
+    """A pool worker leaves Ctrl-C to the driver, which ends the pool (a worker's own KeyboardInterrupt wedges it)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_local(fn, jobs, workers, progress, desc) -> list:
     results = []
     ctx = mp.get_context("spawn")  # fresh interpreters: no inherited sockets or threads
-    with ctx.Pool(workers) as pool, _bar(len(jobs), desc, progress) as bar:
+    bar = _bar(len(jobs), desc, progress)
+    pool = ctx.Pool(workers, initializer=_ignore_sigint)
+    try:
         for r in pool.imap_unordered(fn, jobs):
             results.append(r)
             bar.update(1)
+        pool.close()
+    except KeyboardInterrupt:
+        # the jobs are in-process simulations: nothing to stop safely but the processes. Killed, not terminated: a
+        # trial's runtime takes SIGTERM as a request to end its episode, and its worker would then wait for work
+        for w in getattr(pool, "_pool", ()):
+            w.kill()
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+        bar.close()
     return results
 
 

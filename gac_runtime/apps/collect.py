@@ -170,7 +170,7 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     from gac_runtime.apps.backends import check_backend
 
     check_backend(backend, address)
-    from tqdm import tqdm
+    from gac_runtime.common.progress import progress as progress_bar
 
     out = Path(out)
     existing = episode_files(out) if out.exists() else []
@@ -188,15 +188,15 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
         jobs = [{"worker": i, "episodes": n, "task": task, "seed": seed + 1000 * i, "runtime_config": runtime_config,
                  "law": law, "period": period} for i, n in plan]
         return _summary(task, seed, out, workers, t0, _collect_on_ray(jobs, out, workers, address, progress), backend)
-    bar = tqdm(total=episodes, desc=f"collect {task}", unit="ep", disable=not progress, file=sys.stderr)
+    bar = progress_bar(total=episodes, desc=f"collect {task}", unit="ep", enabled=progress, file=sys.stderr)
     lock = threading.Lock()
     counts = {"ok": 0}
 
     def on_episode(success: bool) -> None:
         with lock:
             counts["ok"] += success
-            bar.update(1)
             bar.set_postfix(success=counts["ok"])
+            bar.update(1)
 
     results: list[WorkerResult] = []
     threads = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from gac_runtime.cli.common import EXIT_OK, nonneg_int, positive_float, positive_int, write_json
@@ -44,4 +45,8 @@ def run(args) -> int:
     print(f"trained {s['law'].upper()}+{'GCEV' if s['input'] == 'gcev' else 'CEV'} on {s['episodes']} episodes "
           f"({s['samples']} samples): validation MSE {s['initial_val_loss']:.4g} -> {s['best_val_loss']:.4g} "
           f"(best epoch {s['best_epoch']} of {s['epochs']}), {s['wall_time_s']:.1f} s -> {s['checkpoint']}, curves {plot}")
+    if s["interrupted"]:
+        print(f"gac train: interrupted after epoch {s['epochs'] - 1}: {s['checkpoint']} holds the best so far",
+              file=sys.stderr)
+        return 130
     return EXIT_OK

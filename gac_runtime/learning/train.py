@@ -86,7 +86,8 @@ def load_training_data(roots, input_kind: str, success_only: bool = True, label:
 
 def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | Path | None = None, progress: bool = True) -> dict:
     import torch
-    from tqdm import tqdm
+
+    from gac_runtime.common.progress import progress as progress_bar
 
     t0 = time.monotonic()
     X_eps, Y_eps, law, mapping, paths = load_training_data(roots, cfg.input, cfg.success_only, cfg.label, cfg.pairing)
@@ -123,48 +124,67 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
             return float(lossf(model(xv), yv))
 
     hist = {"train": [], "val": []}
-    best, best_state, best_epoch, since = float("inf"), None, -1, 0
-    bar = tqdm(range(cfg.max_epochs), desc=f"train {cfg.input}", unit="epoch", disable=not progress)
-    for epoch in bar:
-        model.train()
-        perm = torch.randperm(len(xt), generator=gen)
-        total = 0.0
-        for i in range(0, len(xt), cfg.batch):
-            idx = perm[i : i + cfg.batch]
-            opt.zero_grad()
-            loss = lossf(model(xt[idx]), yt[idx])
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-        sched.step()
-        model.eval()
-        tl, vl = total / len(xt), val_loss()
-        hist["train"].append(tl)
-        hist["val"].append(vl)
-        bar.set_postfix(train=f"{tl:.4g}", val=f"{vl:.4g}")
-        score = vl if n_val else tl
-        if score < best - 1e-7:
-            best, best_epoch, since = score, epoch, 0
-            best_state = {k: v.clone() for k, v in model.state_dict().items()}
-        else:
-            since += 1
-            if since >= cfg.patience:
-                break
-    bar.close()
+    bar = progress_bar(range(cfg.max_epochs), desc=f"train {cfg.input}", unit="epoch", enabled=progress)
+    try:
+        best, best_state, best_epoch, interrupted = _epochs(bar, model, opt, sched, lossf, xt, yt, gen, cfg, val_loss,
+                                                            n_val, hist)
+    finally:
+        bar.close()
     model.load_state_dict(best_state)
     meta = {"dataset_hash": data_hash, "dataset_roots": [str(r) for r in roots], "episodes": len(X_eps),
             "train_episodes": len(train_ids), "val_episodes": int(n_val), "samples": int(len(Xtr) + len(Xva)),
             "best_epoch": best_epoch, "best_val_loss": best, "epochs_run": len(hist["train"]), "config": asdict(cfg),
-            "history": hist, "input_mean": mean.astype(float).tolist(), "input_std": std.astype(float).tolist()}
+            "history": hist, "input_mean": mean.astype(float).tolist(), "input_std": std.astype(float).tolist(),
+            "interrupted": interrupted}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, model, cfg.input, law, cfg.hidden, mapping, meta)
     if plot:
         _plot(hist, best_epoch, plot, f"{law.upper()}+{'GCEV' if cfg.input == 'gcev' else 'CEV'}")
     summary = {"checkpoint": str(out), "law": law, "input": cfg.input, "samples": meta["samples"], "episodes": len(X_eps),
                "epochs": meta["epochs_run"], "best_epoch": best_epoch, "initial_val_loss": hist["val"][0],
-               "best_val_loss": best, "wall_time_s": time.monotonic() - t0, "dataset_hash": data_hash}
+               "best_val_loss": best, "wall_time_s": time.monotonic() - t0, "dataset_hash": data_hash,
+               "interrupted": interrupted}
     log.info("train_done", **{k: v for k, v in summary.items() if k != "checkpoint"})
     return summary
+
+
+def _epochs(bar, model, opt, sched, lossf, xt, yt, gen, cfg, val_loss, n_val, hist):
+    """The epochs to early stopping: (best score, its weights, its epoch, interrupted). Ctrl-C ends them with the best
+    so far (interrupted True); before the first epoch has ended there is none, and the interrupt goes on."""
+    import torch
+
+    best, best_state, best_epoch, since = float("inf"), None, -1, 0
+    try:
+        for epoch in bar:
+            model.train()
+            perm = torch.randperm(len(xt), generator=gen)
+            total = 0.0
+            for i in range(0, len(xt), cfg.batch):
+                idx = perm[i : i + cfg.batch]
+                opt.zero_grad()
+                loss = lossf(model(xt[idx]), yt[idx])
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(idx)
+            sched.step()
+            model.eval()
+            tl, vl = total / len(xt), val_loss()
+            hist["train"].append(tl)
+            hist["val"].append(vl)
+            bar.set_postfix(train=f"{tl:.4g}", val=f"{vl:.4g}")
+            score = vl if n_val else tl
+            if score < best - 1e-7:
+                best, best_epoch, since = score, epoch, 0
+                best_state = {k: v.clone() for k, v in model.state_dict().items()}
+            else:
+                since += 1
+                if since >= cfg.patience:
+                    break
+    except KeyboardInterrupt:
+        if best_state is None:
+            raise
+        return best, best_state, best_epoch, True
+    return best, best_state, best_epoch, False
 
 
 def _plot(hist, best_epoch, path, title) -> None:

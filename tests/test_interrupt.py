@@ -1,0 +1,65 @@
+"""Ctrl-C (SIGINT to the terminal's process group, as a terminal sends it) on the long jobs: one line, exit 130,
+no traceback from a worker process or thread, promptly; `gac train` keeps its best checkpoint so far."""
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import ENV, gac_argv
+
+
+def interrupt(args, when, timeout=30):
+    """Start ``gac ARGS`` in a process group of its own, SIGINT the group when ``when(stderr line)`` says so (or after
+    60 s), and return (returncode, stderr, seconds from the signal to the exit)."""
+    p = subprocess.Popen(gac_argv(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+                         start_new_session=True)
+    lines = []
+    t_end = time.monotonic() + 60
+    for line in p.stderr:
+        lines.append(line)
+        if when(line) or time.monotonic() > t_end:
+            break
+    os.killpg(p.pid, signal.SIGINT)
+    t0 = time.monotonic()
+    try:
+        _, rest = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        pytest.fail(f"gac {args[0]} did not end within {timeout} s of Ctrl-C: {''.join(lines)[-800:]}")
+    return p.returncode, "".join(lines) + rest, time.monotonic() - t0
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_collect_is_one_line_and_130(tmp_path):
+    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
+                            lambda line: "collect default: " in line)
+    assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
+    assert dt < 10
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_eval_ends_its_pool_at_once(tmp_path, recorded_sim):
+    ck = tmp_path / "p.pt"
+    r = subprocess.run(gac_argv("--log-level", "error", "train", "--data", str(recorded_sim), "--out", str(ck),
+                                "--epochs", "3"), capture_output=True, text=True, timeout=120, env=ENV)
+    assert r.returncode == 0, r.stderr
+    rc, err, dt = interrupt(["--log-level", "error", "eval", "--policy", str(ck), "--tasks", "default,case1",
+                             "--trials", "8", "--workers", "2"], lambda line: line.startswith("eval: "))
+    assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
+    assert dt < 10  # (before: the pool's workers took SIGTERM as a request and the driver waited forever)
+
+
+def test_ctrl_c_on_train_keeps_the_best_checkpoint_so_far(tmp_path, recorded_sim):
+    ck = tmp_path / "p.pt"
+    rc, err, _ = interrupt(["train", "--data", str(recorded_sim), "--out", str(ck), "--epochs", "100000",
+                            "--patience", "100000"], lambda line: line.startswith("train gcev: ") and "epoch" in line)
+    assert rc == 130 and "Traceback" not in err, err[-800:]
+    assert "interrupted after epoch" in err and f"{ck} holds the best so far" in err
+    from gac_runtime.learning.policy import load_checkpoint
+
+    c = load_checkpoint(ck)
+    assert c.meta["interrupted"] is True and 0 <= c.meta["best_epoch"] < c.meta["epochs_run"] < 100000
