@@ -168,6 +168,9 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     assert c["paper_in_interval_or_ours_higher"] is True  # 0 % lies in any interval
     md = (tmp_path / "table1.md").read_text()
     assert "| GIC+GCEV |" in md and "/ 99" in md and "Differences from the paper" in md and "force stop" in md
+    # 2 trials per cell mean nothing against the paper's 100: said so, and no cell marked
+    assert s["comparable"] is False and "**Too small to compare**: at 0.022 of the paper's size, 2 trial(s)" in md
+    assert "✗" not in md and "✗" not in r.stdout
     assert (tmp_path / "table1.png").stat().st_size > 10_000
     assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 8 for law in ("gic", "cic"))
     trials = 6

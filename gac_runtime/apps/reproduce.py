@@ -389,8 +389,17 @@ def _cells(results: dict, paper_table: dict) -> dict:
     return cells
 
 
+COMPARABLE_TRIALS = 30  # fewer trials per cell than this, at a fraction of the paper's size: too few to compare
+
+
+def comparable(summary: dict) -> bool:
+    """Whether a run's cells can be held against the paper's: at the paper's own size, or with enough trials."""
+    return summary["scale"] >= 1.0 or summary["trials_per_task"] >= COMPARABLE_TRIALS
+
+
 def markdown(summary: dict) -> str:
     tasks = summary["tasks"]
+    compare = comparable(summary)
     setup = summary.get("setup") or (f"{summary['episodes_per_law']} demonstrations per law on {summary['train_task']}, "
                                      f"{summary['trials_per_task']} trials per cell")
     lines = [f"Table {summary['table']} as the paper ran it (scale {summary['scale']:g}: {setup}). "
@@ -400,11 +409,17 @@ def markdown(summary: dict) -> str:
         cells = []
         for t in tasks:
             c = row[t]
-            mark = "" if c["paper_in_interval_or_ours_higher"] in (None, True) else " ✗"
+            mark = "" if not compare or c["paper_in_interval_or_ours_higher"] in (None, True) else " ✗"
             cells.append(f"{c['percent']:.0f} [{c['wilson95'][0]:.0f}–{c['wilson95'][1]:.0f}] / "
                          f"{'—' if c['paper'] is None else c['paper']}{mark}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    lines += ["", "✗: the paper's number lies above our interval."]
+    if compare:
+        lines += ["", "✗: the paper's number lies above our interval."]
+    else:
+        lines += ["", f"**Too small to compare**: at {summary['scale']:g} of the paper's size, {summary['trials_per_task']} "
+                      f"trial(s) per cell (and the demonstrations scaled alike) cannot tell one success rate from another; "
+                      "no cell is marked against the paper's. Run without --scale (or with ≥ "
+                      f"{COMPARABLE_TRIALS} trials per cell) to compare."]
     if summary.get("transfer_test"):
         lines.append("GIC+GCEV against CIC+CEV, one-sided Fisher exact p: " + ", ".join(
             f"{t} {p:.2g}" for t, p in summary["transfer_test"].items()) + ".")
@@ -418,6 +433,7 @@ def markdown(summary: dict) -> str:
 
 
 def _write(summary: dict, out: Path, table: str) -> None:
+    summary["comparable"] = comparable(summary)  # False: too small a run to hold against the paper's numbers
     (out / f"{table}.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     (out / f"{table}.md").write_text(markdown(summary))
     bar_chart({"results": summary["results"], "tasks": summary["tasks"], "trials_per_task": summary["trials_per_task"]},
