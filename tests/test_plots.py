@@ -46,9 +46,25 @@ def test_an_episode_plot_has_every_panel_labelled(episode, tmp_path):
     assert r.returncode == 0, r.stderr
     import matplotlib.image as mpimg
 
-    assert mpimg.imread(out).shape[:2] == (11 * P.DPI, 9 * P.DPI)  # print resolution
+    assert mpimg.imread(out).shape[:2] == (11 * P.DPI, 11 * P.DPI)  # print resolution
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "dataset", "plot", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and "not an episode file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_episode_plot_reads_at_half_a_newton_with_its_legends_beside_and_its_phases_named(episode):
+    """Issue 25: the force panel was scaled to the 150 N stop (a 0.5 N contact a flat line), the legends covered the
+    curves, the phases read "phase 0/1"."""
+    fig = P.episode_figure(episode)
+    fig.canvas.draw()
+    for ax in (a for a in fig.axes if a.get_legend() is not None):
+        box, frame = ax.get_legend().get_window_extent(), ax.get_window_extent()
+        assert box.x0 >= frame.x1, ax.get_ylabel()  # beside the panel, over no curve
+    ax = next(a for a in fig.axes if a.get_ylabel() == "T_e force, N (tool axes)")
+    peak = float(abs(episode.records["wrench"][:, :3]).max())
+    assert 0 < peak < 1.0 and ax.get_ylim()[1] < 1.5 * peak  # the panel's scale is the contact's
+    depth = next(a for a in fig.axes if a.get_ylabel() == "depth, mm")
+    assert [t.get_text() for t in depth.texts] == ["approach", "insert"]  # the schedule's names, from the recording
+    assert episode.meta["phases"] == ["approach", "insert"]
 
 
 def test_the_eval_chart_shows_zero_percent_intervals_and_task_names(tmp_path, monkeypatch):

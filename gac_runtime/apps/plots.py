@@ -74,7 +74,8 @@ def episode_figure(ep, task=None):
             task = recorded_task(ep.meta)
         except Exception:  # noqa: BLE001 - a recording whose task file is gone still plots, without the depth panel
             task = None
-    fig, axs = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    fig, axs = plt.subplots(5, 1, figsize=(11, 11), sharex=True)
+    side = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.08, 1.0), "borderaxespad": 0.0}  # beside, not on
     ax = axs[0]
     for i, a in enumerate("xyz"):
         ax.plot(t, r["e_G"][:, i] * 1e3, label=f"e_p,{a}")
@@ -85,7 +86,7 @@ def episode_figure(ep, task=None):
     ax2.set_ylabel("e_G rotation (--)")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=6, loc="upper right")
+    ax.legend(h1 + h2, l1 + l2, **side)
     ax = axs[1]
     for i, a in enumerate("xyz"):
         ax.plot(t, r["wrench"][:, i], label=f"F_{a}")
@@ -97,12 +98,15 @@ def episode_figure(ep, task=None):
     elif limit:
         ax.plot([], [], color="r", ls=":", label=f"force stop {limit:g} N (off the scale)")
     ax.set_ylabel("T_e force, N (tool axes)")
-    ax.legend(fontsize=7, ncol=5, loc="upper right")
+    peak = float(np.abs(r["wrench"][:, :3]).max(initial=0.0))
+    if 0.0 < peak < 1.0:  # a light contact: the panel's scale is the signal's, not MuJoCo's noise floor's
+        ax.set_ylim(-1.15 * peak, 1.15 * peak)
+    ax.legend(**side)
     ax = axs[2]
     for i, a in enumerate("xyz"):
         ax.plot(t, r["wrench"][:, 3 + i], label=f"M_{a}")
     ax.set_ylabel("T_e torque, N m")
-    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.legend(**side)
     ax = axs[3]
     for start, end, s in _spans(t, r["source"]):
         colour = _SOURCE_COLOURS.get(SOURCES[s] if s < len(SOURCES) else "base")
@@ -114,18 +118,19 @@ def episode_figure(ep, task=None):
         ax.semilogy(t, r["kr"][:, i], "--", label=f"K_R,{a}")
     ax.set_ylabel("stiffness (N/m; N m/rad --)")
     used = sorted({SOURCES[s] for s in np.unique(r["source"]) if s < len(SOURCES)})
-    ax.legend(fontsize=7, ncol=6, loc="upper right", title="gain source: " + ", ".join(used) + " (udp shaded blue, "
-              "safe red, hold grey)", title_fontsize=7)
+    ax.legend(**side, title="gain source: " + ", ".join(used) + "\n(udp shaded blue,\nsafe red, hold grey)",
+              title_fontsize=7)
     ax = axs[4]
+    names = ep.meta.get("phases") or []  # the schedule's phase names (recordings before 0.2: the index only)
     for start, end, ph in _spans(t, r["phase"]):
         ax.axvspan(start, end, color=f"C{ph % 10}", alpha=0.12, lw=0)
-        ax.text(start, 0.02, f"phase {ph}", transform=ax.get_xaxis_transform(), fontsize=7)
+        ax.text(start, 0.02, names[ph] if ph < len(names) else f"phase {ph}", transform=ax.get_xaxis_transform(), fontsize=8)
     if task is not None:
         depth = np.array([task.insertion(g)[0] for g in r["g"]]) * 1e3
         ax.plot(t, depth, "k", label="depth into the hole")
         ax.axhline(task.cfg.success.min_depth_m * 1e3, color="g", ls=":",
                    label=f"success depth {task.cfg.success.min_depth_m * 1e3:g} mm")
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(**side)
     ax.set_ylabel("depth, mm")
     ax.set_xlabel("t since the recording started, s")
     outcome = ep.outcome or {}

@@ -156,7 +156,9 @@ class Runtime:
             "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
             "mapping": self.mapping.to_dict(), "started_unix": time.time(), "link": self.cfg.link.kind,
             "gain_source": self.source.name, "max_force_n": self.cfg.safety.max_force_n,
-            "hole_pose": self.task.hole_pose.tolist(), **self.extra_meta,
+            "hole_pose": self.task.hole_pose.tolist(),
+            "phases": [p.name for p in getattr(self.source, "phases", ())],  # what a record's phase index names
+            **self.extra_meta,
         }
         for k, v in self.robot.episode_info().items():  # e.g. the in-process robot's start seed
             meta.setdefault(k, v)
