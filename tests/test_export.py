@@ -78,8 +78,17 @@ def test_lerobot_v3_export_matches_the_documented_layout_and_round_trips(recorde
     assert data.num_rows == info["total_frames"] == sum(40 + 10 * i for i in range(6))
     assert np.array_equal(data.column("index").to_numpy(), np.arange(data.num_rows))
     assert V3_EPISODE_COLUMNS <= set(episodes[0]) and len(episodes) == 6
-    assert {t["task"] for t in tasks} == {"default", "case1"}
-    assert all(V3_STATS <= set(stats[f]) for f in ("observation.state", "action"))
+    assert {t["__index_level_0__"] for t in tasks} == {"default", "case1"}
+    # every numeric feature has its stats, as LeRobot computes them (gains.source and next.done were missing)
+    assert set(stats) == set(feats) and all(V3_STATS <= set(s) for s in stats.values())
+    # the task of a frame as LeRobot's loader finds it: its tasks table read by pandas (load_tasks), the frame's task
+    # string its row's index (``tasks.iloc[task_index].name``; the export's task column read back as 0, 1 before)
+    pd = pytest.importorskip("pandas")
+    table = pd.read_parquet(out / "meta" / "tasks.parquet")
+    by_frame = [table.iloc[int(i)].name for i in data.column("task_index").to_numpy()]
+    assert set(by_frame) == {"default", "case1"} and by_frame.count("case1") == sum(
+        e["length"] for e in episodes if e["tasks"] == ["case1"])
+    assert int(table.loc["default"].task_index) == tasks[[t["__index_level_0__"] for t in tasks].index("default")]["task_index"]
 
     # one episode, field by field, against its recording (float32 in the export)
     ep = episodes[3]

@@ -74,6 +74,24 @@ def _episode_meta(ep: Episode) -> dict:
             "source_file": ep.path.name}
 
 
+def _tasks_table(tasks: list[str]):
+    """meta/tasks.parquet as LeRobot writes it (``pandas.DataFrame({"task_index": ...}, index=tasks).to_parquet``):
+    the task strings are the frame's index, so that its loader's ``tasks.iloc[task_index].name`` is the task, not the
+    row number. Written without pandas: the index column and the ``pandas`` schema metadata pandas reads it by."""
+    import pyarrow as pa
+
+    meta = {"index_columns": ["__index_level_0__"],
+            "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+                                "metadata": {"encoding": "UTF-8"}}],
+            "columns": [{"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+                         "metadata": None},
+                        {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode",
+                         "numpy_type": "object", "metadata": None}],
+            "creator": {"library": "pyarrow", "version": pa.__version__}, "pandas_version": "2.2.0"}
+    table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "__index_level_0__": pa.array(tasks)})
+    return table.replace_schema_metadata({b"pandas": json.dumps(meta).encode()})
+
+
 def export_lerobot(root, out, *, success_only: bool = False, val_fraction: float = 0.1, seed: int = 0,
                    skip_unreadable: bool = False) -> dict:
     """LeRobotDataset v3 under ``out`` (one data file, one episodes file: chunk 000, file 000)."""
@@ -129,10 +147,9 @@ def export_lerobot(root, out, *, success_only: bool = False, val_fraction: float
     (out / "data" / "chunk-000").mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.table(arrays), out / DATA_PATH.format(chunk_index=0, file_index=0))
     pq.write_table(pa.Table.from_pylist(ep_rows), out / EPISODES_PATH.format(chunk_index=0, file_index=0))
-    pq.write_table(pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks)}),
-                   out / "meta" / "tasks.parquet")
-    stats = {}
-    for name in list(FEATURES) + ["timestamp"]:
+    pq.write_table(_tasks_table(tasks), out / "meta" / "tasks.parquet")
+    stats = {}  # every numeric feature, as LeRobot's compute_episode_stats gives them (strings have none)
+    for name in list(FEATURES) + list(INDEX_FEATURES):
         a = data[name].astype(np.float64).reshape(len(data[name]), -1)
         stats[name] = {"min": a.min(0).tolist(), "max": a.max(0).tolist(), "mean": a.mean(0).tolist(),
                        "std": a.std(0).tolist(), "count": [int(len(a))]}
