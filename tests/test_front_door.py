@@ -111,3 +111,18 @@ def test_a_protocol_mismatch_and_an_empty_port_are_named():
     r = gac("run", "--link", "stream-motion", "--ft", "status", "--port", str(empty), "--no-gain-channel", "--quiet",
             "--set", "link.stream_motion.connect_timeout_s=1", timeout=60)
     assert r.returncode == 3 and "nothing listens on that port" in r.stderr, r.stderr
+
+
+def test_the_version_is_one_number_everywhere():
+    """`gac --version`, the package metadata's version and the CHANGELOG's newest release say the same (issue 25: the
+    command said 0.1.0 while the README spoke of 0.2)."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    version = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    r = gac("--version", timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == f"gac_runtime {version}"
+    newest = re.search(r"^## (\S+)", (root / "CHANGELOG.md").read_text(), re.M).group(1)
+    assert newest == version
