@@ -383,67 +383,95 @@ def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
     assert not r.status_waiting()  # disconnected: nothing to tell
 
 
-@pytest.mark.serial  # wall-clock timing: rehearsals counted in the 3 ms before each status
-def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(tmp_path):
-    """loop.rehearse_s over J519: the read breaks its wait rehearse_s before the status is due; rehearse_repeat keeps
-    rehearsing until the status is in. Every status is still read, none twice; the controller sees no rehearsal.
+class FakeClock:
+    def __init__(self):
+        self.t = 1_000_000_000
 
-    Counted per read, so a busy host changes which reads count, not what is asserted: a read that began inside the
-    window, or whose status came before the window was 1.5 ms open, may rehearse at once or not at all; the others
-    must rehearse once (once) or again and again (repeat). The controller is a `gac emulator` process: a thread of
-    this one would wait on the GIL while the read rehearses, and hold it while preempted."""
-    import json
-    import time
+    def __call__(self):
+        return self.t
 
-    emu, r = realtime_sm_emulator(tmp_path, "emu")
-    try:
-        st = r.connect()
-        calls: list[int] = []
 
-        def rehearsal():  # as Runtime._rehearse: the tick's code, then the send path's (limiter, packing), nothing sent
-            q_cmd = r.q_cmd.copy()
-            r.rehearse_send()
-            assert np.array_equal(r.q_cmd, q_cmd)  # (not np.testing's: 87 against 5 us, it crowded the window)
-            calls.append(time.perf_counter_ns())
+class StatusesOnAClock:
+    """A J519 controller's statuses every 8 ms on a fake clock: a read's wait advances the clock, a status arrives
+    when the clock reaches its time. What the link sends is kept (a rehearsal must send nothing)."""
 
-        window = 3_000_000
-        r.rehearsal, r.rehearse_s = rehearsal, window * 1e-9
-        sent, command = [0], r.session.command
-        r.session.command = lambda *a, **k: (sent.__setitem__(0, sent[0] + 1), command(*a, **k))  # what the link sent
-        per_read: dict[bool, list[tuple]] = {}
-        for repeat in (False, True):
-            r.rehearse_repeat = repeat
-            per_read[repeat] = []
-            for _ in range(25):
-                r.send_velocity(st.seq, np.full(6, 0.01))
-                due, n0 = st.received_ns + 8_000_000, len(calls)
-                began = time.perf_counter_ns()
-                nxt = r.read_state(0.1, due_ns=due)
-                assert nxt is not None and nxt.seq > st.seq
-                assert not calls[n0:] or calls[-1] < nxt.received_ns  # the rehearsals came before the status, none after
-                arrived = r.status_arrival_ns() or nxt.received_ns  # the kernel's stamp
-                per_read[repeat].append((began < due - window - 500_000 < arrived - 2_000_000, len(calls) - n0,
-                                         (began - due) // 1000, (arrived - due) // 1000))  # (us from due, to read them)
-                st = nxt
-        r.stop()
-        r.disconnect()
-        assert emu.wait(timeout=20) == 0, emu.stderr.read()[-500:]
-    finally:
-        if emu.poll() is None:
-            emu.kill()
-    em = json.loads((tmp_path / "emu.json").read_text())
-    for repeat, reads in per_read.items():
-        in_time = [n for ok, n, *_ in reads if ok]
-        assert len(in_time) >= 5, reads  # most reads begin well before the window (the tick takes microseconds)
-        if not repeat:
-            assert all(n <= 1 for _, n, *_ in reads), reads  # once a wait, never more
-            # and once in the window, unless the process woke only after the status had come (a host busy past 2 ms)
-            assert sum(n == 1 for n in in_time) >= 0.8 * len(in_time), reads
+    def __init__(self, clock: FakeClock, template: bytes, seq: int, first_ns: int, period_ns: int = 8_000_000):
+        self.clock, self.template, self.seq = clock, S.try_decode_from_robot(template), seq
+        self.next_ns, self.period_ns, self.sent, self._arrived = first_ns, period_ns, [], 0
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(bytes(data))
+
+    def recv(self, timeout_s: float) -> bytes | None:
+        until = self.clock.t + int(timeout_s * 1e9)
+        if self.next_ns <= until:
+            self.clock.t = max(self.clock.t, self.next_ns)
+            self._arrived, self.next_ns, self.seq = self.clock.t, self.next_ns + self.period_ns, self.seq + 1
+            fields = {f: getattr(self.template, f) for f in self.template.__dataclass_fields__}
+            return S.encode_status(S.StatusPacket(**{**fields, "seq": self.seq}))
+        self.clock.t = until
+        return None
+
+    def waiting(self) -> bool:
+        return self.next_ns <= self.clock.t
+
+    def arrival_ns(self) -> int:
+        return self._arrived
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("repeat", [False, True], ids=["once", "repeat"])
+def test_the_link_rehearses_the_tick_before_each_status_once_or_until_it_comes(task, repeat):
+    """loop.rehearse_s over J519, on an injected clock: the read breaks its wait rehearse_s before the status is due and
+    rehearses once, or (rehearse_repeat) again and again until the status is in, never after it; a read that begins
+    inside that window does not rehearse (too late); every status is read, none twice; a rehearsal sends nothing."""
+    from gac_runtime.robots.rehearsal import RehearsalSchedule
+
+    srv, th = serve(task)
+    r = link(srv)
+    st = r.connect()
+    clock = FakeClock()
+    fake = StatusesOnAClock(clock, r.session._last_status, st.seq, clock.t + 8_000_000)
+    r.session.t = fake
+    calls: list[int] = []
+
+    def rehearsal():  # as Runtime._rehearse: the send path's code (limiter, packing), nothing sent; 0.3 ms of work
+        q_cmd = r.q_cmd.copy()
+        r.rehearse_send()
+        assert np.array_equal(r.q_cmd, q_cmd)
+        calls.append(clock.t)
+        clock.t += 300_000
+
+    lead = 3_000_000
+    r.rehearsal = RehearsalSchedule(rehearsal, lead * 1e-9, repeat, clock=clock)
+    seqs = []
+    for k in range(20):
+        r.send_velocity(st.seq, np.full(6, 0.01))
+        due = fake.next_ns  # the link is told when the status is due (the loop: from the last one's arrival)
+        if k == 10:
+            clock.t = due - lead // 2  # this read begins inside the window: too late to rehearse
+        n0 = len(calls)
+        nxt = r.read_state(0.1, due_ns=due)
+        assert nxt is not None and nxt.seq == st.seq + 1 and nxt.received_ns
+        seqs.append(nxt.seq)
+        mine = calls[n0:]
+        if k == 10:
+            assert mine == []
+        elif repeat:
+            assert mine[0] == due - lead and len(mine) == lead // 300_000  # back to back through the window
+            assert all(b - a == 300_000 for a, b in zip(mine, mine[1:])) and mine[-1] < due
         else:
-            # again and again until the status came: a rehearsal takes 86 us p50 warm, 300 cold, of the 3 ms window
-            assert np.mean(in_time) > 3, reads  # (once-per-wait gives at most 1; 10-35 a read seen here, 0 to 35 hogged)
-    assert r.rehearsals == len(calls) and em["alarms"] == 0
-    assert sent[0] >= 50 and em["rx"]["command"] == sent[0]  # the controller got what the link sent, nothing rehearsed
+            assert mine == [due - lead]  # once, at the window's start
+        st = nxt
+    assert seqs == list(range(seqs[0], seqs[0] + 20))  # every status read, none twice
+    assert r.rehearsals == len(calls) == 19 * (10 if repeat else 1)
+    assert len(fake.sent) == 20  # the commands; the rehearsals sent nothing
+    r.session.t = UdpTransport("127.0.0.1", srv.address[1])  # the controller again, for the stop
+    r.disconnect()
+    srv.request_stop()
+    th.join(10)
 
 
 def _stream_after_a_stall(tmp_path, name: str, detect: bool) -> tuple[dict, StreamMotionRobot, float]:

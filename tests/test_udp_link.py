@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gac_runtime.robots import LRMATE200ID7L
+from gac_runtime.robots.rehearsal import RehearsalSchedule
 from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
 from gac_runtime.transport import protocol as P
 
@@ -141,7 +142,7 @@ def test_one_rehearsal_early_then_again_and_again_through_the_spin_cut_by_the_st
         time.sleep(0.00005)  # a section's worth of work
 
     # five times the times of a real period, so that a wake-up a busy host delays by a few ms changes nothing asserted
-    r.rehearsal, r.rehearse_s, r.rehearse_repeat = rehearsal, 0.020, False
+    r.rehearsal = RehearsalSchedule(rehearsal, 0.020, repeat=False)  # the loop's schedule, handed to the link
     now = time.perf_counter_ns()
     due = now + 30_000_000  # the status is due in 30 ms: one rehearsal at 10 ms, the spin from 20 ms (spin_s 10 ms)
     timer = threading.Timer(0.0325, robot_sock.sendto, (_status(1), client))

@@ -15,6 +15,7 @@ import numpy as np
 from gac_runtime.common.errors import RobotError
 from gac_runtime.core.limits import JointLimiter, JointLimits, TorqueLimiter, scale_to_limits
 from gac_runtime.model.state import RobotState, RobotStatus, StopCause, WrenchSource
+from gac_runtime.robots.rehearsal import RehearsalSchedule
 
 __all__ = ["Robot", "RobotError", "RobotState", "RobotStatus", "StopCause", "WrenchSource"]
 
@@ -47,11 +48,9 @@ class Robot(abc.ABC):
         self._answered_seq: int | None = None
         self._last_sent = self._zero
         self.commands_skipped_answered = 0  # commands not sent: their status was answered already
-        self.rehearsal = None  # called once per waiting read, rehearse_s before the status is due (loop.rehearse_s)
-        self.rehearse_s = 0.0
-        self.rehearsals = 0  # how many ran (robot links that wait for a status count them)
+        self.rehearsal: RehearsalSchedule | None = None  # the loop's, when it rehearses (loop.rehearse_s): a waiting
+        # read asks it when to break for the tick's code before the status is due
         self.rehearsals_cut = 0  # how many a status cut short (status_waiting)
-        self.rehearse_repeat = False  # rehearse again after each rehearsal until the status is in (loop.rehearse_repeat)
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
         self.torque_limiter: TorqueLimiter | None = None  # a torque-driven link's
@@ -127,20 +126,22 @@ class Robot(abc.ABC):
         self._answered_seq, self._last_sent = seq, sent
         return sent
 
+    @property
+    def rehearsals(self) -> int:
+        """How many rehearsals ran in this link's waits."""
+        return 0 if self.rehearsal is None else self.rehearsal.count
+
     def _rehearsal_at(self, due_ns: int | None) -> int | None:
-        """When a waiting read breaks for a rehearsal (perf_counter_ns), or None: no rehearsal set, no due time, or
-        too late (the status may come any moment)."""
-        if due_ns is None or self.rehearsal is None:
-            return None
-        at = due_ns - int(self.rehearse_s * 1e9)
-        return at if at > time.perf_counter_ns() else None
+        """When a waiting read breaks for a rehearsal (the schedule's clock, ns), or None (robots/rehearsal.py)."""
+        return None if self.rehearsal is None else self.rehearsal.first_at(due_ns)
 
     def _run_rehearsal(self, now: int) -> int | None:
-        """One rehearsal; when the next is due (``rehearse_repeat``: at once), or None (once, or it failed and the
-        loop took it away)."""
-        self.rehearsal()  # the tick's code once more, so that it is warm when the status comes
-        self.rehearsals += 1
-        return now if self.rehearse_repeat and self.rehearsal is not None else None
+        """One rehearsal (the tick's code once more, warm when the status comes); when the next is due, or None."""
+        return None if self.rehearsal is None else self.rehearsal.rehearse(now)
+
+    def _rehearsing(self) -> bool:
+        """A rehearsal schedule is set and on."""
+        return self.rehearsal is not None and self.rehearsal.active
 
     def rehearse_send(self) -> None:
         """The send path's code on the last command (the joint limiter's own ``__call__`` on a copy of it, the packing

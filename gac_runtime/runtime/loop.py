@@ -45,6 +45,7 @@ from gac_runtime.data.trajectory import Trajectory
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.registry import get_robot
 from gac_runtime.model.state import RobotState
+from gac_runtime.robots.rehearsal import RehearsalSchedule
 from gac_runtime.robots.base import Robot, RobotError
 from gac_runtime.robots.factory import make_robot as _make_link
 from gac_runtime.runtime.config import RunConfig
@@ -322,7 +323,7 @@ class Runtime:
         except RehearsalCut:  # the status is in: the tick it rehearsed for is due now
             self.robot.rehearsals_cut += 1
         except Exception as e:  # noqa: BLE001 - a warm-up must never stop the arm
-            self.robot.rehearsal = None
+            self.robot.rehearsal.stop()
             log.warning("rehearsal_failed", error=f"{type(e).__name__}: {e}", action="rehearsals off for this episode")
 
     def _hold_torque(self) -> np.ndarray:
@@ -412,8 +413,9 @@ class Runtime:
         self.step.observe(state)  # g for the summary, even if nothing else happens
         paced_by_robot = cfg.loop.pacing == "robot"
         if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
-            robot.rehearsal, robot.rehearse_s = self._rehearse, cfg.loop.rehearse_s
-            robot.rehearse_repeat = cfg.loop.rehearse_repeat
+            if robot.rehearsal is None:  # the link is handed the schedule (kept across episodes: its count adds up)
+                robot.rehearsal = RehearsalSchedule(self._rehearse, cfg.loop.rehearse_s, cfg.loop.rehearse_repeat)
+            robot.rehearsal.active = True  # (a failure in the last episode switched it off for that one only)
         rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
         if rate is not None:
             rate.start()

@@ -49,7 +49,7 @@ class ReplayRobot(Robot):
 
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         for _ in range(self.rehearsals_per_state):
-            if self.rehearsal is None:  # none set, or it failed and the loop took it away
+            if not self._rehearsing():  # none set, or it failed and the loop took it away
                 break
             self._run_rehearsal(0)
         return self._states[self.i] if self.i < len(self._states) else None

@@ -197,12 +197,13 @@ class StreamMotionRobot(Robot):
         """
         if self.session is None:
             raise RobotError("read_state: not connected")
-        end = time.monotonic() + timeout_s
+        clock = time.perf_counter_ns if self.rehearsal is None else self.rehearsal.clock  # (a test's, injected)
+        end = clock() + int(timeout_s * 1e9)
         rehearse_at = self._rehearsal_at(due_ns)
         while True:
-            wait = max(0.0, end - time.monotonic())
+            wait = max(0, end - clock()) * 1e-9
             if rehearse_at is not None:
-                now = time.perf_counter_ns()
+                now = clock()
                 if now >= rehearse_at:
                     rehearse_at = self._run_rehearsal(now)
                     wait = 0.0
@@ -210,7 +211,7 @@ class StreamMotionRobot(Robot):
                     wait = min(wait, (rehearse_at - now) * 1e-9)
             st = self.session.newest_status(wait)
             if st is None:  # time up, a rehearsal due, or only datagrams that were no status (counted by the session)
-                if time.monotonic() >= end:
+                if clock() >= end:
                     return None
                 continue
             if self._prev is not None and st.seq == self._prev[2]:
@@ -219,7 +220,7 @@ class StreamMotionRobot(Robot):
                 self.rx_implausible += 1  # an older status (reordered) or a corrupted one
             else:
                 return self._state(st)
-            if time.monotonic() >= end:
+            if clock() >= end:
                 return None
 
     def send_velocity(self, seq: int, qdot, *, last: bool = False) -> np.ndarray:

@@ -168,7 +168,7 @@ class UdpRobot(Robot):
                 break
             if now >= rehearse_at:
                 nxt = self._run_rehearsal(now)
-                if nxt is None and self.rehearsal is not None:  # once: and again through the spin before the status
+                if nxt is None and self._rehearsing():  # once: and again through the spin before the status
                     nxt = max(spin_from, now)  # (spinning anyway, the core may as well keep warm)
                 rehearse_at = end if nxt is None else nxt
                 newest = self._drain()  # in before the rehearsal ended: answered now
