@@ -6,8 +6,9 @@
 from gac_runtime.control.safety import SafetyConfig, WorkspaceConfig
 from gac_runtime.control.stop import FAULT_REASONS, StopReason
 from gac_runtime.runtime.config import LinkConfig, LoopConfig, PolicyConfig, RecordConfig, RunConfig, load_run_config
-from gac_runtime.runtime.loop import Phase, Runtime, make_robot
+from gac_runtime.runtime.episode import Episode, Phase
+from gac_runtime.runtime.loop import Runtime, make_robot
 from gac_runtime.runtime.summary import Progress, RunSummary
 
-__all__ = ["FAULT_REASONS", "LinkConfig", "LoopConfig", "Phase", "PolicyConfig", "Progress", "RecordConfig", "RunConfig",
+__all__ = ["FAULT_REASONS", "Episode", "LinkConfig", "LoopConfig", "Phase", "PolicyConfig", "Progress", "RecordConfig", "RunConfig",
            "RunSummary", "Runtime", "SafetyConfig", "StopReason", "WorkspaceConfig", "load_run_config", "make_robot"]

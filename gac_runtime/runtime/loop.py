@@ -9,8 +9,6 @@ due, spins until it arrives and answers at once. ``fixed_rate``: the local clock
 
 from __future__ import annotations
 
-import collections
-import enum
 import gc
 import hashlib
 import json
@@ -46,6 +44,7 @@ from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.registry import get_robot
 from gac_runtime.model.state import RobotState
 from gac_runtime.robots.rehearsal import RehearsalSchedule
+from gac_runtime.runtime.episode import Episode, Phase
 from gac_runtime.robots.base import Robot, RobotError
 from gac_runtime.robots.factory import make_robot as _make_link
 from gac_runtime.runtime.config import RunConfig
@@ -54,13 +53,6 @@ from gac_runtime.runtime.summary import Progress, RunSummary
 from gac_runtime.transport import gain_protocol as GP
 
 log = get_logger(__name__)
-
-
-class Phase(enum.Enum):
-    RESET = "reset"
-    BIAS = "bias"
-    WAIT_GAINS = "wait_gains"
-    CONTROL = "control"
 
 
 def make_robot(cfg: RunConfig, task: Task | None) -> Robot:
@@ -114,7 +106,7 @@ class Runtime:
         self.extra_meta: dict = {}
         self._operator_mark: bool | None = None
         self._last_recording: Path | None = None  # the recording that ended last: a late mark goes there
-        self._operator_started = False  # episode.paced: the operator started this episode
+        self.ep = Episode(TickStats(1), cfg.loop.taken_window)  # the current (or last) episode's state
         self.config_hash = hashlib.sha256(json.dumps(to_dict(cfg), sort_keys=True, default=str).encode()).hexdigest()[:16]
         self._stop_signal: int | None = None
         self.realtime: dict | None = None  # what loop.realtime got from the OS (applied, refused)
@@ -126,7 +118,6 @@ class Runtime:
         self._period_ns = int(round(self.dt * 1e9))
         self._zero = np.zeros(robot.qdot_max.shape)
         self.torque = self.law.actuation == "torque"  # a torque law: holds and commands are joint torques
-        self._q_hold: np.ndarray | None = None
 
     # ------------------------------------------------------------------ gain channel, recording
     def open_gain_channel(self) -> GainServer | None:
@@ -225,7 +216,7 @@ class Runtime:
             if f & GP.GainFlags.MARK_FAILURE:
                 self._mark(False)
             if f & GP.GainFlags.RECORD_START:
-                self._operator_started = True  # an operator-paced episode waiting at its start pose begins
+                self.ep.operator_started = True  # an operator-paced episode waiting at its start pose begins
                 self._start_recording()
             if f & GP.GainFlags.RECORD_STOP:
                 self._stop_recording({"success": None, "stop_reason": "operator_stopped_recording"})
@@ -282,7 +273,7 @@ class Runtime:
             return self.robot.read_state(0.0), 0
         # the next status is due a period after the last one arrived: its arrival at the socket where the link can tell,
         # so that a late wake-up for one status does not make the next one look early
-        due = (self._arrived_ns or last.received_ns) + self._period_ns
+        due = (self.ep.arrived_ns or last.received_ns) + self._period_ns
         # waited in slices: a signal (Ctrl-C) ends a long wait for a status at once, not when the stale limit is up
         end = time.monotonic() + timeout_s
         state = self.robot.read_state(min(timeout_s, self.SIGNAL_SLICE_S), due_ns=due, spin_s=self.cfg.loop.spin_s)
@@ -291,7 +282,7 @@ class Runtime:
         if state is None:
             return None, 0
         if state.seq - last.seq > 1:  # a status came and went without an answer from us
-            self._robot_misses += 1
+            self.ep.robot_misses += 1
         return state, max(0, state.received_ns - due)
 
     def _send(self, seq: int, qdot: np.ndarray) -> np.ndarray:
@@ -306,8 +297,8 @@ class Runtime:
 
     def _stamped(self, sent: np.ndarray) -> np.ndarray:
         """Note when (wall and thread CPU) the tick's command left: the tick's timing ends here."""
-        self._t_sent = time.perf_counter_ns()
-        self._c_sent = time.thread_time_ns()
+        self.ep.t_sent = time.perf_counter_ns()
+        self.ep.c_sent = time.thread_time_ns()
         return sent
 
     def _rehearse(self) -> None:
@@ -317,7 +308,7 @@ class Runtime:
         """
         waiting = self.robot.status_waiting
         try:
-            self.step.rehearse(self._last_state, self._control_ticks * self.dt, time.monotonic(), waiting)
+            self.step.rehearse(self.ep.last_state, self.ep.control_ticks * self.dt, time.monotonic(), waiting)
             if not waiting():
                 self.robot.rehearse_send()
         except RehearsalCut:  # the status is in: the tick it rehearsed for is due now
@@ -329,63 +320,78 @@ class Runtime:
     def _hold_torque(self) -> np.ndarray:
         """Torques that hold the joints where the hold began: G(q) and a critically damped joint hold (2 Hz on each
         joint's inertia in the model)."""
-        s = self._last_state
+        s = self.ep.last_state
         q, qdot = np.asarray(s.q, dtype=float), np.asarray(s.qdot, dtype=float)
-        if self._q_hold is None:
-            self._q_hold = q.copy()
+        if self.ep.q_hold is None:
+            self.ep.q_hold = q.copy()
         w = 2.0 * np.pi * 2.0
         m = self.kin.inertia_diagonal(q)
-        return self.kin.gravity(q) + m * (w * w * (self._q_hold - q) - 2.0 * w * qdot)
+        return self.kin.gravity(q) + m * (w * w * (self.ep.q_hold - q) - 2.0 * w * qdot)
 
     def _run(self) -> RunSummary:
-        cfg, robot, task, dt = self.cfg, self.robot, self.task, self.dt
+        """One episode: its state, the pre-flight, the connect, the ticks until a stop, the summary."""
+        ep = self._begin_episode()
+        server = self.open_gain_channel()
+        refused = self._preflight(ep, server)
+        if refused is None:
+            state, refused = self._connect(ep)
+        if refused is not None:
+            return self._summary(*refused, ep.stats, 0, None)
+        rate = None if self.cfg.loop.pacing == "robot" else Rate(self.dt, self.cfg.loop.spin_s)
+        reason, message = self._ticks_until_stop(ep, state, server, rate)
+        return self._end_episode(ep, reason, message, rate)
+
+    def _begin_episode(self) -> Episode:
+        """A new episode's state (its tick statistics sized for its time limit), the step and the arbiter reset."""
+        cfg, task, dt = self.cfg, self.task, self.dt
         self.step.warm_up(self.desc.q_home)
         bias_ticks = int(round(cfg.ft.bias_duration_s / dt))
         max_ticks = int(np.ceil(task.cfg.time_limit_s / dt)) + bias_ticks + 10
         if cfg.episode.reset == "move":
             max_ticks += int(np.ceil(cfg.episode.timeout_s / dt))
-        stats = TickStats(max_ticks)
         self._trajectory = Trajectory(max_ticks) if self.keep_trajectory else None
-        self.step.timer = timer = SectionTimer(SECTIONS, max_ticks)
+        self.step.timer = SectionTimer(SECTIONS, max_ticks)
         self.step.reset()
         self.arbiter.new_episode()
-        server = self.open_gain_channel()
-        self._robot_misses = 0
-        self._ticks = self._control_ticks = self._stale = self._stale_total = 0
-        self._taken = collections.deque(maxlen=cfg.loop.taken_window)  # the controller's word on recent commands
-        self._t_success: float | None = None
-        self._wait_since: float | None = None
-        self._operator_started = False
-        self._last_state: RobotState | None = None
+        self.ep = Episode(TickStats(max_ticks), cfg.loop.taken_window, bias_ticks=bias_ticks,
+                          every=max(1, int(round(cfg.loop.progress_s / dt))),
+                          phase=Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS)
+        return self.ep
+
+    def _preflight(self, ep: Episode, server: GainServer | None) -> tuple[StopReason, str] | None:
+        """Before anything moves: the episode's settings fit the law and the channel, its goal (and a real arm's start
+        pose) is within reach, the real-time settings took. A refusal: (PREFLIGHT, why)."""
+        cfg, task = self.cfg, self.task
         if self.torque and cfg.episode.reset == "move":
-            return self._summary(StopReason.PREFLIGHT, f"episode.reset: move is a velocity-servoed arm's (law {self.law.name} "
-                                 "is a torque law): use place", stats, 0, None)
-        self._q_hold = None
+            return StopReason.PREFLIGHT, (f"episode.reset: move is a velocity-servoed arm's (law {self.law.name} is a "
+                                          "torque law): use place")
         if cfg.episode.paced and server is None:
-            return self._summary(StopReason.PREFLIGHT, "episode.paced: the operator starts each episode over the gain "
-                                 "channel, which is off (drop --no-gain-channel)", stats, 0, None)
-        self._every = max(1, int(round(cfg.loop.progress_s / dt)))
-        self._bias_ticks = bias_ticks
-        self._bias_start = 0
-        self._phase = Phase.BIAS if bias_ticks > 0 else Phase.WAIT_GAINS
+            return StopReason.PREFLIGHT, ("episode.paced: the operator starts each episode over the gain channel, which "
+                                          "is off (drop --no-gain-channel)")
         self.step.g_d = task.given_goal(np.random.default_rng(
             [cfg.episode.seed, self.episode_index, 2 if cfg.episode.seed_stream == "train" else 3]))
         if self.step.g_d is not task.g_d:
             log.info("hole_pose_error", episode=self.episode_index, task=task.name,
                      **_pose_error(task.g_d, self.step.g_d))
-        try:  # pre-flight: the goal (and a real arm's next start pose) must be within reach before anything moves
+        try:
             q_goal = self.kin.inverse(self.step.g_d, np.array(self.desc.q_home))
             if cfg.episode.reset == "move":
-                self._phase, self._reset_stage, self._reset_ticks = Phase.RESET, "retract", 0
-                self._q_start = sample_start_configuration(
+                ep.phase, ep.reset_stage, ep.reset_ticks = Phase.RESET, "retract", 0
+                ep.q_start = sample_start_configuration(
                     self.kin, task, np.random.default_rng([cfg.episode.seed, self.episode_index]), q_goal)
         except IKError as e:
-            return self._summary(StopReason.PREFLIGHT, f"task {task.name}: out of reach: {e}", stats, 0, None)
+            return StopReason.PREFLIGHT, f"task {task.name}: out of reach: {e}"
         if cfg.loop.realtime.asked and self.realtime is None:  # once per process, before the link connects
             try:
                 self.realtime = apply_realtime(cfg.loop.realtime)
             except PreflightError as e:
-                return self._summary(StopReason.PREFLIGHT, f"loop.realtime: {e}", stats, 0, None)
+                return StopReason.PREFLIGHT, f"loop.realtime: {e}"
+        return None
+
+    def _connect(self, ep: Episode) -> tuple[RobotState | None, tuple[StopReason, str] | None]:
+        """The link's first status (connecting if it is not), the law's actuation checked against it, the rehearsal
+        schedule handed over: (state, None), or (None, why not)."""
+        cfg, robot, dt = self.cfg, self.robot, self.dt
         if cfg.loop.disable_gc:  # before the first status: nothing slow may sit between it and the first command
             gc.collect()
             gc.disable()
@@ -393,42 +399,47 @@ class Runtime:
             robot.open_devices()  # an F/T sensor streams before the robot does: nothing waits between them
             state = robot.connect() if not robot.is_connected else robot.read_state(dt * cfg.loop.stale_ticks)
         except PreflightError as e:
-            return self._summary(StopReason.PREFLIGHT, str(e), stats, 0, None)
+            return None, (StopReason.PREFLIGHT, str(e))
         except RobotError as e:
-            return self._summary(StopReason.NO_ROBOT, str(e), stats, 0, None)
+            return None, (StopReason.NO_ROBOT, str(e))
         if state is None:
-            return self._summary(StopReason.NO_ROBOT, "no status from the robot", stats, 0, None)
+            return None, (StopReason.NO_ROBOT, "no status from the robot")
         if self.law.actuation not in robot.actuations:  # known at connect (an arm's status says what it takes)
             robot.stop()
             plural = {"velocity": "velocities", "torque": "torques"}
             fix = ("for a torque-driven arm: --link sim --actuation torque, or gac emulator --actuation torque" if self.torque
                    else "drive it with --law gic|cic, or choose --actuation velocity")
-            return self._summary(StopReason.PREFLIGHT, f"law {self.law.name} commands joint {plural[self.law.actuation]}; this "
-                                 f"link takes joint {' and '.join(plural[a] for a in robot.actuations)} ({fix})", stats, 0, None)
+            return None, (StopReason.PREFLIGHT, f"law {self.law.name} commands joint {plural[self.law.actuation]}; this "
+                                                f"link takes joint {' and '.join(plural[a] for a in robot.actuations)} ({fix})")
         if self.torque:
             robot.use_torque()
-        log.info("run_start", task=task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
-        self._last_state = state
-        self._arrived_ns = robot.status_arrival_ns()  # the robot's cadence, where the link can tell (else: reception)
+        log.info("run_start", task=self.task.name, law=self.law.name, pacing=cfg.loop.pacing, period_s=dt, seq=state.seq)
+        ep.last_state = state
+        ep.arrived_ns = robot.status_arrival_ns()  # the robot's cadence, where the link can tell (else: reception)
         self.step.observe(state)  # g for the summary, even if nothing else happens
-        paced_by_robot = cfg.loop.pacing == "robot"
-        if paced_by_robot and cfg.loop.rehearse_s > 0 and self.law.fast:
+        if cfg.loop.pacing == "robot" and cfg.loop.rehearse_s > 0 and self.law.fast:
             if robot.rehearsal is None:  # the link is handed the schedule (kept across episodes: its count adds up)
                 robot.rehearsal = RehearsalSchedule(self._rehearse, cfg.loop.rehearse_s, cfg.loop.rehearse_repeat)
             robot.rehearsal.active = True  # (a failure in the last episode switched it off for that one only)
-        rate = None if paced_by_robot else Rate(dt, cfg.loop.spin_s)
+        return state, None
+
+    def _ticks_until_stop(self, ep: Episode, state: RobotState, server: GainServer | None,
+                          rate: Rate | None) -> tuple[StopReason, str]:
+        """Tick on each status (robot pacing) or each period (``rate``) until a stop; the robot's own stop last."""
+        cfg, robot, dt = self.cfg, self.robot, self.dt
+        stats, timer, paced_by_robot = ep.stats, self.step.timer, rate is None
         if rate is not None:
             rate.start()
         late = 0
-        reason, message = StopReason.TIME_LIMIT, f"time limit {task.cfg.time_limit_s:g} s reached"
+        reason, message = StopReason.TIME_LIMIT, f"time limit {self.task.cfg.time_limit_s:g} s reached"
         try:
             self._poll_gains(server)
             while True:
                 if self._stop_signal is not None:
                     reason, message = StopReason.SIGNAL, f"stopped by signal {signal.Signals(self._stop_signal).name}"
                     break
-                if self._ticks > 0:
-                    state, robot_late = self._next_state(rate, dt * cfg.loop.stale_ticks, self._last_state)
+                if ep.ticks > 0:
+                    state, robot_late = self._next_state(rate, dt * cfg.loop.stale_ticks, ep.last_state)
                     if state is None and self._stop_signal is not None:
                         continue  # the signal came while waiting: the top of the loop ends the episode
                     if rate is None:
@@ -437,18 +448,18 @@ class Runtime:
                 # read is a system call, left out of the wall time it would lengthen
                 c0 = time.thread_time_ns()
                 t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
-                self._t_sent = self._arrived_ns = 0
+                ep.t_sent = ep.arrived_ns = 0
                 timer.start(t0)
                 stop = self._tick(state, server, paced_by_robot)
                 # --- epilogue: a tick counts unless a fault or a signal cut it short
                 if stop is None or stop[0].is_task_outcome:
-                    self._ticks += 1
-                    if self._t_sent:
-                        stats.add(self._t_sent - t0, late, self._c_sent - c0)
+                    ep.ticks += 1
+                    if ep.t_sent:
+                        stats.add(ep.t_sent - t0, late, ep.c_sent - c0)
                         arrived = robot.status_arrival_ns()  # asked now that the command has left
-                        if arrived and 0 <= self._t_sent - arrived < 1_000_000_000:  # (a stepped wall clock: not timed)
-                            stats.add_reply(self._t_sent - arrived)
-                            self._arrived_ns = arrived
+                        if arrived and 0 <= ep.t_sent - arrived < 1_000_000_000:  # (a stepped wall clock: not timed)
+                            stats.add_reply(ep.t_sent - arrived)
+                            ep.arrived_ns = arrived
                     else:
                         stats.add(time.perf_counter_ns() - t0, late, time.thread_time_ns() - c0)
                 if stop is not None:
@@ -464,75 +475,79 @@ class Runtime:
                 robot.stop()
             except Exception as e:  # noqa: BLE001 - the stop must not mask the outcome
                 log.error("robot_stop_failed", error=str(e))
+        return reason, message
+
+    def _end_episode(self, ep: Episode, reason: StopReason, message: str, rate: Rate | None) -> RunSummary:
+        """The summary (a stall named), the recording's outcome trailer written."""
         stall = self._stall() if reason in (StopReason.TIME_LIMIT, StopReason.STUCK) else None
         if stall is not None:
             message = f"{message}; stalled: {stall}"
             log.warning("episode_stalled", reason=stall)
-        summary = self._summary(reason, message, stats, self._ticks, rate)
+        summary = self._summary(reason, message, ep.stats, ep.ticks, rate)
         summary.stall = stall
         self._stop_recording({"success": summary.success, "stop_reason": str(reason), "message": message,
-                              "time_to_success_s": self._t_success, "peak_force_n": self.step.peak_force, "ticks": self._ticks})
+                              "time_to_success_s": ep.t_success, "peak_force_n": self.step.peak_force, "ticks": ep.ticks})
         summary.recording_error = self.recording_error  # a write error at the episode's last flush counts too
-        log.info("run_done", success=summary.success, stop_reason=str(reason), message=message, ticks=self._ticks,
+        log.info("run_done", success=summary.success, stop_reason=str(reason), message=message, ticks=ep.ticks,
                  deadline_misses=summary.deadline_misses)
         return summary
 
     def _tick(self, state: RobotState | None, server: GainServer | None, paced_by_robot: bool) -> tuple[StopReason, str] | None:
         """One tick: the state's checks, kinematics, the gain channel, then the current phase's handler."""
         if state is None:
-            self._stale += 1
-            self._stale_total += 1
+            self.ep.stale += 1
+            self.ep.stale_total += 1
             n = self.cfg.loop.stale_ticks
-            if self._stale >= n or paced_by_robot:  # robot pacing waited stale_ticks already
-                self._send(self._last_state.seq, self._zero)
+            if self.ep.stale >= n or paced_by_robot:  # robot pacing waited stale_ticks already
+                self._send(self.ep.last_state.seq, self._zero)
                 return StopReason.STALE_STATE, (f"robot link lost: no new status for {n} ticks ({n * self.dt * 1e3:.0f} ms); "
                                                 "commanded zero velocity")
             return None
-        self._stale = 0
-        self._last_state = state
+        self.ep.stale = 0
+        self.ep.last_state = state
         if state.status.stopped:
             return robot_stop_reason(state.status.stop, state.status.detail)
         if state.command_taken is not None:
-            self._taken.append(state.command_taken)
-            lost = len(self._taken) - sum(self._taken)
+            self.ep.taken.append(state.command_taken)
+            lost = len(self.ep.taken) - sum(self.ep.taken)
             if lost > self.cfg.loop.max_not_taken:
                 self._send(state.seq, self._zero)
                 return StopReason.LINK_DEGRADED, (f"robot link degraded: the controller did not take {lost} of the last "
-                                                  f"{len(self._taken)} commands (late or lost); commanded zero velocity")
+                                                  f"{len(self.ep.taken)} commands (late or lost); commanded zero velocity")
         if state.sensor_fault is not None:
             self._send(state.seq, self._zero)
             return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"
         self.step.observe(state)
-        if self._phase is Phase.RESET:
+        if self.ep.phase is Phase.RESET:
             return self._reset(state)
-        if self._phase is Phase.BIAS:
+        if self.ep.phase is Phase.BIAS:
             return self._bias(state)
-        if self._phase is Phase.WAIT_GAINS:
+        if self.ep.phase is Phase.WAIT_GAINS:
             stop = self._wait_gains(state, server)
-            if stop is not None or self._phase is Phase.WAIT_GAINS:
+            if stop is not None or self.ep.phase is Phase.WAIT_GAINS:
                 return stop
         return self._control(state, server)
 
     def _reset(self, state: RobotState) -> tuple[StopReason, str] | None:
         """A real arm to the episode's start: back along the tool axis, then a joint motion, both through the limiter."""
         e = self.cfg.episode
-        self._reset_ticks += 1
-        if self._reset_ticks * self.dt > e.timeout_s:
+        self.ep.reset_ticks += 1
+        if self.ep.reset_ticks * self.dt > e.timeout_s:
             self._send(state.seq, self._zero)
             return StopReason.RESET_FAILED, f"the arm did not reach the episode's start pose within {e.timeout_s:g} s"
-        if self._reset_stage == "retract":
-            if self._reset_ticks == 1:
-                self._p_retract0 = self.step.g[:3, 3].copy()
-            if np.linalg.norm(self.step.g[:3, 3] - self._p_retract0) < e.retract_m:
+        if self.ep.reset_stage == "retract":
+            if self.ep.reset_ticks == 1:
+                self.ep.p_retract0 = self.step.g[:3, 3].copy()
+            if np.linalg.norm(self.step.g[:3, 3] - self.ep.p_retract0) < e.retract_m:
                 V_b = np.array([0.0, 0.0, -e.retract_speed_m_s, 0.0, 0.0, 0.0])  # tool z points into the hole
                 self._send(state.seq, np.linalg.lstsq(self.kin.jacobian_body(), V_b, rcond=None)[0])
                 return None
-            self._reset_stage = "move"
-        self._send(state.seq, joint_move_velocity(state.q, self._q_start, self.robot.qdot_max * e.move_speed_scale))
-        if arrived(state.q, self._q_start, e.tolerance_rad, self.robot.limiter):
-            log.info("episode_reset_done", episode=self.episode_index, ticks=self._reset_ticks)
-            self._phase = Phase.BIAS if self._bias_ticks > 0 else Phase.WAIT_GAINS
-            self._bias_start = self._ticks + 1
+            self.ep.reset_stage = "move"
+        self._send(state.seq, joint_move_velocity(state.q, self.ep.q_start, self.robot.qdot_max * e.move_speed_scale))
+        if arrived(state.q, self.ep.q_start, e.tolerance_rad, self.robot.limiter):
+            log.info("episode_reset_done", episode=self.episode_index, ticks=self.ep.reset_ticks)
+            self.ep.phase = Phase.BIAS if self.ep.bias_ticks > 0 else Phase.WAIT_GAINS
+            self.ep.bias_start = self.ep.ticks + 1
         return None
 
     def _bias(self, state: RobotState) -> tuple[StopReason, str] | None:
@@ -541,29 +556,29 @@ class Runtime:
         self._send(state.seq, self._zero)
         if why is not None:
             return StopReason.FT_FAULT, f"F/T sensor: {why}; holding still"
-        if self._ticks - self._bias_start >= self._bias_ticks - 1:
+        if self.ep.ticks - self.ep.bias_start >= self.ep.bias_ticks - 1:
             bias = self.ft.finish_bias()
-            log.info("ft_bias_zeroed", samples=self._bias_ticks, bias=np.round(bias, 3).tolist())
-            self._phase = Phase.WAIT_GAINS
+            log.info("ft_bias_zeroed", samples=self.ep.bias_ticks, bias=np.round(bias, 3).tolist())
+            self.ep.phase = Phase.WAIT_GAINS
         return None
 
     def _wait_gains(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
         """Hold still until the gain source (an expert, a person's tuner) talks, when configured; else go on."""
         wait_s = self.cfg.gain_channel.wait_for_first_gain_s
         if self.cfg.episode.paced and server is not None:  # operator-paced: only the operator's start begins it
-            if self._operator_started:
-                self._phase = Phase.CONTROL
+            if self.ep.operator_started:
+                self.ep.phase = Phase.CONTROL
                 return None
             wait_s = float("inf") if wait_s is None else wait_s
         elif wait_s is None or server is None or self.arbiter.gains_this_episode > 0:
-            self._phase = Phase.CONTROL
+            self.ep.phase = Phase.CONTROL
             return None
         # wall-clock time: in lockstep, simulated seconds pass far faster than a process starts
         now = time.monotonic()
-        if self._wait_since is None:
-            self._wait_since = now
+        if self.ep.wait_since is None:
+            self.ep.wait_since = now
         self._send(state.seq, self._zero)
-        if now - self._wait_since > wait_s:
+        if now - self.ep.wait_since > wait_s:
             return StopReason.NO_GAIN_SOURCE, f"no gain packet within {wait_s:g} s (gain_channel.wait_for_first_gain_s)"
         if server.subscribers:
             e_hold = G.gcev(self.step.g, self.step.g_d, check=False)
@@ -573,28 +588,28 @@ class Runtime:
     def _control(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
         """The law's tick: compute, send, record; then the task monitor's verdict."""
         cfg, timer = self.cfg, self.step.timer
-        if self._control_ticks == 0 and cfg.record.auto:
+        if self.ep.control_ticks == 0 and cfg.record.auto:
             self._start_recording()
-        t = self._control_ticks * self.dt
+        t = self.ep.control_ticks * self.dt
         r: TickResult = self.step.control(state, t, time.monotonic())
         if r.stop is not None:
             self._send(state.seq, self._zero)
             if r.stop is StopReason.SUCCESS:
-                self._t_success = t
-                self._control_ticks += 1
+                self.ep.t_success = t
+                self.ep.control_ticks += 1
             return r.stop, r.message
 
         # --- send: what leaves is what the robot link limited and sent; the law's state follows it (no wind-up)
         if self.torque:
             self._send_torque(state.seq, r.tau)
-            self._q_hold = None  # a later hold holds where the arm is then
+            self.ep.q_hold = None  # a later hold holds where the arm is then
             qdot = self._zero  # the recording format has no torque column: its q-dot command stays zero
         else:
             qdot = self._send(state.seq, r.qdot)
             if self.robot.limited:
                 self.law.follow(self.step.J_b, self.step.g, qdot)
-        if cfg.loop.pacing == "robot" and self._t_sent - state.received_ns > self._period_ns:
-            self._robot_misses += 1  # the answer left after the robot's next cycle began
+        if cfg.loop.pacing == "robot" and self.ep.t_sent - state.received_ns > self._period_ns:
+            self.ep.robot_misses += 1  # the answer left after the robot's next cycle began
         timer.lap(SEND)
 
         # --- record and telemetry
@@ -611,11 +626,11 @@ class Runtime:
 
         # --- task monitor: stuck, progress, time limit
         if self.monitor.stuck(self.step.g[:3, 3], t, r.depth):
-            self._control_ticks += 1
+            self.ep.control_ticks += 1
             return StopReason.STUCK, self.monitor.message
-        if self.progress is not None and self._control_ticks % self._every == 0:
+        if self.progress is not None and self.ep.control_ticks % self.ep.every == 0:
             self.progress(Progress(t, self.source.phase, r.depth, r.lateral, r.force, r.e_G))
-        self._control_ticks += 1
+        self.ep.control_ticks += 1
         if self.monitor.out_of_time(t):
             return StopReason.TIME_LIMIT, self.monitor.message
         return None
@@ -639,7 +654,7 @@ class Runtime:
         """One record: the recorder's row layout, for the recording and the in-memory trajectory alike."""
         g = self.step.g
         row["t"] = t
-        row["tick"] = self._ticks
+        row["tick"] = self.ep.ticks
         row["robot_seq"] = state.seq
         row["status"] = state.status.code
         row["source"] = GP.SOURCES.index(self.arbiter.source)
@@ -675,14 +690,14 @@ class Runtime:
         if a.source in ("udp", "hold") and a.lease:
             flags |= GP.TelemetryFlags.LEASE
         return GP.Telemetry(
-            self._ticks, state.seq, t, state.status.code, a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
+            self.ep.ticks, state.seq, t, state.status.code, a.source, a.last_seq, flags, tuple(e_G), tuple(k[:3]), tuple(k[3:]),
             tuple(d), tuple(a.req_k[:3]), tuple(a.req_k[3:]), tuple(T_e), dict(a.counters),
             self.gain_server.session if self.gain_server is not None else 0,
         )
 
     def _stall(self) -> str | None:
         """Why the episode made no progress (``control.monitor.stall_reason``), from its last state."""
-        last = self._last_state
+        last = self.ep.last_state
         if last is None:
             return None
         q_min, q_max, _ = self.desc.limits()
@@ -695,7 +710,7 @@ class Runtime:
         timing = stats.summary()
         depth = lateral = float("nan")
         e_G = [float("nan")] * 6
-        last = self._last_state
+        last = self.ep.last_state
         if last is not None:
             g = self.step.g
             depth, lateral = self.task.insertion(g)
@@ -708,9 +723,9 @@ class Runtime:
             law=self.law.name,
             ticks=ticks,
             duration_s=ticks * self.dt,
-            time_to_success_s=self._t_success if reason is StopReason.SUCCESS else None,
-            deadline_misses=self._robot_misses if rate is None else rate.overruns,
-            stale_ticks=self._stale_total,
+            time_to_success_s=self.ep.t_success if reason is StopReason.SUCCESS else None,
+            deadline_misses=self.ep.robot_misses if rate is None else rate.overruns,
+            stale_ticks=self.ep.stale_total,
             tick_compute_us=timing["tick_compute_us"],
             wake_late_us=timing["wake_late_us"],
             tick_cpu_us=timing["tick_cpu_us"],
