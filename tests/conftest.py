@@ -24,6 +24,14 @@ def pytest_collection_modifyitems(config, items):
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}  # every `gac` subprocess of the tests: its lines as they come
 
 
+def terminal_sigint() -> None:
+    """A child's ``preexec_fn``: SIGINT as in a terminal. A test run started in the background (make test under a CI
+    runner, a shell's &) hands its children SIGINT ignored, and Python then never raises KeyboardInterrupt."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def gac_argv(*args: str) -> list[str]:
     """The command line of ``gac ARGS`` in this interpreter."""
     return [sys.executable, "-m", "gac_runtime", *args]

@@ -8,20 +8,14 @@ import time
 
 import pytest
 
-from conftest import ENV, gac_argv
-
-
-def _terminal_sigint() -> None:
-    """In the child, SIGINT as in a terminal: a test run started in the background (make test under a CI runner, a
-    shell's &) inherits it ignored, and Python then never raises KeyboardInterrupt."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+from conftest import ENV, gac_argv, terminal_sigint
 
 
 def interrupt(args, when, timeout=30):
     """Start ``gac ARGS`` in a process group of its own, SIGINT the group when ``when(stderr line)`` says so (or after
     60 s), and return (returncode, stderr, seconds from the signal to the exit)."""
     p = subprocess.Popen(gac_argv(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
-                         start_new_session=True, preexec_fn=_terminal_sigint)
+                         start_new_session=True, preexec_fn=terminal_sigint)
     lines = []
     t_end = time.monotonic() + 60
     for line in p.stderr:

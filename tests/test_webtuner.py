@@ -19,7 +19,7 @@ from urllib.parse import urlsplit
 import numpy as np
 import pytest
 
-from conftest import start_hover_runtime
+from conftest import start_hover_runtime, terminal_sigint
 from gac_runtime.data.dataset import Dataset
 from gac_runtime.transport import gain_protocol as GP
 from gac_runtime.transport.gain_client import GainClient
@@ -42,7 +42,8 @@ def tuner(tmp_path):
     rt, port, rec = start_hover_runtime(tmp_path, "--hmac-key-file", str(key))
     web = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "teleop", "--web", "--port",
                             str(port), "--hmac-key-file", str(key), "--web-port", "0"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+                           preexec_fn=terminal_sigint)  # Ctrl-C ends it, whatever the test run was started from
     try:
         line = web.stdout.readline()
         assert line.startswith("gac teleop --web: open http://127.0.0.1:"), line + web.stderr.read()
