@@ -50,32 +50,68 @@ def _bar(total: int, desc: str, progress: bool):
     return bar(total=total, desc=desc, unit="job", enabled=progress)
 
 
-def _ignore_sigint() -> None:
-    """A pool worker leaves Ctrl-C to the driver, which ends the pool (a worker's own KeyboardInterrupt wedges it)."""
+def _local_worker(fn, tasks, results) -> None:
+    """One local worker: jobs from ``tasks`` until None, each result (or the job's exception) into ``results``.
+
+    Ctrl-C is the driver's (it kills the workers): a worker's own KeyboardInterrupt would only wedge the queues."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while (item := tasks.get()) is not None:
+        i, job = item
+        try:
+            results.put((i, True, fn(job)))
+        except BaseException as e:  # noqa: BLE001 - the driver raises it
+            results.put((i, False, e))
 
 
 def _run_local(fn, jobs, workers, progress, desc) -> list:
-    results = []
-    ctx = mp.get_context("spawn")  # fresh interpreters: no inherited sockets or threads
+    """The jobs on ``workers`` processes of this machine (spawned: fresh interpreters, no inherited sockets or
+    threads), each worker taking job after job. The workers are this function's own, not a multiprocessing.Pool's: on
+    Ctrl-C they are killed and reaped at once (a Pool's terminate waited on workers whose trial took its SIGTERM as a
+    request to end an episode)."""
+    import queue as _queue
+
+    ctx = mp.get_context("spawn")
+    tasks, out = ctx.Queue(), ctx.Queue()
+    for i, job in enumerate(jobs):
+        tasks.put((i, job))
+    procs = [ctx.Process(target=_local_worker, args=(fn, tasks, out), daemon=True) for _ in range(min(workers, len(jobs)))]
+    for _ in procs:
+        tasks.put(None)
     bar = _bar(len(jobs), desc, progress)
-    pool = ctx.Pool(workers, initializer=_ignore_sigint)
+    results: list = []
     try:
-        for r in pool.imap_unordered(fn, jobs):
+        import signal
+        import threading
+
+        main = threading.current_thread() is threading.main_thread()  # (signal handlers are the main thread's)
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # workers born ignoring Ctrl-C
+        try:
+            for p in procs:
+                p.start()
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+        while len(results) < len(jobs):
+            try:
+                _, ok, r = out.get(timeout=1.0)
+            except _queue.Empty:
+                dead = [p for p in procs if p.exitcode not in (None, 0)]
+                if dead:
+                    raise RuntimeError(f"a worker process died (exit code {dead[0].exitcode}) with "
+                                       f"{len(jobs) - len(results)} job(s) left") from None
+                continue
+            if not ok:
+                raise r
             results.append(r)
             bar.update(1)
-        pool.close()
-    except KeyboardInterrupt:
-        # the jobs are in-process simulations: nothing to stop safely but the processes. Killed, not terminated: a
-        # trial's runtime takes SIGTERM as a request to end its episode, and its worker would then wait for work
-        for w in getattr(pool, "_pool", ()):
-            w.kill()
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
+    finally:  # done, failed or interrupted: every worker gone before this returns (the jobs are in-process simulations)
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+        for p in procs:
+            p.join()
         bar.close()
     return results
 
