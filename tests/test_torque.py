@@ -156,7 +156,7 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     p < 0.05. Then Table II in the same folder, reusing Table I's default data and GIC+GCEV."""
     from gac_runtime.apps.plots import fisher_one_sided
 
-    r = gac("reproduce", "table1", "--scale", "0.022", "--out", str(tmp_path), timeout=600)
+    r = gac("reproduce", "table1", "--scale", "0.022", "--epochs", "40", "--out", str(tmp_path), timeout=600)  # 40: the paper's
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "table1.json").read_text())
     assert s["episodes_per_law"] == 8 and s["trials_per_task"] == 2
