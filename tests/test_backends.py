@@ -147,6 +147,7 @@ def test_a_job_finds_its_shipped_files_on_the_node(tmp_path, monkeypatch):
     assert materialize("gac_gcev.pt", digest, b"ignored") == seen[0]  # written once: the cache is by content
 
 
+@pytest.mark.slow
 def test_backend_mistakes_are_one_line(policy, tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -37,6 +37,7 @@ def _mujoco_default(task_name: str, **hole) -> Task:
     return _with(task_name, contact=ContactConfig(), mount=MountConfig(), **hole)
 
 
+@pytest.mark.slow
 def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearance_where_mujocos_default_does_not():
     """paper_hw_default (0.05 mm per side): six expert insertions touch the walls; with the shipped contact (1 ms on a
     0.25 ms step, 1 kg mount) the peg sinks less than half the clearance (issue 11's bound; measured 0.0097 mm at most),
@@ -52,6 +53,7 @@ def test_at_005_mm_the_paper_tasks_contact_keeps_the_peg_within_half_the_clearan
     assert max(p for _, p in theirs) > 2 * clearance
 
 
+@pytest.mark.slow
 def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_and_the_peg_sinks_under_a_tenth_of_it():
     """paper_default (0.5 mm) with the hole within +-1 mm of where the controller is told: on seeds 1, 2, 4 the error
     exceeds the clearance and the peg lands on the rim and presses there. The shipped contact holds it to 0.0006-0.0065
@@ -65,6 +67,7 @@ def test_at_05_mm_a_hole_pose_error_beyond_the_clearance_forces_contact_and_the_
     assert max(ours) < 0.25 * min(theirs)
 
 
+@pytest.mark.slow
 def test_the_torque_driven_arms_impacts_stay_within_a_tenth_of_the_clearance():
     """The paper's GIC on the torque-driven arm, force stops dropped as in Table I: on paper_train it meets the rim at
     up to 0.25 m/s. Seeds 0, 1, 5: the shipped contact holds the peg to 0.004-0.008 mm, the previous one (5 ms on a
@@ -83,6 +86,7 @@ def test_the_torque_driven_arms_impacts_stay_within_a_tenth_of_the_clearance():
     assert min(theirs) > 0.1 * task.hole_geometry.clearance
 
 
+@pytest.mark.slow
 def test_the_compliant_mount_is_what_lets_the_stiff_contact_insert():
     """The same stiff contact on a rigid fixture: the impacts of the stiff servo's tool-point inertia reach the force
     stops (150 N in the runtime, 200 N in the emulated controller), and most insertions on the 0.05 mm hole end there."""

@@ -241,6 +241,7 @@ def start_sm_emulator(tmp_path, port, ft_port, mode, *extra):
     return p
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_stream_motion_and_netft_insert_the_peg_with_zero_limit_alarms(tmp_path, mode):
     port, ft_port = free_udp_port(), free_udp_port()
@@ -291,6 +292,7 @@ def test_a_third_party_netft_client_streams_from_the_emulator(tmp_path):
     assert health is not None
 
 
+@pytest.mark.slow
 def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
     """A client that vanishes without LAST or STOP: after the watchdog stop and its expiry, a new client is served."""
     port = free_udp_port()

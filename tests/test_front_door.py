@@ -90,6 +90,7 @@ def test_no_machines_timing_in_the_code():
     assert not found, "\n".join(found)
 
 
+@pytest.mark.slow
 def test_a_protocol_mismatch_and_an_empty_port_are_named():
     """The gac link at a J519 controller is told so (a J519 capability request moves nothing); a port nobody listens on
     is told apart from a silent robot (the kernel's port-unreachable), on both links."""

@@ -53,6 +53,7 @@ def test_ctrl_c_on_eval_ends_its_pool_at_once(tmp_path, recorded_sim):
     assert dt < 10  # (before: the pool's workers took SIGTERM as a request and the driver waited forever)
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_train_keeps_the_best_checkpoint_so_far(tmp_path, recorded_sim):
     ck = tmp_path / "p.pt"
     rc, err, _ = interrupt(["train", "--data", str(recorded_sim), "--out", str(ck), "--epochs", "100000",

@@ -85,6 +85,7 @@ def test_training_lowers_validation_loss_and_writes_a_loadable_checkpoint(traine
     assert np.mean((pred - np.clip(a["action"][::10], -1, 1)) ** 2) < s["initial_val_loss"]
 
 
+@pytest.mark.slow
 def test_mismatched_checkpoints_are_refused(trained):
     path, _ = trained
     cfg = replace(base_cfg(), link=LinkConfig(kind="sim"), policy=PolicyConfig(checkpoint=str(path), input="cev"))
@@ -103,6 +104,7 @@ def test_mismatched_checkpoints_are_refused(trained):
     assert r.returncode == 2 and "no such checkpoint" in r.stderr
 
 
+@pytest.mark.slow
 def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
     path, _ = trained
     port = free_udp_port()
@@ -120,6 +122,7 @@ def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
     assert f"gains from policy {path}, gain channel udp://127.0.0.1:" in banner, banner
 
 
+@pytest.mark.slow
 def test_gac_eval_writes_a_well_formed_summary(trained, tmp_path):
     path, _ = trained
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "eval", "--policy", str(path),

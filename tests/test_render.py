@@ -12,6 +12,7 @@ from gac_runtime.data.dataset import Dataset
 imageio = pytest.importorskip("imageio.v2")
 
 
+@pytest.mark.slow
 def test_an_episode_renders_to_a_strip_and_a_video(recorded_sim, tmp_path):
     (ep,) = list(Dataset(recorded_sim).episodes())
     png, mp4 = tmp_path / "s.png", tmp_path / "s.mp4"

@@ -39,6 +39,7 @@ def test_a_busy_packet_from_its_own_client_is_counted_and_the_emulator_goes_on(t
     assert e["rx"].get("unexpected_busy", 0) >= 2 and e["sessions_done"] == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("link", ["gac", "stream-motion"])
 def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp_path, link):
     """A stranger's START holds the idle robot and never commands: the runtime's START is refused (BUSY over the gac
@@ -73,6 +74,7 @@ def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp
     assert time.monotonic() - t0 > 5.0  # it had to wait the stranger out
 
 
+@pytest.mark.slow
 def test_a_robot_that_stays_busy_ends_the_run_in_one_line(tmp_path):
     """A stranger that keeps commanding holds the session for good: the runtime says so when its timeout is up."""
     port = free_udp_port()

@@ -502,6 +502,7 @@ def _stream_after_a_stall(tmp_path, name: str, detect: bool) -> tuple[dict, Stre
     return json.loads((tmp_path / f"{name}.json").read_text()), r, float(st.q[0] - q0[0])
 
 
+@pytest.mark.slow
 def test_a_first_command_after_a_stall_holds_the_start_so_the_controller_takes_no_jerk(tmp_path):
     """The stream's first command answers the connect's status; after a stall the controller has passed it and drops
     it. The link holds the start until a command goes out with no newer status waiting, so the first command the

@@ -222,6 +222,7 @@ def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose
     assert r.returncode == 2 and "--hole-error-mm" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path):
     """A torque link carries the command over the project's protocol (TORQUE_COMMAND, v3): `gac emulator --actuation
     torque` and `gac run --law gic` over UDP insert as the in-process arm does; a velocity law there is refused at connect."""
