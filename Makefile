@@ -10,10 +10,9 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build.
-	@# --no-compile: modules are byte-compiled when first imported, not all of them at install (torch: 38 s -> 14 s)
-	$(BIN)/python -m pip install --quiet --no-compile torch==2.13.0
-	$(BIN)/python -m pip install --quiet --no-compile -e '.[test,learning,export,render,web,ray,bench]'
+	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build
+	$(BIN)/python -m pip install --quiet torch==2.13.0
+	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web,ray,bench]'
 	@touch $(STAMP)
 
 install: $(STAMP)
