@@ -36,7 +36,7 @@ def interrupt(args, when, timeout=30):
 @pytest.mark.slow
 def test_ctrl_c_on_collect_is_one_line_and_130(tmp_path):
     rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
-                            lambda line: "collect default: " in line)
+                            lambda line: "progress" in line and "job='collect default'" in line)
     assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
     assert dt < 10
 
@@ -47,8 +47,8 @@ def test_ctrl_c_on_eval_ends_its_pool_at_once(tmp_path, recorded_sim):
     r = subprocess.run(gac_argv("--log-level", "error", "train", "--data", str(recorded_sim), "--out", str(ck),
                                 "--epochs", "3"), capture_output=True, text=True, timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
-    rc, err, dt = interrupt(["--log-level", "error", "eval", "--policy", str(ck), "--tasks", "default,case1",
-                             "--trials", "8", "--workers", "2"], lambda line: line.startswith("eval: "))
+    rc, err, dt = interrupt(["eval", "--policy", str(ck), "--tasks", "default,case1", "--trials", "8", "--workers", "2"],
+                            lambda line: "progress" in line and "job=eval" in line)
     assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
     assert dt < 10  # (before: the pool's workers took SIGTERM as a request and the driver waited forever)
 
@@ -57,7 +57,7 @@ def test_ctrl_c_on_eval_ends_its_pool_at_once(tmp_path, recorded_sim):
 def test_ctrl_c_on_train_keeps_the_best_checkpoint_so_far(tmp_path, recorded_sim):
     ck = tmp_path / "p.pt"
     rc, err, _ = interrupt(["train", "--data", str(recorded_sim), "--out", str(ck), "--epochs", "100000",
-                            "--patience", "100000"], lambda line: line.startswith("train gcev: ") and "epoch" in line)
+                            "--patience", "100000"], lambda line: "progress" in line and "job='train gcev'" in line)
     assert rc == 130 and "Traceback" not in err, err[-800:]
     assert "interrupted after epoch" in err and f"{ck} holds the best so far" in err
     from gac_runtime.learning.policy import load_checkpoint

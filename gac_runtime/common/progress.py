@@ -1,22 +1,27 @@
-"""Progress of a long job on stderr: a tqdm bar on a terminal, plain lines in a log file (no carriage returns)."""
+"""Progress of a long job: a tqdm bar on a terminal; elsewhere (a log file, a pipe) ``progress`` log events, whole
+lines, no carriage returns."""
 
 from __future__ import annotations
 
 import sys
 import time
 
+from gac_runtime.common.log import get_logger
+
+log = get_logger(__name__)
+
 
 class PlainProgress:
-    """tqdm's ``update`` / ``set_postfix`` / ``close`` / iteration, written as whole lines: one every ``every_s`` (and
-    at each tenth of the total, and the end), for logs and pipes."""
+    """tqdm's ``update`` / ``set_postfix`` / ``close`` / iteration, as ``progress`` log events: one every ``every_s``
+    (and at each tenth of the total, and the end), for logs and pipes."""
 
-    def __init__(self, iterable=None, total: int | None = None, desc: str = "", unit: str = "it", file=None,
-                 every_s: float = 5.0, clock=time.monotonic):
+    def __init__(self, iterable=None, total: int | None = None, desc: str = "", unit: str = "it", every_s: float = 5.0,
+                 clock=time.monotonic):
         self.iterable = iterable
         self.total = total if total is not None else (len(iterable) if hasattr(iterable, "__len__") else None)
-        self.desc, self.unit, self.file = desc, unit, file or sys.stderr
+        self.desc, self.unit = desc, unit
         self.n = 0
-        self.postfix = ""
+        self.postfix: dict = {}
         self.every_s, self.clock = every_s, clock
         self._last_t = clock()
         self._last_tenth = 0
@@ -34,7 +39,7 @@ class PlainProgress:
             self.update(1)
 
     def set_postfix(self, **kw) -> None:
-        self.postfix = ", ".join(f"{k}={v}" for k, v in kw.items())
+        self.postfix = kw
 
     def update(self, n: int = 1) -> None:
         self.n += n
@@ -49,10 +54,8 @@ class PlainProgress:
             self._line()
 
     def _line(self) -> None:
-        of = f"/{self.total}" if self.total else ""
-        pct = f" ({100 * self.n / self.total:.0f} %)" if self.total else ""
-        post = f", {self.postfix}" if self.postfix else ""
-        print(f"{self.desc}: {self.n}{of} {self.unit}{pct}{post}", file=self.file, flush=True)
+        pct = {"percent": round(100 * self.n / self.total)} if self.total else {}
+        log.info("progress", job=self.desc, done=self.n, total=self.total, unit=self.unit, **pct, **self.postfix)
         self._last_n = self.n
 
 
@@ -81,8 +84,8 @@ class _Off:
 
 def progress(iterable=None, *, total: int | None = None, desc: str = "", unit: str = "it", enabled: bool = True,
              file=None):
-    """A progress display for ``iterable`` (or ``total`` updates): tqdm on a terminal, plain lines elsewhere, nothing
-    when not ``enabled``."""
+    """A progress display for ``iterable`` (or ``total`` updates): tqdm on ``file`` (stderr) when it is a terminal,
+    ``progress`` log events otherwise, nothing when not ``enabled``."""
     file = file or sys.stderr
     if not enabled:
         return _Off(iterable)
@@ -90,4 +93,4 @@ def progress(iterable=None, *, total: int | None = None, desc: str = "", unit: s
         from tqdm import tqdm
 
         return tqdm(iterable, total=total, desc=desc, unit=unit, file=file)
-    return PlainProgress(iterable, total=total, desc=desc, unit=unit, file=file)
+    return PlainProgress(iterable, total=total, desc=desc, unit=unit)
