@@ -61,3 +61,17 @@ def test_the_reference_stands_still_before_the_first_sample_and_settles_after_th
 def test_the_link_degraded_bounds_are_checked(field, value):
     with pytest.raises(ConfigValueError, match=field):
         LoopConfig(**{field: value})
+
+
+def test_the_not_taken_count_follows_the_window_as_commands_come_and_go():
+    """The loop keeps the count of commands not taken as they enter and leave the window (no sum over it a tick)."""
+    import collections
+
+    from gac_runtime.common.timing import TickStats
+    from gac_runtime.runtime.episode import Episode
+
+    ep = Episode(TickStats(1), 5)
+    seen = collections.deque(maxlen=5)
+    for taken in np.random.default_rng(3).random(200) < 0.6:
+        seen.append(bool(taken))
+        assert ep.note_taken(bool(taken)) == sum(not t for t in seen)

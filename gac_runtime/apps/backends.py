@@ -14,7 +14,10 @@ import hashlib
 import importlib.util
 import multiprocessing as mp
 import os
+import queue
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -54,8 +57,6 @@ def _local_worker(fn, tasks, results) -> None:
     """One local worker: jobs from ``tasks`` until None, each result (or the job's exception) into ``results``.
 
     Ctrl-C is the driver's (it kills the workers): a worker's own KeyboardInterrupt would only wedge the queues."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     while (item := tasks.get()) is not None:
         i, job = item
@@ -70,8 +71,6 @@ def _run_local(fn, jobs, workers, progress, desc) -> list:
     threads), each worker taking job after job. The workers are this function's own, not a multiprocessing.Pool's: on
     Ctrl-C they are killed and reaped at once (a Pool's terminate waited on workers whose trial took its SIGTERM as a
     request to end an episode)."""
-    import queue as _queue
-
     ctx = mp.get_context("spawn")
     tasks, out = ctx.Queue(), ctx.Queue()
     for i, job in enumerate(jobs):
@@ -82,9 +81,6 @@ def _run_local(fn, jobs, workers, progress, desc) -> list:
     bar = _bar(len(jobs), desc, progress)
     results: list = []
     try:
-        import signal
-        import threading
-
         main = threading.current_thread() is threading.main_thread()  # (signal handlers are the main thread's)
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # workers born ignoring Ctrl-C
         try:
@@ -96,7 +92,7 @@ def _run_local(fn, jobs, workers, progress, desc) -> list:
         while len(results) < len(jobs):
             try:
                 _, ok, r = out.get(timeout=1.0)
-            except _queue.Empty:
+            except queue.Empty:
                 dead = [p for p in procs if p.exitcode not in (None, 0)]
                 if dead:
                     raise RuntimeError(f"a worker process died (exit code {dead[0].exitcode}) with "

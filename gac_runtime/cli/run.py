@@ -35,10 +35,11 @@ def add_link_arguments(p) -> None:
     config_flag(p, "--task", "task", "task name or YAML path")
     config_flag(p, "--link", "link.kind", "; ".join(f"{k.name}: {k.summary}" for k in LINKS.values())
                 + " ('udp' is gac's old name)", choices=choices())
-    addressed = " or ".join(f"link.{k.section}.robot_%s" for k in LINKS.values() if k.addressed)
-    p.add_argument("--host", help=f"the chosen link's robot host [config: {addressed % (('host',) * addressed.count('%s'))}]")
-    p.add_argument("--port", type=port, help=f"the chosen link's robot UDP port [config: "
-                                             f"{addressed % (('port',) * addressed.count('%s'))}]")
+    def keys(name: str) -> str:  # where --host / --port go, for each link that has an address
+        return " or ".join(f"link.{k.section}.robot_{name}" for k in LINKS.values() if k.addressed)
+
+    p.add_argument("--host", help=f"the chosen link's robot host [config: {keys('host')}]")
+    p.add_argument("--port", type=port, help=f"the chosen link's robot UDP port [config: {keys('port')}]")
     config_flag(p, "--ft", "link.ft.source", "F/T source: robot (the gac status), status (the J519 v4 status), rdt (a Net F/T box)",
                 choices=["robot", "status", "rdt"])
     config_flag(p, "--ft-host", "link.ft.host", "the Net F/T box's host")

@@ -35,7 +35,8 @@ class Episode:
     stale: int = 0  # ticks in a row without a new status
     stale_total: int = 0
     robot_misses: int = 0
-    taken: collections.deque = field(init=False)
+    taken: collections.deque = field(init=False)  # the controller's word on the recent commands (True: taken)
+    not_taken: int = 0  # how many of ``taken`` are False (kept as they come and go: no sum over the window a tick)
     t_success: float | None = None
     wait_since: float | None = None  # WAIT_GAINS: since when (monotonic)
     operator_started: bool = False  # a paced episode: the operator has started it
@@ -52,3 +53,11 @@ class Episode:
 
     def __post_init__(self):
         self.taken = collections.deque(maxlen=self.taken_window)
+
+    def note_taken(self, taken: bool) -> int:
+        """The controller's word on one more command: how many in the window it did not take."""
+        if len(self.taken) == self.taken.maxlen:
+            self.not_taken -= not self.taken[0]  # the oldest leaves the window
+        self.taken.append(taken)
+        self.not_taken += not taken
+        return self.not_taken

@@ -508,12 +508,11 @@ class Runtime:
         if state.status.stopped:
             return robot_stop_reason(state.status.stop, state.status.detail)
         if state.command_taken is not None:
-            self.ep.taken.append(state.command_taken)
-            lost = len(self.ep.taken) - sum(self.ep.taken)
-            if lost > self.cfg.loop.max_not_taken:
+            ep = self.ep
+            if ep.note_taken(state.command_taken) > self.cfg.loop.max_not_taken:
                 self._send(state.seq, self._zero)
-                return StopReason.LINK_DEGRADED, (f"robot link degraded: the controller did not take {lost} of the last "
-                                                  f"{len(self.ep.taken)} commands (late or lost); commanded zero velocity")
+                return StopReason.LINK_DEGRADED, (f"robot link degraded: the controller did not take {ep.not_taken} of "
+                                                  f"the last {len(ep.taken)} commands (late or lost); commanded zero velocity")
         if state.sensor_fault is not None:
             self._send(state.seq, self._zero)
             return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"

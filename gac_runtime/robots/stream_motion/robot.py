@@ -82,7 +82,6 @@ class StreamMotionRobot(Robot):
         self._in_step = False  # a command of this stream has gone out in time (no newer status in, its own fresh)
         self._rx_kept: dict = {}
         self._v_sent = np.zeros(robot.dof)
-        self._sent: dict[int, bool] = {}  # the recent statuses answered, until the next status says if it was taken
         self.commands_not_taken = 0
 
     @property
@@ -127,7 +126,6 @@ class StreamMotionRobot(Robot):
         self._start_stream()
         self._answered_seq, self._v_sent, self._in_step = None, np.zeros(self.desc.dof), False
         self.q_cmd = first.q.copy()  # the commanded position starts at the measured one
-        self._sent = {}
         return self._deliver(first)
 
     def _await_ready(self, s: StreamMotionSession) -> RobotState:
@@ -171,8 +169,10 @@ class StreamMotionRobot(Robot):
             h = (st.time_stamp_ms - t0) * 1e-3 if st.time_stamp_ms > t0 else max(1, gap) * self.dt
             qdot = (q - q0) / h
         self._prev = (q, st.time_stamp_ms, st.seq)
-        # the command that answered the previous status: taken, or not (late, lost); the loop judges the link by it
-        taken = bool(st.status & S.Status.COMMAND_RECEIVED) if self._sent.pop(st.seq - 1, None) else None
+        # the command that answered the previous status (if one did): taken, or not (late, lost); the loop judges the
+        # link by it
+        answered = self._streaming and self._answered_seq == (st.seq - 1) & 0xFFFFFFFF
+        taken = bool(st.status & S.Status.COMMAND_RECEIVED) if answered else None
         self.commands_not_taken += taken is False
         if self.wrench_from_status and st.force is not None and st.fs_type in (S.FS_EMBEDDED, S.FS_EXTERNAL):
             wrench, src = np.array(st.force, dtype=float), WrenchSource.ROBOT
@@ -248,9 +248,6 @@ class StreamMotionRobot(Robot):
             self.q_cmd = self.q_cmd + self._v_sent * self.dt * (gap - 1)
         self._v_sent = qdot
         self.q_cmd = self.q_cmd + qdot * self.dt
-        self._sent[seq] = True
-        if len(self._sent) > 64:
-            del self._sent[next(iter(self._sent))]  # the oldest: its status never came
         self.dry.feed(qdot)
         self.session.command(seq, np.degrees(self.q_cmd).tolist(), last=last, motion=not self.cfg.dry_run)
 
