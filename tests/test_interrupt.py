@@ -11,9 +11,10 @@ import pytest
 from conftest import ENV, gac_argv, terminal_sigint
 
 
-def interrupt(args, when, timeout=30):
-    """Start ``gac ARGS`` in a process group of its own, SIGINT the group when ``when(stderr line)`` says so (or after
-    60 s), and return (returncode, stderr, seconds from the signal to the exit)."""
+def interrupt(args, when, timeout=30, group=True, after_exit=lambda pgid: None):
+    """Start ``gac ARGS`` in a process group of its own, SIGINT the group (``group=False``: gac alone, as a parent
+    process would) when ``when(stderr line)`` says so (or after 60 s), and return (returncode, stderr, seconds from the
+    signal to the exit); ``after_exit(pgid)`` is called the moment gac has exited."""
     p = subprocess.Popen(gac_argv(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
                          start_new_session=True, preexec_fn=terminal_sigint)
     lines = []
@@ -22,10 +23,11 @@ def interrupt(args, when, timeout=30):
         lines.append(line)
         if when(line) or time.monotonic() > t_end:
             break
-    os.killpg(p.pid, signal.SIGINT)
+    (os.killpg if group else os.kill)(p.pid, signal.SIGINT)
     t0 = time.monotonic()
     try:
         _, rest = p.communicate(timeout=timeout)
+        after_exit(p.pid)
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         p.communicate()
@@ -38,6 +40,26 @@ def test_ctrl_c_on_collect_is_one_line_and_130(tmp_path):
     rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
                             lambda line: "progress" in line and "job='collect default'" in line)
     assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
+    assert dt < 10
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.slow
+def test_sigint_to_collect_alone_ends_its_workers_children_before_it_exits(tmp_path):
+    # a parent (a script, a scheduler) signals gac alone: the emulators, runtimes and experts are gac's to end
+    alive: list[bool] = []
+    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
+                            lambda line: "progress" in line and "job='collect default'" in line, group=False,
+                            after_exit=lambda pgid: alive.append(_group_alive(pgid)))
+    assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
+    assert alive == [False], "a worker's emulator, runtime or expert outlived gac collect"
     assert dt < 10
 
 

@@ -64,15 +64,16 @@ def _json_lines(fd: int):
 
 
 def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_config: str, law: str | None,
-               period: float | None, on_episode) -> WorkerResult:
-    """One worker: emulator, runtime and expert processes; the runtime's JSON events say how each episode ended."""
+               period: float | None, on_episode, spawned=lambda p: None) -> WorkerResult:
+    """One worker: emulator, runtime and expert processes; the runtime's JSON events say how each episode ended.
+    ``spawned(p)`` is told of each child process as it starts (the driver's Ctrl-C ends them)."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     torque = law in TORQUE_LAWS
     if torque:
         period = period or TORQUE_PERIOD_S
         emu, robot_args = None, ["--link", "sim", "--actuation", "torque", "--set", f"link.sim.seed={seed}"]
     else:
-        emu, robot_args = _start_emulator(task, seed, episodes, period, env)
+        emu, robot_args = _start_emulator(task, seed, episodes, period, env, spawned)
     run_r, run_w = _events_pipe()
     run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, *robot_args,
                 "--pacing", "robot", "--gain-port", "0", "--episodes", str(episodes), "--record", str(out),
@@ -86,10 +87,10 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
         run_args += ["--law", law]
     if period:
         run_args += ["--period", str(period)]
-    return _run_and_expert(i, run_args, run_w, run_r, emu, seed, env, on_episode)
+    return _run_and_expert(i, run_args, run_w, run_r, emu, seed, env, on_episode, spawned)
 
 
-def _start_emulator(task: str, seed: int, episodes: int, period: float | None, env: dict):
+def _start_emulator(task: str, seed: int, episodes: int, period: float | None, env: dict, spawned):
     """The lockstep emulator of a velocity-law worker, bound: (process, the runtime's link flags)."""
     emu_port = free_udp_port()
     emu_r, emu_w = _events_pipe()
@@ -99,15 +100,18 @@ def _start_emulator(task: str, seed: int, episodes: int, period: float | None, e
         emu_args += ["--cycle", str(period)]
     emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, env=env,
                            pass_fds=(emu_w,))
+    spawned(emu)
     os.close(emu_w)
     next(_json_lines(emu_r), None)  # "listening": the emulator is bound
     return emu, ["--port", str(emu_port)]
 
 
-def _run_and_expert(i: int, run_args: list[str], run_w: int, run_r: int, emu, seed: int, env: dict, on_episode) -> WorkerResult:
+def _run_and_expert(i: int, run_args: list[str], run_w: int, run_r: int, emu, seed: int, env: dict, on_episode,
+                    spawned) -> WorkerResult:
     """The runtime, and the expert once the runtime's gain channel is bound; how each episode ended."""
     run = subprocess.Popen(gac_command(*run_args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                            pass_fds=(run_w,))
+    spawned(run)
     os.close(run_w)
     events = _json_lines(run_r)
     expert = None
@@ -120,6 +124,7 @@ def _run_and_expert(i: int, run_args: list[str], run_w: int, run_r: int, emu, se
             expert = subprocess.Popen(gac_command("--log-level", "error", "expert", "--port", str(ev["gain_port"]),
                                                   "--seed", str(seed), "--idle-exit", "60"),
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+            spawned(expert)
         elif ev.get("event") == "episode":
             done += 1
             ok += bool(ev["success"])
@@ -191,24 +196,61 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     bar = progress_bar(total=episodes, desc=f"collect {task}", unit="ep", enabled=progress, file=sys.stderr)
     lock = threading.Lock()
     counts = {"ok": 0}
+    stopping = threading.Event()
+    children: list[subprocess.Popen] = []
 
     def on_episode(success: bool) -> None:
         with lock:
+            if stopping.is_set():  # interrupted: nothing more on the screen after the one line
+                return
             counts["ok"] += success
             bar.set_postfix(success=counts["ok"])
             bar.update(1)
+
+    def spawned(p: subprocess.Popen) -> None:
+        with lock:
+            children.append(p)
+        if stopping.is_set():
+            _end_children([p])
 
     results: list[WorkerResult] = []
     threads = []
     for i, n in plan:
         th = threading.Thread(target=lambda i=i, n=n: results.append(
-            run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode)))
+            run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode, spawned)), daemon=True)
         th.start()
         threads.append(th)
-    for th in threads:
-        th.join()
-    bar.close()
+    try:
+        for th in threads:
+            th.join()
+    except KeyboardInterrupt:  # the terminal's Ctrl-C reached the children too; a parent's SIGINT may have reached only us
+        with lock:
+            stopping.set()
+            mine = list(children)
+        _end_children(mine)
+        for th in threads:
+            th.join(timeout=5.0)
+        raise
+    finally:
+        bar.close()
     return _summary(task, seed, out, workers, t0, results, backend)
+
+
+def _end_children(procs: list[subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGINT to each child still running (a runtime closes its recording), SIGKILL to any still running after
+    ``grace_s``."""
+    import signal
+
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    t_end = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, t_end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 def _summary(task: str, seed: int, out: Path, workers: int, t0: float, results: list[WorkerResult], backend: str) -> dict:
