@@ -10,9 +10,8 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	@# torch first and pinned: 2.13.0 is the CPU wheel on these machines; nothing may pull a CUDA build
-	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,learning,export,render,web,ray,bench]'
+	@# uv with pip's own settings (pip without uv); torch pinned to 2.13.0, checked to be the CPU build
+	$(BIN)/python tools/venv_install.py $(VENV) test,learning,export,render,web,ray,bench
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -1,0 +1,73 @@
+"""Install the project and its test extras into a virtualenv: `python tools/venv_install.py VENV EXTRAS`.
+
+With uv (installed into the venv first; it resolves and unpacks in parallel) the set-up of a fresh clone takes about a
+third of pip's time; uv is handed pip's own settings — its find-links (where this machine keeps the CPU torch wheel),
+constraints and index — so both pick the same files. Without uv in reach, pip does it. Either way torch is pinned and
+checked to be a CPU build afterwards: nothing may pull a CUDA build.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+TORCH = "torch==2.13.0"
+
+
+def pip_settings(python: str) -> dict[str, list[str]]:
+    """pip's configured find-links, constraints, index and extra indexes (`pip config list` and PIP_* variables)."""
+    out = subprocess.run([python, "-m", "pip", "config", "list"], capture_output=True, text=True).stdout
+    got: dict[str, list[str]] = {}
+    for line in out.splitlines():
+        key, _, value = line.partition("=")
+        name = key.rsplit(".", 1)[-1]
+        got.setdefault(name, []).extend(shlex.split(value.strip().strip("'\"")))
+    return got
+
+
+def uv_args(settings: dict[str, list[str]]) -> list[str]:
+    args: list[str] = ["--index-strategy", "unsafe-best-match"]  # as pip: the best version from any index
+    for link in dict.fromkeys(settings.get("find-links", [])):
+        if Path(link.removeprefix("file://")).exists():
+            args += ["--find-links", link]
+    for c in dict.fromkeys(settings.get("constraint", [])):
+        if Path(c).is_file():
+            args += ["--constraint", c]
+    for url in settings.get("index-url", [])[:1]:
+        args += ["--default-index", url]
+    for url in settings.get("extra-index-url", []):
+        if not url.startswith("file://") or Path(url.removeprefix("file://")).is_dir():
+            args += ["--index", url]
+    return args
+
+
+def main(venv: str, extras: str) -> int:
+    python = str(Path(venv) / "bin" / "python")
+    spec = f"-e.[{extras}]"
+    quiet = subprocess.DEVNULL
+    if subprocess.run([python, "-m", "pip", "install", "--quiet", "uv"], stdout=quiet, stderr=quiet).returncode == 0:
+        cmd = [python, "-m", "uv", "pip", "install", "--quiet", "--python", python, "--compile-bytecode",
+               *uv_args(pip_settings(python)), TORCH, spec]
+        # uv reads no pip configuration: the settings above are passed as flags
+        rc = subprocess.run(cmd, env={**os.environ, "UV_NO_CONFIG": "1"}).returncode
+    else:
+        rc = subprocess.run([python, "-m", "pip", "install", "--quiet", TORCH]).returncode or \
+             subprocess.run([python, "-m", "pip", "install", "--quiet", spec]).returncode
+    if rc:
+        return rc
+    cuda = subprocess.run([python, "-c", "import torch; print(torch.version.cuda or '')"], capture_output=True,
+                          text=True).stdout.strip()
+    if cuda:
+        print(f"venv_install: {TORCH} came as a CUDA {cuda} build; this project needs the CPU wheel "
+              "(pip install torch==2.13.0 from this machine's find-links)", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit("usage: python tools/venv_install.py VENV EXTRAS  (e.g. .venv test,learning)")
+    sys.exit(main(*sys.argv[1:]))
