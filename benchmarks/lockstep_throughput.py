@@ -1,6 +1,6 @@
 """Emulator lockstep throughput: cycles per second and real-time factor at the 8 ms cycle. Prints JSON.
 
-- udp: `gac emulator --mode lockstep` as a subprocess, a UdpRobot client answering each status at once
+- udp: `gac emulator --mode lockstep` as a subprocess, a GacRobot client answering each status at once
   (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path; both ends
   sleeping in select() between packets (the default), and both polling (`--spin`, `link.gac.spin_s`). Best of 3.
 - in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
@@ -20,7 +20,7 @@ import numpy as np
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.robots import LRMATE200ID7L as robot
-from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+from gac_runtime.robots.gac import GacRobot, GacRobotConfig
 from gac_runtime.control.task import load_task
 from gac_runtime.transport.protocol import Command, CommandFlags
 
@@ -34,7 +34,7 @@ def udp(cycles: int, spin_s: float = 0.0) -> dict:
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:  # the emulator never outlives the measurement
         emu.stdout.readline()
-        r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
+        r = GacRobot(np.array(robot.qdot_max), GacRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
         s = r.connect()
         qdot = np.array([0.05, 0, 0, 0, 0, 0])
         t0 = time.perf_counter()

@@ -92,13 +92,13 @@ def test_defect_6_unsigned_subscribes_cannot_fill_a_keyed_channel(tmp_path):
 
 
 def test_defect_7_one_corrupted_status_sequence_number_does_not_end_the_session():
-    from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+    from gac_runtime.robots.gac import GacRobot, GacRobotConfig
     from gac_runtime.robots import LRMATE200ID7L
 
     robot_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     robot_sock.bind(("127.0.0.1", 0))
     robot_sock.settimeout(2)
-    r = UdpRobot(cfg=UdpRobotConfig(robot_port=robot_sock.getsockname()[1]), limits=LRMATE200ID7L.joint_limits(0.5), dt=0.008)
+    r = GacRobot(cfg=GacRobotConfig(robot_port=robot_sock.getsockname()[1]), limits=LRMATE200ID7L.joint_limits(0.5), dt=0.008)
 
     def status(seq):
         return P.encode_status(P.Status(seq, 0, P.StatusBits.READY, P.ErrorCode.NONE, 0, 0, (0.0,) * 6, (0.0,) * 6, (0.0,) * 6))

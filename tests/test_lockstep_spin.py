@@ -12,7 +12,7 @@ import structlog.testing
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.common import log
 from gac_runtime.robots import LRMATE200ID7L as robot
-from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+from gac_runtime.robots.gac import GacRobot, GacRobotConfig
 
 
 def lockstep_run(spin_s: float, cycles: int = 300) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -24,7 +24,7 @@ def lockstep_run(spin_s: float, cycles: int = 300) -> tuple[np.ndarray, np.ndarr
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         assert "gac emulator:" in emu.stdout.readline()
-        r = UdpRobot(np.array(robot.qdot_max), UdpRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
+        r = GacRobot(np.array(robot.qdot_max), GacRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
         s = r.connect()
         q0 = s.q.copy()
         qdot = np.array([0.05, -0.03, 0.02, 0.0, 0.04, 0.0])

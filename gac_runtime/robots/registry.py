@@ -19,7 +19,7 @@ from gac_runtime.common.errors import ConfigValueError
 class LinkContext:
     """What a link's builder gets: its own settings and the run's (robot, limits, period, task, F/T source)."""
 
-    settings: Any  # the link's section of LinkConfig (e.g. UdpRobotConfig)
+    settings: Any  # the link's section of LinkConfig (e.g. GacRobotConfig)
     robot: Any  # control.schema.RobotConfig: the model and the tool
     joint_speed_scale: float
     period_s: float
@@ -100,7 +100,7 @@ def _load(path: str) -> Callable:
 
 register(LinkKind(
     "gac", "the project's protocol over UDP (its emulator, or a relay to a controller)", "gac",
-    "gac_runtime.robots.udp.robot:build", aliases=("udp",), ft_sources=("robot", "rdt"),
+    "gac_runtime.robots.gac.robot:build", aliases=("udp",), ft_sources=("robot", "rdt"),
     emulator="gac_runtime.emulator.server:serve_gac", address="udp://{robot_host}:{robot_port}", addressed=True,
     torque=True))
 register(LinkKind(

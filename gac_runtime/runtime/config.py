@@ -20,7 +20,7 @@ from gac_runtime.robots.netft.config import FtLinkConfig
 from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
-from gac_runtime.robots.udp.config import UdpRobotConfig
+from gac_runtime.robots.gac.config import GacRobotConfig
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class LinkConfig:
     KEY_ALIASES = {"udp": "gac"}  # the gac link's section was called udp until 0.2: still read
 
     kind: str
-    gac: UdpRobotConfig = field(default_factory=UdpRobotConfig)  # the gac link's settings
+    gac: GacRobotConfig = field(default_factory=GacRobotConfig)  # the gac link's settings
     stream_motion: StreamMotionConfig = field(default_factory=StreamMotionConfig)
     sim: SimRobotConfig = field(default_factory=SimRobotConfig)
     ft: FtLinkConfig = field(default_factory=FtLinkConfig)  # where the wrench comes from (the ft: section processes it)

@@ -14,7 +14,7 @@ import numpy as np
 from gac_runtime.common.errors import ConfigError
 from gac_runtime.common.log import get_logger
 from gac_runtime.robots.base import Robot, RobotError, RobotState
-from gac_runtime.robots.udp.config import UdpRobotConfig
+from gac_runtime.robots.gac.config import GacRobotConfig
 from gac_runtime.transport import protocol as P
 from gac_runtime.transport import stream_motion as S
 from gac_runtime.transport.udp import ArrivalClock, drain, open_udp, wait_readable
@@ -45,10 +45,10 @@ def probe_silent_peer(addr: tuple[str, int], timeout_s: float = 0.3) -> str | No
     return None
 
 
-class UdpRobot(Robot):
+class GacRobot(Robot):
     """Talks to an emulator (``gac emulator``) or a controller relay that speaks docs/protocol.md."""
 
-    def __init__(self, qdot_max=None, cfg: UdpRobotConfig = UdpRobotConfig(), *, limits=None, dt=None):
+    def __init__(self, qdot_max=None, cfg: GacRobotConfig = GacRobotConfig(), *, limits=None, dt=None):
         super().__init__(qdot_max, limits, dt)
         self.cfg = cfg
         try:
@@ -295,8 +295,8 @@ class UdpRobot(Robot):
                 **super().counters()}
 
 
-def build(ctx) -> UdpRobot:
+def build(ctx) -> GacRobot:
     """The gac link for the registry (robots/registry.py)."""
     from gac_runtime.model.registry import get_robot
 
-    return UdpRobot(cfg=ctx.settings, limits=get_robot(ctx.robot.model).joint_limits(ctx.joint_speed_scale), dt=ctx.period_s)
+    return GacRobot(cfg=ctx.settings, limits=get_robot(ctx.robot.model).joint_limits(ctx.joint_speed_scale), dt=ctx.period_s)

@@ -8,7 +8,7 @@ from gac_runtime.control.schema import Vec6
 
 
 @dataclass(frozen=True)
-class UdpRobotConfig:
+class GacRobotConfig:
     robot_host: str = "127.0.0.1"
     robot_port: int = 60015  # J519's controller port
     local_host: str = "127.0.0.1"

@@ -10,7 +10,7 @@ import pytest
 
 from gac_runtime.robots import LRMATE200ID7L
 from gac_runtime.robots.rehearsal import RehearsalSchedule
-from gac_runtime.robots.udp import UdpRobot, UdpRobotConfig
+from gac_runtime.robots.gac import GacRobot, GacRobotConfig
 from gac_runtime.transport import protocol as P
 
 
@@ -26,14 +26,14 @@ def fake_robot():
     robot_sock.settimeout(2)
     links = []
 
-    def link(**cfg) -> UdpRobot:
+    def link(**cfg) -> GacRobot:
         def serve():
             _, client = robot_sock.recvfrom(256)  # START
             robot_sock.sendto(_status(0), client)
 
         th = threading.Thread(target=serve, daemon=True)
         th.start()
-        r = UdpRobot(cfg=UdpRobotConfig(robot_port=robot_sock.getsockname()[1], **cfg),
+        r = GacRobot(cfg=GacRobotConfig(robot_port=robot_sock.getsockname()[1], **cfg),
                      limits=LRMATE200ID7L.joint_limits(0.5), dt=0.008)
         assert r.connect(2.0).seq == 0
         th.join(2)
