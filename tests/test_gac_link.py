@@ -130,32 +130,63 @@ def test_status_waiting_and_the_kernel_arrival_time_of_the_newest_status(fake_ro
     other.close()
 
 
-@pytest.mark.serial  # wall-clock timing of one wait (a busy neighbour could delay the wake-up past the spin's start)
-def test_one_rehearsal_early_then_again_and_again_through_the_spin_cut_by_the_status(fake_robot):
+class FakeClock:
+    def __init__(self):
+        self.t = 10**12
+
+    def __call__(self) -> int:
+        return self.t
+
+
+def _on_a_clock(r: GacRobot, clock: FakeClock, arrives_ns: int, poll_ns: int = 2_000) -> None:
+    """The link's waits on ``clock``: the status (already in its socket) counts as arrived at ``arrives_ns``; a select()
+    sleeps until then or its timeout, a poll of the socket takes ``poll_ns``."""
+    real_drain = r._drain
+
+    def drain():
+        clock.t += poll_ns
+        return real_drain() if clock.t >= arrives_ns else None
+
+    def wait_readable(timeout_s: float) -> None:
+        clock.t = min(clock.t + int(timeout_s * 1e9), max(clock.t, arrives_ns))
+
+    r._drain, r._wait_readable = drain, wait_readable
+
+
+@pytest.mark.parametrize("begins_ms", [0.0, 15.0])
+def test_one_rehearsal_early_then_again_and_again_through_the_spin_cut_by_the_status(fake_robot, begins_ms):
+    """loop.rehearse_s over the gac link, on an injected clock: the status due at 30 ms, arriving at 32.5 ms, the
+    rehearsal lead 20 ms, the spin from 10 ms before it is due. A read from 0 ms sleeps to 10 ms, rehearses once, sleeps
+    to the spin and rehearses again and again in it until the status is in; a read from 15 ms (inside the lead: the
+    status may come any moment) does not rehearse at all."""
     robot_sock, link = fake_robot
     r = link()
-    client = r.local_address
+    robot_sock.sendto(_status(1), r.local_address)
+    time.sleep(0.05)  # in the link's socket; "arrived" when the fake clock says so
+    clock = FakeClock()
+    t0 = clock.t
+    due, arrives, spin_from = t0 + 30_000_000, t0 + 32_500_000, t0 + 20_000_000
+    _on_a_clock(r, clock, arrives)
     calls = []
 
     def rehearsal():
-        calls.append(time.perf_counter_ns())
-        time.sleep(0.00005)  # a section's worth of work
+        calls.append(clock.t)
+        clock.t += 50_000  # a section's worth of work
 
-    # five times the times of a real period, so that a wake-up a busy host delays by a few ms changes nothing asserted
-    r.rehearsal = RehearsalSchedule(rehearsal, 0.020, repeat=False)  # the loop's schedule, handed to the link
-    now = time.perf_counter_ns()
-    due = now + 30_000_000  # the status is due in 30 ms: one rehearsal at 10 ms, the spin from 20 ms (spin_s 10 ms)
-    timer = threading.Timer(0.0325, robot_sock.sendto, (_status(1), client))
-    timer.start()
+    r.rehearsal = RehearsalSchedule(rehearsal, 0.020, repeat=False, clock=clock)  # the loop's schedule, handed to the link
+    clock.t = t0 + int(begins_ms * 1e6)
     st = r.read_state(0.2, due_ns=due, spin_s=0.010)
-    timer.join()
-    assert st is not None and st.seq == 1
-    spin_from = due - 10_000_000
+    assert st is not None and st.seq == 1 and clock.t >= arrives
+    if begins_ms > 0:
+        assert calls == []
+        return
     early = [c for c in calls if c < spin_from]
-    assert calls[0] >= due - 20_000_000  # none before rehearse_s before it is due
-    assert len(early) <= 1  # once before the spin (a late wake-up: none), asleep between
-    assert len(calls) - 1 > 5  # and again and again through the spin until the status was in
-    assert st.received_ns - calls[-1] < 5_000_000  # the last one just before it (a rehearsal, or a preemption, before)
+    assert len(early) == 1 and due - 20_000_000 <= early[0] < due - 20_000_000 + 10_000  # at the lead, asleep before
+    spun = [c for c in calls if c >= spin_from]
+    assert spun and spun[0] < spin_from + 10_000  # from the spin's start
+    assert all(b - a == 52_000 for a, b in zip(spun, spun[1:]))  # back to back, one poll between
+    assert arrives - 52_000 <= spun[-1] < arrives  # the last just before the status was in
+    assert r.rehearsal.count == len(calls)
 
 
 def test_what_the_gac_link_puts_on_the_wire_keeps_the_direction_asked_for(fake_robot):

@@ -151,19 +151,19 @@ class GacRobot(Robot):
         on non-blocking reads, as ur_rtde's waitPeriod does against its own clock. With no due time (a lockstep
         robot), spin first for the link's ``spin_s`` (0: not at all), then block.
         """
-        sock = self.sock
-        if sock is None:
+        if self.sock is None:
             raise RobotError("read_state: not connected")
         newest = self._drain()
         if newest is not None or timeout_s <= 0.0:
             return newest
-        now = time.perf_counter_ns()
+        clock = time.perf_counter_ns if self.rehearsal is None else self.rehearsal.clock  # (a test's, injected)
+        now = clock()
         end = now + int(timeout_s * 1e9)
         spin_from = end if due_ns is None else min(end, due_ns - int(spin_s * 1e9))
         rehearse_at = self._rehearsal_at(due_ns) or end
         poll_until = now + self._spin_ns if due_ns is None else 0
         while newest is None:
-            now = time.perf_counter_ns()
+            now = clock()
             if now >= end:
                 break
             if now >= rehearse_at:
@@ -174,11 +174,15 @@ class GacRobot(Robot):
                 newest = self._drain()  # in before the rehearsal ended: answered now
                 continue
             if poll_until <= now < spin_from:
-                select.select([sock], [], [], (min(spin_from, rehearse_at) - now) * 1e-9)
+                self._wait_readable((min(spin_from, rehearse_at) - now) * 1e-9)
             newest = self._drain()
         if newest is None:  # woke past the end (e.g. this process was descheduled): look once more
             newest = self._drain()
         return newest
+
+    def _wait_readable(self, timeout_s: float) -> None:
+        """Sleep until a datagram is in or ``timeout_s`` is up (a test on an injected clock replaces this)."""
+        select.select([self.sock], [], [], timeout_s)
 
     def _open_sink(self, host: str) -> None:
         """The socket a rehearsal's scratch command is sent to: this process's own, on the link's address."""
