@@ -44,6 +44,33 @@ def gac(*args: str, timeout: float = 120, log_level: str | None = None, cwd=None
                           env=ENV if env is None else env)
 
 
+def gac_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    """``gac ARGS`` through the same entry point (``cli.main``) in this process, its output captured: for a refusal that
+    ends before any work, without a fresh interpreter's second of imports. The cwd and the logging set-up are put back
+    after; an exception escaping ``main`` (what would be a traceback) fails the test."""
+    import contextlib
+    import io
+
+    import structlog
+
+    from gac_runtime.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    saved, here = structlog.get_config(), os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = main(list(args))
+            except SystemExit as e:  # argparse's own refusals
+                rc = e.code if isinstance(e.code, int) else int(e.code is not None)
+    finally:
+        os.chdir(here)
+        structlog.configure(**saved)
+    return subprocess.CompletedProcess(["gac", *args], rc, out.getvalue(), err.getvalue())
+
+
 @pytest.fixture(scope="session")
 def robot():
     return LRMATE200ID7L

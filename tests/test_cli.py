@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from conftest import gac
+from conftest import gac, gac_here
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -65,13 +65,13 @@ def test_config_check_detects_the_schema_of_every_shipped_file(tmp_path):
     """Issue 12: `gac config check` on a task file assumed the run schema."""
     for f, name in [("runtime.yaml", "run"), ("tasks/default.yaml", "task"), ("emulator.yaml", "emulator"),
                     ("teleop.yaml", "teleop"), ("freespace.yaml", "freespace")]:
-        r = gac("config", "check", str(CONFIGS / f))
+        r = gac_here("config", "check", str(CONFIGS / f))
         assert r.returncode == 0 and f"({name}, detected)" in r.stdout, (f, r.stdout, r.stderr)
     bad = tmp_path / "bad.yaml"
     bad.write_text("foo: 1\n")
-    r = gac("config", "check", str(bad))
+    r = gac_here("config", "check", str(bad))
     assert r.returncode == 2 and "fit no schema; give --schema" in r.stderr and "Traceback" not in r.stderr
-    r = gac("config", "check", str(CONFIGS / "tasks" / "default.yaml"), "--schema", "run")  # told: checked as told
+    r = gac_here("config", "check", str(CONFIGS / "tasks" / "default.yaml"), "--schema", "run")  # told: checked as told
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from gac_runtime.cli import COMMANDS, build_parser
 
-from conftest import gac
+from conftest import gac, gac_here
 
 
 def _subparsers(p):
@@ -64,12 +64,19 @@ BAD = [
 
 @pytest.mark.parametrize("args, words", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_a_bad_value_is_one_line_and_exit_2(args, words, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    r = gac_here(*args, cwd=tmp_path)  # (the console script itself: test_a_bad_value_from_the_console_script_...)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and words in lines[0], r.stderr
     assert not (tmp_path / "x").exists()  # refused before any folder or worker was made
+
+
+def test_a_bad_value_from_the_console_script_is_the_same_one_line(tmp_path):
+    for args, words in (BAD[0], BAD[8], BAD[-1]):  # an argparse refusal, a config one, a file one
+        r = subprocess.run([sys.executable, "-m", "gac_runtime", *args], capture_output=True, text=True, timeout=60,
+                           cwd=tmp_path)
+        assert (r.returncode, r.stderr) == (2, gac_here(*args, cwd=tmp_path).stderr) and words in r.stderr
 
 
 def test_a_set_flag_names_its_key_once():
@@ -120,7 +127,7 @@ def test_an_output_path_that_cannot_be_written_is_one_line_before_any_work(tmp_p
     f.write_text("x")
     argv = [a.format(f=f, d=tmp_path) for a in args]
     t0 = time.monotonic()
-    r = gac(*argv)
+    r = gac_here(*argv, cwd=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and any(flag in line for flag in ("--summary-json", "--events", "--out", "--mp4")), line
