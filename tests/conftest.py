@@ -71,6 +71,45 @@ def gac_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.CompletedProcess(["gac", *args], rc, out.getvalue(), err.getvalue())
 
 
+def start_emulator(*args: str, log_level: str = "error", stderr=subprocess.DEVNULL, env=None) -> subprocess.Popen:
+    """``gac --log-level L emulator ARGS`` started and bound: its first stdout line ("gac emulator: ...") is read
+    before this returns, so its port is open."""
+    p = subprocess.Popen(gac_argv("--log-level", log_level, "emulator", *args), stdout=subprocess.PIPE, stderr=stderr,
+                         text=True, env=ENV if env is None else env)
+    line = p.stdout.readline()
+    if "gac emulator:" not in line:
+        p.kill()
+        _, err = p.communicate()
+        pytest.fail(f"gac emulator {' '.join(args)} did not start: {line!r} {err or ''}")
+    return p
+
+
+def stop(p: subprocess.Popen, timeout: float = 10.0) -> None:
+    """SIGTERM (a clean end: its summary is written), SIGKILL after ``timeout``."""
+    if p.poll() is None:
+        p.terminate()
+    try:
+        p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+
+
+@pytest.fixture
+def emulator():
+    """``emulator(*args, **kw)`` starts a bound ``gac emulator`` (``start_emulator``); any still running at the end of
+    the test is stopped, whatever the test's outcome."""
+    started: list[subprocess.Popen] = []
+
+    def start(*args: str, **kw) -> subprocess.Popen:
+        started.append(start_emulator(*args, **kw))
+        return started[-1]
+
+    yield start
+    for p in started:
+        stop(p)
+
+
 @pytest.fixture(scope="session")
 def robot():
     return LRMATE200ID7L

@@ -17,10 +17,10 @@ import pytest
 from gac_runtime.apps.backends import _remote_call, materialize
 from gac_runtime.data.dataset import Dataset
 
-from conftest import gac as run_gac
+from conftest import ENV as BASE_ENV, gac as run_gac
 
 ray = pytest.importorskip("ray", reason="the [ray] extra is not installed")
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+ENV = dict(BASE_ENV)  # this module's copy: the Ray token's path goes in
 
 
 def gac(*args, timeout=300):

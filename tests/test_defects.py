@@ -50,18 +50,12 @@ def test_defect_3_nothing_slow_sits_between_the_first_status_and_the_first_comma
     assert gap < 0.01, f"{gap * 1e3:.1f} ms between the first status and the first command"
 
 
-def test_defect_4_a_second_emulator_on_a_port_in_use_fails_to_bind(tmp_path):
+def test_defect_4_a_second_emulator_on_a_port_in_use_fails_to_bind(tmp_path, emulator):
     port = free_udp_port()
-    first = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--port", str(port),
-                              "--duration", "10"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        assert "gac emulator:" in first.stdout.readline()
-        second = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--port", str(port),
-                                 "--duration", "1"], capture_output=True, text=True, timeout=60)
-        assert second.returncode == 3 and "cannot bind UDP" in second.stderr and "Traceback" not in second.stderr
-    finally:
-        first.terminate()
-        first.wait(timeout=10)
+    emulator("--port", str(port), "--duration", "10")
+    second = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--port", str(port),
+                             "--duration", "1"], capture_output=True, text=True, timeout=60)
+    assert second.returncode == 3 and "cannot bind UDP" in second.stderr and "Traceback" not in second.stderr
 
 
 def test_defect_6_unsigned_subscribes_cannot_fill_a_keyed_channel(tmp_path):

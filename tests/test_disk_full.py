@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from test_e2e import ENV
+from conftest import ENV
 
 
 @pytest.fixture

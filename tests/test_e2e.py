@@ -1,7 +1,6 @@
 """End to end: the emulator and the runtime as real subprocesses over real UDP on 127.0.0.1."""
 
 import json
-import os
 import signal
 import socket
 import struct
@@ -16,24 +15,18 @@ import pytest
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import protocol as P
 
+from conftest import ENV, start_emulator
+
 REQUIRED = {"success", "ticks", "duration_s", "deadline_misses", "tick_compute_us", "wake_late_us", "stop_reason"}
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-
 def gac(*args):
     if args and args[0] == "run":  # each runtime on its own ephemeral gain-channel port
         args = ("run", "--gain-port", "0", *args[1:])
     return [sys.executable, "-m", "gac_runtime", *args]
 
 
-def start_emulator(tmp_path, port, mode, *extra):
-    p = subprocess.Popen(
-        gac("--log-level", "info", "--log-json", str(tmp_path / "emu.jsonl"), "emulator", "--mode", mode, "--port", str(port),
-            "--summary-json", str(tmp_path / "emu.json"), *extra),
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV,
-    )
-    assert "gac emulator:" in p.stdout.readline()  # printed once bound: the port is open
-    return p
+def emulator_at(tmp_path, port, mode, *extra):
+    return start_emulator("--log-json", str(tmp_path / "emu.jsonl"), "--mode", mode, "--port", str(port),
+                          "--summary-json", str(tmp_path / "emu.json"), *extra, log_level="info")
 
 
 class RawClient:
@@ -63,7 +56,7 @@ def events(path, name):
 
 def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
+    emu = emulator_at(tmp_path, port, "lockstep", "--sessions", "1")
     # lockstep: nothing moves while the link is quiet, so a wall-clock stall of this VM must not end the run
     run = subprocess.run(gac("run", "--port", str(port), "--pacing", "robot", "--quiet", "--stale-ticks", "625",
                              "--summary-json", str(tmp_path / "run.json")),
@@ -91,7 +84,7 @@ def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
 
 def test_runtime_killed_mid_motion_trips_the_watchdog(tmp_path):
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime")  # watchdog: the default 10 cycles
+    emu = emulator_at(tmp_path, port, "realtime")  # watchdog: the default 10 cycles
     run = subprocess.Popen(gac("run", "--port", str(port), "--stale-ticks", "50"),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     for line in run.stdout:  # wait until the arm is moving under control
@@ -117,7 +110,7 @@ def test_runtime_killed_mid_motion_trips_the_watchdog(tmp_path):
 
 def test_emulator_killed_puts_the_runtime_in_fault(tmp_path):
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime", "--watchdog-cycles", "50")  # the runtime's 10 ticks are under test
+    emu = emulator_at(tmp_path, port, "realtime", "--watchdog-cycles", "50")  # the runtime's 10 ticks are under test
     run = subprocess.Popen(gac("run", "--port", str(port), "--summary-json", str(tmp_path / "run.json")),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     for line in run.stdout:
@@ -154,7 +147,7 @@ def spray(targets, stop: threading.Event, counts):
 def test_garbage_on_both_ports_is_counted_and_ignored(tmp_path):
     port, local = free_udp_port(), free_udp_port()
     # Garbage handling is what this test is about, so both link timeouts are raised to 400 ms (see above).
-    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1", "--watchdog-cycles", "50")
+    emu = emulator_at(tmp_path, port, "realtime", "--sessions", "1", "--watchdog-cycles", "50")
     stop, counts = threading.Event(), {}
     th = threading.Thread(target=spray, args=([("127.0.0.1", port), ("127.0.0.1", local)], stop, counts), daemon=True)
     run = subprocess.Popen(gac("run", "--port", str(port), "--local-port", str(local), "--stale-ticks", "50",
@@ -190,7 +183,7 @@ def test_garbage_on_both_ports_is_counted_and_ignored(tmp_path):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_sends_last_command_and_stop_then_exits_cleanly(tmp_path, sig):
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1")
+    emu = emulator_at(tmp_path, port, "realtime", "--sessions", "1")
     run = subprocess.Popen(gac("run", "--port", str(port), "--stale-ticks", "50", "--summary-json", str(tmp_path / "run.json")),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     for line in run.stdout:
@@ -212,7 +205,7 @@ def test_signal_sends_last_command_and_stop_then_exits_cleanly(tmp_path, sig):
 def test_duplicate_start_does_not_restart_the_session(tmp_path):
     """START retries that cross the first status must not reset seq under the client (seen on a slow start)."""
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "1")
+    emu = emulator_at(tmp_path, port, "lockstep", "--sessions", "1")
     c = RawClient(port)
     st = c.start()
     for _ in range(5):
@@ -231,14 +224,7 @@ def test_duplicate_start_does_not_restart_the_session(tmp_path):
 
 
 def start_sm_emulator(tmp_path, port, ft_port, mode, *extra):
-    p = subprocess.Popen(
-        gac("--log-level", "info", "--log-json", str(tmp_path / "emu.jsonl"), "emulator", "--protocol", "stream-motion",
-            "--ft", "rdt", "--ft-port", str(ft_port), "--mode", mode, "--port", str(port),
-            "--summary-json", str(tmp_path / "emu.json"), *extra),
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV,
-    )
-    assert "gac emulator:" in p.stdout.readline()
-    return p
+    return emulator_at(tmp_path, port, mode, "--protocol", "stream-motion", "--ft", "rdt", "--ft-port", str(ft_port), *extra)
 
 
 @pytest.mark.slow
@@ -296,7 +282,7 @@ def test_a_third_party_netft_client_streams_from_the_emulator(tmp_path):
 def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
     """A client that vanishes without LAST or STOP: after the watchdog stop and its expiry, a new client is served."""
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "2", "--set", "controller.session_expiry_s=0.5")
+    emu = emulator_at(tmp_path, port, "realtime", "--sessions", "2", "--set", "controller.session_expiry_s=0.5")
     c = RawClient(port)
     c.command(c.start().seq, reply=False)
     c.s.close()  # gone: no LAST, no STOP
@@ -312,7 +298,7 @@ def test_a_lost_stop_does_not_wedge_the_emulator(tmp_path):
 def test_a_start_from_the_same_client_after_a_lost_stop_opens_a_new_session(tmp_path):
     """Through a proxy every episode comes from one address: a START after a lost LAST/STOP is a new episode."""
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "lockstep", "--sessions", "2")
+    emu = emulator_at(tmp_path, port, "lockstep", "--sessions", "2")
     c = RawClient(port)
     st = c.start()
     for _ in range(130):  # more than a second of commanded motion; then no LAST, no STOP

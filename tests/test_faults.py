@@ -3,7 +3,6 @@ jitter, duplication, reordering, bit flips, a blackout, an emulator restart. Eac
 process hangs, and no joint's commanded or executed velocity steps by more than its acceleration limit allows."""
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -14,16 +13,14 @@ from gac_runtime.apps.faultproxy import FaultProxy, Faults
 from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.control.stop import FAULT_REASONS
 
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+from conftest import ENV, start_emulator
+
 SAFE = set(FAULT_REASONS) | {"success"}
 
 
 def emulator(tmp_path, port, name="emu", *extra):
-    p = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "realtime",
-                          "--port", str(port), "--watchdog-cycles", "25", "--summary-json", str(tmp_path / f"{name}.json"), *extra],
-                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
-    assert "gac emulator:" in p.stdout.readline()
-    return p
+    return start_emulator("--mode", "realtime", "--port", str(port), "--watchdog-cycles", "25", "--summary-json",
+                          str(tmp_path / f"{name}.json"), *extra, log_level="warning")
 
 
 def run(tmp_path, port, *extra, timeout=60):

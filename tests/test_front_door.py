@@ -1,21 +1,17 @@
 """What a new user meets on screen (issue 25): a dry run says so and what it would have sent, the demo's gain channel
 is off unless asked for, --quiet is quiet, the banner names where the gains come from."""
 
-import subprocess
 
 import pytest
 
-from conftest import ENV, gac, gac_argv
+from conftest import gac, start_emulator
 from gac_runtime.apps.procs import free_udp_port
 
 
 def sm_emulator(tmp_path):
     port = free_udp_port()
-    emu = subprocess.Popen(gac_argv("--log-level", "warning", "emulator", "--protocol", "stream-motion", "--ft", "status",
-                                    "--mode", "lockstep", "--port", str(port), "--sessions", "1",
-                                    "--summary-json", str(tmp_path / "emu.json")),
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = start_emulator("--protocol", "stream-motion", "--ft", "status", "--mode", "lockstep", "--port", str(port),
+                         "--sessions", "1", "--summary-json", str(tmp_path / "emu.json"), log_level="warning")
     return emu, port
 
 
@@ -91,13 +87,11 @@ def test_no_machines_timing_in_the_code():
 
 
 @pytest.mark.slow
-def test_a_protocol_mismatch_and_an_empty_port_are_named():
+def test_a_protocol_mismatch_and_an_empty_port_are_named(emulator):
     """The gac link at a J519 controller is told so (a J519 capability request moves nothing); a port nobody listens on
     is told apart from a silent robot (the kernel's port-unreachable), on both links."""
     port = free_udp_port()
-    emu = subprocess.Popen(gac_argv("--log-level", "error", "emulator", "--protocol", "stream-motion", "--port", str(port),
-                                    "--duration", "20"), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = emulator("--protocol", "stream-motion", "--port", str(port), "--duration", "20")
     try:
         r = gac("run", "--port", str(port), "--no-gain-channel", "--quiet", "--set", "link.gac.connect_timeout_s=1",
                 timeout=60)

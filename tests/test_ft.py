@@ -4,7 +4,6 @@ import numpy as np
 from gac_runtime.robots import LRMATE200ID7L
 import pytest
 
-from gac_runtime.core import geometry as G
 from gac_runtime.emulator.controller import EmulatedController, EmulatorConfig, FtSensorConfig
 from gac_runtime.control.ft import FtConfig, FtProcessor
 from gac_runtime.model.kinematics import Kinematics

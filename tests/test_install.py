@@ -1,7 +1,6 @@
 """The package outside its clone: no simulator on the control path, and a non-editable install that runs anywhere."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -13,7 +12,7 @@ import pytest
 
 from gac_runtime.apps.procs import free_udp_port
 
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+from conftest import ENV
 
 # the runtime's process: `import mujoco` and `import torch` fail in it, as on a cell PC with neither installed
 BLOCKED = textwrap.dedent("""
@@ -27,14 +26,11 @@ BLOCKED = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("numba", [True, False], ids=["with-numba", "without-numba"])
-def test_gac_run_over_udp_needs_neither_mujoco_nor_torch(tmp_path, numba):
+def test_gac_run_over_udp_needs_neither_mujoco_nor_torch(tmp_path, numba, emulator):
     """Nor numba: without it the laws, the limiter and the checks run their reference path, to the same end."""
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
-                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                           text=True, env=ENV)
+    emu = emulator("--mode", "lockstep", "--port", str(port), "--sessions", "1", log_level="warning")
     try:
-        assert "gac emulator:" in emu.stdout.readline()
         blocked = BLOCKED if numba else BLOCKED.replace('sys.modules["torch"] = None', 'sys.modules["torch"] = None\nsys.modules["numba"] = None')
         run = subprocess.run([sys.executable, "-c", blocked, "--log-level", "warning", "run", "--port", str(port),
                               "--pacing", "robot", "--quiet", "--no-gain-channel", "--stale-ticks", "625",

@@ -14,16 +14,15 @@ from gac_runtime.common import log
 from gac_runtime.robots import LRMATE200ID7L as robot
 from gac_runtime.robots.gac import GacRobot, GacRobotConfig
 
+from conftest import start_emulator
+
 
 def lockstep_run(spin_s: float, cycles: int = 300) -> tuple[np.ndarray, np.ndarray, dict]:
     """``cycles`` commands through a lockstep emulator: the last status's q, the first's, the link's counters."""
     log.configure("error")
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "lockstep",
-                            "--port", str(port), "--sessions", "1", "--seed", "3", "--spin", str(spin_s)],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    emu = start_emulator("--mode", "lockstep", "--port", str(port), "--sessions", "1", "--seed", "3", "--spin", str(spin_s))
     try:
-        assert "gac emulator:" in emu.stdout.readline()
         r = GacRobot(np.array(robot.qdot_max), GacRobotConfig(robot_port=port, connect_timeout_s=10, spin_s=spin_s))
         s = r.connect()
         q0 = s.q.copy()
@@ -70,11 +69,9 @@ def test_a_spin_where_nothing_polls_is_one_line():
 @pytest.mark.serial  # loop timing: a busy neighbour would starve the rehearsals whatever the code does
 def test_a_realtime_emulator_polling_for_a_runtime_that_rehearses_until_the_status_comes(tmp_path):
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
-                            "--port", str(port), "--sessions", "1", "--spin", "0.002", "--summary-json",
-                            str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    emu = start_emulator("--mode", "realtime", "--port", str(port), "--sessions", "1", "--spin", "0.002", "--summary-json",
+                         str(tmp_path / "emu.json"))
     try:
-        assert "gac emulator:" in emu.stdout.readline()
         r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), "--quiet",
                             "--no-gain-channel", "--summary-json", str(tmp_path / "run.json"), "--set", "loop.rehearse_s=0.004",
                             "--set", "loop.rehearse_repeat=true"], capture_output=True, text=True, timeout=120)
@@ -103,10 +100,8 @@ def test_a_rehearsal_that_fails_ends_the_rehearsals_not_the_run(monkeypatch):
     from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
-                            "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    emu = start_emulator("--mode", "realtime", "--port", str(port), "--sessions", "1")
     try:
-        assert "gac emulator:" in emu.stdout.readline()
         cfg = load_run_config(overrides={"link.gac.robot_port": port, "gain_channel.enabled": False,
                                          "loop.rehearse_repeat": True})
         task = load_task(cfg.task)

@@ -25,7 +25,7 @@ from gac_runtime.control.task import load_task
 from gac_runtime.learning.train import TrainConfig, train
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+from conftest import ENV
 
 
 def base_cfg():
@@ -105,12 +105,10 @@ def test_mismatched_checkpoints_are_refused(trained):
 
 
 @pytest.mark.slow
-def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path):
+def test_policy_scheduled_run_in_lockstep_completes_default(trained, tmp_path, emulator):
     path, _ = trained
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "lockstep",
-                            "--port", str(port), "--sessions", "1", "--seed", "77"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
-    emu.stdout.readline()
+    emu = emulator("--mode", "lockstep", "--port", str(port), "--sessions", "1", "--seed", "77")
     r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--port", str(port), "--gain-port", "0",
                         "--gains", f"policy:{path}", "--quiet", "--stale-ticks", "625", "--summary-json", str(tmp_path / "r.json")],
                        capture_output=True, text=True, timeout=120, env=ENV)

@@ -1,7 +1,6 @@
 """The recorder never loses data: round trip, torn tail, CRC, kill -9 of a recording runtime, collection."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -12,7 +11,7 @@ import pytest
 from gac_runtime.data.dataset import Dataset, DatasetError, export_npz, read_episode, verify
 from gac_runtime.data.recorder import RECORD_SIZE, EpisodeRecorder
 
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+from conftest import ENV
 
 
 def gac(*args):

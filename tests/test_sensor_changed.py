@@ -108,14 +108,11 @@ def test_real_insertions_never_trip_the_guard(task, seed):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("link", ["gac", "stream-motion"])
-def test_a_foreign_set_software_bias_over_rdt_ends_the_run_in_a_safe_stop(tmp_path, link):
+def test_a_foreign_set_software_bias_over_rdt_ends_the_run_in_a_safe_stop(tmp_path, link, emulator):
     """Two processes and the real packet: a third socket sends 0x0042 to the emulated Net F/T box mid-run."""
     port, ft_port = free_udp_port(), free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--mode", "realtime",
-                            "--protocol", link, "--port", str(port), "--ft", "rdt", "--ft-port", str(ft_port), "--sessions", "1",
-                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = emulator("--mode", "realtime", "--protocol", link, "--port", str(port), "--ft", "rdt", "--ft-port", str(ft_port),
+                   "--sessions", "1", "--summary-json", str(tmp_path / "emu.json"), stderr=subprocess.PIPE)
     run = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--link", link, "--port", str(port),
                             "--ft", "rdt", "--ft-port", str(ft_port), "--quiet", "--no-gain-channel", "--stale-ticks", "25",
                             "--summary-json", str(tmp_path / "run.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -4,7 +4,6 @@ START is retried within the link's timeout; the emulator survives its own packet
 import json
 import socket
 import subprocess
-import sys
 import time
 
 import pytest
@@ -13,13 +12,14 @@ from gac_runtime.apps.procs import free_udp_port
 from gac_runtime.transport import protocol as P
 from gac_runtime.transport import stream_motion as S
 
-from test_e2e import ENV, gac, start_emulator
+from conftest import ENV
+from test_e2e import emulator_at, gac
 
 
 def test_a_busy_packet_from_its_own_client_is_counted_and_the_emulator_goes_on(tmp_path):
     """It crashed ('Busy' object has no attribute 'seq') and wrote no summary."""
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1")
+    emu = emulator_at(tmp_path, port, "realtime", "--sessions", "1")
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.settimeout(2.0)
     try:
@@ -41,17 +41,14 @@ def test_a_busy_packet_from_its_own_client_is_counted_and_the_emulator_goes_on(t
 
 @pytest.mark.slow
 @pytest.mark.parametrize("link", ["gac", "stream-motion"])
-def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp_path, link):
+def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp_path, link, emulator):
     """A stranger's START holds the idle robot and never commands: the runtime's START is refused (BUSY over the gac
     link, no answer over J519), retried within the link's timeout, and the run inserts once the stranger's session
     expires (the watchdog's stop, then 5 s without a command)."""
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "realtime",
-                            "--protocol", link, *(("--ft", "status") if link == "stream-motion" else ()), "--port", str(port),
-                            "--set", "controller.session_expiry_s=5",  # longer than the runtime's start on a busy host
-                            "--summary-json", str(tmp_path / "emu.json")],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = emulator("--mode", "realtime", "--protocol", link, *(("--ft", "status") if link == "stream-motion" else ()),
+                   "--port", str(port), "--set", "controller.session_expiry_s=5",  # longer than the runtime's start on a busy host
+                   "--summary-json", str(tmp_path / "emu.json"), log_level="warning")
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.settimeout(2.0)
     try:
@@ -78,7 +75,7 @@ def test_a_robot_held_by_a_silent_stranger_is_taken_once_its_session_expires(tmp
 def test_a_robot_that_stays_busy_ends_the_run_in_one_line(tmp_path):
     """A stranger that keeps commanding holds the session for good: the runtime says so when its timeout is up."""
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime")
+    emu = emulator_at(tmp_path, port, "realtime")
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.settimeout(2.0)
     import threading
@@ -116,7 +113,7 @@ def test_ctrl_c_while_waiting_for_a_status_ends_the_run_at_once(tmp_path):
     import signal
 
     port = free_udp_port()
-    emu = start_emulator(tmp_path, port, "realtime", "--sessions", "1")
+    emu = emulator_at(tmp_path, port, "realtime", "--sessions", "1")
     run = subprocess.Popen(gac("run", "--port", str(port), "--no-gain-channel", "--stale-ticks", "1250",
                                "--summary-json", str(tmp_path / "run.json")),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)

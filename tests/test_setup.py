@@ -1,8 +1,6 @@
 """Setting up a cell on the emulated arm: `gac teach` and `gac ft-calibrate`, and resets between episodes."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -57,15 +55,13 @@ def test_ft_calibrate_identifies_mass_and_centre_of_mass_through_bias_and_noise(
     assert gac("config", "check", str(out)).returncode == 0  # a valid runtime config
 
 
-def test_episodes_with_reset_moves_stay_within_the_limits(tmp_path):
+def test_episodes_with_reset_moves_stay_within_the_limits(tmp_path, emulator):
     """The emulated arm stays where each episode left it; the runtime retracts and moves it to the next start."""
     from gac_runtime.apps.procs import free_udp_port
 
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
-                            "--port", str(port), "--sessions", "2", "--set", "controller.reset=move",
-                            "--summary-json", str(tmp_path / "emu.json")], stdout=subprocess.PIPE, text=True)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = emulator("--mode", "lockstep", "--port", str(port), "--sessions", "2", "--set", "controller.reset=move",
+                   "--summary-json", str(tmp_path / "emu.json"), log_level="warning", stderr=None)
     r = gac("run", "--port", str(port), "--episodes", "2", "--set", "episode.reset=move", "--no-gain-channel", "--quiet",
             "--stale-ticks", "625", "--summary-json", str(tmp_path / "run.json"))
     emu.wait(timeout=30)

@@ -19,6 +19,8 @@ from gac_runtime.robots.stream_motion.session import UdpTransport
 from gac_runtime.transport import netft as N
 from gac_runtime.transport import stream_motion as S
 
+from conftest import start_emulator
+
 # ----------------------------------------------------------------------------- golden vectors, from the offsets
 
 IO = bytes(range(256))
@@ -138,17 +140,13 @@ def realtime_sm_emulator(tmp_path, name: str):
     """A one-session real-time `gac emulator --protocol stream-motion` process (its summary: tmp_path/NAME.json), and
     a link to it with the kernels loaded first, as the runtime loads them before it connects."""
     import subprocess
-    import sys
 
     from gac_runtime.apps.procs import free_udp_port
     from gac_runtime.core import kernels as K
 
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "emulator", "--protocol",
-                            "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
-                            "--summary-json", str(tmp_path / f"{name}.json")], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
-    assert "gac emulator:" in emu.stdout.readline()
+    emu = start_emulator("--protocol", "stream-motion", "--mode", "realtime", "--port", str(port), "--sessions", "1",
+                         "--summary-json", str(tmp_path / f"{name}.json"), stderr=subprocess.PIPE)
     K.compile_all()  # (without, the limiter's first command would load them, 1 s late)
     return emu, StreamMotionRobot(StreamMotionConfig(robot_port=port, connect_timeout_s=5.0), LRMATE200ID7L, 0.5, 0.008)
 

@@ -16,14 +16,14 @@ from gac_runtime.data.dataset import Dataset
 from gac_runtime.transport.gain_client import GainClient
 from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.apps.procs import free_udp_port
-from conftest import start_hover_runtime
+from conftest import ENV, start_hover_runtime
 from gac_runtime.apps.teleop import TeleopConfig, TeleopModel
 from gac_runtime.transport import gain_protocol as GP
 
 pytestmark = pytest.mark.serial  # a terminal tuner against a live runtime, waits in wall-clock time: run alone, after the parallel pass (make test)
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
 
 
 @pytest.fixture

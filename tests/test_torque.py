@@ -3,7 +3,6 @@ runtime, the torque limiter, and the refusals when a law and a link do not match
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -223,38 +222,31 @@ def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose
 
 
 @pytest.mark.slow
-def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path):
+def test_gic_over_the_gac_protocol_v3_against_a_torque_driven_emulator(tmp_path, emulator):
     """A torque link carries the command over the project's protocol (TORQUE_COMMAND, v3): `gac emulator --actuation
     torque` and `gac run --law gic` over UDP insert as the in-process arm does; a velocity law there is refused at connect."""
     from gac_runtime.apps.procs import free_udp_port
 
     port = free_udp_port()
-    emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--actuation", "torque",
-                            "--cycle", "0.002", "--mode", "lockstep", "--port", str(port), "--sessions", "2",
-                            # the paper's torque-driven arm had no force stop: its impacts on the rim pass 200 N
-                            "--set", "controller.force_limit_n=1000", "--summary-json", str(tmp_path / "emu.json")],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        assert "gac emulator:" in emu.stdout.readline()
-        r = gac("run", "--law", "gac", "--port", str(port), "--no-gain-channel")
-        assert r.returncode == 3 and "law gac commands joint velocities; this link takes joint torques" in r.stderr
-        r = gac("run", "--law", "gic", "--port", str(port), "--period", "0.002", "--no-gain-channel", "--quiet",
-                "--set", "safety.max_force_n=1000", "--summary-json", str(tmp_path / "run.json"))
-        assert r.returncode == 0, r.stderr
-        s = json.loads((tmp_path / "run.json").read_text())
-        assert s["success"] and s["law"] == "gic"
-        emu.wait(timeout=30)
-        e = json.loads((tmp_path / "emu.json").read_text())
-        assert e["controller"]["limit_violations"] == 0 and e["controller"]["error_stops"] == 0
-        assert e["rx"].get("command", 0) >= s["ticks"]  # every tick's TORQUE_COMMAND arrived as such
-        # and the other way: a velocity-servoed emulator refuses the torque law at connect
-        port = free_udp_port()
-        emu = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "emulator", "--mode", "lockstep",
-                                "--port", str(port), "--sessions", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert "gac emulator:" in emu.stdout.readline()
-        r = gac("run", "--law", "gic", "--port", str(port), "--no-gain-channel")
-        assert r.returncode == 3 and "law gic commands joint torques; this link takes joint velocities" in r.stderr
-        emu.wait(timeout=30)
-    finally:
-        if emu.poll() is None:
-            emu.kill()
+    emu = emulator("--actuation", "torque", "--cycle", "0.002", "--mode", "lockstep", "--port", str(port), "--sessions", "2",
+                   # the paper's torque-driven arm had no force stop: its impacts on the rim pass 200 N
+                   "--set", "controller.force_limit_n=1000", "--summary-json", str(tmp_path / "emu.json"),
+                   log_level="warning", stderr=subprocess.PIPE)
+    r = gac("run", "--law", "gac", "--port", str(port), "--no-gain-channel")
+    assert r.returncode == 3 and "law gac commands joint velocities; this link takes joint torques" in r.stderr
+    r = gac("run", "--law", "gic", "--port", str(port), "--period", "0.002", "--no-gain-channel", "--quiet",
+            "--set", "safety.max_force_n=1000", "--summary-json", str(tmp_path / "run.json"))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["success"] and s["law"] == "gic"
+    emu.wait(timeout=30)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["controller"]["limit_violations"] == 0 and e["controller"]["error_stops"] == 0
+    assert e["rx"].get("command", 0) >= s["ticks"]  # every tick's TORQUE_COMMAND arrived as such
+    # and the other way: a velocity-servoed emulator refuses the torque law at connect
+    port = free_udp_port()
+    emu = emulator("--mode", "lockstep", "--port", str(port), "--sessions", "1", log_level="warning",
+                   stderr=subprocess.PIPE)
+    r = gac("run", "--law", "gic", "--port", str(port), "--no-gain-channel")
+    assert r.returncode == 3 and "law gic commands joint torques; this link takes joint velocities" in r.stderr
+    emu.wait(timeout=30)

@@ -19,7 +19,7 @@ from urllib.parse import urlsplit
 import numpy as np
 import pytest
 
-from conftest import start_hover_runtime, terminal_sigint
+from conftest import ENV, start_hover_runtime, terminal_sigint
 from gac_runtime.data.dataset import Dataset
 from gac_runtime.transport import gain_protocol as GP
 from gac_runtime.transport.gain_client import GainClient
@@ -30,7 +30,7 @@ from websockets.sync.client import connect  # noqa: E402
 pytestmark = pytest.mark.serial  # a browser against a live runtime, waits in wall-clock time: run alone, after the parallel pass (make test)
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
