@@ -74,7 +74,7 @@ def test_lockstep_emulator_and_runtime_solve_default(tmp_path):
     assert e["controller"]["commands_valid"] == s["ticks"] or e["controller"]["commands_valid"] >= s["ticks"] - 1
     assert e["controller"]["protective_stops"] == 0 and e["sessions_done"] == 1
     # every command, from the first at rest to the last, within the arm's acceleration and jerk limits
-    assert e["controller"]["limit_violations"] == 0
+    assert e["controller"]["limit_violations"] == 0 and e["controller"]["jerk_violations"] == 0
     assert 0 < e["controller"]["peak_accel_ratio"] <= 1.0 and 0 < e["controller"]["peak_jerk_ratio"] <= 1.0
 
 

@@ -60,7 +60,8 @@ class Counters:
     watchdog_stops: int = 0
     protective_stops: int = 0
     error_stops: int = 0
-    limit_violations: int = 0  # valid commands whose velocity, acceleration or jerk broke the robot's limits
+    limit_violations: int = 0  # valid commands whose velocity or acceleration (torque or its rate) broke the limits
+    jerk_violations: int = 0  # valid commands within those whose jerk broke its limit: counted, never refused
     peak_force_n: float = 0.0
     peak_accel_ratio: float = 0.0  # the largest commanded |acceleration| / limit of any axis
     peak_jerk_ratio: float = 0.0
@@ -357,10 +358,14 @@ class EmulatedController:
         self.counters.peak_accel_ratio = float(pk[1])
         self.counters.peak_jerk_ratio = float(pk[2])
         if broke is not None:
-            self.counters.limit_violations += 1
-            if self.counters.limit_violations <= 3:
+            jerk = "jerk" in broke  # (velocity and acceleration are judged first: only jerk broke)
+            if jerk:
+                self.counters.jerk_violations += 1
+            else:
+                self.counters.limit_violations += 1
+            if self.counters.limit_violations + self.counters.jerk_violations <= 3:
                 log.warning("emulator_command_beyond_limits", episode=self.episode, cycle=self.cycle_index, detail=broke)
-            if self.refuse_beyond_limits and "jerk" not in broke:
+            if self.refuse_beyond_limits and not jerk:
                 # as a real controller alarms: a command implying a step in velocity is refused, the arm stops
                 self.alarm(f"command beyond the limits: {broke}")
                 return False
