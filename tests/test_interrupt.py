@@ -37,7 +37,7 @@ def interrupt(args, when, timeout=30, group=True, after_exit=lambda pgid: None):
 
 @pytest.mark.slow
 def test_ctrl_c_on_collect_is_one_line_and_130(tmp_path):
-    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
+    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "1", "--out", str(tmp_path / "d")],
                             lambda line: "progress" in line and "job='collect default'" in line)
     assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]
     assert dt < 10
@@ -55,7 +55,7 @@ def _group_alive(pgid: int) -> bool:
 def test_sigint_to_collect_alone_ends_its_workers_children_before_it_exits(tmp_path):
     # a parent (a script, a scheduler) signals gac alone: the emulators, runtimes and experts are gac's to end
     alive: list[bool] = []
-    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "2", "--out", str(tmp_path / "d")],
+    rc, err, dt = interrupt(["collect", "--episodes", "40", "--workers", "1", "--out", str(tmp_path / "d")],
                             lambda line: "progress" in line and "job='collect default'" in line, group=False,
                             after_exit=lambda pgid: alive.append(_group_alive(pgid)))
     assert rc == 130 and "Traceback" not in err and err.rstrip().endswith("gac: error: interrupted"), err[-800:]

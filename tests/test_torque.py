@@ -19,7 +19,7 @@ from gac_runtime.emulator.physics import ArmPhysics
 from gac_runtime.robots import LRMATE200ID7L
 from gac_runtime.transport.protocol import Command, CommandFlags, ErrorCode, StatusBits, TorqueCommand
 
-from conftest import gac as run_gac
+from conftest import gac as run_gac, gac_here
 
 TORQUE = EmulatorConfig(cycle_s=0.002, actuation="torque")
 
@@ -181,9 +181,9 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     gic, cic = res["GIC+GCEV"]["paper_case1"]["successes"], res["CIC+CEV"]["paper_case1"]["successes"]
     assert gic >= trials - 1 and cic <= 1, res
     assert fisher_one_sided(gic, trials, cic, trials) < 0.05
-    r = gac("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
+    r = gac_here("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
-    r = gac("reproduce", "table2", "--epochs", "0", "--out", str(tmp_path / "x"))
+    r = gac_here("reproduce", "table2", "--epochs", "0", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--epochs" in r.stderr and "Traceback" not in r.stderr
     # Table II in the same folder: Table I's default data and GIC+GCEV are reused, the augmented data is new
     ck_time = (tmp_path / "gic_gcev.pt").stat().st_mtime_ns
@@ -217,7 +217,7 @@ def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose
     md = (tmp_path / "table3.md").read_text()
     assert "+-0.02 mm" in md and "shipped force stops stay on" in md
     assert "solref 1 ms" in md and "0.25 ms physics step" in md and "(1 kg)" in md  # the contact the hardware tasks ran with, from their file
-    r = gac("reproduce", "table3", "--hole-error-mm", "-1", "--out", str(tmp_path / "x"))
+    r = gac_here("reproduce", "table3", "--hole-error-mm", "-1", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--hole-error-mm" in r.stderr and "Traceback" not in r.stderr
 
 
