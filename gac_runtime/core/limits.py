@@ -168,6 +168,7 @@ class TorqueLimiter:
     def __init__(self, tau_max, tau_rate_max, dt: float):
         self.tau_max = np.asarray(tau_max, dtype=float)
         self.step_max = np.asarray(tau_rate_max, dtype=float) * dt
+        self._lo, self._step_lo = -self.tau_max, -self.step_max
         self.last: np.ndarray | None = None
         self.limited = False
 
@@ -179,12 +180,20 @@ class TorqueLimiter:
     def __call__(self, tau) -> np.ndarray:
         """The torque to send for the wanted ``tau``: rate-limited from the last one sent, then clipped."""
         want = np.asarray(tau, dtype=float)
-        bad = not np.all(np.isfinite(want))
+        finite = np.isfinite(want)
+        bad = not finite.all()
         if bad:  # never sent: a non-finite entry keeps the torque sent last on that joint
-            want = np.where(np.isfinite(want), want, 0.0 if self.last is None else self.last)
-        out = want if self.last is None else self.last + np.clip(want - self.last, -self.step_max, self.step_max)
-        out = np.clip(out, -self.tau_max, self.tau_max)
-        self.limited = bad or not np.array_equal(out, want)
+            want = np.where(finite, want, 0.0 if self.last is None else self.last)
+        if want.shape != self.tau_max.shape:
+            raise ValueError(f"tau: expected {self.tau_max.shape[0]} values, got shape {want.shape}")
+        if self.last is None:
+            out = want.clip(self._lo, self.tau_max)
+        else:  # last + clip(want - last), in place (a new array: what earlier ticks returned keeps its values)
+            out = want - self.last
+            out.clip(self._step_lo, self.step_max, out=out)
+            out += self.last
+            out.clip(self._lo, self.tau_max, out=out)
+        self.limited = bad or not (out == want).all()
         self.last = out
         return out
 

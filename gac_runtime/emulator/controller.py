@@ -240,12 +240,12 @@ class EmulatedController:
         """Torque and torque rate of the command against the drive's limits (from the torque applied last)."""
         tau = np.asarray(command.tau, dtype=float)
         broke = None
-        if tau.shape != self._tau_max.shape or not np.all(np.isfinite(tau)):
+        if tau.shape != self._tau_max.shape or not np.isfinite(tau).all():
             broke = f"torque command of shape {tau.shape} or not finite"
-        elif np.any(np.abs(tau) > self._tau_max):
+        elif (np.abs(tau) > self._tau_max).any():
             j = int(np.argmax(np.abs(tau) / self._tau_max))
             broke = f"joint {j + 1} torque {tau[j]:.1f} N m beyond {self._tau_max[j]:.0f}"
-        elif self._tau_applied is not None and np.any(np.abs(tau - self._tau_applied) > self._tau_step_max):
+        elif self._tau_applied is not None and (np.abs(tau - self._tau_applied) > self._tau_step_max).any():
             j = int(np.argmax(np.abs(tau - self._tau_applied) / self._tau_step_max))
             broke = (f"joint {j + 1} torque step {tau[j] - self._tau_applied[j]:+.2f} N m in a cycle beyond "
                      f"{self._tau_step_max[j]:.2f} (torque rate limit)")
