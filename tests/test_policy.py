@@ -240,3 +240,19 @@ def test_a_corrupted_or_malformed_checkpoint_is_refused_at_load(trained, tmp_pat
         (tmp_path / "flipped.pt").write_bytes(bytes(flipped))
         with pytest.raises(PolicyError):
             load_checkpoint(tmp_path / "flipped.pt")
+
+
+def test_an_evaluations_workers_get_the_drivers_checkpoints_and_never_import_torch(trained):
+    """torch is 1.5 s of imports a process: the driver has the checkpoints loaded and checked, and hands them to each
+    worker once (evaluate's workers import no torch); without the hand-over a worker loads the file with torch."""
+    from functools import partial
+
+    from gac_runtime.apps.backends import run_jobs
+    from gac_runtime.learning.policy import load_checkpoint, preload
+    from probe_jobs import loads_without_torch  # (a module that imports no torch itself, as apps.evaluate)
+
+    path, _ = trained
+    ck = load_checkpoint(path)
+    jobs = [{"checkpoint": str(path)}] * 2
+    assert run_jobs(loads_without_torch, jobs, 1, progress=False, init=partial(preload, ck)) == [(False, 4)] * 2
+    assert run_jobs(loads_without_torch, jobs, 1, progress=False) == [(True, 4)] * 2

@@ -40,11 +40,14 @@ def check_backend(backend: str, address: str | None) -> None:
 
 
 def run_jobs(fn: Callable[[dict], object], jobs: list[dict], workers: int, *, backend: str = "local",
-             address: str | None = None, progress: bool = True, desc: str = "", files: Iterable[str] = ()) -> list:
+             address: str | None = None, progress: bool = True, desc: str = "", files: Iterable[str] = (),
+             init: Callable[[], None] | None = None) -> list:
+    """``init``: called once in each local worker before its first job (e.g. what every job would load); Ray's
+    workers go without it (a job must not need it)."""
     check_backend(backend, address)
     if backend == "ray":
         return _run_ray(fn, jobs, workers, address, progress, desc, tuple(files))
-    return _run_local(fn, jobs, workers, progress, desc)
+    return _run_local(fn, jobs, workers, progress, desc, init)
 
 
 def _bar(total: int, desc: str, progress: bool):
@@ -53,11 +56,13 @@ def _bar(total: int, desc: str, progress: bool):
     return bar(total=total, desc=desc, unit="job", enabled=progress)
 
 
-def _local_worker(fn, tasks, results) -> None:
+def _local_worker(fn, tasks, results, init=None) -> None:
     """One local worker: jobs from ``tasks`` until None, each result (or the job's exception) into ``results``.
 
     Ctrl-C is the driver's (it kills the workers): a worker's own KeyboardInterrupt would only wedge the queues."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if init is not None:
+        init()
     while (item := tasks.get()) is not None:
         i, job = item
         try:
@@ -66,7 +71,7 @@ def _local_worker(fn, tasks, results) -> None:
             results.put((i, False, e))
 
 
-def _run_local(fn, jobs, workers, progress, desc) -> list:
+def _run_local(fn, jobs, workers, progress, desc, init=None) -> list:
     """The jobs on ``workers`` processes of this machine (spawned: fresh interpreters, no inherited sockets or
     threads), each worker taking job after job. The workers are this function's own, not a multiprocessing.Pool's: on
     Ctrl-C they are killed and reaped at once (a Pool's terminate waited on workers whose trial took its SIGTERM as a
@@ -75,7 +80,8 @@ def _run_local(fn, jobs, workers, progress, desc) -> list:
     tasks, out = ctx.Queue(), ctx.Queue()
     for i, job in enumerate(jobs):
         tasks.put((i, job))
-    procs = [ctx.Process(target=_local_worker, args=(fn, tasks, out), daemon=True) for _ in range(min(workers, len(jobs)))]
+    procs = [ctx.Process(target=_local_worker, args=(fn, tasks, out, init), daemon=True)
+             for _ in range(min(workers, len(jobs)))]
     for _ in procs:
         tasks.put(None)
     bar = _bar(len(jobs), desc, progress)

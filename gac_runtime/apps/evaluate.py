@@ -8,6 +8,7 @@ combinations GAC+GCEV, CAC+CEV, GAC+CEV, CAC+GCEV come from four checkpoints.
 from __future__ import annotations
 
 import json
+from functools import partial
 import time
 from pathlib import Path
 
@@ -59,9 +60,13 @@ def _trial(job: dict) -> dict:
             "final_lateral_m": s.final_lateral_m, "ticks": s.ticks}
 
 
-def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend: str, address: str | None) -> list[dict]:
+def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend: str, address: str | None,
+              checkpoints=()) -> list[dict]:
+    """The trials; each local worker is handed the driver's loaded ``checkpoints`` once, before its first trial."""
+    from gac_runtime.learning.policy import preload
+
     return run_jobs(_trial, jobs, workers, backend=backend, address=address, progress=progress, desc=desc,
-                    files=("checkpoint", "runtime_config", "task"))
+                    files=("checkpoint", "runtime_config", "task"), init=partial(preload, *checkpoints))
 
 
 def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
@@ -86,7 +91,7 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
     t0 = time.monotonic()
-    details = _run_jobs(jobs, workers, progress, "eval", backend, address)
+    details = _run_jobs(jobs, workers, progress, "eval", backend, address, tuple(methods.values()))
     results: dict = {}
     for m in sorted(methods, key=lambda k: METHOD_ORDER.index(k) if k in METHOD_ORDER else 99):
         results[m] = {t: {"trials": trials, "successes": sum(d["success"] for d in details if d["method"] == m and d["task"] == t),
@@ -173,7 +178,7 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
         for i in range(trials):
             jobs.append({"method": ck.method, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": ang, "seed": seed + i,
                          "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config})
-    details = _run_jobs(jobs, workers, progress, f"sweep {axis}", backend, address)
+    details = _run_jobs(jobs, workers, progress, f"sweep {axis}", backend, address, (ck,))
     by_angle = {ang: {"trials": trials, "successes": sum(d["success"] for d in details if d["angle_deg"] == ang)} for ang in angles}
     return {"method": ck.method, "axis": axis, "angles_deg": angles, "results": by_angle, "details": details}
 

@@ -96,7 +96,19 @@ def save_checkpoint(path: str | Path, model, input_kind: str, law: str, hidden, 
     )
 
 
+_PRELOADED: dict[str, Checkpoint] = {}
+
+
+def preload(*checkpoints: Checkpoint) -> None:
+    """``load_checkpoint`` of these paths returns these, already read and checked (an evaluation's workers get them
+    from the driver, which loaded them: no worker imports torch for them)."""
+    for ck in checkpoints:
+        _PRELOADED[str(Path(ck.path))] = ck
+
+
 def load_checkpoint(path: str | Path) -> Checkpoint:
+    if str(Path(path)) in _PRELOADED:
+        return _PRELOADED[str(Path(path))]
     import torch
 
     path = Path(path)
