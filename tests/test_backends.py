@@ -17,7 +17,7 @@ import pytest
 from gac_runtime.apps.backends import _remote_call, materialize
 from gac_runtime.data.dataset import Dataset
 
-from conftest import ENV as BASE_ENV, gac as run_gac
+from conftest import ENV as BASE_ENV, gac as run_gac, gac_here
 
 ray = pytest.importorskip("ray", reason="the [ray] extra is not installed")
 ENV = dict(BASE_ENV)  # this module's copy: the Ray token's path goes in
@@ -156,7 +156,7 @@ def test_backend_mistakes_are_one_line(policy, tmp_path):
                        (("--backend", "ray", "--address", f"127.0.0.1:{closed}"), "no Ray cluster answers"),
                        (("--backend", "ray", "--address", "nonsense"), "expected HOST:PORT"),
                        (("--backend", "spark"), "invalid choice")):
-        r = gac("eval", "--policy", str(policy), "--tasks", "default", "--trials", "1", *args, timeout=60)
+        r = gac_here("--log-level", "error", "eval", "--policy", str(policy), "--tasks", "default", "--trials", "1", *args)
         assert r.returncode == 2 and want in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
 
 

@@ -10,7 +10,7 @@ from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.data.dataset import read_episode, split_episodes
 from gac_runtime.data.recorder import EpisodeRecorder
 
-from conftest import gac
+from conftest import gac, gac_here
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -136,9 +136,9 @@ def test_robomimic_hdf5_export_round_trips(recorded, tmp_path):
 def test_export_mistakes_are_one_line(recorded, tmp_path):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x").write_text("x")
-    r = gac("dataset", "export", str(recorded), "--format", "lerobot", "--out", str(tmp_path / "full"))
+    r = gac_here("dataset", "export", str(recorded), "--format", "lerobot", "--out", str(tmp_path / "full"))
     assert r.returncode == 2 and "not empty" in r.stderr and "Traceback" not in r.stderr
-    r = gac("dataset", "export", str(recorded), "--format", "hdf5", "--val-fraction", "1.5")
+    r = gac_here("dataset", "export", str(recorded), "--format", "hdf5", "--val-fraction", "1.5")
     assert r.returncode == 2 and "--val-fraction" in r.stderr and "Traceback" not in r.stderr
-    r = gac("dataset", "export", str(recorded), "--format", "parquet")
+    r = gac_here("dataset", "export", str(recorded), "--format", "parquet")
     assert r.returncode == 2 and "invalid choice" in r.stderr
