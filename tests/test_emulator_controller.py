@@ -125,3 +125,24 @@ def test_a_command_that_steps_in_velocity_is_refused_and_stops_the_arm(robot):
     for _ in range(20):
         s = c.cycle(None)
     assert np.abs(s.qdot).max() < 1e-3
+
+
+def test_a_stale_command_is_applied_in_order_and_checked_an_older_one_dropped(robot):
+    """A stale command (it answers an older status) is still applied when it is newer than the one the servo follows,
+    and so it is judged as a valid one is: the stream the checks see is the one the servo runs (before, a reordered
+    command reached the servo unchecked, and its successor was judged against the one before it: a false jerk). One
+    older than what the servo follows is dropped: applying it would step the velocity back."""
+    c = EmulatedController(robot)
+    s0 = c.start_session(np.array(robot.q_home))
+    s1 = c.cycle(Command(s0.seq, CommandFlags(0), (0.001, 0, 0, 0, 0, 0)))
+    s2 = c.cycle(None)  # the command answering s1 is late: it arrives while s2 is the latest
+    s3 = c.cycle(Command(s1.seq, CommandFlags(0), (0.002, 0, 0, 0, 0, 0)))
+    assert c.counters.commands_stale == 1 and c.qdot_cmd[0] == pytest.approx(0.002)  # applied
+    c.cycle(Command(s3.seq, CommandFlags(0), (0.003, 0, 0, 0, 0, 0)))
+    c.cycle(Command(s2.seq, CommandFlags(0), (0.0025, 0, 0, 0, 0, 0)))  # older than the applied one: dropped
+    assert c.counters.commands_stale_dropped == 1 and c.qdot_cmd[0] == pytest.approx(0.003)
+    assert c.counters.limit_violations == 0 and c.counters.jerk_violations == 0
+    s = c.status()
+    late = c.cycle(Command(s.seq - 1, CommandFlags(0), (2.0, 0, 0, 0, 0, 0)))  # a stale step of 2 rad/s: refused
+    assert late.bits & StatusBits.ERROR and late.error == ErrorCode.COMMAND_LIMIT
+    assert abs(c.qdot_cmd[0]) <= 0.003 + 1e-12 and c.counters.limit_violations == 1

@@ -58,9 +58,9 @@ def faulty_run(tmp_path, faults: Faults, emu_extra=(), run_extra=()) -> tuple[di
             assert max(e["peak_ratio"].values()) <= 1.0 + 1e-9, e
         else:
             assert s["stop_reason"] == "robot_error", (s, e)
-    # and what the servo was asked for: over J519, the controller's reference through missed and late commands. (Jerk
-    # over the gac link is not asserted here: a runtime that answers a status late, on a busy host, presents the
-    # controller a jerk of up to ~1.2x its limit, counted as jerk_violations; docs/faults.md)
+    # and what the servo was asked for: over J519, the controller's reference through missed and late commands; over
+    # the gac link, the commands it applied, stale ones in order included. (Jerk there is counted, not asserted: a late
+    # answer on a busy host can still show the controller a jerk past its limit; docs/faults.md)
     assert e["controller"]["limit_violations"] == 0, e
     check_limits(e["controller"])
     return s, e

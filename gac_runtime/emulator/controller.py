@@ -54,6 +54,7 @@ class Counters:
     cycles: int = 0
     commands_valid: int = 0
     commands_stale: int = 0
+    commands_stale_dropped: int = 0  # stale and older than the command applied: not applied
     commands_future: int = 0  # answered a status not sent yet: ignored
     cycles_missed: int = 0
     speed_clamped: int = 0
@@ -160,6 +161,7 @@ class EmulatedController:
         self._end_after_stop = False
         self.last_valid_cycle = -1
         self._last_checked_cycle = -1
+        self._applied_seq = -1  # the seq of the command the servo follows
         self._standstill_logged = True
         self.watchdog_armed = True
         self.alarm_detail: str | None = None
@@ -281,7 +283,11 @@ class EmulatedController:
                 self.counters.commands_stale += 1
                 self.session_stale += 1
                 self.consecutive_missing += 1
-                self._apply(command)
+                if command.seq > self._applied_seq:  # newer than what the servo follows: applied, so checked as a valid one
+                    if self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot):
+                        self._apply(command)
+                else:  # older than it (a reordered datagram): stepping back would be a jump
+                    self.counters.commands_stale_dropped += 1
             else:
                 self.counters.commands_future += 1
                 self.consecutive_missing += 1
@@ -374,6 +380,7 @@ class EmulatedController:
     def _apply(self, command: Command | TorqueCommand) -> None:
         if self._stopping:
             return  # a stop latches: commands are ignored until a new session
+        self._applied_seq = command.seq
         if self.torque_driven:
             self.tau_cmd = np.clip(np.array(command.tau, dtype=float), -self._tau_max, self._tau_max)
             if int(command.flags) & _LAST:  # the last command: the brake takes the arm
