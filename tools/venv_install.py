@@ -2,8 +2,8 @@
 
 With uv (installed into the venv first; it resolves and unpacks in parallel) the set-up of a fresh clone takes about a
 third of pip's time; uv is handed pip's own settings — its find-links (where this machine keeps the CPU torch wheel),
-constraints and index — so both pick the same files. Without uv in reach, pip does it. Either way torch is pinned and
-checked to be a CPU build afterwards: nothing may pull a CUDA build.
+constraints and index — so both pick the same files. Without uv in reach, or when uv fails, pip does it. Either way
+torch is pinned and checked to be a CPU build afterwards: nothing may pull a CUDA build.
 """
 
 from __future__ import annotations
@@ -48,12 +48,15 @@ def main(venv: str, extras: str) -> int:
     python = str(Path(venv) / "bin" / "python")
     spec = f"-e.[{extras}]"
     quiet = subprocess.DEVNULL
+    rc = 1
     if subprocess.run([python, "-m", "pip", "install", "--quiet", "uv"], stdout=quiet, stderr=quiet).returncode == 0:
         cmd = [python, "-m", "uv", "pip", "install", "--quiet", "--python", python, "--compile-bytecode",
                *uv_args(pip_settings(python)), TORCH, spec]
         # uv reads no pip configuration: the settings above are passed as flags
         rc = subprocess.run(cmd, env={**os.environ, "UV_NO_CONFIG": "1"}).returncode
-    else:
+        if rc:
+            print("venv_install: uv could not install the set; pip does it", file=sys.stderr)
+    if rc:
         rc = subprocess.run([python, "-m", "pip", "install", "--quiet", TORCH]).returncode or \
              subprocess.run([python, "-m", "pip", "install", "--quiet", spec]).returncode
     if rc:
