@@ -14,8 +14,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
+import signal
 import subprocess
+import tempfile
 import sys
 import threading
 import time
@@ -239,8 +240,6 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
 def _end_children(procs: list[subprocess.Popen], grace_s: float = 5.0) -> None:
     """SIGINT to each child still running (a runtime closes its recording), SIGKILL to any still running after
     ``grace_s``."""
-    import signal
-
     for p in procs:
         if p.poll() is None:
             p.send_signal(signal.SIGINT)

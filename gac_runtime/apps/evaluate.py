@@ -8,8 +8,8 @@ combinations GAC+GCEV, CAC+CEV, GAC+CEV, CAC+GCEV come from four checkpoints.
 from __future__ import annotations
 
 import json
-from functools import partial
 import time
+from functools import partial
 from pathlib import Path
 
 from gac_runtime.common import resources

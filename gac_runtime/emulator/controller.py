@@ -238,6 +238,10 @@ class EmulatedController:
         self._tau_applied = tau
         self.physics.step(tau, self.cfg.cycle_s)
 
+    def _check(self, command: Command | TorqueCommand) -> bool:
+        """The command against the drive's limits before it is applied (False: refused, the arm stops)."""
+        return self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot)
+
     def _check_torque(self, command: TorqueCommand) -> bool:
         """Torque and torque rate of the command against the drive's limits (from the torque applied last)."""
         tau = np.asarray(command.tau, dtype=float)
@@ -271,7 +275,7 @@ class EmulatedController:
             command = None
         if command is not None:
             if command.seq == self.seq:
-                ok = self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot)
+                ok = self._check(command)
                 self.watchdog_armed = True
                 self.counters.commands_valid += 1
                 self.last_valid_cycle = self.cycle_index
@@ -284,7 +288,7 @@ class EmulatedController:
                 self.session_stale += 1
                 self.consecutive_missing += 1
                 if command.seq > self._applied_seq:  # newer than what the servo follows: applied, so checked as a valid one
-                    if self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot):
+                    if self._check(command):
                         self._apply(command)
                 else:  # older than it (a reordered datagram): stepping back would be a jump
                     self.counters.commands_stale_dropped += 1

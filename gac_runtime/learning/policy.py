@@ -107,8 +107,9 @@ def preload(*checkpoints: Checkpoint) -> None:
 
 
 def load_checkpoint(path: str | Path) -> Checkpoint:
-    if str(Path(path)) in _PRELOADED:
-        return _PRELOADED[str(Path(path))]
+    preloaded = _PRELOADED.get(str(Path(path)))
+    if preloaded is not None:
+        return preloaded
     import torch
 
     path = Path(path)

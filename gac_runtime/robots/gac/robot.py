@@ -4,7 +4,6 @@ An arm whose statuses say TORQUE_DRIVEN (protocol v3) takes TORQUE_COMMANDs: the
 
 from __future__ import annotations
 
-import select
 import socket
 import time
 from collections import Counter
@@ -182,7 +181,7 @@ class GacRobot(Robot):
 
     def _wait_readable(self, timeout_s: float) -> None:
         """Sleep until a datagram is in or ``timeout_s`` is up (a test on an injected clock replaces this)."""
-        select.select([self.sock], [], [], timeout_s)
+        wait_readable([self.sock], timeout_s)
 
     def _open_sink(self, host: str) -> None:
         """The socket a rehearsal's scratch command is sent to: this process's own, on the link's address."""
