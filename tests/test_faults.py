@@ -18,7 +18,7 @@ from conftest import ENV, start_emulator
 SAFE = set(FAULT_REASONS) | {"success"}
 
 
-def emulator(tmp_path, port, name="emu", *extra):
+def realtime_emulator(tmp_path, port, name="emu", *extra):
     return start_emulator("--mode", "realtime", "--port", str(port), "--watchdog-cycles", "25", "--summary-json",
                           str(tmp_path / f"{name}.json"), *extra, log_level="warning")
 
@@ -38,7 +38,7 @@ def faulty_run(tmp_path, faults: Faults, emu_extra=(), run_extra=()) -> tuple[di
     """`gac run` through a fault proxy to a one-session emulator; the run's and the emulator's summaries, checked for
     a safe end (no traceback, a named stop reason, its exit code) and for the acceleration limits."""
     port = free_udp_port()
-    emu = emulator(tmp_path, port, "emu", *emu_extra, "--sessions", "1")
+    emu = realtime_emulator(tmp_path, port, "emu", *emu_extra, "--sessions", "1")
     proxy = FaultProxy(("127.0.0.1", port), faults)
     proxy.start()
     try:
@@ -97,7 +97,7 @@ def test_a_faulty_link_ends_in_success_or_a_named_safe_fault(tmp_path, name):
 def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path, protocol):
     port = free_udp_port()
     sm = ("--protocol", "stream-motion", "--ft", "status") if protocol == "stream-motion" else ()
-    emu = emulator(tmp_path, port, "emu1", *sm)
+    emu = realtime_emulator(tmp_path, port, "emu1", *sm)
     link = ("--link", "stream-motion", "--ft", "status") if protocol == "stream-motion" else ()
     runner = subprocess.Popen([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", "--port", str(port), *link,
                                "--no-gain-channel", "--stale-ticks", "25", "--summary-json", str(tmp_path / "run.json")],
@@ -107,7 +107,7 @@ def test_an_emulator_restart_is_a_new_session_not_a_hang(tmp_path, protocol):
             break
     emu.kill()  # the robot goes away mid-motion, and comes back on the same port
     emu.wait()
-    emu2 = emulator(tmp_path, port, "emu2", *sm, "--duration", "3")
+    emu2 = realtime_emulator(tmp_path, port, "emu2", *sm, "--duration", "3")
     out, err = runner.communicate(timeout=20)
     emu2.wait(timeout=10)  # it ends by itself (a signal before its loop starts would skip the summary)
     s = json.loads((tmp_path / "run.json").read_text())
