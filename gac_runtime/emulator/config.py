@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from gac_runtime.common.config import ConfigValueError
@@ -28,26 +28,33 @@ ACTUATIONS = ("velocity", "torque")
 
 @dataclass(frozen=True)
 class TorqueDriveConfig:
-    """The joints of the torque-driven arm (``actuation: torque``). Armature and joint damping are the paper code's
-    LR Mate model's (GIC_Learning_public, chain_peg_fanuc.xml: armature 5 / 2.5 / 1.667 / 1.25 / 1 / 0.833 kg m^2,
-    damping 1 N m s/rad); torque and torque-rate limits are assumed (a 7 kg-payload arm's), not FANUC's.
+    """The joints of the torque-driven arm (``actuation: torque``): armature, joint damping, torque and torque-rate
+    limits, one value per joint; null (the default) takes the robot description's (``model.description.TorqueDrive``:
+    for the LR Mate the paper code's armature and damping and assumed limits, for the FR3 Franka's published ones)."""
 
-    With the MJCF's lighter armature (1.2 / 1.2 / 0.8 / 0.2 / 0.15 / 0.1) GIC's wrist torques wanted to change faster
-    than the rate limit on most ticks: the limiter, not the law, set the motion, and it differed from hole to hole
-    (docs/results.md, "What had to change in the set-up")."""
-
-    armature: Vec6 = (5.0, 2.5, 1.667, 1.25, 1.0, 0.833)  # kg m^2
-    damping: Vec6 = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)  # N m s/rad (the velocity-servoed model: 2.0)
-    tau_max: Vec6 = (300.0, 300.0, 150.0, 40.0, 40.0, 25.0)  # N m: a command beyond it is an alarm
-    tau_rate_max: Vec6 = (3000.0, 3000.0, 3000.0, 1000.0, 1000.0, 1000.0)  # N m/s: a torque step beyond it is an alarm
+    armature: tuple[float, ...] | None = None  # kg m^2
+    damping: tuple[float, ...] | None = None  # N m s/rad
+    tau_max: tuple[float, ...] | None = None  # N m: a command beyond it is an alarm
+    tau_rate_max: tuple[float, ...] | None = None  # N m/s: a torque step beyond it is an alarm
     brake_hz: float = 5.0  # a stop holds the joints with gravity compensation and a critically damped hold this stiff
 
     def __post_init__(self):
         for name in ("armature", "tau_max", "tau_rate_max"):
-            _positive(name, getattr(self, name))
-        if any(v < 0 for v in self.damping):
+            if getattr(self, name) is not None:
+                _positive(name, getattr(self, name))
+        if self.damping is not None and any(v < 0 for v in self.damping):
             raise ConfigValueError("damping", f"must be >= 0, got {self.damping}")
         _positive("brake_hz", self.brake_hz)
+
+    def for_robot(self, robot) -> TorqueDriveConfig:
+        """Every field set: the unset ones from ``robot.torque`` (a RobotDescription's), each with one value a joint."""
+        d = robot.torque
+        out = replace(self, **{k: tuple(getattr(d, k)) for k in ("armature", "damping", "tau_max", "tau_rate_max")
+                               if getattr(self, k) is None})
+        for k in ("armature", "damping", "tau_max", "tau_rate_max"):
+            if len(getattr(out, k)) != robot.dof:
+                raise ConfigValueError(k, f"{robot.name} has {robot.dof} joints, got {len(getattr(out, k))} values")
+        return out
 
 
 @dataclass(frozen=True)

@@ -111,11 +111,11 @@ class EmulatedController:
         self.seed = seed
         self.physics_step_s = physics_step(cfg, task)
         scene = peg_in_hole_scene(task.hole_pose, task.hole_geometry) if task is not None else add_floor
+        self.torque_drive = tq = cfg.torque.for_robot(robot)
         self.physics = ArmPhysics(robot, flange_T_tool, timestep=self.physics_step_s, scene=scene,
-                                  actuation=cfg.actuation, torque=cfg.torque)
+                                  actuation=cfg.actuation, torque=tq)
         self.torque_driven = cfg.actuation == "torque"
         self._M_full = np.zeros((self.physics.model.nv, self.physics.model.nv))  # the brake's mass matrix, dense
-        tq = cfg.torque
         self._tau_max = np.array(tq.tau_max) * (1.0 + 1e-6)
         self._tau_step_max = np.array(tq.tau_rate_max) * cfg.cycle_s * (1.0 + 1e-6)
         self.kin = Kinematics(robot, flange_T_tool)
@@ -225,7 +225,10 @@ class EmulatedController:
         mujoco.mj_fullM(m, ph.data, self._M_full)
         inertia = np.diag(self._M_full)[ph.dof_adr]  # the mass matrix's diagonal, armature included
         w = 2.0 * math.pi * self.cfg.torque.brake_hz
-        tau = ph.data.qfrc_bias[ph.dof_adr] + inertia * (w * w * (self._q_brake - q) - 2.0 * w * qdot)
+        bias = ph.data.qfrc_bias[ph.dof_adr]
+        if self.robot.torque.gravity_compensated:  # the robot's own compensation already holds the weight
+            bias = bias - ph.data.qfrc_gravcomp[ph.dof_adr]
+        tau = bias + inertia * (w * w * (self._q_brake - q) - 2.0 * w * qdot)
         return np.clip(tau, -self._tau_max, self._tau_max)
 
     def _execute_torque(self) -> None:

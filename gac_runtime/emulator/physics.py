@@ -6,8 +6,9 @@ qdot_cmd) plus velocity feedback on the command itself (``velocity``). Both actu
 control, qdot_cmd in rad/s. The bodies' weight is compensated (``gravcomp``), as the drive's own loop would.
 
 ``actuation="torque"``: one motor per joint takes the joint torque in N m, clipped to ``TorqueDriveConfig.tau_max``;
-nothing compensates gravity (the controller adds G(q)), and armature and joint damping are those of a torque-driven
-arm (``TorqueDriveConfig``) instead of the values that stand in for a stiff velocity servo.
+armature and joint damping are those of a torque-driven arm (``TorqueDriveConfig``) instead of the values that stand
+in for a stiff velocity servo. Gravity is compensated only where the robot's own controller does it in torque mode
+(``RobotDescription.torque.gravity_compensated``: a Franka's FCI); otherwise the law adds G(q).
 """
 
 from __future__ import annotations
@@ -25,11 +26,13 @@ from gac_runtime.model.description import RobotDescription
 SceneEditor = Callable[[mujoco.MjSpec], None]
 
 def torque_drive(robot: RobotDescription, dyn: TorqueDriveConfig) -> SceneEditor:
-    """Turn the MJCF's velocity servos into joint motors, with gravity no longer compensated."""
+    """Turn the MJCF's velocity servos into joint motors; gravity no longer compensated unless the robot does it."""
+    dyn = dyn.for_robot(robot)
 
     def edit(spec: mujoco.MjSpec) -> None:
-        for b in spec.bodies:
-            b.gravcomp = 0.0
+        if not robot.torque.gravity_compensated:
+            for b in spec.bodies:
+                b.gravcomp = 0.0
         for name, arm, damp in zip(robot.joint_names, dyn.armature, dyn.damping):
             j = spec.joint(name)
             j.armature = arm
@@ -138,6 +141,8 @@ class ArmPhysics:
         body_T_tool = body_T_flange @ flange_T_tool
         m.site_pos[self.tool_site] = body_T_tool[:3, 3]
         m.site_quat[self.tool_site] = _quat_from_matrix(body_T_tool[:3, :3])
+        # a site compiled in its body's orientation (the FR3's) is flagged so and its quat skipped: not any more
+        m.site_sameframe[self.tool_site] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
 
     def reset(self, q, qdot=None) -> None:
         """Put the arm at q (rad) at rest, with the servo references at q."""

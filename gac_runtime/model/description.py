@@ -11,6 +11,18 @@ from gac_runtime.core.limits import JointLimits
 
 
 @dataclass(frozen=True)
+class TorqueDrive:
+    """The arm's joints when torque-driven: rotor armature and joint damping of the model, the drive's torque and
+    torque-rate limits, and whether the controller compensates gravity itself (then a commanded torque excludes it)."""
+
+    armature: tuple[float, ...]  # kg m^2
+    damping: tuple[float, ...]  # N m s/rad
+    tau_max: tuple[float, ...]  # N m
+    tau_rate_max: tuple[float, ...]  # N m/s
+    gravity_compensated: bool = False
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """Static facts of one arm model (SI units; angles in rad)."""
 
@@ -30,10 +42,21 @@ class RobotDescription:
     tool_mass: float  # kg, mass hanging on the sensor's measuring side
     tool_com_ft: tuple[float, float, float]  # its centre of mass in the F/T frame, m
     q_home: tuple[float, ...]  # a comfortable configuration above the work area
+    torque: TorqueDrive  # the joints when torque-driven
 
     @property
     def dof(self) -> int:
         return len(self.joint_names)
+
+    def __post_init__(self):
+        n = len(self.joint_names)
+        per_joint = {"q_min": self.q_min, "q_max": self.q_max, "qdot_max": self.qdot_max, "qddot_max": self.qddot_max,
+                     "qdddot_max": self.qdddot_max, "q_home": self.q_home, "torque.armature": self.torque.armature,
+                     "torque.damping": self.torque.damping, "torque.tau_max": self.torque.tau_max,
+                     "torque.tau_rate_max": self.torque.tau_rate_max}
+        for key, v in per_joint.items():
+            if len(v) != n:
+                raise ValueError(f"{self.name}: {key} has {len(v)} values for {n} joints")
 
     def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.array(self.q_min), np.array(self.q_max), np.array(self.qdot_max)

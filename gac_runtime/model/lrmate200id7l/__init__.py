@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime.model.description import RobotDescription
+from gac_runtime.model.description import RobotDescription, TorqueDrive
 
 _DEG = np.pi / 180.0
 
@@ -38,6 +38,13 @@ LRMATE200ID7L = RobotDescription(
     tool_com_ft=(0.0, 0.0, 0.030),
     # tool tip at (0.45, 0, 0.30) m, peg pointing straight down (tool z = -world z)
     q_home=tuple(float(v) for v in np.array([0.0, 11.412, -35.405, 0.0, -43.183, 0.0]) * _DEG),
+    # torque-driven (the paper's simulated arm): armature and joint damping of the paper code's LR Mate model
+    # (GIC_Learning_public, chain_peg_fanuc.xml); torque and torque-rate limits assumed (a 7 kg-payload arm's), not
+    # FANUC's. With the MJCF's lighter armature GIC's wrist torques wanted to change faster than the rate limit on
+    # most ticks (docs/results.md, "What had to change in the set-up"). Nothing compensates gravity: the law adds G(q).
+    torque=TorqueDrive(armature=(5.0, 2.5, 1.667, 1.25, 1.0, 0.833), damping=(1.0,) * 6,
+                       tau_max=(300.0, 300.0, 150.0, 40.0, 40.0, 25.0),
+                       tau_rate_max=(3000.0, 3000.0, 3000.0, 1000.0, 1000.0, 1000.0)),
 )
 
 __all__ = ["LRMATE200ID7L"]

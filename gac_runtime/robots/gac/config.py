@@ -4,7 +4,6 @@ from dataclasses import dataclass
 
 from gac_runtime.common.config import positive
 from gac_runtime.common.errors import ConfigValueError
-from gac_runtime.control.schema import Vec6
 
 
 @dataclass(frozen=True)
@@ -24,9 +23,9 @@ class GacRobotConfig:
     rehearse_sendto: bool = True
     max_seq_jump: int = 1000  # a status this many sequence numbers ahead of the last is not believed (8 s at 8 ms)
     # a torque-driven arm (its statuses say TORQUE_DRIVEN): what every torque command is limited to; null: the
-    # emulated arm's (emulator TorqueDriveConfig)
-    tau_max: Vec6 | None = None  # N m
-    tau_rate_max: Vec6 | None = None  # N m/s
+    # robot description's (model.description.TorqueDrive)
+    tau_max: tuple[float, ...] | None = None  # N m, one a joint
+    tau_rate_max: tuple[float, ...] | None = None  # N m/s
 
     def __post_init__(self):
         for name in ("robot_port", "local_port"):

@@ -47,9 +47,10 @@ def probe_silent_peer(addr: tuple[str, int], timeout_s: float = 0.3) -> str | No
 class GacRobot(Robot):
     """Talks to an emulator (``gac emulator``) or a controller relay that speaks docs/protocol.md."""
 
-    def __init__(self, qdot_max=None, cfg: GacRobotConfig = GacRobotConfig(), *, limits=None, dt=None):
+    def __init__(self, qdot_max=None, cfg: GacRobotConfig = GacRobotConfig(), *, limits=None, dt=None, torque_drive=None):
         super().__init__(qdot_max, limits, dt)
         self.cfg = cfg
+        self._drive = torque_drive  # the arm's TorqueDrive (its description's), for a torque-driven arm's limits
         try:
             self.robot_addr = (socket.gethostbyname(cfg.robot_host), cfg.robot_port)
         except OSError:
@@ -134,9 +135,12 @@ class GacRobot(Robot):
         """What the arm takes, from its first status: joint torques (TORQUE_DRIVEN) or joint velocities."""
         if self._torque_driven:
             from gac_runtime.core.limits import TorqueLimiter
-            from gac_runtime.emulator.config import TorqueDriveConfig  # its defaults only: no MuJoCo comes with it
 
-            d = TorqueDriveConfig()
+            d = self._drive
+            if d is None:
+                from gac_runtime.model.lrmate200id7l import LRMATE200ID7L
+
+                d = LRMATE200ID7L.torque
             self.actuations, self.mode = ("torque",), "torque"
             self.torque_limiter = TorqueLimiter(self.cfg.tau_max or d.tau_max, self.cfg.tau_rate_max or d.tau_rate_max,
                                                 self.dt or 0.002)
@@ -302,4 +306,6 @@ def build(ctx) -> GacRobot:
     """The gac link for the registry (robots/registry.py)."""
     from gac_runtime.model.registry import get_robot
 
-    return GacRobot(cfg=ctx.settings, limits=get_robot(ctx.robot.model).joint_limits(ctx.joint_speed_scale), dt=ctx.period_s)
+    desc = get_robot(ctx.robot.model)
+    return GacRobot(cfg=ctx.settings, limits=desc.joint_limits(ctx.joint_speed_scale), dt=ctx.period_s,
+                    torque_drive=desc.torque)

@@ -30,7 +30,8 @@ class SimRobot(Robot):
         self.controller = EmulatedController(robot, emu, task, seed=cfg.seed, flange_T_tool=flange_T_tool)
         self.actuations = (emu.actuation,)
         if emu.actuation == "torque":
-            self.torque_limiter = TorqueLimiter(emu.torque.tau_max, emu.torque.tau_rate_max, emu.cycle_s)
+            tq = self.controller.torque_drive
+            self.torque_limiter = TorqueLimiter(tq.tau_max, tq.tau_rate_max, emu.cycle_s)
             self.mode = "torque"
         self._connected = False
         self._pending = None
