@@ -1,4 +1,4 @@
-"""pinocchio kinematics against MuJoCo on the one shared model file."""
+"""pinocchio kinematics against MuJoCo on the one shared model file, for each arm (the LR Mate and the FR3)."""
 
 import mujoco
 import numpy as np
@@ -7,6 +7,17 @@ import pytest
 from gac_runtime.core import geometry as G
 from gac_runtime.model.kinematics import IKError, Kinematics
 from gac_runtime.emulator.physics import ArmPhysics
+from gac_runtime.model.registry import ROBOTS
+
+
+@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def robot(request):
+    return ROBOTS[request.param]
+
+
+@pytest.fixture(scope="module")
+def kin(robot):
+    return Kinematics(robot)
 
 
 def random_configs(robot, rng, n):
@@ -65,13 +76,19 @@ def test_gravity_matches_mujoco(robot, kin, rng):
 
 
 def test_model_matches_published_kinematics(kin, robot):
-    """At q = 0 the flange sits at x = 0.050 + 0.420 + 0.080, z = 0.330 + 0.440 + 0.035 (ROS-Industrial)."""
-    g = kin.forward(np.zeros(6))
+    """At q = 0 the flange sits where the maker's kinematics put it: the LR Mate's at x = 0.050 + 0.420 + 0.080,
+    z = 0.330 + 0.440 + 0.035, its z axis world +x (ROS-Industrial); the FR3's (frame F) at x = 0.088,
+    z = 0.333 + 0.316 + 0.384 - 0.107, its z axis world -z (Franka's DH table)."""
+    g = kin.forward(np.zeros(robot.dof))
     tip = kin.flange_T_tool[:3, 3]
-    # at q = 0 the flange z axis is world +x
-    assert np.allclose(g[:3, 3], [0.550 + tip[2], 0.0, 0.805], atol=1e-12)
     total_mass = sum(i.mass for i in kin.model.inertias)
-    assert 20.0 < total_mass < 30.0
+    if robot.name == "lrmate200id7l":
+        assert np.allclose(g[:3, 3], [0.550 + tip[2], 0.0, 0.805], atol=1e-12)
+        assert 20.0 < total_mass < 30.0
+    else:
+        assert np.allclose(g[:3, 3], [0.088, 0.0, 0.926 - tip[2]], atol=1e-12)
+        assert np.allclose(g[:3, 2], [0.0, 0.0, -1.0], atol=1e-12)
+        assert 18.0 < total_mass < 19.5  # Menagerie's links (17.6 kg), the sensor and the peg
 
 
 def test_home_points_the_peg_down(kin, robot):

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from gac_runtime.common.errors import ModelError
 from gac_runtime.model.description import RobotDescription
+from gac_runtime.model.fr3 import FR3
 from gac_runtime.model.lrmate200id7l import LRMATE200ID7L
 
-ROBOTS: dict[str, RobotDescription] = {LRMATE200ID7L.name: LRMATE200ID7L}
+ROBOTS: dict[str, RobotDescription] = {r.name: r for r in (LRMATE200ID7L, FR3)}
 
 
 def get_robot(name: str) -> RobotDescription:
