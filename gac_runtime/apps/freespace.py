@@ -16,6 +16,7 @@ import numpy as np
 from gac_runtime.core import geometry as G
 from gac_runtime.common.errors import UsageError
 from gac_runtime.core.laws import AdmittanceLaw, make_law
+from gac_runtime.core.redundancy import NullSpace
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.common.log import get_logger
 from gac_runtime.emulator.physics import ArmPhysics
@@ -137,11 +138,14 @@ def run_episode(
     progress: Callable[[Progress], None] | None = None,
     run: str = "task",
     every_s: float = 0.5,
+    null_space: NullSpace | None = None,
 ) -> RunResult:
-    """One closed loop from g_start to g_d with fixed gains, free space."""
+    """One closed loop from g_start to g_d with fixed gains, free space (a redundant arm holding its start posture)."""
     dt = cfg.controller.period_s
     phys.reset(kin.inverse(g_start, phys.robot.q_home))
     law.reset()
+    if null_space is not None:
+        null_space.reset()
     n = int(round(cfg.duration_s / dt))
     every = max(1, int(round(every_s / dt)))
     compute_ns = np.empty(n, dtype=np.int64)
@@ -153,9 +157,11 @@ def run_episode(
         t0 = time.perf_counter_ns()
         kin.update(phys.q)
         g = kin.pose()
-        out = law.step(g, g_d, kin.jacobian_body(), zero, k, d)
+        J_b = kin.jacobian_body()
+        out = law.step(g, g_d, J_b, zero, k, d)
+        qdot = out.qdot if null_space is None else null_space.velocity(J_b, phys.q_view, out.qdot)
         compute_ns[i] = time.perf_counter_ns() - t0
-        phys.step(out.qdot, dt)
+        phys.step(qdot, dt)
         e_G[i] = G.gcev(g, g_d, check=False)
         err_p = float(np.linalg.norm(g[:3, 3] - g_d[:3, 3]))
         err_r = G.rotation_angle(g_d[:3, :3].T @ g[:3, :3])
@@ -194,12 +200,14 @@ def run_demo(cfg: DemoConfig, progress: Callable[[Progress], None] | None = None
     mapping = c.mapping.mapping()
     k = cfg.gains.stiffness(mapping)
     d = mapping.damping(k)
-    law = make_law(c.law, c.inertia, c.period_s, np.array(robot.qdot_max) * c.joint_speed_scale, c.dls.params())
+    qdot_max = np.array(robot.qdot_max) * c.joint_speed_scale
+    law = make_law(c.law, c.inertia, c.period_s, qdot_max, c.dls.params())
+    ns = NullSpace(robot.dof, qdot_max, c.null_space.params()) if robot.dof > 6 else None
 
     g_d = kin.forward(robot.q_home) @ cfg.goal.matrix()
     g_start = g_d @ cfg.start.matrix()
     log.info("demo_start", law=c.law, period_s=c.period_s, stiffness=np.round(k, 2).tolist())
-    task = run_episode(kin, phys, law, g_d, g_start, k, d, cfg, progress, "task")
+    task = run_episode(kin, phys, law, g_d, g_start, k, d, cfg, progress, "task", null_space=ns)
     log.info("demo_run_done", run="task", converged=task.converged, err_p_m=task.err_p, err_r_rad=task.err_r)
 
     transformed = diff = None
@@ -208,7 +216,7 @@ def run_demo(cfg: DemoConfig, progress: Callable[[Progress], None] | None = None
         r, p, y = np.deg2rad(cfg.transform.rpy_deg)
         R_l = G.rotation_rpy(r, p, y)
         g_l = G.make_pose(R_l, g_d[:3, 3] - R_l @ g_d[:3, 3] + np.asarray(cfg.transform.position))
-        transformed = run_episode(kin, phys, law, g_l @ g_d, g_l @ g_start, k, d, cfg, progress, "transformed")
+        transformed = run_episode(kin, phys, law, g_l @ g_d, g_l @ g_start, k, d, cfg, progress, "transformed", null_space=ns)
         diff = float(np.abs(transformed.e_G - task.e_G).max())
         log.info("demo_run_done", run="transformed", converged=transformed.converged, max_gcev_difference=diff)
     return DemoResult(

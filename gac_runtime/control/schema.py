@@ -17,6 +17,7 @@ from gac_runtime.control import ceilings
 from gac_runtime.core import geometry as G
 from gac_runtime.core.laws import discrete_spectral_radius
 from gac_runtime.core.limits import DlsParams
+from gac_runtime.core.redundancy import NullSpaceParams
 from gac_runtime.core.mapping import PAPER_MAPPING, ActionMapping
 
 Vec3 = tuple[float, float, float]
@@ -88,6 +89,24 @@ class DlsConfig:
 
 
 @dataclass(frozen=True)
+class NullSpaceConfig:
+    """A redundant arm's posture (more than 6 joints; core.redundancy): held in the null space of the tool's task."""
+
+    velocity_gain_1_s: float = 1.0  # admittance laws: posture velocity per rad of posture error
+    stiffness_nm_rad: float = 10.0  # torque laws: posture stiffness
+    damping_nms_rad: float | None = None  # torque laws; null: 2 sqrt(stiffness)
+
+    def __post_init__(self):
+        for name in ("velocity_gain_1_s", "stiffness_nm_rad", "damping_nms_rad"):
+            v = getattr(self, name)
+            if v is not None and not v >= 0.0:
+                raise ConfigValueError(name, f"must be >= 0, got {v}")
+
+    def params(self) -> NullSpaceParams:
+        return NullSpaceParams(self.velocity_gain_1_s, self.stiffness_nm_rad, self.damping_nms_rad)
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """The law and its fixed parameters."""
 
@@ -99,6 +118,7 @@ class ControllerConfig:
     joint_speed_scale: float  # fraction of the data-sheet joint speeds the command may use, (0, 1]
     mapping: MappingConfig = field(default_factory=MappingConfig)
     dls: DlsConfig = field(default_factory=DlsConfig)
+    null_space: NullSpaceConfig = field(default_factory=NullSpaceConfig)  # only an arm with more than 6 joints has one
     fast_path: bool = True  # the compiled kernels (same numbers to 1e-12); false: the readable reference path
     # the tool pose and J_b compiled too (core.kernels.chain_pose_jacobian, with fast_path): pinocchio's bits; false:
     # pinocchio computes them

@@ -23,6 +23,7 @@ from gac_runtime.control.task import Task
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
 from gac_runtime.core.laws import AdmittanceLaw, ImpedanceLaw
+from gac_runtime.core.redundancy import NullSpace
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
 
@@ -62,7 +63,7 @@ class TickResult:
     k: np.ndarray | None = None  # applied stiffness [K_p; K_R] diagonals
     d: np.ndarray | None = None  # applied damping diagonal
     qdot: np.ndarray | None = None  # the joint-velocity command, rad/s (before the robot link's own limits)
-    tau: np.ndarray | None = None  # a torque law's joint torques, N m, gravity included (before the link's limits)
+    tau: np.ndarray | None = None  # a torque law's joint torques, N m, gravity included unless the robot compensates it
     law_scale: float = 1.0  # the law's joint-speed scaling (1: none)
     stop: StopReason | None = None  # the episode ends at this tick
     message: str = ""
@@ -72,8 +73,11 @@ class ControlStep:
     """Computes a tick's command from the robot state; owns nothing but references to the tick's parts."""
 
     def __init__(self, kin: Kinematics, ft: FtProcessor, source: GainSource, arbiter: GainArbiter, law: AdmittanceLaw | ImpedanceLaw,
-                 safety: Safety, monitor: TaskMonitor, task: Task, timer: SectionTimer):
+                 safety: Safety, monitor: TaskMonitor, task: Task, timer: SectionTimer, null_space: NullSpace | None = None):
         self.kin, self.ft, self.source, self.arbiter, self.law = kin, ft, source, arbiter, law
+        self.null_space = null_space  # a redundant arm's posture term (None: six joints, nothing to hold)
+        # the robot's controller compensates gravity in torque mode (a Franka's): the law adds no G(q)
+        self._zero_gravity = np.zeros(kin.robot.dof) if kin.robot.torque.gravity_compensated else None
         self.safety, self.monitor, self.task, self.timer = safety, monitor, task, timer
         self.g_d = task.g_d
         self.g = np.eye(4)
@@ -86,6 +90,8 @@ class ControlStep:
     def reset(self) -> None:
         """A new episode: the law's twist, the gain source, the F/T bias and filter, the monitor."""
         self.law.reset()
+        if self.null_space is not None:
+            self.null_space.reset()
         self.source.reset()
         self.ft.reset()
         self.monitor.reset()
@@ -149,21 +155,25 @@ class ControlStep:
         timer.lap(LAW)
 
         # --- safety: force and workspace stop the episode; the tool-speed limit scales command and state
-        verdict = self.safety.check(r.force, p, J_b, out.qdot)
+        qdot = out.qdot if self.null_space is None else self.null_space.velocity(J_b, state.q, out.qdot)
+        verdict = self.safety.check(r.force, p, J_b, qdot)
         if isinstance(verdict, StopReason):
             r.stop, r.message = verdict, self.safety.message
         else:
             r.stop = None
-            r.qdot = out.qdot if verdict >= 1.0 else self.law.rescale(out.qdot, verdict)
+            r.qdot = qdot if verdict >= 1.0 else self.law.rescale(qdot, verdict)
         timer.lap(SAFETY)
         return r
 
     def _torque(self, state: RobotState, r: TickResult, g: np.ndarray, p: np.ndarray, J_b: np.ndarray) -> TickResult:
         """A torque law's tick from the gains on: T = J^T (-f - K_d V) + G(q); safety on the measured motion."""
         timer = self.timer
-        # --- law: the joint torques, gravity from the model
-        out = self.law.torque(g, self.g_d, J_b, state.qdot, r.k, r.d, self.kin.gravity(state.q))
-        r.tau, r.law_scale = out.tau, 1.0
+        # --- law: the joint torques, gravity from the model (unless the robot compensates it), the posture in the
+        # null space of a redundant arm
+        gravity = self._zero_gravity if self._zero_gravity is not None else self.kin.gravity(state.q)
+        out = self.law.torque(g, self.g_d, J_b, state.qdot, r.k, r.d, gravity)
+        r.tau = out.tau if self.null_space is None else out.tau + self.null_space.torque(J_b, state.q, state.qdot)
+        r.law_scale = 1.0
         timer.lap(LAW)
 
         # --- safety: force and workspace as for admittance; the measured tool speed beyond its limit is a stop
@@ -209,6 +219,8 @@ class ControlStep:
         sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
         sh.law, sh.arbiter, sh.ft = self.law.shadow(), self.arbiter.shadow(), self.ft.shadow()
         sh.monitor, sh.safety = shallow_copy(self.monitor), shallow_copy(self.safety)  # scalars and strings only
+        if self.null_space is not None:  # the posture it holds is set on its first tick
+            sh.null_space = shallow_copy(self.null_space)
         sh.source.arbiter = sh.arbiter
         return sh
 

@@ -82,8 +82,8 @@ class AdmittanceLaw:
         self.qdot_max = qdot_max
         self.dls = dls
         self.V = np.zeros(6)
-        self.fast = bool(fast and K.AVAILABLE)
         n = len(qdot_max)
+        self.fast = bool(fast and K.AVAILABLE and n == 6)  # the kernels' LU solve wants a square J
         self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
         self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0

@@ -30,7 +30,7 @@ def dls_inverse_apply(J: np.ndarray, V: np.ndarray, params: DlsParams) -> tuple[
     else:
         lam2 = params.lambda_max**2 * (1.0 - (s_min / params.sigma_threshold) ** 2)
     inv = s / (s * s + lam2)
-    return Vt.T @ (inv * (U.T @ V)), s_min, lam2 > 0.0
+    return Vt[: s.shape[0]].T @ (inv * (U.T @ V)), s_min, lam2 > 0.0  # n > 6: the minimum-norm solution
 
 
 def scale_to_limits(qdot, qdot_max: np.ndarray) -> tuple[np.ndarray, float]:

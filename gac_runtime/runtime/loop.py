@@ -38,6 +38,7 @@ from gac_runtime.control.stop import StopReason, robot_stop_reason
 from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
 from gac_runtime.core.laws import make_law
+from gac_runtime.core.redundancy import NullSpace
 from gac_runtime.data.recorder import EpisodeRecorder, check_writable_dir
 from gac_runtime.data.trajectory import Trajectory
 from gac_runtime.model.kinematics import Kinematics
@@ -91,14 +92,15 @@ class Runtime:
         flange_T_tool = np.array(self.desc.flange_T_tool) if cfg.robot.tool is None else cfg.robot.tool.matrix()
         self.kin = Kinematics(self.desc, flange_T_tool, fast=c.fast_path and c.fast_kinematics)
         self.mapping = c.mapping.mapping()
-        self.law = make_law(c.law, c.inertia, self.dt, np.array(self.desc.qdot_max) * c.joint_speed_scale, c.dls.params(),
-                            fast=c.fast_path)
+        self.law_qdot_max = np.array(self.desc.qdot_max) * c.joint_speed_scale
+        self.law = make_law(c.law, c.inertia, self.dt, self.law_qdot_max, c.dls.params(), fast=c.fast_path)
         self.source = make_gain_source(cfg, self.mapping) if source is None else source
         self.arbiter = GainArbiter(cfg.gain_channel, self.mapping, self.dt, fast=c.fast_path)
         self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt, fast=c.fast_path)
         self.monitor = TaskMonitor(self.task, self.dt)
+        null_space = NullSpace(self.desc.dof, self.law_qdot_max, c.null_space.params()) if self.desc.dof > 6 else None
         self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
-                                self.task, SectionTimer(SECTIONS, 1))
+                                self.task, SectionTimer(SECTIONS, 1), null_space)
         self.progress = progress
         self.gain_server: GainServer | None = None
         self.recorder: EpisodeRecorder | None = None
