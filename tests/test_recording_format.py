@@ -48,7 +48,7 @@ def recorded(recorded_sim):
 
 def test_the_commanded_action_leads_the_applied_one_at_a_phase_switch(recorded):
     (ep,) = list(Dataset(recorded).episodes())
-    assert ep.format == 3  # this version's: action_cmd recorded, the trailer under a CRC
+    assert ep.format == 4  # this version's: action_cmd recorded, the trailer under a CRC, the joints counted
     r = ep.records
     switch = int(np.flatnonzero(np.diff(r["phase"]))[0]) + 1  # the schedule's first phase change
     jump = np.abs(r["action_cmd"][switch] - r["action_cmd"][switch - 1]).max()
@@ -89,7 +89,7 @@ def test_a_format_2_recording_still_reads_and_takes_a_late_mark(tmp_path):
     rec.close({"success": True})
     data = bytearray(p.read_bytes())
     hsize = int.from_bytes(data[8:12], "little")
-    i = data.index(b'"format": 3')
+    i = data.index(b'"format": 4')
     data[i:i + 11] = b'"format": 2'
     start = data.index(END, hsize)
     body = _json.dumps({"success": True, "records": 5}).encode()
@@ -102,3 +102,50 @@ def test_a_format_2_recording_still_reads_and_takes_a_late_mark(tmp_path):
     again = read_episode(p)
     assert again.outcome["operator_mark"] is False and again.format == 2
     assert p.read_bytes().endswith(len(_json.dumps(again.outcome).encode()).to_bytes(4, "little") + END)
+
+
+def _record(path, n, dof, meta=None):
+    from gac_runtime.data.recorder import EpisodeRecorder
+
+    rec = EpisodeRecorder(path, meta or {"task": "unit", "robot": "fr3" if dof == 7 else "lrmate200id7l"}, dof=dof)
+    for i in range(n):
+        r = rec.row()
+        r["tick"], r["q"], r["e_G"] = i, np.arange(dof) + i, np.full(6, i)
+        rec.commit()
+    rec.close({"success": True})
+
+
+def test_format_4_counts_the_joints_a_7_joint_arm_records_7_and_a_format_3_file_reads_as_6(tmp_path):
+    """Format 4: q, qdot and qdot_cmd hold the header's dof values (the FR3's 7); a 6-joint format-4 record is a
+    format-3 one, so a format-3 file (no dof in its header) still reads; a format-3 header claiming 7 is refused."""
+    from gac_runtime.common.errors import DatasetError
+    from gac_runtime.data.recorder import RECORD_SIZE
+
+    _record(tmp_path / "fr3.gacrec", 4, 7)
+    ep = read_episode(tmp_path / "fr3.gacrec")
+    assert ep.format == 4 and ep.records["q"].shape == (4, 7) and ep.records["qdot_cmd"].shape == (4, 7)
+    np.testing.assert_array_equal(ep.records["q"][3], np.arange(7) + 3)
+    assert ep.records.dtype.itemsize == RECORD_SIZE + 3 * 8 and not ep.bad_crc and ep.complete
+    _record(tmp_path / "six.gacrec", 3, 6)
+    data = bytearray((tmp_path / "six.gacrec").read_bytes())
+    old = b'"format": 4, "dof": 6, '
+    i = data.index(old)
+    data[i:i + len(old)] = b'"format": 3,'.ljust(len(old))  # the same bytes as this format-3 file had
+    (tmp_path / "v3.gacrec").write_bytes(bytes(data))
+    v3 = read_episode(tmp_path / "v3.gacrec")
+    assert v3.format == 3 and v3.records["q"].shape == (3, 6) and v3.complete and not v3.bad_crc
+    data[i:i + len(old)] = b'"format": 3, "dof": 7, '
+    (tmp_path / "bad.gacrec").write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match="7 joints in a format-3 recording; expected 6"):
+        read_episode(tmp_path / "bad.gacrec")
+
+
+def test_a_dataset_of_two_arms_is_refused_in_one_line_naming_both_files(tmp_path):
+    from gac_runtime.common.errors import DatasetError
+
+    _record(tmp_path / "a_six.gacrec", 3, 6)
+    _record(tmp_path / "b_seven.gacrec", 3, 7)
+    assert Dataset(tmp_path / "b_seven.gacrec").arrays(("q",), success_only=False)["q"].shape == (3, 7)
+    with pytest.raises(DatasetError, match=r"b_seven.gacrec: 7 joints, .*a_six.gacrec: 6; one dataset holds one arm"):
+        Dataset(tmp_path).arrays(("q", "e_G"), success_only=False)
+    assert Dataset(tmp_path).arrays(("e_G",), success_only=False)["e_G"].shape == (6, 6)  # no joint field: both read

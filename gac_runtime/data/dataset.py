@@ -11,7 +11,7 @@ import numpy as np
 
 from gac_runtime.common.errors import DatasetError
 from gac_runtime.common.log import get_logger
-from gac_runtime.data.recorder import FORMAT_VERSION, FORMAT_VERSIONS, MAGIC, RECORD_DTYPE, RECORD_DTYPES, parse_trailer
+from gac_runtime.data.recorder import FORMAT_VERSION, FORMAT_VERSIONS, MAGIC, RECORD_DTYPE, parse_trailer, record_dtype
 
 SUFFIX = ".gacrec"
 log = get_logger(__name__)
@@ -22,7 +22,7 @@ class Episode:
     path: Path
     meta: dict
     outcome: dict | None  # None: no trailer (the recording was cut off)
-    records: np.ndarray  # structured, RECORD_DTYPE (a format-1 file's converted); torn/bad-CRC tail dropped
+    records: np.ndarray  # structured, record_dtype(dof) (an older format's converted); torn/bad-CRC tail dropped
     torn_bytes: int = 0  # bytes of a partial last record, dropped
     bad_crc: list[int] = field(default_factory=list)  # indices of records whose CRC failed (dropped)
     format: int = FORMAT_VERSION  # the file's recording format (1: no action_cmd recorded)
@@ -59,7 +59,10 @@ def read_episode(path: str | Path) -> Episode:
     fmt = schema.get("format", 1)
     if fmt not in FORMAT_VERSIONS:
         raise DatasetError(f"{path}: recording format {fmt}; this version reads formats {list(FORMAT_VERSIONS)}")
-    dtype = RECORD_DTYPES[fmt]
+    dof = schema.get("dof", 6)
+    if not isinstance(dof, int) or isinstance(dof, bool) or not 1 <= dof <= 64 or (fmt < 4 and dof != 6):
+        raise DatasetError(f"{path}: {dof!r} joints in a format-{fmt} recording; expected 6 (formats 1-3) or 1..64")
+    dtype = record_dtype(dof, fmt)
     size = dtype.itemsize
     if schema.get("record_size") != size:
         raise DatasetError(f"{path}: record size {schema.get('record_size')} B, format {fmt} has {size} B")
@@ -72,7 +75,7 @@ def read_episode(path: str | Path) -> Episode:
     ok = np.array([zlib.crc32(raw[i, :-4].tobytes()) == recs["crc"][i] for i in range(n)], dtype=bool)
     bad = [int(i) for i in np.flatnonzero(~ok)]
     recs = recs[ok]
-    if dtype != RECORD_DTYPE:  # an older format: today's layout, the fields it did not record filled in
+    if dtype != record_dtype(dof):  # an older format: today's layout, the fields it did not record filled in
         recs = _upgrade(recs)
     return Episode(path, header.get("meta", {}), outcome, recs, torn, bad, fmt, damaged)
 
@@ -124,7 +127,13 @@ class Dataset:
         """Concatenated arrays of the given fields, plus ``episode`` (index of each sample's episode)."""
         parts: dict[str, list] = {f: [] for f in fields}
         ep_idx = []
+        first = None
         for i, ep in enumerate(self.episodes(success_only)):
+            if first is None:
+                first = ep
+            elif any(ep.records.dtype[f].shape != first.records.dtype[f].shape for f in fields):
+                raise DatasetError(f"{ep.path}: {ep.records.dtype['q'].shape[0]} joints, {first.path}: "
+                                   f"{first.records.dtype['q'].shape[0]}; one dataset holds one arm's episodes")
             for f in fields:
                 parts[f].append(ep.records[f])
             ep_idx.append(np.full(len(ep), i, dtype=np.int32))

@@ -29,7 +29,12 @@ LEROBOT_VERSION = "v3.0"
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 AXES6 = ["x", "y", "z", "rx", "ry", "rz"]
-JOINTS = [f"j{i}" for i in range(1, 7)]
+JOINTS = [f"j{i}" for i in range(1, 7)]  # a 6-joint arm's; ``_names`` counts another arm's
+
+
+def _names(names: list[str], width: int) -> list[str]:
+    """A feature's per-element names; a joint feature's as many as the arm has joints (j1 .. jn)."""
+    return [f"j{i}" for i in range(1, width + 1)] if names is JOINTS else names
 
 # name -> (record field, names); every vector feature is float32
 FEATURES = {
@@ -138,7 +143,7 @@ def export_lerobot(root, out, *, success_only: bool = False, val_fraction: float
     for name, (_, names) in FEATURES.items():
         a = data[name]
         arrays[name] = pa.FixedSizeListArray.from_arrays(pa.array(a.reshape(-1)), a.shape[1])
-        features[name] = {"dtype": "float32", "shape": [a.shape[1]], "names": names}
+        features[name] = {"dtype": "float32", "shape": [a.shape[1]], "names": _names(names, a.shape[1])}
     for name, dtype in INDEX_FEATURES.items():
         arrays[name] = pa.array(data[name])
         features[name] = {"dtype": dtype, "shape": [1], "names": None}
@@ -193,7 +198,7 @@ def export_hdf5(root, out, *, success_only: bool = False, val_fraction: float = 
                 if name.startswith("observation."):
                     key = "e_G" if name == "observation.state" else name.split(".", 1)[1]
                     obs.create_dataset(key, data=np.asarray(r[field], dtype=np.float64))
-                    obs[key].attrs["names"] = json.dumps(names)
+                    obs[key].attrs["names"] = json.dumps(_names(names, r[field].shape[1]))
             for key in ("kp", "kr", "kd"):
                 obs.create_dataset(f"gains_{key}", data=np.asarray(r[key], dtype=np.float64))
             g.create_dataset("actions", data=np.asarray(r["action"], dtype=np.float64))

@@ -3,7 +3,7 @@
 File layout (little-endian, numpy's native order on every platform this runs on):
 
     header   b"GACREC01" | u32 header_size | JSON (schema + episode metadata), space-padded to header_size
-    records  N x RECORD_DTYPE.itemsize bytes; each record ends in a CRC32 of its other bytes
+    records  N x record_dtype(dof).itemsize bytes; each record ends in a CRC32 of its other bytes
     trailer  (closed episodes only) b"GACEND01" | JSON outcome | u32 crc32(JSON) | u32 json_size | b"GACEND01"
              (format 3; formats 1 and 2 have no crc32: b"GACEND01" | JSON | u32 json_size | b"GACEND01")
 
@@ -32,9 +32,11 @@ log = get_logger(__name__)
 MAGIC = b"GACREC01"
 END = b"GACEND01"
 # 2: action_cmd (the gain source's commanded action) after action; 3: the trailer's JSON under a CRC32 (a flipped byte
-# in the outcome is damage, not a different outcome). Readers read 1 and 2 as well.
-FORMAT_VERSION = 3
-FORMAT_VERSIONS = (1, 2, 3)
+# in the outcome is damage, not a different outcome); 4: the joint fields (q, qdot, qdot_cmd) hold the header's
+# ``schema.dof`` values (formats 1-3: always 6; a 6-joint format-4 record is a format-3 one). Readers read 1-3 as well.
+FORMAT_VERSION = 4
+FORMAT_VERSIONS = (1, 2, 3, 4)
+JOINT_FIELDS = ("q", "qdot", "qdot_cmd")
 HEADER_ALIGN = 4096
 
 _FIELDS_V1 = [
@@ -67,8 +69,20 @@ _I_ACTION = [f[0] for f in _FIELDS_V1].index("action") + 1
 RECORD_DTYPES = {1: np.dtype(_FIELDS_V1, align=False),
                  2: np.dtype(_FIELDS_V1[:_I_ACTION] + [("action_cmd", "<f8", (6,))] + _FIELDS_V1[_I_ACTION:], align=False)}
 RECORD_DTYPES[3] = RECORD_DTYPES[2]  # format 3 changed the trailer only
-RECORD_DTYPE = RECORD_DTYPES[FORMAT_VERSION]
+RECORD_DTYPES[4] = RECORD_DTYPES[3]  # format 4: the same for 6 joints (record_dtype for others)
+RECORD_DTYPE = RECORD_DTYPES[FORMAT_VERSION]  # a 6-joint arm's records
 RECORD_SIZE = RECORD_DTYPE.itemsize
+
+
+def record_dtype(dof: int = 6, fmt: int = FORMAT_VERSION) -> np.dtype:
+    """The record layout of format ``fmt`` for an arm of ``dof`` joints (formats before 4: 6 joints only)."""
+    base = RECORD_DTYPES[fmt]
+    if dof == 6:
+        return base
+    if fmt < 4:
+        raise ValueError(f"recording format {fmt} has 6 joints, not {dof}")
+    return np.dtype([(n, base[n].base.str, (dof,)) if n in JOINT_FIELDS else (n, base[n].str) if base[n].shape == ()
+                     else (n, base[n].base.str, base[n].shape) for n in base.names], align=False)
 
 
 def pack_trailer(outcome: dict, fmt: int = FORMAT_VERSION) -> bytes:
@@ -99,8 +113,10 @@ def parse_trailer(data: bytes, records_start: int, fmt: int) -> tuple[dict | Non
     return (None, marker, True) if marker >= 0 else (None, end, False)
 
 
-def schema() -> dict:
-    return {"format": FORMAT_VERSION, "record_size": RECORD_SIZE, "dtype": [list(d) if len(d) == 2 else [d[0], d[1], list(d[2])] for d in RECORD_DTYPE.descr]}
+def schema(dof: int = 6) -> dict:
+    dt = record_dtype(dof)
+    return {"format": FORMAT_VERSION, "dof": dof, "record_size": dt.itemsize,
+            "dtype": [list(d) if len(d) == 2 else [d[0], d[1], list(d[2])] for d in dt.descr]}
 
 
 class _Writer(threading.Thread):
@@ -131,13 +147,13 @@ class _Writer(threading.Thread):
 class EpisodeRecorder:
     """Records one episode. ``row()`` gives the next record to fill; ``commit()`` makes it count."""
 
-    def __init__(self, path: str | Path, meta: dict, flush_s: float = 0.1, block_rows: int = 256):
+    def __init__(self, path: str | Path, meta: dict, flush_s: float = 0.1, block_rows: int = 256, dof: int = 6):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.meta = meta
         self.flush_s = min(flush_s, 0.1)
         self._f = open(self.path, "xb")  # exclusive: an existing recording is never overwritten
-        header = json.dumps({"schema": schema(), "meta": meta}, default=str).encode()
+        header = json.dumps({"schema": schema(dof), "meta": meta}, default=str).encode()
         size = -(-(len(MAGIC) + 4 + len(header)) // HEADER_ALIGN) * HEADER_ALIGN
         try:
             self._f.write(MAGIC + size.to_bytes(4, "little") + header.ljust(size - len(MAGIC) - 4, b" "))
@@ -150,8 +166,9 @@ class EpisodeRecorder:
                 pass
             self.path.unlink(missing_ok=True)
             raise
-        self._block = np.zeros(block_rows, dtype=RECORD_DTYPE)
-        self._raw = self._block.view(np.uint8).reshape(block_rows, RECORD_SIZE)
+        self.dtype = record_dtype(dof)
+        self._block = np.zeros(block_rows, dtype=self.dtype)
+        self._raw = self._block.view(np.uint8).reshape(block_rows, self.dtype.itemsize)
         self._crc = self._block["crc"]
         self._n = 0
         self.records = 0

@@ -1,7 +1,7 @@
 """``Trajectory``: a run's ticks kept in memory as arrays (the recorder's row layout), for notebooks and scripts.
 
 ``Runtime(cfg, robot, keep_trajectory=True).run()`` fills one; ``runtime.trajectory`` then maps every field of
-``recorder.RECORD_DTYPE`` (t, e_G, e_C, kp, kr, kd, action, q, qdot, qdot_cmd, wrench, g, ...) to an array with one
+``recorder.record_dtype(dof)`` (t, e_G, e_C, kp, kr, kd, action, q, qdot, qdot_cmd, wrench, g, ...) to an array with one
 row per control tick. The rows are preallocated for the episode's longest run: nothing allocates in the loop.
 """
 
@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from gac_runtime.data.recorder import RECORD_DTYPE
+from gac_runtime.data.recorder import record_dtype
 
 
 class Trajectory:
-    def __init__(self, capacity: int):
-        self._rows = np.zeros(max(1, int(capacity)), dtype=RECORD_DTYPE)
+    def __init__(self, capacity: int, dof: int = 6):
+        self._rows = np.zeros(max(1, int(capacity)), dtype=record_dtype(dof))
         self.n = 0
 
     def row(self) -> np.void:
@@ -27,7 +27,7 @@ class Trajectory:
     def arrays(self) -> dict[str, np.ndarray]:
         """Field name -> array of the ticks so far (copies)."""
         rows = self._rows[: self.n]
-        return {name: rows[name].copy() for name in RECORD_DTYPE.names if name != "crc"}
+        return {name: rows[name].copy() for name in rows.dtype.names if name != "crc"}
 
     def __len__(self) -> int:
         return self.n

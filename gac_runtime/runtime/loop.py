@@ -146,7 +146,8 @@ class Runtime:
         # unique per episode, whatever runs in parallel: never overwrite a recording (the file opens with "xb")
         name = f"{self.task.name}_{time.strftime('%Y%m%d-%H%M%S')}_{os.getpid()}_{self.episode_index:05d}_{uuid.uuid4().hex[:8]}.gacrec"
         meta = {
-            "task": self.task.name, "task_source": self.task.source, "law": self.law.name, "period_s": self.dt,
+            "task": self.task.name, "task_source": self.task.source, "robot": self.desc.name, "law": self.law.name,
+            "period_s": self.dt,
             "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
             "mapping": self.mapping.to_dict(), "started_unix": time.time(), "link": self.cfg.link.kind,
             "gain_source": self.source.name, "max_force_n": self.cfg.safety.max_force_n,
@@ -157,7 +158,7 @@ class Runtime:
         for k, v in self.robot.episode_info().items():  # e.g. the in-process robot's start seed
             meta.setdefault(k, v)
         try:
-            self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s)
+            self.recorder = EpisodeRecorder(Path(rc.dir) / name, meta, rc.flush_s, dof=self.desc.dof)
         except OSError as e:
             self._recording_failed(e)
             return
@@ -351,7 +352,7 @@ class Runtime:
         max_ticks = int(np.ceil(task.cfg.time_limit_s / dt)) + bias_ticks + 10
         if cfg.episode.reset == "move":
             max_ticks += int(np.ceil(cfg.episode.timeout_s / dt))
-        self._trajectory = Trajectory(max_ticks) if self.keep_trajectory else None
+        self._trajectory = Trajectory(max_ticks, self.desc.dof) if self.keep_trajectory else None
         self.step.timer = SectionTimer(SECTIONS, max_ticks)
         self.step.reset()
         self.arbiter.new_episode()
