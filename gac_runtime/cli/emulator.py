@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, overrides, port,
                                     positive_float, positive_int, shipped, write_json)
+from gac_runtime.common.errors import ConfigValueError
+from gac_runtime.model.registry import ROBOTS
 from gac_runtime.robots.registry import emulated, get_link
 
 NAME = "emulator"
@@ -32,6 +34,7 @@ def add_arguments(p) -> None:
                 type=float, metavar="S")
     config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
                 type=float, metavar="S")
+    config_flag(p, "--robot", "robot", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
     config_flag(p, "--protocol", "protocol", "the robot link it speaks: " + "; ".join(
                 f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()), choices=emulated())
     config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
@@ -61,6 +64,10 @@ def run(args) -> int:
     if cfg.controller.actuation == "torque" and not link.torque:
         return fail(f"--actuation torque: link {link.name} carries no joint torques; a torque-driven arm speaks --protocol "
                     f"{' or '.join(n for n in emulated() if get_link(n).torque)}")
+    try:
+        link.check_arm(get_robot(cfg.robot))
+    except ConfigValueError as e:
+        return fail(f"--robot {cfg.robot}: {e.message}")
     task = None if cfg.task is None else load_task(cfg.task)
     controller = EmulatedController(get_robot(cfg.robot), cfg.controller, task, seed=cfg.seed)
     netft = None

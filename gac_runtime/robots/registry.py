@@ -43,6 +43,14 @@ class LinkKind:
     dry_run: bool = False  # it can stream without moving (gac run --dry-run)
     torque: bool = False  # it carries joint torques (a torque-driven arm, the GIC/CIC laws)
     demo_ft: str | None = None  # gac demo --link NAME: the F/T source the demo runs it with (None: its first)
+    joints: tuple[int, ...] | None = None  # the joint counts its wire carries (None: any arm)
+
+    def check_arm(self, robot) -> None:
+        """ConfigValueError (key robot.model) when its wire cannot carry this arm's joints."""
+        if self.joints is not None and robot.dof not in self.joints:
+            able = [k.name for k in LINKS.values() if k.joints is None or robot.dof in k.joints]
+            raise ConfigValueError("model", f"{robot.name} has {robot.dof} joints; link {self.name} carries "
+                                            f"{' or '.join(map(str, self.joints))}; links for it: {', '.join(able)}")
 
     def build(self, ctx: LinkContext):
         """The link's ``Robot`` (its module imported now)."""
@@ -102,12 +110,12 @@ register(LinkKind(
     "gac", "the project's protocol over UDP (its emulator, or a relay to a controller)", "gac",
     "gac_runtime.robots.gac.robot:build", aliases=("udp",), ft_sources=("robot", "rdt"),
     emulator="gac_runtime.emulator.server:serve_gac", address="udp://{robot_host}:{robot_port}", addressed=True,
-    torque=True))
+    torque=True, joints=(6,)))
 register(LinkKind(
     "stream-motion", "a FANUC controller's Stream Motion (J519)", "stream_motion",
     "gac_runtime.robots.stream_motion.robot:build", ft_sources=("status", "rdt"),
     emulator="gac_runtime.emulator.stream_motion_server:serve_stream_motion",
-    address="stream-motion://{robot_host}:{robot_port}", addressed=True, dry_run=True, demo_ft="rdt"))
+    address="stream-motion://{robot_host}:{robot_port}", addressed=True, dry_run=True, demo_ft="rdt", joints=(6,)))
 register(LinkKind(
     "sim", "the emulated robot in this process (MuJoCo)", "sim", "gac_runtime.robots.sim.robot:build",
     ft_sources=("robot", "rdt"), address="in-process robot", torque=True))

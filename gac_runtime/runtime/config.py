@@ -17,6 +17,7 @@ from gac_runtime.control.gain_source import PhaseConfig
 from gac_runtime.control.safety import SafetyConfig
 from gac_runtime.control.schema import ControllerConfig, RobotConfig
 from gac_runtime.robots.netft.config import FtLinkConfig
+from gac_runtime.model.registry import get_robot
 from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
@@ -151,6 +152,10 @@ class RunConfig:
             raise ConfigValueError("loop.spin_s", f"must be below controller.period_s ({self.controller.period_s}), "
                                                   f"got {self.loop.spin_s}")
         ceilings.check("safety.max_force_n", self.safety.max_force_n, "force_simulated" if self.link.kind == "sim" else "force")
+        try:
+            get_link(self.link.kind).check_arm(get_robot(self.robot.model))  # the link's wire carries this arm's joints
+        except ConfigValueError as e:
+            raise ConfigValueError("robot.model", e.message) from None
         c = ceilings.CEILINGS["stale_time"]
         if self.loop.stale_ticks * self.controller.period_s > c.limit:
             raise ConfigValueError("loop.stale_ticks", f"{self.loop.stale_ticks} ticks of {self.controller.period_s:g} s "
