@@ -1,0 +1,162 @@
+"""FCI (issue 26 item 3): the codec byte for byte, its error table read back through Franka's own library."""
+
+import importlib.util
+import json
+import random
+import socket
+import struct
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gac_runtime.transport import fci as F
+
+from conftest import ENV
+
+PEER = Path(__file__).with_name("fci_peer.py")
+needs_pylibfranka = pytest.mark.skipif(importlib.util.find_spec("pylibfranka") is None,
+                                       reason="Franka's pylibfranka: the 'franka' extra (pip install -e .[franka])")
+
+
+def free_host() -> str:
+    """A loopback address whose TCP 1337 is free (libfranka always connects to 1337: one emulator per address)."""
+    for _ in range(200):
+        host = f"127.{random.randint(1, 250)}.{random.randint(1, 250)}.{random.randint(2, 250)}"
+        s = socket.socket()
+        try:
+            s.bind((host, F.COMMAND_PORT))
+            return host
+        except OSError:
+            continue
+        finally:
+            s.close()
+    pytest.fail("no free loopback address for TCP 1337")
+
+
+def peer(host: str, what: str, seconds: float = 2.0, timeout: float = 60) -> dict:
+    r = subprocess.run([sys.executable, str(PEER), host, what, str(seconds)], capture_output=True, text=True,
+                       timeout=timeout, env=ENV)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+# ------------------------------------------------------------------ the codec
+def test_the_layouts_have_libfrankas_sizes_and_offsets():
+    """rbk_types.h v10: RobotState 1377 B (u64 + 320 f32, the modes at 1288/1289, errors at 1290, reflex_reason at
+    1331, robot_mode at 1372, the success rate at 1373); RobotCommand 371 B; service_types.h: header 12 B, Connect
+    16/15 B, Move 125 B."""
+    assert (F.STATE_SIZE, F.COMMAND_SIZE, F.HEADER_SIZE, F.N_FLOATS) == (1377, 371, 12, 320)
+    assert F.OFFSETS["motion_generator_mode"] == 1288 and F.OFFSETS["controller_mode"] == 1289
+    assert F.OFFSETS["errors"] == 1290 and F.OFFSETS["reflex_reason"] == 1331
+    assert F.OFFSETS["robot_mode"] == 1372 and F.OFFSETS["control_command_success_rate"] == 1373
+    assert F.OFFSETS["O_T_EE"] == 8 and F.OFFSETS["q"] == 8 + 4 * (6 * 16 + 26 + 4 + 3 * 7)
+    assert len(F.encode_request(7, F.ConnectRequest(10, 40000))) == 16
+    assert len(F.encode_connect_response(7, F.ConnectStatus.SUCCESS)) == 15
+    move = F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER, F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))
+    assert len(F.encode_request(1, move)) == 125
+    assert F.ERRORS[25] == "communication_constraints_violation" and F.ERRORS[32] == "controller_torque_discontinuity"
+
+
+def test_every_message_round_trips_field_for_field(rng):
+    s = F.RobotState(123456789, rng.normal(size=F.N_FLOATS).astype(np.float32).astype(float), 5, 2,
+                     tuple(bool(b) for b in rng.integers(0, 2, 41)), tuple(bool(b) for b in rng.integers(0, 2, 41)), 2, 0.97)
+    data = F.encode_state(s)
+    back = F.decode_state(data)
+    assert back.message_id == s.message_id and back.errors == s.errors and back.reflex_reason == s.reflex_reason
+    np.testing.assert_array_equal(back.floats, s.floats)
+    assert (back.motion_generator_mode, back.controller_mode, back.robot_mode) == (5, 2, 2)
+    assert back.control_command_success_rate == pytest.approx(0.97, abs=1e-7)
+    assert data[F.OFFSETS["robot_mode"]] == 2 and struct.unpack_from("<7f", data, F.OFFSETS["q"]) == tuple(
+        np.float32(s.get("q")).tolist())
+    c = F.RobotCommand(99, dq_c=tuple(rng.normal(size=7)), tau_J_d=tuple(rng.normal(size=7)), torque_command_finished=True)
+    assert F.decode_command(F.encode_command(c)) == c
+    for req in (F.ConnectRequest(10, 51000),
+                F.MoveRequest(F.MoveControllerMode.JOINT_IMPEDANCE, F.MoveMotionGeneratorMode.JOINT_VELOCITY, (1, 2, 3), (4, 5, 6)),
+                F.Request(F.Command.SET_JOINT_IMPEDANCE, tuple(range(7))), F.Request(F.Command.STOP_MOVE),
+                F.Request(F.Command.SET_COLLISION_BEHAVIOR, tuple(float(i) for i in range(52)))):
+        raw = F.encode_request(3, req)
+        h = F.decode_header(raw[:12])
+        got = F.decode_request(h, raw[12:])
+        assert got == (req if not isinstance(req, F.Request) else F.Request(req.command, tuple(float(v) for v in req.values)))
+
+
+def test_hostile_bytes_give_typed_errors_only(rng):
+    from gac_runtime.common.errors import ProtocolError
+
+    good = F.encode_command(F.RobotCommand(5))
+    cases = [b"", good[:-1], good + b"\0", bytes(rng.integers(0, 256, F.COMMAND_SIZE, dtype=np.uint8)),
+             good[:8] + struct.pack("<d", float("nan")) + good[16:]]
+    for _ in range(300):
+        b = bytearray(good)
+        for i in rng.integers(0, len(b), 4):
+            b[i] = int(rng.integers(0, 256))
+        cases.append(bytes(b))
+    for data in cases:
+        out = F.try_decode_command(data)
+        assert isinstance(out, (F.RobotCommand, ProtocolError))
+    assert isinstance(F.try_decode_command(cases[4]), F.NonFiniteValueError)
+    assert isinstance(F.try_decode_command(cases[1]), F.PacketLengthError)
+    with pytest.raises(F.UnknownPacketTypeError, match="FCI command 12"):
+        F.decode_request(F.Header(12, 0, 12), b"")
+    with pytest.raises(F.PacketLengthError, match="SET_JOINT_IMPEDANCE: payload of 48 B, expected 56"):
+        F.decode_request(F.Header(4, 0, 60), b"\0" * 48)
+    with pytest.raises(F.FieldValueError, match="controller mode 7"):
+        F.decode_request(F.Header(1, 0, 125), struct.pack("<II3d3dB7d", 7, 0, *[0.0] * 6, 0, *[0.0] * 7))
+
+
+@needs_pylibfranka
+def test_each_error_index_is_the_flag_libfranka_names(tmp_path):
+    """A server of this test's own (the codec, real sockets) sets one error flag at a time, its index in m_load;
+    pylibfranka's RobotState.current_errors names it: the codec's ERRORS table, read back through Franka's library."""
+    host = free_host()
+    urdf = (Path(F.__file__).resolve().parents[1] / "model" / "fr3" / "fr3.urdf").read_bytes()
+    srv = socket.socket()
+    srv.bind((host, F.COMMAND_PORT))
+    srv.listen(1)
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind((host, 0))
+    done = threading.Event()
+
+    def serve():
+        conn, addr = srv.accept()
+        target = None
+        state = F.RobotState(0)
+        while not done.is_set():
+            conn.settimeout(0.001)
+            try:
+                head = conn.recv(12)
+                h = F.decode_header(head)
+                body = conn.recv(h.size - 12) if h.size > 12 else b""
+                if h.command == F.Command.CONNECT:
+                    target = (addr[0], F.decode_request(h, body).udp_port)
+                    conn.sendall(F.encode_connect_response(h.command_id, F.ConnectStatus.SUCCESS))
+                else:
+                    conn.sendall(F.encode_status_response(F.Command(h.command), h.command_id, 0, urdf))
+            except (socket.timeout, F.PacketLengthError):
+                pass
+            except OSError:
+                return
+            if target is not None:
+                state.message_id += 1
+                i = (state.message_id // 5) % 41
+                state.errors = tuple(k == i for k in range(41))
+                state.set("m_load", [i])
+                udp.sendto(F.encode_state(state), target)
+        conn.close()
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        seen = peer(host, "errors", 10.0)["seen"]
+    finally:
+        done.set()
+        t.join(5)
+        srv.close()
+        udp.close()
+    assert len(seen) == 41
+    for i, name in enumerate(F.ERRORS):
+        assert seen[str(i)] == f'["{name}"]'
