@@ -27,6 +27,10 @@ stream_motion:               # the emulated J519 controller (protocol: stream-mo
   e_stopped: false           # test switches for the runtime's pre-flight
   teach_pendant_enabled: false
   in_error: false
+fci:                         # the emulated FR3's FCI (protocol: franka; gac emulator --robot fr3 --protocol fci --host H)
+  lockstep_timeout_s: 1.0    # lockstep: a cycle without a command after this long counts as missed
+  urdf: null                 # what GetRobotModel returns; null: the FR3's (model/fr3/fr3.urdf)
+  missed_for_reflex: 20      # commands missed in a row before the communication reflex: 20 on a real FR3
 netft:                       # the emulated Net F/T box (ft: rdt)
   host: 127.0.0.1
   port: 49152

@@ -23,8 +23,18 @@ link:
     dry_run: false               # do_motn_ctrl = 0: the law runs, nothing moves (gac run --dry-run)
   sim:
     seed: 0
+  franka:                        # an FR3 over FCI through pylibfranka (docs/franka.md); the law's period must be 1 ms
+    robot_host: 127.0.0.1        # libfranka connects to TCP 1337 there
+    connect_timeout_s: 5.0
+    realtime: auto               # auto: libfranka's kEnforce on a PREEMPT_RT kernel, else kIgnore (said in the log)
+    recover: false               # a robot in reflex at connect: AutomaticErrorRecovery once (false: refuse)
+    collision_torque_nm: [40.0, 40.0, 36.0, 36.0, 32.0, 28.0, 24.0]   # SetCollisionBehavior's thresholds
+    collision_force: [60.0, 60.0, 60.0, 20.0, 20.0, 20.0]             # N x3, N m x3
+    joint_impedance: [3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0]   # the velocity mode's, N m/rad
+    load_kg: 0.0                 # SetLoad: a payload beyond the end effector Desk knows
+    load_com_m: [0.0, 0.0, 0.0]
   ft:                            # where the wrench comes from (the ft: section below processes it)
-    source: robot                # robot: the gac status; status: the J519 v4 status; rdt: an ATI Net F/T box
+    source: robot                # robot: the gac status (an FR3's estimate); status: the J519 v4 status; rdt: a Net F/T box
     host: 127.0.0.1              # the Net F/T box (gac run --ft rdt --ft-host H --ft-port P)
     port: 49152
     counts_per_force: 1000000.0  # from the box's configuration page

@@ -1,4 +1,5 @@
-"""FCI (issue 26 item 3): the codec byte for byte, its error table read back through Franka's own library."""
+"""FCI (issue 26 item 3, 5): the codec byte for byte, and Franka's own library (pylibfranka 0.21.3) driving the
+emulated FR3 over it: its torque and joint-velocity loops, the communication and torque-rate reflexes, recovery."""
 
 import importlib.util
 import json
@@ -15,7 +16,7 @@ import pytest
 
 from gac_runtime.transport import fci as F
 
-from conftest import ENV
+from conftest import ENV, gac_here, start_emulator, stop
 
 PEER = Path(__file__).with_name("fci_peer.py")
 needs_pylibfranka = pytest.mark.skipif(importlib.util.find_spec("pylibfranka") is None,
@@ -160,3 +161,84 @@ def test_each_error_index_is_the_flag_libfranka_names(tmp_path):
     assert len(seen) == 41
     for i, name in enumerate(F.ERRORS):
         assert seen[str(i)] == f'["{name}"]'
+
+
+# ------------------------------------------------------------------ Franka's library against the emulated FR3
+@pytest.fixture
+def fci_emulator():
+    started = []
+
+    def start(*args, mode="realtime"):
+        host = free_host()
+        started.append(start_emulator("--robot", "fr3", "--protocol", "fci", "--host", host, "--mode", mode, *args,
+                                      log_level="warning", stderr=subprocess.PIPE))
+        return host, started[-1]
+
+    yield start
+    for p in started:
+        stop(p)
+
+
+@needs_pylibfranka
+def test_pylibfrankas_torque_loop_holds_the_arm_for_seconds_and_ends_cleanly(fci_emulator):
+    """start_torque_control, readOnce / writeOnce a PD for 2 s at 1 kHz, motion_finished: no reflex, the robot back
+    to Idle, the arm within 1 mrad of where it was (the robot compensates gravity and the configured tool). (The share
+    of commands in time depends on the host's load: the 1 kHz benchmark measures it.)"""
+    host, emu = fci_emulator()
+    out = peer(host, "torque", 2.0)
+    assert "error" not in out, out
+    assert out["mode"] == "RobotMode.Idle" and out["errors"] == "[]" and out["last_motion_errors"] == "[]"
+    assert out["cycles"] >= 1000 and out["drift"] < 1e-3
+
+
+@needs_pylibfranka
+def test_pylibfrankas_joint_velocity_loop_moves_the_joints_by_its_integral(fci_emulator):
+    host, emu = fci_emulator()
+    out = peer(host, "velocity", 1.0)
+    assert "error" not in out and out["mode"] == "RobotMode.Idle", out
+    moved = np.array(out["moved"])
+    np.testing.assert_allclose(moved[3:6], 0.1, atol=0.005)  # 0.2 rad/s x 0.5 (the pulse's mean) x 1 s
+    assert np.abs(moved[[0, 1, 2, 6]]).max() < 0.005
+
+
+@needs_pylibfranka
+def test_a_stalled_loop_raises_the_communication_reflex_and_recovery_clears_it(fci_emulator):
+    """50 ms without a command: after 20 missed in a row the robot's reflex, libfranka's ControlException naming
+    communication_constraints_violation, robot mode Reflex; AutomaticErrorRecovery back to Idle."""
+    host, emu = fci_emulator()
+    out = peer(host, "stall")
+    assert 300 <= out["cycles"] <= 302, out
+    assert "motion aborted by reflex" in out["exception"] and "communication_constraints_violation" in out["exception"]
+    assert out["mode"] == "RobotMode.Reflex" and "communication_constraints_violation" in out["errors"]
+    assert out["recovered_mode"] == "RobotMode.Idle" and out["recovered_errors"] == "[]"
+
+
+@needs_pylibfranka
+def test_a_torque_step_beyond_the_rate_limit_is_the_torque_discontinuity_reflex(fci_emulator):
+    host, emu = fci_emulator()
+    out = peer(host, "step")
+    # the step was command 100; its reflex shows in the state after the next (the state leaves before the command acts)
+    assert 100 <= out["cycles"] <= 102 and "controller_torque_discontinuity" in out["exception"], out
+    assert out["mode"] == "RobotMode.Reflex"
+
+
+def test_a_client_of_another_version_is_told_so_and_let_go(fci_emulator):
+    host, emu = fci_emulator()
+    s = socket.create_connection((host, F.COMMAND_PORT), timeout=5)
+    s.sendall(F.encode_request(0, F.ConnectRequest(9, 40000)))
+    reply = b""
+    while len(reply) < 15:
+        chunk = s.recv(64)
+        if not chunk:
+            break
+        reply += chunk
+    h = F.decode_header(reply[:12])
+    assert F.decode_response(h, reply[12:15]) == (F.ConnectStatus.INCOMPATIBLE_LIBRARY_VERSION, 10)
+    s.settimeout(2)
+    assert s.recv(64) == b""  # the robot closed the connection
+    s.close()
+
+
+def test_fci_carries_seven_joints_only():
+    r = gac_here("emulator", "--robot", "lrmate200id7l", "--protocol", "fci", "--duration", "1")
+    assert r.returncode == 2 and "lrmate200id7l has 6 joints; link franka carries 7" in r.stderr

@@ -43,7 +43,7 @@ def test_gac_model_prints_the_fr3_and_refuses_a_wrong_joint_count(capsys):
 
 def test_a_link_whose_wire_carries_six_joints_refuses_the_fr3_in_one_line(tmp_path):
     r = gac_here("run", "--robot", "fr3", "--link", "stream-motion", "--ft", "rdt", "--no-gain-channel")
-    assert r.returncode == 2 and "fr3 has 7 joints; link stream-motion carries 6; links for it: sim" in r.stderr
+    assert r.returncode == 2 and "fr3 has 7 joints; link stream-motion carries 6; links for it: franka, sim" in r.stderr
     r = gac_here("emulator", "--robot", "fr3", "--duration", "1")
     assert r.returncode == 2 and "--robot fr3: fr3 has 7 joints; link gac carries 6" in r.stderr
     assert "Traceback" not in r.stderr

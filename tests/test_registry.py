@@ -26,14 +26,14 @@ def test_every_link_has_its_section_and_every_command_its_choices():
     for kind in R.LINKS.values():
         assert kind.section in fields, f"LinkConfig has no section {kind.section!r} for link {kind.name}"
     assert _choices("run", "--link") == R.choices()
-    assert _choices("emulator", "--protocol") == R.emulated()
+    assert _choices("emulator", "--protocol") == R.emulated(with_aliases=True)
     assert _choices("demo", "--link") == R.emulated()
     protocol = typing.get_type_hints(EmulatorProcessConfig)["protocol"]
-    assert set(typing.get_args(protocol)) == set(R.emulated())  # the emulator's own config speaks the same names
+    assert set(typing.get_args(protocol)) == set(R.emulated(with_aliases=True))  # the emulator's own config speaks the same names
 
 
 def test_an_unknown_link_names_the_known_ones():
-    with pytest.raises(ConfigError, match=r"link.kind: expected one of 'gac', 'stream-motion', 'sim', 'udp', got 'fr3'"):
+    with pytest.raises(ConfigError, match=r"link.kind: expected one of 'gac', 'stream-motion', 'franka', 'sim', 'udp', 'fci', got 'fr3'"):
         load_run_config(overrides={"link.kind": "fr3"})
     with pytest.raises(ConfigError, match="link stream-motion takes 'status', 'rdt'"):
         load_run_config(overrides={"link.kind": "stream-motion", "link.ft.source": "robot"})

@@ -36,7 +36,8 @@ def add_arguments(p) -> None:
                 type=float, metavar="S")
     config_flag(p, "--robot", "robot", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
     config_flag(p, "--protocol", "protocol", "the robot link it speaks: " + "; ".join(
-                f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()), choices=emulated())
+                f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()) + " (fci: franka's other name)",
+                choices=emulated(with_aliases=True))
     config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
                 choices=["none", "rdt", "status"])
     config_flag(p, "--ft-port", "netft.port", "the Net F/T box's RDT port", type=port)
@@ -78,11 +79,13 @@ def run(args) -> int:
     except OSError as e:
         if netft is not None:
             netft.close()
-        which = f"{cfg.netft.host}:{cfg.netft.port}" if netft is None and cfg.ft == "rdt" else f"{cfg.server.host}:{cfg.server.port}"
-        return fail(f"cannot bind UDP {which}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
+        which = f"UDP {cfg.netft.host}:{cfg.netft.port}" if netft is None and cfg.ft == "rdt" else \
+            f"TCP {cfg.server.host}:1337" if link.name == "franka" else f"UDP {cfg.server.host}:{cfg.server.port}"
+        return fail(f"cannot bind {which}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
     ft = f", F/T as a Net F/T box on udp://{netft.address[0]}:{netft.address[1]}" if netft is not None else ""
-    print(f"gac emulator: {cfg.robot} on udp://{emu.address[0]}:{emu.address[1]} ({cfg.protocol}), {cfg.server.mode}, "
-          f"cycle {cfg.controller.cycle_s * 1e3:g} ms, task {cfg.task}{ft}", flush=True)
+    print(f"gac emulator: {cfg.robot} on {getattr(emu, 'scheme', 'udp')}://{emu.address[0]}:{emu.address[1]} ({link.name}), "
+          f"{cfg.server.mode}, "
+          f"cycle {getattr(emu, 'cycle_s', cfg.controller.cycle_s) * 1e3:g} ms, task {cfg.task}{ft}", flush=True)
     events = Events(args.events)
     events.emit("listening", host=emu.address[0], port=emu.address[1], protocol=cfg.protocol,
                 ft_port=None if netft is None else netft.address[1])

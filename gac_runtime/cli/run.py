@@ -38,7 +38,8 @@ def add_link_arguments(p) -> None:
     config_flag(p, "--link", "link.kind", "; ".join(f"{k.name}: {k.summary}" for k in LINKS.values())
                 + " ('udp' is gac's old name)", choices=choices())
     def keys(name: str) -> str:  # where --host / --port go, for each link that has an address
-        return " or ".join(f"link.{k.section}.robot_{name}" for k in LINKS.values() if k.addressed)
+        return " or ".join(f"link.{k.section}.robot_{name}" for k in LINKS.values()
+                           if k.addressed and not (name == "port" and k.fixed_port))
 
     p.add_argument("--host", help=f"the chosen link's robot host [config: {keys('host')}]")
     p.add_argument("--port", type=port, help=f"the chosen link's robot UDP port [config: {keys('port')}]")
@@ -68,8 +69,8 @@ def _add_loop_arguments(p) -> None:
     config_flag(p, "--rt-priority", "loop.realtime.priority", "SCHED_FIFO priority 1..99", type=int, metavar="N")
     config_flag(p, "--rt-cpus", "loop.realtime.cpus", "pin the loop to these CPUs, e.g. 1 or 2,3", type=_cpus, metavar="LIST")
     p.add_argument("--no-gain-channel", action="store_true", help="do not open the gain channel")
-    p.add_argument("--dry-run", action="store_true", help="stream-motion: run the whole loop with do_motn_ctrl = 0 (nothing "
-                                                          "moves) and report what would have been sent against the limits")
+    p.add_argument("--dry-run", action="store_true", help="stream-motion (do_motn_ctrl = 0) and franka (no motion "
+                   "started): run the whole loop, nothing moves; report what would have been sent against the limits")
     p.add_argument("--record-auto", action="store_true", help="record every episode (else on RECORD_START)")
     p.add_argument("--paced", action="store_true", help="operator-paced: each episode holds still at its start pose until "
                                                        "the operator starts it (the tuner's space bar) [config: episode.paced]")
@@ -108,8 +109,6 @@ def load_config(args):
         ov.append(Override("record.auto", True, "--record-auto"))
     if getattr(args, "paced", False):
         ov.append(Override("episode.paced", True, "--paced"))
-    if getattr(args, "dry_run", False):
-        ov.append(Override("link.stream_motion.dry_run", True, "--dry-run"))
     if getattr(args, "rt", False):
         ov.append(Override("loop.realtime.lock_memory", True, "--rt"))
         if getattr(args, "rt_priority", None) is None:
@@ -119,7 +118,11 @@ def load_config(args):
     given = [name for name in ("host", "port") if getattr(args, name, None) is not None]
     if given and not link.addressed:
         raise UsageError(f"--{given[0]}: link {link.name} has no robot address (it is {link.where(None)})")
+    if "port" in given and link.fixed_port:
+        raise UsageError(f"--port: link {link.name}'s robot listens on port {link.fixed_port} always; give --host")
     link_ov = [Override(f"link.{link.section}.robot_{name}", getattr(args, name), f"--{name}") for name in given]
+    if getattr(args, "dry_run", False) and link.dry_run:  # the chosen link's own (refused below on a link without one)
+        link_ov.append(Override(f"link.{link.section}.dry_run", True, "--dry-run"))
     if link_ov:
         ov += link_ov
         cfg = load_run_config(args.config, ov)
@@ -129,6 +132,10 @@ def load_config(args):
             derived.append(Override("loop.stale_ticks", max(cfg.loop.stale_ticks, int(round(0.08 / args.period))), "--period"))
         cfg = load_run_config(args.config, ov + derived)
     return cfg
+
+
+DRY_BANNER = {"stream-motion": "DRY RUN (do_motn_ctrl = 0: nothing moves) ",
+              "franka": "DRY RUN (no motion started: nothing is sent) "}
 
 
 def _meta(items) -> dict:
@@ -156,8 +163,8 @@ def run(args) -> int:
     cfg = load_config(args)
     link = get_link(cfg.link.kind)
     if args.dry_run and not link.dry_run:
-        raise UsageError(f"--dry-run: only the {', '.join(k.name for k in LINKS.values() if k.dry_run)} link has a dry "
-                         f"run (do_motn_ctrl = 0); link {cfg.link.kind} would move the arm")
+        raise UsageError(f"--dry-run: only the {' and '.join(k.name for k in LINKS.values() if k.dry_run)} links have a "
+                         f"dry run; link {cfg.link.kind} would move the arm")
     task = load_task(cfg.task)
     meta = _meta(args.meta)
 
@@ -179,7 +186,7 @@ def run(args) -> int:
     source = f"policy {cfg.policy.checkpoint}" if cfg.policy.checkpoint else "schedule"
     channel = f"udp://{server.address[0]}:{server.address[1]}" if server is not None else "off"
     dry = link.dry_run and getattr(cfg.link, link.section).dry_run
-    print(f"gac run: {'DRY RUN (do_motn_ctrl = 0: nothing moves) ' if dry else ''}{cfg.controller.law.upper()} on task "
+    print(f"gac run: {DRY_BANNER.get(link.name, 'DRY RUN (nothing moves) ') if dry else ''}{cfg.controller.law.upper()} on task "
           f"{task.name} via {where}, period {cfg.controller.period_s * 1e3:g} ms, pacing {cfg.loop.pacing}, gains from "
           f"{source}, gain channel {channel}", flush=True)
     events.emit("ready", gain_port=None if server is None else server.address[1])
@@ -213,11 +220,14 @@ def run(args) -> int:
         flush=True,
     )
     if dry:
-        peaks = {k: s.link.get(f"would_send_peak_{k}_ratio", 0.0) for k in ("velocity", "acceleration", "jerk")}
+        kinds = ("torque", "torque_rate") if "would_send_peak_torque_ratio" in s.link else ("velocity", "acceleration", "jerk")
+        peaks = {k: s.link.get(f"would_send_peak_{k}_ratio", 0.0) for k in kinds}
         within = max(peaks.values()) <= 1.0
-        print(f"DRY RUN: nothing moved. The stream it would have sent peaked at velocity {peaks['velocity']:.3f}, "
-              f"acceleration {peaks['acceleration']:.3f}, jerk {peaks['jerk']:.3f} of the controller's tables (1 = the "
-              f"limit): {'within them' if within else 'BEYOND them: the controller would alarm'}", flush=True)
+        whose, stops = ("the controller's tables", "the controller would alarm") if link.name == "stream-motion" else \
+            ("the robot's limits", "the robot would stop in a reflex")
+        print("DRY RUN: nothing moved. The stream it would have sent peaked at "
+              + ", ".join(f"{k.replace('_', ' ')} {v:.3f}" for k, v in peaks.items())
+              + f" of {whose} (1 = the limit): {'within them' if within else 'BEYOND them: ' + stops}", flush=True)
     if s.stop_reason == "signal" and runtime.stop_signal is not None:
         return 128 + int(runtime.stop_signal)  # the shell convention: 130 for SIGINT, 143 for SIGTERM
     failed = next((x.recording_error for x in summaries if x.recording_error), None)

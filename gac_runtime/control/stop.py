@@ -50,7 +50,8 @@ def robot_stop_reason(cause: StopCause, detail: str) -> tuple[StopReason, str]:
     if cause is StopCause.PROTECTIVE:
         return StopReason.ROBOT_PROTECTIVE_STOP, f"robot protective stop ({detail})"
     if cause is StopCause.WATCHDOG:
-        return StopReason.ROBOT_WATCHDOG_STOP, "robot watchdog stop: it saw no valid command for too long"
+        return StopReason.ROBOT_WATCHDOG_STOP, "robot watchdog stop: it saw no valid command for too long" + (
+            f" ({detail})" if detail and detail != "WATCHDOG" else "")  # a robot that names it (an FR3's reflex)
     if cause is StopCause.E_STOP:
         return StopReason.ROBOT_ERROR, "robot emergency stop"
     return StopReason.ROBOT_ERROR, f"robot stopped with error {detail}"

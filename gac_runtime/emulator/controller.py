@@ -126,6 +126,11 @@ class EmulatedController:
         self._noisy = bool(np.any(self._noise))
         # mass below the sensor, for the true contact force behind the protective stop
         self._mg_world = float(self.physics.model.body_subtreemass[self.physics.tool_body]) * np.array(GRAVITY_WORLD)
+        # a robot that compensates gravity in torque mode (an FR3) does so for its links, the end effector it was
+        # configured with (the sensor and the peg below it, as an integrator enters them in Franka's Desk) and an extra
+        # load a client sets (FCI's SetLoad: kg, centre of mass in the flange frame)
+        self.extra_load: tuple[float, np.ndarray] = (0.0, np.zeros(3))
+        self._load_jac = np.zeros((3, self.physics.model.nv))
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
         K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
@@ -133,6 +138,7 @@ class EmulatedController:
         self._room = self._accel_max * cfg.cycle_s  # the largest velocity step the servo takes in a cycle
         self._kernels = K.AVAILABLE  # the servo and the safety checks compiled; False: their numpy reference lines
         self.refuse_beyond_limits = cfg.refuse_beyond_limits  # a front end with its own check (Stream Motion) turns it off
+        self.check_commands = True
         self.episode = -1
         self.active = False
         self._reset_session_state()
@@ -239,10 +245,30 @@ class EmulatedController:
             self._q_brake = None
             tau = self.tau_cmd
         self._tau_applied = tau
+        if self.robot.torque.gravity_compensated:
+            tau = tau + self._load_gravity()
         self.physics.step(tau, self.cfg.cycle_s)
 
+    def _load_gravity(self) -> np.ndarray:
+        """The joint torques that hold the tool (the body below the sensor) and the extra load against gravity."""
+        ph, m, d = self.physics, self.physics.model, self.physics.data
+        tau = np.zeros(self.robot.dof)
+        body = ph.tool_body
+        loads = [(float(m.body_mass[body]), d.xipos[body])]
+        mass, com = self.extra_load
+        if mass > 0.0:
+            g_F = ph.site_pose(ph.flange_site)
+            loads.append((mass, g_F[:3, :3] @ com + g_F[:3, 3]))
+        for mass, point in loads:
+            mujoco.mj_jac(m, d, self._load_jac, None, np.asarray(point, dtype=float), body)
+            tau -= self._load_jac[:, ph.dof_adr].T @ (mass * np.asarray(GRAVITY_WORLD))
+        return tau
+
     def _check(self, command: Command | TorqueCommand) -> bool:
-        """The command against the drive's limits before it is applied (False: refused, the arm stops)."""
+        """The command against the drive's limits before it is applied (False: refused, the arm stops); a front end
+        that checks its protocol's own way (FCI's reflexes) sets ``check_commands`` False."""
+        if not self.check_commands:
+            return True
         return self._check_torque(command) if self.torque_driven else self._check_stream(command.qdot)
 
     def _check_torque(self, command: TorqueCommand) -> bool:

@@ -25,6 +25,7 @@ class LinkContext:
     period_s: float
     task: Any  # control.task.Task or None
     ft_source: str  # link.ft.source
+    actuation: str = "velocity"  # what the run's law commands: joint velocities or torques (a link with both starts it)
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,8 @@ class LinkKind:
     torque: bool = False  # it carries joint torques (a torque-driven arm, the GIC/CIC laws)
     demo_ft: str | None = None  # gac demo --link NAME: the F/T source the demo runs it with (None: its first)
     joints: tuple[int, ...] | None = None  # the joint counts its wire carries (None: any arm)
+    fixed_port: int | None = None  # its robot listens on this port always (FCI: TCP 1337): --host only
+    period_s: float | None = None  # its robot's own cycle, which the law's period must be (FCI: 1 ms); None: any
 
     def check_arm(self, robot) -> None:
         """ConfigValueError (key robot.model) when its wire cannot carry this arm's joints."""
@@ -96,9 +99,10 @@ def choices(with_aliases: bool = True) -> list[str]:
     return [*LINKS, *(_ALIASES if with_aliases else ())]
 
 
-def emulated() -> list[str]:
-    """The links `gac emulator` can speak (its --protocol choices)."""
-    return [k.name for k in LINKS.values() if k.emulator]
+def emulated(with_aliases: bool = False) -> list[str]:
+    """The links `gac emulator` can speak (with their aliases: its --protocol choices)."""
+    names = [k.name for k in LINKS.values() if k.emulator]
+    return names + ([a for a, n in _ALIASES.items() if n in names] if with_aliases else [])
 
 
 def _load(path: str) -> Callable:
@@ -116,6 +120,11 @@ register(LinkKind(
     "gac_runtime.robots.stream_motion.robot:build", ft_sources=("status", "rdt"),
     emulator="gac_runtime.emulator.stream_motion_server:serve_stream_motion",
     address="stream-motion://{robot_host}:{robot_port}", addressed=True, dry_run=True, demo_ft="rdt", joints=(6,)))
+register(LinkKind(
+    "franka", "a Franka FR3 over FCI, through Franka's own library (pylibfranka, the 'franka' extra)", "franka",
+    "gac_runtime.robots.franka.robot:build", aliases=("fci",), ft_sources=("robot", "rdt"),
+    emulator="gac_runtime.emulator.fci_server:serve_fci", address="fci://{robot_host}", addressed=True,
+    torque=True, joints=(7,), demo_ft="robot", fixed_port=1337, period_s=0.001, dry_run=True))
 register(LinkKind(
     "sim", "the emulated robot in this process (MuJoCo)", "sim", "gac_runtime.robots.sim.robot:build",
     ft_sources=("robot", "rdt"), address="in-process robot", torque=True))

@@ -21,6 +21,7 @@ from gac_runtime.model.registry import get_robot
 from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
+from gac_runtime.robots.franka.config import FrankaConfig
 from gac_runtime.robots.gac.config import GacRobotConfig
 
 
@@ -35,6 +36,7 @@ class LinkConfig:
     gac: GacRobotConfig = field(default_factory=GacRobotConfig)  # the gac link's settings
     stream_motion: StreamMotionConfig = field(default_factory=StreamMotionConfig)
     sim: SimRobotConfig = field(default_factory=SimRobotConfig)
+    franka: FrankaConfig = field(default_factory=FrankaConfig)  # an FR3 over FCI (pylibfranka)
     ft: FtLinkConfig = field(default_factory=FtLinkConfig)  # where the wrench comes from (the ft: section processes it)
 
     def __post_init__(self):
@@ -42,7 +44,8 @@ class LinkConfig:
         object.__setattr__(self, "kind", link.name)  # an old spelling reads as today's
         if self.ft.source not in link.ft_sources:
             why = {"status": "'status' is the force block of a Stream Motion v4 status",
-                   "robot": "'robot' is the wrench the gac protocol's status (or the in-process robot) carries"}
+                   "robot": "'robot' is the wrench the robot's own state carries (the gac protocol's, the in-process "
+                            "robot's, an FR3's estimate)"}
             raise ConfigValueError("ft.source", f"{why.get(self.ft.source, repr(self.ft.source))}; link {link.name} takes "
                                                 f"{', '.join(repr(s) for s in link.ft_sources)}")
 

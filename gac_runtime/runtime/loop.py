@@ -37,7 +37,7 @@ from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, Rehear
 from gac_runtime.control.stop import StopReason, robot_stop_reason
 from gac_runtime.control.task import Task, load_task, sample_start_configuration
 from gac_runtime.core import geometry as G
-from gac_runtime.core.laws import make_law
+from gac_runtime.core.laws import ACTUATION, make_law
 from gac_runtime.core.redundancy import NullSpace
 from gac_runtime.data.recorder import EpisodeRecorder, check_writable_dir
 from gac_runtime.data.trajectory import Trajectory
@@ -58,7 +58,8 @@ log = get_logger(__name__)
 
 def make_robot(cfg: RunConfig, task: Task | None) -> Robot:
     """The Robot the run config asks for (only that link's module is imported)."""
-    return _make_link(cfg.robot, cfg.link, cfg.controller.joint_speed_scale, task, cfg.controller.period_s)
+    return _make_link(cfg.robot, cfg.link, cfg.controller.joint_speed_scale, task, cfg.controller.period_s,
+                      ACTUATION[cfg.controller.law])
 
 
 def make_gain_source(cfg: RunConfig, mapping) -> GainSource:
@@ -321,15 +322,16 @@ class Runtime:
             log.warning("rehearsal_failed", error=f"{type(e).__name__}: {e}", action="rehearsals off for this episode")
 
     def _hold_torque(self) -> np.ndarray:
-        """Torques that hold the joints where the hold began: G(q) and a critically damped joint hold (2 Hz on each
-        joint's inertia in the model)."""
+        """Torques that hold the joints where the hold began: G(q) (unless the robot compensates gravity itself) and a
+        critically damped joint hold (2 Hz on each joint's inertia in the model)."""
         s = self.ep.last_state
         q, qdot = np.asarray(s.q, dtype=float), np.asarray(s.qdot, dtype=float)
         if self.ep.q_hold is None:
             self.ep.q_hold = q.copy()
         w = 2.0 * np.pi * 2.0
         m = self.kin.inertia_diagonal(q)
-        return self.kin.gravity(q) + m * (w * w * (self.ep.q_hold - q) - 2.0 * w * qdot)
+        hold = m * (w * w * (self.ep.q_hold - q) - 2.0 * w * qdot)
+        return hold if self.desc.torque.gravity_compensated else self.kin.gravity(q) + hold
 
     def _run(self) -> RunSummary:
         """One episode: its state, the pre-flight, the connect, the ticks until a stop, the summary."""

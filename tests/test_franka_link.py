@@ -1,0 +1,106 @@
+"""The runtime's Franka link (issue 26 items 4-5): `gac run --link franka` over FCI through pylibfranka against the
+emulated FR3 in another process; its pre-flight refusals in one line; a stalled runtime ends in the robot's named
+communication reflex, nothing moving after it; the dry run sends nothing."""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from gac_runtime.apps.procs import free_loopback_host
+
+from conftest import ENV, gac, gac_argv, gac_here, start_emulator, stop
+
+pytest.importorskip("pylibfranka", reason="the 'franka' extra (pip install -e .[franka]) brings it")
+
+
+@pytest.fixture
+def fr3():
+    """``fr3(*args)``: a realtime emulated FR3 serving FCI on a loopback address of its own; returns (host, process)."""
+    started = []
+
+    def start(*args, log_level="warning"):
+        host = free_loopback_host(1337)
+        started.append(start_emulator("--robot", "fr3", "--protocol", "fci", "--host", host, *args, log_level=log_level,
+                                      stderr=subprocess.PIPE))
+        return host, started[-1]
+
+    yield start
+    for p in started:
+        stop(p)
+
+
+def run_franka(host, *args, timeout=90):
+    return gac("run", "--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001", "--no-gain-channel",
+               "--quiet", *args, timeout=timeout)
+
+
+@pytest.mark.slow
+def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_nothing_moves_after(fr3, tmp_path):
+    """GIC over FCI (torque mode); the runtime frozen 80 ms (SIGSTOP, SIGCONT): more than 20 commands missed in a
+    row, the robot's communication reflex; the runtime ends in a named fault with the robot's error in one line, and
+    the arm stands after it. The next connection finds the robot in reflex: refused in one line; with
+    link.franka.recover it is recovered and runs."""
+    host, emu = fr3("--sessions", "3", "--summary-json", str(tmp_path / "emu.json"), log_level="info")
+    run = subprocess.Popen(gac_argv("run", "--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001",
+                                    "--law", "gic", "--no-gain-channel", "--quiet", "--summary-json",
+                                    str(tmp_path / "run.json")), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, env=ENV)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and "fci_move" not in emu.stderr.readline():
+        pass  # the robot's log says when the runtime's torque motion started
+    time.sleep(0.3)
+    os.kill(run.pid, signal.SIGSTOP)
+    time.sleep(0.08)
+    os.kill(run.pid, signal.SIGCONT)
+    out, err = run.communicate(timeout=60)
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["stop_reason"] == "robot_watchdog_stop" and "communication_constraints_violation" in s["message"], (out, err)
+    assert run.returncode == 3 and "Traceback" not in err
+    assert "robot watchdog stop" in err and "reflex: communication_constraints_violation" in err
+    r = run_franka(host, "--law", "gic", timeout=60)
+    assert r.returncode == 3 and "the robot is in reflex (communication_constraints_violation)" in r.stderr, r.stderr
+    assert "link.franka.recover: true" in r.stderr and "Traceback" not in r.stderr
+    r = run_franka(host, "--law", "gic", "--dry-run", "--set", "link.franka.recover=true", timeout=60)
+    assert r.returncode == 0 and "franka_recovering" in r.stderr and "DRY RUN ENDED" in r.stdout, (r.stdout, r.stderr)
+    emu.wait(timeout=20)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["reflexes_by_error"].get("communication_constraints_violation", 0) >= 1 and e["fci"]["recoveries"] == 1
+    stood = e["arms"]["velocity"]  # after the reflex the joint impedance holds the arm where it stopped
+    assert stood["limit_violations"] == 0
+
+
+def test_pre_flight_mistakes_are_one_line(fr3, tmp_path):
+    """No robot at the host; a wrong period; --port on a link whose robot listens on 1337; pylibfranka missing."""
+    host = free_loopback_host(1337)
+    r = run_franka(host, "--set", "link.franka.connect_timeout_s=0.5", timeout=30)
+    assert r.returncode == 3 and f"no FCI at {host}:" in r.stderr and "is the robot on" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--port", "1400", "--no-gain-channel")
+    assert r.returncode == 2 and "--port: link franka's robot listens on port 1337 always; give --host" in r.stderr
+    r = gac("run", "--robot", "fr3", "--link", "franka", "--host", host, "--no-gain-channel", timeout=30)
+    assert r.returncode == 3 and "FCI cycles every 1 ms; controller.period_s is 0.008 s (set --period 0.001)" in r.stderr
+    fake = tmp_path / "site"
+    (fake / "pylibfranka").mkdir(parents=True)
+    (fake / "pylibfranka" / "__init__.py").write_text("raise ImportError('no libfranka here')\n")
+    env = {**ENV, "PYTHONPATH": f"{fake}{os.pathsep}{ENV.get('PYTHONPATH', '')}"}
+    r = subprocess.run(gac_argv("run", "--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001",
+                                "--no-gain-channel"), capture_output=True, text=True, env=env, timeout=30)
+    assert r.returncode == 3 and "--link franka needs Franka's own library: pip install 'gac_runtime[franka]'" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_dry_run_reads_the_robot_runs_the_law_and_sends_nothing(fr3, tmp_path):
+    host, emu = fr3("--sessions", "1", "--summary-json", str(tmp_path / "emu.json"))
+    r = run_franka(host, "--dry-run", "--summary-json", str(tmp_path / "run.json"), timeout=60)
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("gac run: DRY RUN (no motion started: nothing is sent) GAC"), r.stdout
+    dry = [x for x in lines if x.startswith("DRY RUN: nothing moved.")]
+    assert dry and "of the robot's limits" in dry[0] and "within them" in dry[0], r.stdout
+    emu.wait(timeout=20)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["fci"]["moves"] == 0 and e["fci"]["commands"] == 0 and e["fci"]["cycles"] > 1000
+    assert json.loads((tmp_path / "run.json").read_text())["ticks"] > 1000
