@@ -39,6 +39,21 @@ def run_franka(host, *args, timeout=90):
 
 
 @pytest.mark.slow
+def test_gac_demo_on_the_fr3_inserts_over_fci_in_velocity_mode(tmp_path):
+    """`gac demo --robot fr3`: the emulator and the runtime as two processes, FCI on a loopback address, GAC through
+    the joint-velocity generator at 1 kHz: inserted, no reflex, no command beyond the FR3's limits. (How many commands
+    come in time is the 1 kHz benchmark's figure, not a test's: it depends on the host's load.)"""
+    out = tmp_path / "demo.json"
+    r = gac("demo", "--robot", "fr3", "--summary-json", str(out), timeout=120)
+    assert r.returncode == 0 and "RESULT: INSERTED" in r.stdout, (r.stdout, r.stderr)
+    s = json.loads(out.read_text())
+    emu = s["emulator"]
+    assert emu["protocol"] == "franka" and emu["reflexes_by_error"] == {} and emu["controller"]["limit_violations"] == 0
+    assert emu["fci"]["commands_valid"] > 1000 and emu["fci"]["moves"] == 1
+    assert s["run"]["link"]["reflexes"] == 0 and s["run"]["success"]
+
+
+@pytest.mark.slow
 def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_nothing_moves_after(fr3, tmp_path):
     """GIC over FCI (torque mode); the runtime frozen 80 ms (SIGSTOP, SIGCONT): more than 20 commands missed in a
     row, the robot's communication reflex; the runtime ends in a named fault with the robot's error in one line, and
