@@ -1,3 +1,3 @@
 """gac_runtime: real-time geometric admittance control for contact-rich manipulation."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0.dev0"
