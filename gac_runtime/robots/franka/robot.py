@@ -90,6 +90,7 @@ class FrankaRobot(Robot):
         self._dry_tau = np.zeros(robot.dof)
         self._dry_peaks = {"torque": 0.0, "torque_rate": 0.0}
         self._last_id = None
+        self._arrived_ns = 0
 
     @property
     def is_connected(self) -> bool:
@@ -134,6 +135,9 @@ class FrankaRobot(Robot):
             if not self.cfg.dry_run:  # a dry run starts no motion: the robot stands, its states stream
                 self._ctl = self._robot.start_torque_control() if self.mode == "torque" else \
                     self._robot.start_joint_velocity_control(fr.ControllerMode.JointImpedance)
+        except PreflightError:
+            self.disconnect()
+            raise
         except RuntimeError as e:  # CommandException (refused), ControlException (aborted), NetworkException
             self.disconnect()
             raise PreflightError(f"the robot at {host} did not start the motion: {e}") from None
@@ -172,8 +176,7 @@ class FrankaRobot(Robot):
         self._robot.set_collision_behavior(list(c.collision_torque_nm), list(c.collision_torque_nm),
                                            list(c.collision_force), list(c.collision_force))
         self._robot.set_joint_impedance(list(c.joint_impedance))
-        I = [0.0] * 9
-        self._robot.set_load(c.load_kg, list(c.load_com_m), I)
+        self._robot.set_load(c.load_kg, list(c.load_com_m), [0.0] * 9)  # a point mass
         # the EE frame at the F/T sensor's measuring frame, K at EE: K_F_ext_hat_K is the wrench a sensor there reads
         self._robot.set_EE(list(self._flange_T_ft.T.reshape(16)))
         self._robot.set_K(list(np.eye(4).reshape(16)))
@@ -205,8 +208,12 @@ class FrankaRobot(Robot):
             log.warning("franka_read_failed", message=str(e))
             return None
 
+    def status_arrival_ns(self) -> int:
+        """When libfranka handed the newest state over (readOnce returned): the loop times its reply from there."""
+        return self._arrived_ns
+
     def _state(self, s) -> RobotState:
-        now = time.perf_counter_ns()
+        now = self._arrived_ns = time.perf_counter_ns()
         ms = int(round(s.time.to_sec() * 1000.0))
         if self._last_id is not None and ms > self._last_id + 1:
             self.counts["gaps"] += 1
@@ -218,7 +225,8 @@ class FrankaRobot(Robot):
         if mode.endswith("Reflex") and cause is StopCause.NONE:
             cause = StopCause.ERROR
         e_stop = mode.endswith("UserStopped")
-        status = RobotStatus(ready=self._ctl is not None or (self.cfg.dry_run and not names), in_motion=bool(np.abs(np.asarray(s.dq)).max() > 1e-3),
+        status = RobotStatus(ready=self._ctl is not None or (self.cfg.dry_run and not names),
+                             in_motion=bool(np.abs(np.asarray(s.dq)).max() > 1e-3),
                              stop=StopCause.E_STOP if e_stop else cause, e_stopped=e_stop,
                              code=int(round(s.control_command_success_rate * 1000)),
                              detail=("reflex: " + ", ".join(names)) if names else mode)
