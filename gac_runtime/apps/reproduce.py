@@ -80,7 +80,7 @@ TABLE1 = TableSpec(
         f"guard ends runaway trials; the workspace stop's box is widened to reach the paper's holes (case 3's goal lies "
         f"0.91 m out).",
         "Arm: the MJCF's LR Mate 200iD/7L with motors, the paper code's armature and joint damping, assumed torque and "
-        "torque-rate limits (TorqueDriveConfig), at the physics step of the tasks' contact (below); the paper used its "
+        "torque-rate limits (its TorqueDrive, model/lrmate200id7l), at the physics step of the tasks' contact (below); the paper used its "
         "own LR Mate model at a 2 ms step.",
     ) + _COMMON,
 )
