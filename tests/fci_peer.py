@@ -67,21 +67,29 @@ def velocity(host: str, seconds: float) -> dict:
     return after(robot, {"moved": (np.array(state.q) - q0).tolist(), "success_rate": state.control_command_success_rate})
 
 
-def stall(host: str, seconds: float) -> dict:
-    """Zero torques, then a 50 ms stall of the loop at 0.3 s: the robot's communication reflex, then recovery."""
-    robot = connect(host)
+def until_reflex(robot: fr.Robot, torques) -> dict:
+    """A torque motion whose n-th command is ``torques(n)``, until libfranka's ControlException: what it said."""
     ctl = robot.start_torque_control()
-    n, out = 0, {}
+    n = 0
     try:
         while True:
             ctl.readOnce()
             n += 1
-            if n == 300:
-                time.sleep(0.05)
-            ctl.writeOnce(fr.Torques([0.0] * 7))
+            ctl.writeOnce(fr.Torques(torques(n)))
     except fr.ControlException as e:
-        out = {"cycles": n, "exception": str(e)}
-    after(robot, out)
+        return {"cycles": n, "exception": str(e)}
+
+
+def stall(host: str, seconds: float) -> dict:
+    """Zero torques, then a 50 ms stall of the loop at 0.3 s: the robot's communication reflex, then recovery."""
+    robot = connect(host)
+
+    def zero_then_stall(n: int) -> list[float]:
+        if n == 300:
+            time.sleep(0.05)
+        return [0.0] * 7
+
+    out = after(robot, until_reflex(robot, zero_then_stall))
     robot.automatic_error_recovery()
     s = robot.read_once()
     out.update(recovered_mode=str(s.robot_mode), recovered_errors=str(s.current_errors))
@@ -91,16 +99,7 @@ def stall(host: str, seconds: float) -> dict:
 def step(host: str, seconds: float) -> dict:
     """A torque step of 5 N m on joint 1 from one command to the next (the rate limit allows 1 N m a millisecond)."""
     robot = connect(host)
-    ctl = robot.start_torque_control()
-    n, out = 0, {}
-    try:
-        while True:
-            ctl.readOnce()
-            n += 1
-            ctl.writeOnce(fr.Torques([5.0 if n >= 100 else 0.0] + [0.0] * 6))
-    except fr.ControlException as e:
-        out = {"cycles": n, "exception": str(e)}
-    return after(robot, out)
+    return after(robot, until_reflex(robot, lambda n: [5.0 if n >= 100 else 0.0] + [0.0] * 6))
 
 
 def errors(host: str, seconds: float) -> dict:

@@ -174,9 +174,9 @@ class FciServer:
                 self.counters["bad_packets"] += 1
                 log.warning("fci_bad_request", command=h.command, error=str(e))
                 if h.command in F.Command._value2member_map_ and h.command != F.Command.CONNECT:
-                    self._send(F.encode_status_response(F.Command(h.command), h.command_id,
-                                                        F.GetterSetterStatus.INVALID_ARGUMENT_REJECTED
-                                                        if h.command != F.Command.MOVE else F.MoveStatus.INVALID_ARGUMENT_REJECTED))
+                    refused = F.MoveStatus.INVALID_ARGUMENT_REJECTED if h.command == F.Command.MOVE \
+                        else F.GetterSetterStatus.INVALID_ARGUMENT_REJECTED
+                    self._send(F.encode_status_response(F.Command(h.command), h.command_id, refused))
                 continue
             self._handle(h, req)
 
@@ -263,14 +263,16 @@ class FciServer:
                                                        F.MoveStatus.COMMAND_REJECTED_DUE_TO_ACTIVATED_SAFETY_FUNCTIONS))
         if self.motion is not None:
             return self._send(F.encode_status_response(F.Command.MOVE, cid, F.MoveStatus.COMMAND_NOT_POSSIBLE_REJECTED))
-        if req.controller_mode == F.MoveControllerMode.EXTERNAL_CONTROLLER and req.motion_generator_mode == F.MoveMotionGeneratorMode.NONE:
+        modes = (req.controller_mode, req.motion_generator_mode)
+        if modes == (F.MoveControllerMode.EXTERNAL_CONTROLLER, F.MoveMotionGeneratorMode.NONE):
             kind = "torque"
             self.controller_mode, self.mg_mode = F.ControllerMode.EXTERNAL_CONTROLLER, F.MotionGeneratorMode.NONE
-        elif req.controller_mode == F.MoveControllerMode.JOINT_IMPEDANCE and req.motion_generator_mode == F.MoveMotionGeneratorMode.JOINT_VELOCITY:
+        elif modes == (F.MoveControllerMode.JOINT_IMPEDANCE, F.MoveMotionGeneratorMode.JOINT_VELOCITY):
             kind = "velocity"
             self.controller_mode, self.mg_mode = F.ControllerMode.JOINT_IMPEDANCE, F.MotionGeneratorMode.JOINT_VELOCITY
         else:  # position and Cartesian generators are not emulated
-            log.warning("fci_move_not_emulated", controller=req.controller_mode.name, generator=req.motion_generator_mode.name)
+            log.warning("fci_move_not_emulated", controller=req.controller_mode.name,
+                        generator=req.motion_generator_mode.name)
             return self._send(F.encode_status_response(F.Command.MOVE, cid, F.MoveStatus.COMMAND_NOT_POSSIBLE_REJECTED))
         src, dst = self.active, self.ctl[kind]
         q, qdot = src.physics.q, src.physics.qdot
@@ -384,10 +386,7 @@ class FciServer:
                     command = None
                 elif finished:
                     self._end_motion(F.MoveStatus.SUCCESS)
-        if self.motion is None and command is None:  # standing: the joint impedance (or the brake) holds
-            ctl = self.active
-            command = None
-        ctl = self.active
+        ctl = self.active  # (a reflex or the motion's end handed the arm to the joint impedance: it stands)
         if command is not None and ctl.torque_driven == isinstance(command, TorqueCommand):
             ctl.cycle(command)
         else:
