@@ -33,6 +33,19 @@ def fr3():
         stop(p)
 
 
+def quick_stall_task(tmp_path) -> str:
+    """The default task whose stall check fires after 0.5 s still (a dry run ends there: the arm never moves)."""
+    import yaml
+
+    from gac_runtime.common import resources
+
+    d = yaml.safe_load(resources.config_path("tasks/default.yaml").read_text())
+    d["stuck"]["duration_s"] = 0.5
+    p = tmp_path / "default_quick_stall.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return str(p)
+
+
 def run_franka(host, *args, timeout=90):
     return gac("run", "--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001", "--no-gain-channel",
                "--quiet", *args, timeout=timeout)
@@ -79,7 +92,8 @@ def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_not
     r = run_franka(host, "--law", "gic", timeout=60)
     assert r.returncode == 3 and "the robot is in reflex (communication_constraints_violation)" in r.stderr, r.stderr
     assert "link.franka.recover: true" in r.stderr and "Traceback" not in r.stderr
-    r = run_franka(host, "--law", "gic", "--dry-run", "--set", "link.franka.recover=true", timeout=60)
+    r = run_franka(host, "--law", "gic", "--dry-run", "--task", quick_stall_task(tmp_path), "--set",
+                   "link.franka.recover=true", timeout=60)
     assert r.returncode == 0 and "franka_recovering" in r.stderr and "DRY RUN ENDED" in r.stdout, (r.stdout, r.stderr)
     emu.wait(timeout=20)
     e = json.loads((tmp_path / "emu.json").read_text())
@@ -96,7 +110,7 @@ def test_pre_flight_mistakes_are_one_line(fr3, tmp_path):
     assert "Traceback" not in r.stderr
     r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--port", "1400", "--no-gain-channel")
     assert r.returncode == 2 and "--port: link franka's robot listens on port 1337 always; give --host" in r.stderr
-    r = gac("run", "--robot", "fr3", "--link", "franka", "--host", host, "--no-gain-channel", timeout=30)
+    r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--no-gain-channel")  # before any Robot
     assert r.returncode == 3 and "FCI cycles every 1 ms; controller.period_s is 0.008 s (set --period 0.001)" in r.stderr
     fake = tmp_path / "site"
     (fake / "pylibfranka").mkdir(parents=True)
@@ -110,12 +124,13 @@ def test_pre_flight_mistakes_are_one_line(fr3, tmp_path):
 
 def test_a_dry_run_reads_the_robot_runs_the_law_and_sends_nothing(fr3, tmp_path):
     host, emu = fr3("--sessions", "1", "--summary-json", str(tmp_path / "emu.json"))
-    r = run_franka(host, "--dry-run", "--summary-json", str(tmp_path / "run.json"), timeout=60)
+    r = run_franka(host, "--dry-run", "--task", quick_stall_task(tmp_path), "--summary-json", str(tmp_path / "run.json"),
+                   timeout=60)
     lines = r.stdout.splitlines()
     assert lines[0].startswith("gac run: DRY RUN (no motion started: nothing is sent) GAC"), r.stdout
     dry = [x for x in lines if x.startswith("DRY RUN: nothing moved.")]
     assert dry and "of the robot's limits" in dry[0] and "within them" in dry[0], r.stdout
     emu.wait(timeout=20)
     e = json.loads((tmp_path / "emu.json").read_text())
-    assert e["fci"]["moves"] == 0 and e["fci"]["commands"] == 0 and e["fci"]["cycles"] > 1000
-    assert json.loads((tmp_path / "run.json").read_text())["ticks"] > 1000
+    assert e["fci"]["moves"] == 0 and e["fci"]["commands"] == 0 and e["fci"]["cycles"] > 400
+    assert json.loads((tmp_path / "run.json").read_text())["ticks"] > 400  # the law ran on the robot's states
