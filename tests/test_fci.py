@@ -242,3 +242,32 @@ def test_a_client_of_another_version_is_told_so_and_let_go(fci_emulator):
 def test_fci_carries_seven_joints_only():
     r = gac_here("emulator", "--robot", "lrmate200id7l", "--protocol", "fci", "--duration", "1")
     assert r.returncode == 2 and "lrmate200id7l has 6 joints; link franka carries 7" in r.stderr
+
+
+def test_the_net_ft_box_beside_the_emulated_fr3_reads_whichever_arm_holds_it():
+    """`gac emulator --protocol fci --ft rdt`: the box streams the sensor of the arm in use: the velocity-driven one
+    standing, the torque-driven one in a torque motion (the two emulated drives of one FR3)."""
+    from types import SimpleNamespace
+
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.config import EmulatorConfig
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.emulator.fci_server import FciEmulatorConfig, serve_fci
+    from gac_runtime.emulator.netft_server import NetFtServer, NetFtServerConfig
+    from gac_runtime.model.registry import get_robot
+
+    box = NetFtServer(NetFtServerConfig(port=0), lambda: None)
+    cfg = SimpleNamespace(server=SimpleNamespace(host=free_host(), mode="realtime"), fci=FciEmulatorConfig())
+    srv = serve_fci(EmulatedController(get_robot("fr3"), EmulatorConfig(), load_task("default")), cfg, netft=box)
+    try:
+        srv.client_udp = ("127.0.0.1", 9)  # a client's port: states go nowhere
+        srv._new_session()
+        srv._cycle()
+        assert srv.active is srv.ctl["velocity"] and box.reading() is srv.ctl["velocity"].last_wrench
+        srv._move(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER, F.MoveMotionGeneratorMode.NONE, (0,) * 3, (0,) * 3))
+        srv._cycle()
+        assert srv.active is srv.ctl["torque"] and box.reading() is srv.ctl["torque"].last_wrench
+    finally:
+        srv.tcp.close()
+        srv.udp.close()
+        box.close()

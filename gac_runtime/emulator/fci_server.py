@@ -76,11 +76,15 @@ class FciServer:
     """One client at a time, as the robot takes one; its sessions are its connections."""
 
     def __init__(self, torque_ctl: EmulatedController, velocity_ctl: EmulatedController, host: str = "127.0.0.1",
-                 mode: str = "realtime", cfg: FciEmulatorConfig = FciEmulatorConfig(), port: int = F.COMMAND_PORT):
+                 mode: str = "realtime", cfg: FciEmulatorConfig = FciEmulatorConfig(), port: int = F.COMMAND_PORT,
+                 netft=None):
         if torque_ctl.robot.dof != F.DOF:
             raise ValueError(f"FCI carries {F.DOF} joints, {torque_ctl.robot.name} has {torque_ctl.robot.dof}")
         self.ctl = {"torque": torque_ctl, "velocity": velocity_ctl}
         self.active = velocity_ctl  # idle: the joint impedance holds the arm
+        self.netft = netft  # an emulated Net F/T box beside the arm (gac emulator --ft rdt), or None
+        if netft is not None:  # it reads the sensor of whichever twin holds the arm now
+            netft.reading = lambda: self.active.last_wrench
         self.mode, self.cfg = mode, cfg
         self.urdf = Path(cfg.urdf or URDF_PATH).read_bytes()
         self.tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -395,6 +399,8 @@ class FciServer:
         self._after_physics(ctl)
         self.counters["cycles"] += 1
         self._prepared = self._encode_state(self.active)
+        if self.netft is not None:
+            self.netft.publish()
 
     def _check_torque(self, tau: np.ndarray, cycles: int) -> str | None:
         """The drive's torque range, and its rate over the ``cycles`` since the last command taken (a missed command
@@ -524,7 +530,8 @@ class FciServer:
                         self._cycle()
                         last_cycle = time.monotonic()
                         continue
-                socks = [self.tcp, self.udp] + ([self.client] if self.client is not None else [])
+                socks = [self.tcp, self.udp] + ([self.client] if self.client is not None else []) + \
+                    ([self.netft.sock] if self.netft is not None else [])
                 wait = max(0.0, next_t - time.monotonic()) if self.client_udp is not None else 0.05
                 if self.mode == "lockstep" and self.client_udp is not None:
                     wait = period if self.motion is None else self.cfg.lockstep_timeout_s
@@ -538,10 +545,14 @@ class FciServer:
                     self._read_tcp()
                 if self.udp in r:
                     self._read_udp()
+                if self.netft is not None and self.netft.sock in r:
+                    self.netft.poll()
         if self.client is not None:
             self._drop_client("emulator stopping")
         self.tcp.close()
         self.udp.close()
+        if self.netft is not None:
+            self.netft.close()
         c, r = self.counters, self.reflexes
         collisions = r.get("cartesian_reflex", 0) + r.get("joint_reflex", 0)
         comm = r.get("communication_constraints_violation", 0)
@@ -554,7 +565,8 @@ class FciServer:
                                "limit_violations": sum(v for k, v in r.items() if k in _COMMAND_REFLEXES),
                                "peak_force_n": max(a.counters.peak_force_n for a in self.ctl.values())},
                 "protocol": "franka",
-                "arms": {k: a.counters.as_dict() for k, a in self.ctl.items()}}
+                "arms": {k: a.counters.as_dict() for k, a in self.ctl.items()},
+                **({"netft": dict(self.netft.rx)} if self.netft is not None else {})}
 
 
 def _wrench_to(W_a: np.ndarray, g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
@@ -576,5 +588,5 @@ def serve_fci(controller: EmulatedController, cfg, netft=None, viewer: bool = Fa
              for a in ("torque", "velocity")}
     for twin in twins.values():
         twin.check_commands = False  # FCI's reflexes check every command (FciServer._check_*)
-    return FciServer(twins["torque"], twins["velocity"], cfg.server.host, cfg.server.mode, cfg.fci)
+    return FciServer(twins["torque"], twins["velocity"], cfg.server.host, cfg.server.mode, cfg.fci, netft=netft)
 
