@@ -51,14 +51,15 @@ def run_franka(host, *args, timeout=90):
                "--quiet", *args, timeout=timeout)
 
 
-@pytest.mark.slow
+@pytest.mark.serial  # two processes at 1 kHz: the timing-sensitive pass
 def test_gac_demo_on_the_fr3_inserts_over_fci_in_velocity_mode(tmp_path):
     """`gac demo --robot fr3`: the emulator and the runtime as two processes, FCI on a loopback address, GAC through
     the joint-velocity generator at 1 kHz: inserted, no reflex, no command beyond the FR3's limits. (How many commands
     come in time is the 1 kHz benchmark's figure, not a test's: it depends on the host's load.)"""
     out = tmp_path / "demo.json"
     r = gac("demo", "--robot", "fr3", "--summary-json", str(out), timeout=120)
-    assert r.returncode == 0 and "RESULT: INSERTED" in r.stdout, (r.stdout, r.stderr)
+    if not (r.returncode == 0 and "RESULT: INSERTED" in r.stdout):
+        pytest.fail(f"rc {r.returncode}\n{r.stdout}\n{r.stderr}")  # whole: the runtime's and the robot's words
     s = json.loads(out.read_text())
     emu = s["emulator"]
     assert emu["protocol"] == "franka" and emu["reflexes_by_error"] == {} and emu["controller"]["limit_violations"] == 0

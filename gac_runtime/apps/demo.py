@@ -92,6 +92,6 @@ def run_two_processes(
                 emu.wait(timeout=5)
         run_summary = json.loads(run_json.read_text()) if run_json.exists() else None
         emu_summary = json.loads(emu_json.read_text()) if emu_json.exists() else None
-        if emu.returncode not in (0, None) and emu.stderr is not None:
+        if (emu.returncode not in (0, None) or rc != 0) and emu.stderr is not None:  # what the robot said of it
             out(emu.stderr.read().rstrip("\n"))
         return rc, run_summary, emu_summary
