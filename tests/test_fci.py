@@ -3,7 +3,6 @@ emulated FR3 over it: its torque and joint-velocity loops, the communication and
 
 import importlib.util
 import json
-import random
 import socket
 import struct
 import subprocess
@@ -14,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gac_runtime.apps.procs import free_loopback_host
 from gac_runtime.transport import fci as F
 
 from conftest import ENV, gac_here, start_emulator, stop
@@ -25,17 +25,7 @@ needs_pylibfranka = pytest.mark.skipif(importlib.util.find_spec("pylibfranka") i
 
 def free_host() -> str:
     """A loopback address whose TCP 1337 is free (libfranka always connects to 1337: one emulator per address)."""
-    for _ in range(200):
-        host = f"127.{random.randint(1, 250)}.{random.randint(1, 250)}.{random.randint(2, 250)}"
-        s = socket.socket()
-        try:
-            s.bind((host, F.COMMAND_PORT))
-            return host
-        except OSError:
-            continue
-        finally:
-            s.close()
-    pytest.fail("no free loopback address for TCP 1337")
+    return free_loopback_host(F.COMMAND_PORT)
 
 
 def peer(host: str, what: str, seconds: float = 2.0, timeout: float = 60) -> dict:

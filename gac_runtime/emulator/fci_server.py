@@ -36,6 +36,7 @@ import numpy as np
 
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.log import get_logger
+from gac_runtime.core import geometry as G
 from gac_runtime.common.signals import stop_signals
 from gac_runtime.core.limits import StreamCheck
 from gac_runtime.emulator.controller import EmulatedController
@@ -126,6 +127,8 @@ class FciServer:
         self._stop = False
         self._state = F.RobotState(0)
         self._tau_last = np.zeros(F.DOF)
+        drive = torque_ctl.torque_drive  # the drive's range and its step in a cycle, for every torque command
+        self._tau_max, self._tau_step = np.array(drive.tau_max) * (1 + 1e-9), np.array(drive.tau_rate_max) * 1e-3
         self._stream = StreamCheck(velocity_ctl.robot.joint_limits(), 0.001)  # the joint-velocity generator's limits
 
     def request_stop(self, *_):
@@ -405,14 +408,13 @@ class FciServer:
     def _check_torque(self, tau: np.ndarray, cycles: int) -> str | None:
         """The drive's torque range, and its rate over the ``cycles`` since the last command taken (a missed command
         leaves the torque where it was: the next may change it by that many cycles' worth)."""
-        tq = self.ctl["torque"].torque_drive
-        if (np.abs(tau) > np.array(tq.tau_max) * (1 + 1e-9)).any():
+        if (np.abs(tau) > self._tau_max).any():
             return "tau_J_range_violation"
-        step = np.abs(tau - self._tau_last) / (np.array(tq.tau_rate_max) * 1e-3 * cycles)
+        step = np.abs(tau - self._tau_last) / (self._tau_step * cycles)
         if (step > 1 + 1e-6).any():
             j = int(np.argmax(step))
             log.warning("fci_torque_step", joint=j + 1, step_nm=round(float(tau[j] - self._tau_last[j]), 4),
-                        allowed_nm=round(float(tq.tau_rate_max[j] * 1e-3 * cycles), 4), cycles=cycles)
+                        allowed_nm=round(float(self._tau_step[j] * cycles), 4), cycles=cycles)
             return "controller_torque_discontinuity"
         self._tau_last = tau
         return None
@@ -492,7 +494,8 @@ class FciServer:
         # contact's wrench at the sensor (this cycle's, kept by _after_physics)
         W_s = self._contact if self._contact is not None else ctl.contact_wrench()
         g_K = g_EE @ self.EE_T_K
-        W_K = _wrench_to(W_s, ph.site_pose(ph.ft_site), g_K)
+        # the wrench moved from the sensor frame to K, as the F/T processing moves one to the tool (Ad^T)
+        W_K = G.adjoint(G.se3_inverse(ph.site_pose(ph.ft_site), check=False) @ g_K, check=False).T @ W_s
         s.set("K_F_ext_hat_K", W_K)
         R = g_K[:3, :3]
         s.set("O_F_ext_hat_K", np.concatenate((R @ W_K[:3], R @ W_K[3:])))
@@ -567,16 +570,6 @@ class FciServer:
                 "protocol": "franka",
                 "arms": {k: a.counters.as_dict() for k, a in self.ctl.items()},
                 **({"netft": dict(self.netft.rx)} if self.netft is not None else {})}
-
-
-def _wrench_to(W_a: np.ndarray, g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
-    """A wrench [f; m] at frame a's origin in a's axes, as the same wrench at b's origin in b's axes."""
-    R_b = g_b[:3, :3]
-    R = R_b.T @ g_a[:3, :3]  # a's axes in b's
-    p = R_b.T @ (g_a[:3, 3] - g_b[:3, 3])  # a's origin in b
-    f, m = R @ W_a[:3], R @ W_a[3:]
-    return np.array((f[0], f[1], f[2], m[0] + p[1] * f[2] - p[2] * f[1], m[1] + p[2] * f[0] - p[0] * f[2],
-                     m[2] + p[0] * f[1] - p[1] * f[0]))
 
 
 def serve_fci(controller: EmulatedController, cfg, netft=None, viewer: bool = False) -> FciServer:

@@ -77,6 +77,7 @@ class FrankaRobot(Robot):
         self.torque_limiter = TorqueLimiter(robot.torque.tau_max, robot.torque.tau_rate_max, period_s)
         self.mode = actuation
         self.ft_source = ft_source
+        self._fr = None  # the pylibfranka module, imported at connect
         self._robot = None  # pylibfranka.Robot: one connection a stream
         self._ctl = None  # its ActiveControl once the motion started
         self._finished = False
@@ -102,7 +103,7 @@ class FrankaRobot(Robot):
 
     # ------------------------------------------------------------------ connect
     def connect(self, timeout_s: float | None = None) -> RobotState:
-        fr = _franka()
+        fr = self._fr = _franka()  # the module, once: the tick's commands and reads use it
         if abs((self.dt or 0.0) - PERIOD_S) > 1e-9:
             raise PreflightError(f"FCI cycles every 1 ms; controller.period_s is {self.dt:g} s (set --period 0.001)")
         host = self.cfg.robot_host
@@ -185,7 +186,7 @@ class FrankaRobot(Robot):
     def _read_state(self, timeout_s: float, due_ns: int | None, spin_s: float) -> RobotState | None:
         if self._ctl is None:
             return self._idle_state()
-        fr = _franka()
+        fr = self._fr
         try:
             s, _ = self._ctl.readOnce()
         except fr.ControlException as e:  # a reflex: the motion is over, the robot says why
@@ -243,10 +244,10 @@ class FrankaRobot(Robot):
 
     # ------------------------------------------------------------------ commands
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
-        self._write(_franka().JointVelocities(list(map(float, qdot))), last)
+        self._write(self._fr.JointVelocities(list(map(float, qdot))), last)
 
     def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
-        self._write(_franka().Torques(list(map(float, tau))), last)
+        self._write(self._fr.Torques(list(map(float, tau))), last)
 
     def _write(self, cmd, last: bool) -> None:
         if self.cfg.dry_run:  # nothing is sent: what would have been is judged against the limits
@@ -254,7 +255,7 @@ class FrankaRobot(Robot):
             return
         if self._ctl is None or self._finished:
             return
-        fr = _franka()
+        fr = self._fr
         if last:
             cmd.motion_finished = True
             self._finished = True
