@@ -634,14 +634,21 @@ def test_what_the_j519_link_streams_keeps_the_direction_asked_for(task):
     V = r.limiter.V
     want = np.array([2.0 * V[0], -0.2 * V[1], 0.0, 0.0, 0.3 * V[4], 1.5 * V[5]])
     q_prev = r.q_cmd.copy()
+    moved = 0
     for _ in range(60):
+        held = r.start_commands_held
         r.send_velocity(st.seq, want)
         step = (r.q_cmd - q_prev) / r.dt  # what the command carries, in rad/s
         q_prev = r.q_cmd.copy()
-        cos = step @ want / (np.linalg.norm(step) * np.linalg.norm(want))
-        assert 1 - cos < 1e-4, step
+        if moved == 0 and r.start_commands_held == held + 1:  # a start answered late (a loaded host): held, by design
+            assert not step.any(), step
+        else:
+            cos = step @ want / (np.linalg.norm(step) * np.linalg.norm(want))
+            assert 1 - cos < 1e-4, step
+            moved += 1
         st = r.read_state(1.0)
         assert st is not None
+    assert moved >= 50
     r.stop()
     r.disconnect()
     th.join(10)
