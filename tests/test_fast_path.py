@@ -131,6 +131,27 @@ def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_s
     assert fast.lu_ticks > 1000 and fast.svd_ticks > 3000 // fast.SVD_EVERY  # both paths ran
 
 
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
+@pytest.mark.parametrize("law", ["gic", "cic"])
+def test_the_fast_torque_law_gives_the_reference_torques_on_both_arms(law, robot):
+    """GIC and CIC on the kernel (any joint count: the LR Mate's 6, the FR3's 7) against the reference, to 1e-12."""
+    rng = np.random.default_rng(5)
+    n = get_robot(robot).dof
+    ref, fast = make_law(law, None, 0.002, None), make_law(law, None, 0.002, None, fast=True)
+    assert fast.fast and not ref.fast
+    g_d = random_pose(rng)
+    for _ in range(500):
+        g, J = g_d @ random_pose(rng, 0.1), rng.normal(size=(6, n))
+        qdot, gravity = rng.normal(size=n), rng.normal(scale=20.0, size=n)
+        k = np.exp(rng.uniform(2, 7, 6))
+        d = 8.0 * np.sqrt(k)
+        a = ref.torque(g, g_d, J, qdot, k, d, gravity)
+        b = fast.torque(g, g_d, J, tuple(qdot), k, d, gravity)  # any sequence for qdot, as the links decode it
+        for x, y in ((b.tau, a.tau), (b.wrench, a.wrench), (b.V, a.V)):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * max(1.0, np.abs(y).max()))
+        assert b.tau is not fast.torque(g, g_d, J, qdot, k, d, gravity).tau  # each tick's torques its own array
+
+
 @pytest.mark.parametrize("law", ["gac", "cac"])
 def test_a_rehearsal_between_ticks_takes_the_svd_off_the_tick_and_changes_no_command(law):
     """The runtime's rehearsal (loop.rehearse_s) hands the law the last tick's J_b before the next status: its SVD
@@ -274,6 +295,55 @@ def test_the_emulated_servo_moves_the_arm_as_its_reference_does():
     assert cf.peak_applied_accel_ratio == cr.peak_applied_accel_ratio <= 1.0 + 1e-12
 
 
+def test_the_torque_driven_emulator_and_limiter_on_their_kernels_do_what_their_references_do():
+    """The torque limiter (rate, range, non-finite entries), the emulated drive's torque check (which joint broke
+    which limit) and the penetration probe (the peg pressed into the hole's walls) on their kernels: the same bits."""
+    from gac_runtime.control.task import load_task
+    from gac_runtime.core.limits import TorqueLimiter
+    from gac_runtime.emulator.config import EmulatorConfig
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.model.kinematics import Kinematics
+    from gac_runtime.robots import LRMATE200ID7L
+    from gac_runtime.transport.protocol import CommandFlags, TorqueCommand
+
+    rng = np.random.default_rng(11)
+    for n in (6, 7):
+        fast, ref = TorqueLimiter(np.full(n, 10.0), np.full(n, 100.0), 0.002), TorqueLimiter(np.full(n, 10.0), np.full(n, 100.0), 0.002)
+        ref.fast = False
+        for k in range(600):
+            if k % 200 == 0:
+                tau0 = None if k == 0 else rng.normal(size=n)
+                fast.reset(tau0), ref.reset(tau0)
+            want = rng.normal(scale=[0.05, 0.5, 20.0][k % 3], size=n) + (ref.last if ref.last is not None else 0.0)
+            if k % 37 == 0:
+                want[rng.integers(n)] = [np.nan, np.inf, -np.inf][k % 3]
+            a, b = ref(want), fast(tuple(want))
+            assert a.tobytes() == b.tobytes() and ref.limited == fast.limited, k
+    task = load_task("paper_train")
+    cfg = EmulatorConfig(cycle_s=0.002, actuation="torque")
+    fast, ref = EmulatedController(LRMATE200ID7L, cfg, task=task), EmulatedController(LRMATE200ID7L, cfg, task=task)
+    ref._kernels = ref.physics.kernels = False
+    assert fast._kernels and fast.physics.kernels
+    fast.refuse_beyond_limits = ref.refuse_beyond_limits = False  # count the broken limits, let the arm go on
+    kin = Kinematics(LRMATE200ID7L)
+    sf, sr = fast.start_session(), ref.start_session()
+    down = kin.inverse(task.g_d @ G.exp_se3(np.array([0.0, 0.0, 0.02, 0.0, 0.0, 0.0])), np.array(sf.q))  # below the bottom
+    tau = kin.gravity(np.array(sf.q))
+    for k in range(1500):
+        q, qd = np.array(sf.q), np.array(sf.qdot)
+        want = kin.gravity(q) + 60.0 * (down - q) - 8.0 * qd  # a joint PD pressing the peg into the hole
+        tau = tau + np.clip(want - tau, -1.5, 1.5)
+        send = tau.copy()
+        if k % 97 == 0:
+            send[k % 6] += [30.0, 1e4][k % 2]  # beyond the rate, beyond the range
+        sf = fast.cycle(TorqueCommand(sf.seq, CommandFlags(0), tuple(send)))
+        sr = ref.cycle(TorqueCommand(sr.seq, CommandFlags(0), tuple(send)))
+        assert sf == sr, k
+        assert fast.physics.penetration() == ref.physics.penetration()
+    assert fast.counters == ref.counters and fast.counters.limit_violations > 10
+    assert fast.counters.peak_penetration_m > 0.0  # the walls were touched
+
+
 def test_the_emulators_safety_kernel_finds_the_joint_and_the_force_its_reference_does():
     """EmulatedController._check_safety's kernel: the first joint beyond a limit (as argmax of the reference's mask)
     and |-f - R^T m g| (contact_force's numbers) to 1e-12, on random rotations, forces and joints in and beyond limits;
@@ -313,13 +383,17 @@ def test_the_emulators_safety_kernel_finds_the_joint_and_the_force_its_reference
 def test_everything_the_loop_runs_is_compiled_before_the_link_connects():
     """``compile_all`` covers every kernel signature a run uses: nothing compiles inside the loop (a 1 s stall)."""
     from gac_runtime.runtime import make_robot
+    from gac_runtime.runtime.config import torque_overrides
 
     K.compile_all()
     kernels = {n: getattr(K, n) for n in dir(K) if hasattr(getattr(K, n), "signatures")}
     before = {n: len(k.signatures) for n, k in kernels.items()}
-    for law in ("gac", "cac"):
-        cfg = load_run_config(task="default", overrides={"controller.law": law, "link.kind": "sim", "gain_channel.enabled": False})
-        s = Runtime(cfg, make_robot(cfg, None)).run()
-        assert s.success, s.message
+    for law in ("gac", "cac", "gic"):
+        torque = torque_overrides() if law == "gic" else {}
+        cfg = load_run_config(task="default", overrides={"controller.law": law, "link.kind": "sim", "gain_channel.enabled": False,
+                                                         **torque})
+        rt = Runtime(cfg, make_robot(cfg, None))
+        s = rt.run()
+        assert s.success and rt.law.fast, s.message
     grown = {n: [str(x) for x in k.signatures] for n, k in kernels.items() if len(k.signatures) != before[n]}
     assert not grown, grown

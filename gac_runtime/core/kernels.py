@@ -188,6 +188,94 @@ def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_
     return -1.0, 1.0
 
 @njit(**_JIT)
+def impedance_tick(cartesian, g, g_d, J_b, qdot, k, d, gravity, tau, f, V, A, J_s):
+    """T = J_b^T (-f_G - K_d V_b) + G, V_b = J_b qdot (eq. control_law_mod), or, ``cartesian``,
+    T = J_s^T (-K_C e_C - K_d V_s) + G, V_s = J_s qdot (eq. conventional_impedance); any joint count; into tau, f, V."""
+    n = J_b.shape[1]
+    if cartesian:
+        cev_into(g, g_d, f)
+        for i in range(6):
+            f[i] *= k[i]
+        for i in range(3):
+            for j in range(n):
+                J_s[i, j] = g[i, 0] * J_b[0, j] + g[i, 1] * J_b[1, j] + g[i, 2] * J_b[2, j]
+                J_s[i + 3, j] = g[i, 0] * J_b[3, j] + g[i, 1] * J_b[4, j] + g[i, 2] * J_b[5, j]
+        J = J_s
+    else:
+        elastic_wrench_into(g, g_d, k, f, A)
+        J = J_b
+    for i in range(6):
+        v = 0.0
+        for j in range(n):
+            v += J[i, j] * qdot[j]
+        V[i] = v
+    for j in range(n):
+        t = 0.0
+        for i in range(6):
+            t += J[i, j] * (-f[i] - d[i] * V[i])
+        tau[j] = t + gravity[j]
+
+
+@njit(**_JIT)
+def torque_limit_into(want, last, has_last, tau_max, step_max, out):
+    """``TorqueLimiter``: a non-finite entry keeps the last torque (0 without one), then |out - last| <= step_max and
+    |out| <= tau_max, into out; returns whether anything was changed."""
+    limited = False
+    for i in range(want.shape[0]):
+        w = want[i]
+        if not math.isfinite(w):
+            w = last[i] if has_last else 0.0
+            limited = True
+        o = w
+        if has_last:
+            o = min(max(w - last[i], -step_max[i]), step_max[i]) + last[i]
+        o = min(max(o, -tau_max[i]), tau_max[i])
+        if o != w:
+            limited = True
+        out[i] = o
+    return limited
+
+
+@njit(**_JIT)
+def torque_check(tau, tau_max, applied, has_applied, step_max):
+    """The emulated drive's check of a torque command: (0, -1) within its limits, else (1, -1) not finite, (2, j) the
+    joint most beyond tau_max, (3, j) the joint most beyond its torque step (from the torque applied last)."""
+    for i in range(tau.shape[0]):
+        if not math.isfinite(tau[i]):
+            return 1, -1
+    for i in range(tau.shape[0]):
+        if abs(tau[i]) > tau_max[i]:
+            return 2, _argmax_ratio(tau, tau_max, tau, False)
+    if has_applied:
+        for i in range(tau.shape[0]):
+            if abs(tau[i] - applied[i]) > step_max[i]:
+                return 3, _argmax_ratio(tau, step_max, applied, True)
+    return 0, -1
+
+
+@njit(**_JIT)
+def _argmax_ratio(x, den, base, relative):
+    """np.argmax(|x - base| / den) (``relative``), else np.argmax(|x| / den): the first of the largest."""
+    j, worst = 0, -1.0
+    for i in range(x.shape[0]):
+        r = abs(x[i] - base[i]) / den[i] if relative else abs(x[i]) / den[i]
+        if r > worst:
+            j, worst = i, r
+    return j
+
+
+@njit(**_JIT)
+def deepest_penetration(geom, dist, geom_bodyid, body_a, body_b):
+    """How deep body_a's geoms are in body_b's, m (0 when apart): the deepest of the contacts between the two."""
+    deepest = 0.0
+    for c in range(dist.shape[0]):
+        a, b = geom_bodyid[geom[c, 0]], geom_bodyid[geom[c, 1]]
+        if ((a == body_a and b == body_b) or (a == body_b and b == body_a)) and -dist[c] > deepest:
+            deepest = -dist[c]
+    return deepest
+
+
+@njit(**_JIT)
 def _row3(M, r, x, y, z):
     """Row r of M (3x3) times (x, y, z), summed as Eigen sums a fixed 3x3 product: rows 0 and 1 left to right (one packet
     of two), row 2 as its scalar reduction, M[2,0] x + (M[2,1] y + M[2,2] z)."""
@@ -521,5 +609,13 @@ def compile_all() -> bool:
         admittance_tick(cartesian, g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), m3,
                         np.zeros((6, 6)), m6, 1.0, True, 0.1, np.zeros(6), np.zeros((6, 6)), np.ones(6))
     contact_wrench_into(m6, v6, v6, np.zeros((6, 3)), g, np.zeros(3), np.zeros(6))
+    for n in (6, 7):
+        torque_limit_into(np.zeros(n), np.zeros(n), True, np.ones(n), np.ones(n), np.zeros(n))
+        torque_check(np.zeros(n), np.ones(n), np.zeros(n), True, np.ones(n))
+    deepest_penetration(np.zeros((0, 2), np.int32), np.zeros(0), np.zeros(1, np.int32), 0, 1)
+    for cartesian in (False, True):
+        for n in (6, 7):
+            impedance_tick(cartesian, g, g, np.zeros((6, n)), np.zeros(n), o, o, np.zeros(n), np.zeros(n), np.zeros(6),
+                           np.zeros(6), m3, np.zeros((6, n)))
     ft_guard_step(v6, v6, g, np.zeros(6), np.zeros(12), np.zeros(6), 0.25, 0.02, 1.0, 1.0, 0.02, 2e4, 1.0)
     return True

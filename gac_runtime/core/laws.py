@@ -224,11 +224,19 @@ class TorqueOutput:
 
 
 class ImpedanceLaw:
-    """A torque law; stateless from tick to tick (``reset`` is there for the loop's sake)."""
+    """A torque law; stateless from tick to tick (``reset`` is there for the loop's sake).
+
+    ``fast``: the compiled kernel (``core.kernels.impedance_tick``) computes the same torques (to 1e-12,
+    tests/test_fast_path.py) for any joint count.
+    """
 
     name = "base"
     actuation = "torque"
-    fast = False  # numpy only: the per-tick math is two 6x6 products
+    _cartesian = False
+
+    def __init__(self, fast: bool = False):
+        self.fast = bool(fast and K.AVAILABLE)
+        self._f, self._V, self._A, self._J_s, self._qdot = np.zeros(6), np.zeros(6), np.zeros((3, 3)), None, None
 
     def reset(self, V=None) -> None:
         """Nothing to reset: the law has no state."""
@@ -238,6 +246,16 @@ class ImpedanceLaw:
 
     def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
         raise NotImplementedError
+
+    def _torque_fast(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
+        """``torque`` on the kernel, into new output arrays (a tick's outputs outlive it in the recording)."""
+        n = J_b.shape[1]
+        if self._qdot is None or self._qdot.shape[0] != n:
+            self._J_s, self._qdot = np.zeros((6, n)), np.zeros(n)
+        self._qdot[:] = qdot  # one array type for the kernel, whatever the link decoded into
+        tau, f, V = np.empty(n), np.empty(6), np.empty(6)
+        K.impedance_tick(self._cartesian, g, g_d, J_b, self._qdot, k, d, gravity, tau, f, V, self._A, self._J_s)
+        return TorqueOutput(tau=tau, wrench=f, V=V)
 
 
 class GeometricImpedance(ImpedanceLaw):
@@ -250,6 +268,8 @@ class GeometricImpedance(ImpedanceLaw):
 
     def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
         """T = J_b^T (-f_G - K_d V_b) + G(q), V_b = J_b qdot (eq. control_law_mod)."""
+        if self.fast:
+            return self._torque_fast(g, g_d, J_b, qdot, k, d, gravity)
         V_b = J_b @ qdot
         f = G.elastic_wrench(g, g_d, k[:3], k[3:], check=False)
         return TorqueOutput(tau=J_b.T @ (-f - d * V_b) + gravity, wrench=f, V=V_b)
@@ -259,12 +279,15 @@ class CartesianImpedance(ImpedanceLaw):
     """CIC: the Cartesian impedance baseline with e_C and J_s (eq. conventional_impedance)."""
 
     name = "cic"
+    _cartesian = True
 
     def error(self, g, g_d):
         return G.cev(g, g_d, check=False)
 
     def torque(self, g, g_d, J_b, qdot, k, d, gravity) -> TorqueOutput:
         """T = J_s^T (-K_C e_C - K_d V_s) + G(q), V_s = J_s qdot (eq. conventional_impedance)."""
+        if self.fast:
+            return self._torque_fast(g, g_d, J_b, qdot, k, d, gravity)
         R = g[:3, :3]
         J_s = np.empty_like(J_b)
         J_s[:3] = R @ J_b[:3]
@@ -276,13 +299,14 @@ class CartesianImpedance(ImpedanceLaw):
 
 def make_law(name: str, M, dt: float, qdot_max, dls: DlsParams = DlsParams(), fast: bool = False) -> AdmittanceLaw | ImpedanceLaw:
     """Build the law named 'gac' (geometric admittance, body frame), 'cac' (Cartesian admittance, world axes), or the
-    torque laws 'gic' / 'cic' (their impedance counterparts; M, dls and qdot_max do not enter them)."""
+    torque laws 'gic' / 'cic' (their impedance counterparts; M, dls and qdot_max do not enter them); ``fast``: the
+    compiled kernels."""
     if name == "gac":
         return GeometricAdmittance(M, dt, qdot_max, dls, fast)
     if name == "cac":
         return CartesianAdmittance(M, dt, qdot_max, dls, fast)
     if name == "gic":
-        return GeometricImpedance()
+        return GeometricImpedance(fast)
     if name == "cic":
-        return CartesianImpedance()
+        return CartesianImpedance(fast)
     raise ValueError(f"law: expected one of {LAWS}, got {name!r}")

@@ -165,6 +165,8 @@ class TorqueLimiter:
     """Joint torques into |tau| <= tau_max and |tau - tau_last| <= tau_rate_max dt: no command steps the torque
     beyond the drive's rate (the torque counterpart of ``JointLimiter``'s acceleration limit)."""
 
+    fast = K.AVAILABLE  # the same step compiled (core.kernels.torque_limit_into; tests/test_fast_path.py)
+
     def __init__(self, tau_max, tau_rate_max, dt: float):
         self.tau_max = np.asarray(tau_max, dtype=float)
         self.step_max = np.asarray(tau_rate_max, dtype=float) * dt
@@ -180,6 +182,13 @@ class TorqueLimiter:
     def __call__(self, tau) -> np.ndarray:
         """The torque to send for the wanted ``tau``: rate-limited from the last one sent, then clipped."""
         want = np.asarray(tau, dtype=float)
+        if self.fast and want.shape == self.tau_max.shape:  # the same lines below, compiled
+            out = np.empty_like(self.tau_max)
+            has_last = self.last is not None
+            self.limited = K.torque_limit_into(np.ascontiguousarray(want), self.last if has_last else out, has_last,
+                                               self.tau_max, self.step_max, out)
+            self.last = out
+            return out
         finite = np.isfinite(want)
         bad = not finite.all()
         if bad:  # never sent: a non-finite entry keeps the torque sent last on that joint

@@ -20,6 +20,7 @@ import numpy as np
 
 from gac_runtime.common.errors import ModelError
 from gac_runtime.core import geometry as G
+from gac_runtime.core import kernels as K
 from gac_runtime.emulator.config import ACTUATIONS, TorqueDriveConfig
 from gac_runtime.model.description import RobotDescription
 
@@ -90,6 +91,7 @@ class ArmPhysics:
             raise ModelError(f"actuation: expected one of {ACTUATIONS}, got {actuation!r}")
         self.robot = robot
         self.actuation = actuation
+        self.kernels = K.AVAILABLE  # ``penetration`` compiled; False: its numpy reference lines
         spec = mujoco.MjSpec.from_file(str(robot.model_path))
         spec.option.timestep = timestep
         if actuation == "torque":
@@ -242,6 +244,10 @@ class ArmPhysics:
         n = d.ncon
         if n == 0 or self._hole_body is None:
             return 0.0
+        if self.kernels:  # the lines below compiled (contiguous copies: one kernel signature for any contact count)
+            c = d.contact
+            return K.deepest_penetration(np.ascontiguousarray(c.geom[:n]), np.ascontiguousarray(c.dist[:n]), m.geom_bodyid,
+                                         self.tool_body, self._hole_body)
         bodies = m.geom_bodyid[d.contact.geom[:n]]
         mine = ((bodies == self.tool_body).any(axis=1)) & ((bodies == self._hole_body).any(axis=1))
         return float(max(0.0, -d.contact.dist[:n][mine].min())) if mine.any() else 0.0

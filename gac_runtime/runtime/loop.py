@@ -422,7 +422,7 @@ class Runtime:
         ep.last_state = state
         ep.arrived_ns = robot.status_arrival_ns()  # the robot's cadence, where the link can tell (else: reception)
         self.step.observe(state)  # g for the summary, even if nothing else happens
-        if cfg.loop.pacing == "robot" and cfg.loop.rehearse_s > 0 and self.law.fast:
+        if cfg.loop.pacing == "robot" and cfg.loop.rehearse_s > 0 and self.law.fast and not self.torque:
             if robot.rehearsal is None:  # the link is handed the schedule (kept across episodes: its count adds up)
                 robot.rehearsal = RehearsalSchedule(self._rehearse, cfg.loop.rehearse_s, cfg.loop.rehearse_repeat)
             robot.rehearsal.active = True  # (a failure in the last episode switched it off for that one only)
