@@ -116,13 +116,14 @@ def test_a_request_beyond_the_limits_on_several_axes_is_scaled_uniformly_never_c
     want[axes] = signs[axes] * np.asarray(over) * lim.V[axes]  # each over the limiter's target speed by its own ratio
     inside = [i for i in range(6) if i not in axes]
     want[inside] = signs[inside] * rng.uniform(0.0, 0.9, len(inside)) * lim.V[inside]
-    for k in range(2000):
-        v = lim(want)
-        if np.linalg.norm(v) > 0:
-            cos = v @ want / (np.linalg.norm(v) * np.linalg.norm(want))
-            # on the line asked for on every tick, the ramp included: the per-axis velocity guard bends it by at most
-            # 4.3e-6 (1 - cos, 3000 random cases); an axis clipped on its own by 1.8e-2 (issue 30's example)
-            assert 1 - cos < 1e-4, (k, v, want)
+    # A >= 3 V/s and J >= 0.75 A/s: the slowest ramp to the target takes V/A + A/J <= 1.7 s (208 ticks); 400 are 3.2 s
+    vs = np.array([lim(want) for _ in range(400)])
+    v, norms = vs[-1], np.linalg.norm(vs, axis=1)
+    moving = norms > 0
+    cos = vs[moving] @ want / (norms[moving] * np.linalg.norm(want))
+    # on the line asked for on every tick, the ramp included: the per-axis velocity guard bends it by at most
+    # 4.3e-6 (1 - cos, 3000 random cases); an axis clipped on its own by 1.8e-2 (issue 30's example)
+    assert (1 - cos < 1e-4).all(), (np.flatnonzero(moving)[np.argmax(1 - cos)], want)
     expected = want * np.min(lim.V / np.abs(want))  # one scale for every axis: the largest that fits
     np.testing.assert_allclose(v, expected, rtol=1e-9, atol=1e-12)
     assert lim.limited
