@@ -14,6 +14,7 @@ singularities, and every ``SVD_EVERY`` ticks).
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -580,10 +581,27 @@ def ft_guard_step(raw, T_e, g, prev, p_prev, st, zero_f, zero_t, zero_step, min_
     return out
 
 
+def _load_numba_without_blas() -> None:
+    """numba's CPU target, loaded before the first kernel runs, probes for BLAS by importing scipy.linalg where scipy
+    is installed (a few hundred ms of a process's start); these kernels use no BLAS, so the probe is answered
+    "absent" for that load only: numba then runs np.correlate/convolve as loops, and imports scipy itself when asked
+    to compile code that needs BLAS."""
+    probe = "scipy.linalg.cython_blas"
+    if "numba.np.arraymath" in sys.modules or probe in sys.modules:
+        return
+    sys.modules[probe] = None  # an import of it raises ImportError at once, importing nothing
+    try:
+        import numba.np.arraymath  # noqa: F401 - where the probe is
+    finally:
+        if sys.modules.get(probe, 0) is None:
+            del sys.modules[probe]
+
+
 def compile_all() -> bool:
     """Compile (or load from cache) every kernel with the runtime's argument types; False without numba."""
     if not AVAILABLE:
         return False
+    _load_numba_without_blas()
     g = np.eye(4)
     v6, m6, m3 = np.zeros(6), np.eye(6), np.zeros((3, 3))
     gcev_into(g, g, v6)
