@@ -5,6 +5,7 @@ naming the key, what was wrong and what is accepted, before anything moves."""
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from gac_runtime.common.errors import GacError
@@ -99,3 +100,29 @@ def test_a_task_whose_hole_is_turned_1e308_degrees_is_one_line(tmp_path, command
                         "--mode", "sim" if command == "run" else "lockstep"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "rpy_deg" in r.stderr and "360" in r.stderr, r.stderr
+
+
+def test_the_damping_boxs_grid_finds_the_first_unstable_pair_each_axis_would():
+    """``unstable_pair`` (all 256 matrices in one eigvals call) against the grid walked pair by pair with
+    ``discrete_spectral_radius``: the same pair and radius, or None alike, on random boxes, periods and inertias."""
+    from gac_runtime.control.ceilings import unstable_pair
+    from gac_runtime.core.laws import discrete_spectral_radius
+
+    def walked(m, dt, k_range, d_range):
+        for k in np.geomspace(k_range[0], k_range[1], 16):
+            for d in np.geomspace(d_range[0], d_range[1], 16):
+                rho = discrete_spectral_radius(m, float(k), float(d), dt)
+                if rho >= 1.0:
+                    return float(k), float(d), rho
+        return None
+
+    rng = np.random.default_rng(0)
+    found = 0
+    for _ in range(200):
+        m, dt = float(np.exp(rng.uniform(-2, 2))), float(rng.choice([0.001, 0.002, 0.008]))
+        k0, d0 = float(np.exp(rng.uniform(0, 8))), float(np.exp(rng.uniform(-1, 6)))
+        box = (k0, k0 * np.exp(rng.uniform(0, 4))), (d0, d0 * np.exp(rng.uniform(0, 4)))
+        want = walked(m, dt, *box)
+        assert unstable_pair(m, dt, *box) == want
+        found += want is not None
+    assert 20 < found < 180  # both verdicts were tried

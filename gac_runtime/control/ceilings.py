@@ -68,9 +68,14 @@ def max_stable_stiffness(m: float, dt: float, damping_factor: float) -> float:
 def unstable_pair(m: float, dt: float, k_range, d_range) -> tuple[float, float, float] | None:
     """(k, K_d, spectral radius) of a pair in the box k_range x d_range (a damping override's) where one axis of the
     discrete law is unstable; None if stable throughout (a 16 x 16 grid in log space, its corners included)."""
-    for k in np.geomspace(k_range[0], k_range[1], 16):
-        for d in np.geomspace(d_range[0], d_range[1], 16):
-            rho = discrete_spectral_radius(m, float(k), float(d), dt)
-            if rho >= 1.0:
-                return float(k), float(d), rho
-    return None
+    k, d = np.meshgrid(np.geomspace(k_range[0], k_range[1], 16), np.geomspace(d_range[0], d_range[1], 16), indexing="ij")
+    k, d = k.ravel(), d.ravel()
+    a = dt / m  # discrete_spectral_radius's matrices, all 256 in one eigvals call (the same LAPACK call for each)
+    A = np.empty((k.size, 2, 2))
+    A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1] = 1.0 - dt * a * k, dt * (1.0 - a * d), -a * k, 1.0 - a * d
+    rho = np.abs(np.linalg.eigvals(A)).max(axis=1)
+    bad = np.flatnonzero(rho >= 1.0)
+    if bad.size == 0:
+        return None
+    i = bad[0]  # the first in the grid's order, k outer
+    return float(k[i]), float(d[i]), float(rho[i])
