@@ -151,8 +151,9 @@ def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
 def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     """A tiny Table I (8 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
     paper's number, the set-up's differences written in. Then the transfer claim as a seeded statistical test on its
-    policies (issue 11 item 6): on the paper's Case 1 GIC+GCEV inserts and CIC+CEV does not, one-sided Fisher exact
-    p < 0.05. Then Table II in the same folder, reusing Table I's default data and GIC+GCEV."""
+    policies (issue 11 item 6): on the paper's three moved holes (Cases 1-3, 6 trials a method) GIC+GCEV inserts and
+    CIC+CEV does not, one-sided Fisher exact p < 0.05. Then Table II in the same folder, reusing Table I's default
+    data and GIC+GCEV."""
     from gac_runtime.apps.plots import fisher_one_sided
 
     r = gac("reproduce", "table1", "--scale", "0.022", "--epochs", "40", "--out", str(tmp_path), timeout=600)  # 40: the paper's
@@ -172,14 +173,12 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     assert "✗" not in md and "✗" not in r.stdout
     assert (tmp_path / "table1.png").stat().st_size > 10_000
     assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 8 for law in ("gic", "cic"))
-    trials = 6
-    r = gac("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--policy", str(tmp_path / "cic_cev.pt"), "--tasks",
-            "paper_case1", "--trials", str(trials), "--seed", "3000", "--workers", "2", "--config", str(tmp_path / "runtime.yaml"),
-            "--plot", str(tmp_path / "claim.png"), "--summary-json", str(tmp_path / "claim.json"), timeout=600)
-    assert r.returncode == 0, r.stderr
-    res = json.loads((tmp_path / "claim.json").read_text())["results"]
-    gic, cic = res["GIC+GCEV"]["paper_case1"]["successes"], res["CIC+CEV"]["paper_case1"]["successes"]
-    assert gic >= trials - 1 and cic <= 1, res
+    moved = ("paper_case1", "paper_case2", "paper_case3")  # the trained policies on the holes they were not shown
+    trials = sum(s["results"]["GIC+GCEV"][t]["trials"] for t in moved)
+    assert trials == sum(s["results"]["CIC+CEV"][t]["trials"] for t in moved)
+    gic = sum(s["results"]["GIC+GCEV"][t]["successes"] for t in moved)
+    cic = sum(s["results"]["CIC+CEV"][t]["successes"] for t in moved)
+    assert trials == 6 and gic >= trials - 1 and cic <= 1, s["results"]
     assert fisher_one_sided(gic, trials, cic, trials) < 0.05
     r = gac_here("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
