@@ -18,6 +18,23 @@ def test_help_lists_subcommands():
         assert sub in r.stdout
 
 
+def test_a_command_imports_only_what_it_needs(tmp_path):
+    """The parser imports the named command's module only: `gac config dump` and `gac dataset info` load neither numba
+    nor MuJoCo nor torch; `gac --help` still lists every command."""
+    import subprocess
+    import sys
+
+    from conftest import ENV
+
+    probe = ("import sys; from gac_runtime.cli import main; rc = main(sys.argv[1:]); "
+             "print('loaded:', sorted(m for m in ('numba', 'mujoco', 'torch') if m in sys.modules)); sys.exit(rc)")
+    for args in (["config", "dump", str(tmp_path / "cfg")], ["dataset", "info", str(tmp_path / "cfg")]):
+        r = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=60, env=ENV)
+        assert "loaded: []" in r.stdout and "Traceback" not in r.stderr, (args, r.stdout, r.stderr)
+    r = gac_here("--help")
+    assert r.returncode == 0 and all(name in r.stdout for name in ("run", "emulator", "dataset", "ft-calibrate"))
+
+
 def test_demo_converges_and_writes_summary(tmp_path):
     out = tmp_path / "summary.json"
     log = tmp_path / "log.jsonl"

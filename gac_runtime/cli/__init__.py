@@ -18,12 +18,16 @@ COMMANDS = ("demo", "emulator", "run", "freespace", "gains", "expert", "teleop",
             "config", "model", "teach", "ft_calibrate", "reproduce")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The `gac` parser. Given the command line, only the command it names is imported (each command's module
+    imports what it needs: `gac dataset` never loads numba or MuJoCo); else (``gac --help``, a mistyped command) every
+    command's."""
     p = Parser(prog="gac", description="Geometric admittance control runtime.", formatter_class=Formatter)
     p.add_argument("--version", action="version", version=f"gac_runtime {__version__}")
     global_flags(p, top=True)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for name in COMMANDS:
+    chosen = _command_named(argv) if argv is not None else None
+    for name in (chosen,) if chosen else COMMANDS:
         mod = importlib.import_module(f"gac_runtime.cli.{name}")
         sp = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP[:1].upper() + mod.HELP[1:] + ".",
                             epilog=mod.EXAMPLE, formatter_class=Formatter)
@@ -33,11 +37,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _command_named(argv: list[str]) -> str | None:
+    """The module of the command ``argv`` names after the global flags, or None (none, or not one of COMMANDS)."""
+    pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    global_flags(pre, top=True)
+    try:
+        _, rest = pre.parse_known_args(argv)
+    except argparse.ArgumentError:  # a bad global flag: the whole parser says what is wrong
+        return None
+    name = rest[0].replace("-", "_") if rest else ""
+    return name if name in COMMANDS else None
+
+
 def main(argv: list[str] | None = None) -> int:
     from gac_runtime.common import log as gac_log
     from gac_runtime.common.errors import GacError
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
