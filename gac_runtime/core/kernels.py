@@ -13,6 +13,7 @@ singularities, and every ``SVD_EVERY`` ticks).
 
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 
@@ -591,7 +592,7 @@ def _load_numba_without_blas() -> None:
         return
     sys.modules[probe] = None  # an import of it raises ImportError at once, importing nothing
     try:
-        import numba.np.arraymath  # noqa: F401 - where the probe is
+        importlib.import_module("numba.np.arraymath")  # where the probe is
     finally:
         if sys.modules.get(probe, 0) is None:
             del sys.modules[probe]
