@@ -296,8 +296,9 @@ def test_the_emulated_servo_moves_the_arm_as_its_reference_does():
 
 
 def test_the_torque_driven_emulator_and_limiter_on_their_kernels_do_what_their_references_do():
-    """The torque limiter (rate, range, non-finite entries), the emulated drive's torque check (which joint broke
-    which limit) and the penetration probe (the peg pressed into the hole's walls) on their kernels: the same bits."""
+    """The torque limiter (rate, range, non-finite entries), the emulated drive's torque check (within its limits, or
+    which joint broke which limit) and the penetration probe (the peg pressed into the hole's walls) on their kernels:
+    the same bits."""
     from gac_runtime.control.task import load_task
     from gac_runtime.core.limits import TorqueLimiter
     from gac_runtime.emulator.config import EmulatorConfig

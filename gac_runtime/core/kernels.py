@@ -239,31 +239,15 @@ def torque_limit_into(want, last, has_last, tau_max, step_max, out):
 
 
 @njit(**_JIT)
-def torque_check(tau, tau_max, applied, has_applied, step_max):
-    """The emulated drive's check of a torque command: (0, -1) within its limits, else (1, -1) not finite, (2, j) the
-    joint most beyond tau_max, (3, j) the joint most beyond its torque step (from the torque applied last)."""
+def torque_within(tau, tau_max, applied, has_applied, step_max):
+    """The emulated drive's check of a torque command, the common case: every value finite, |tau| <= tau_max and
+    (from the torque applied last) |tau - applied| <= step_max."""
     for i in range(tau.shape[0]):
-        if not math.isfinite(tau[i]):
-            return 1, -1
-    for i in range(tau.shape[0]):
-        if abs(tau[i]) > tau_max[i]:
-            return 2, _argmax_ratio(tau, tau_max, tau, False)
-    if has_applied:
-        for i in range(tau.shape[0]):
-            if abs(tau[i] - applied[i]) > step_max[i]:
-                return 3, _argmax_ratio(tau, step_max, applied, True)
-    return 0, -1
-
-
-@njit(**_JIT)
-def _argmax_ratio(x, den, base, relative):
-    """np.argmax(|x - base| / den) (``relative``), else np.argmax(|x| / den): the first of the largest."""
-    j, worst = 0, -1.0
-    for i in range(x.shape[0]):
-        r = abs(x[i] - base[i]) / den[i] if relative else abs(x[i]) / den[i]
-        if r > worst:
-            j, worst = i, r
-    return j
+        if not math.isfinite(tau[i]) or abs(tau[i]) > tau_max[i]:
+            return False
+        if has_applied and abs(tau[i] - applied[i]) > step_max[i]:
+            return False
+    return True
 
 
 @njit(**_JIT)
@@ -630,7 +614,7 @@ def compile_all() -> bool:
     contact_wrench_into(m6, v6, v6, np.zeros((6, 3)), g, np.zeros(3), np.zeros(6))
     for n in (6, 7):
         torque_limit_into(np.zeros(n), np.zeros(n), True, np.ones(n), np.ones(n), np.zeros(n))
-        torque_check(np.zeros(n), np.ones(n), np.zeros(n), True, np.ones(n))
+        torque_within(np.zeros(n), np.ones(n), np.zeros(n), True, np.ones(n))
     deepest_penetration(np.zeros((0, 2), np.int32), np.zeros(0), np.zeros(1, np.int32), 0, 1)
     for cartesian in (False, True):
         for n in (6, 7):

@@ -236,7 +236,7 @@ class ImpedanceLaw:
 
     def __init__(self, fast: bool = False):
         self.fast = bool(fast and K.AVAILABLE)
-        self._f, self._V, self._A, self._J_s, self._qdot = np.zeros(6), np.zeros(6), np.zeros((3, 3)), None, None
+        self._A, self._J_s, self._qdot = np.zeros((3, 3)), None, None  # the kernel's scratch
 
     def reset(self, V=None) -> None:
         """Nothing to reset: the law has no state."""

@@ -275,11 +275,10 @@ class EmulatedController:
         """Torque and torque rate of the command against the drive's limits (from the torque applied last)."""
         tau = np.asarray(command.tau, dtype=float)
         broke = None
-        if self._kernels and tau.shape == self._tau_max.shape:  # the checks below compiled: which one broke, and where
-            has = self._tau_applied is not None
-            kind, j = K.torque_check(np.ascontiguousarray(tau), self._tau_max, self._tau_applied if has else tau, has,
-                                     self._tau_step_max)
-            if kind == 0:
+        if self._kernels and tau.shape == self._tau_max.shape:  # within every limit, decided compiled; a broken one is
+            has = self._tau_applied is not None  # named by the lines below
+            if K.torque_within(np.ascontiguousarray(tau), self._tau_max, self._tau_applied if has else tau, has,
+                               self._tau_step_max):
                 return True
         if tau.shape != self._tau_max.shape or not np.isfinite(tau).all():
             broke = f"torque command of shape {tau.shape} or not finite"
