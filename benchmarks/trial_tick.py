@@ -37,6 +37,7 @@ class _TimedMujoco:
 def measure(law: str, repeats: int) -> dict:
     import mujoco
 
+    import gac_runtime
     from gac_runtime.common import log
     from gac_runtime.control.task import load_task
     from gac_runtime.emulator import physics
@@ -60,8 +61,6 @@ def measure(law: str, repeats: int) -> dict:
         if best is None or wall / s.ticks < best[0]:
             best = (wall / s.ticks, timed.step_s / s.ticks, s)
     tick, step, s = best
-    import gac_runtime
-
     return {"package": str(Path(gac_runtime.__file__).parent), "law": law, "ticks": s.ticks,
             "stop_reason": str(s.stop_reason), "tick_us": tick * 1e6, "mj_step_us": step * 1e6, "ratio_to_mj_step": tick / step}
 

@@ -147,6 +147,23 @@ def scale_into_limits(qdot, qdot_max, V):
 
 
 @njit(**_JIT)
+def cartesian_wrench_into(g, g_d, k, f):
+    """K_C e_C, diagonal gains k, into f (eq. conventional_impedance)."""
+    cev_into(g, g_d, f)
+    for i in range(6):
+        f[i] *= k[i]
+
+
+@njit(**_JIT)
+def world_jacobian_into(g, J_b, J_s):
+    """J_s = blkdiag(R, R) J_b: the tool point's velocity and the angular velocity in world axes, into J_s."""
+    for i in range(3):
+        for j in range(J_b.shape[1]):
+            J_s[i, j] = g[i, 0] * J_b[0, j] + g[i, 1] * J_b[1, j] + g[i, 2] * J_b[2, j]
+            J_s[i + 3, j] = g[i, 0] * J_b[3, j] + g[i, 1] * J_b[4, j] + g[i, 2] * J_b[5, j]
+
+
+@njit(**_JIT)
 def gac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A):
     """V_b(k+1) = V_b(k) + dt M^-1 (T_e - f_G - K_d V_b) (eq. desired_admittance), in place; f_G into f."""
     elastic_wrench_into(g, g_d, k, f, A)
@@ -157,14 +174,8 @@ def gac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A):
 @njit(**_JIT)
 def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
     """V_s(k+1) = V_s(k) + dt M^-1 (T_e^s - K_C e_C - K_d V_s), in place; K_C e_C into f, J_s = blkdiag(R, R) J_b."""
-    cev_into(g, g_d, f)
-    for i in range(6):
-        f[i] *= k[i]
-    n = J_b.shape[1]
-    for i in range(3):
-        for j in range(n):
-            J_s[i, j] = g[i, 0] * J_b[0, j] + g[i, 1] * J_b[1, j] + g[i, 2] * J_b[2, j]
-            J_s[i + 3, j] = g[i, 0] * J_b[3, j] + g[i, 1] * J_b[4, j] + g[i, 2] * J_b[5, j]
+    cartesian_wrench_into(g, g_d, k, f)
+    world_jacobian_into(g, J_b, J_s)
     for i in range(3):
         ts = g[i, 0] * T_e_b[0] + g[i, 1] * T_e_b[1] + g[i, 2] * T_e_b[2]
         tr = g[i, 0] * T_e_b[3] + g[i, 1] * T_e_b[4] + g[i, 2] * T_e_b[5]
@@ -189,19 +200,15 @@ def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_
         return bound, scale_into_limits(x, qdot_max, V)
     return -1.0, 1.0
 
+
 @njit(**_JIT)
 def impedance_tick(cartesian, g, g_d, J_b, qdot, k, d, gravity, tau, f, V, A, J_s):
     """T = J_b^T (-f_G - K_d V_b) + G, V_b = J_b qdot (eq. control_law_mod), or, ``cartesian``,
     T = J_s^T (-K_C e_C - K_d V_s) + G, V_s = J_s qdot (eq. conventional_impedance); any joint count; into tau, f, V."""
     n = J_b.shape[1]
     if cartesian:
-        cev_into(g, g_d, f)
-        for i in range(6):
-            f[i] *= k[i]
-        for i in range(3):
-            for j in range(n):
-                J_s[i, j] = g[i, 0] * J_b[0, j] + g[i, 1] * J_b[1, j] + g[i, 2] * J_b[2, j]
-                J_s[i + 3, j] = g[i, 0] * J_b[3, j] + g[i, 1] * J_b[4, j] + g[i, 2] * J_b[5, j]
+        cartesian_wrench_into(g, g_d, k, f)
+        world_jacobian_into(g, J_b, J_s)
         J = J_s
     else:
         elastic_wrench_into(g, g_d, k, f, A)
@@ -612,13 +619,11 @@ def compile_all() -> bool:
         admittance_tick(cartesian, g, g, m6, v6, np.ones(6), np.ones(6), np.zeros(6), np.ones(6), np.zeros(6), m3,
                         np.zeros((6, 6)), m6, 1.0, True, 0.1, np.zeros(6), np.zeros((6, 6)), np.ones(6))
     contact_wrench_into(m6, v6, v6, np.zeros((6, 3)), g, np.zeros(3), np.zeros(6))
-    for n in (6, 7):
-        torque_limit_into(np.zeros(n), np.zeros(n), True, np.ones(n), np.ones(n), np.zeros(n))
-        torque_within(np.zeros(n), np.ones(n), np.zeros(n), True, np.ones(n))
+    torque_limit_into(np.zeros(6), np.zeros(6), True, o, o, np.zeros(6))  # (any joint count: the same types)
+    torque_within(np.zeros(6), o, np.zeros(6), True, o)
     deepest_penetration(np.zeros((0, 2), np.int32), np.zeros(0), np.zeros(1, np.int32), 0, 1)
     for cartesian in (False, True):
-        for n in (6, 7):
-            impedance_tick(cartesian, g, g, np.zeros((6, n)), np.zeros(n), o, o, np.zeros(n), np.zeros(n), np.zeros(6),
-                           np.zeros(6), m3, np.zeros((6, n)))
+        impedance_tick(cartesian, g, g, m6, np.zeros(6), o, o, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), m3,
+                       np.zeros((6, 6)))
     ft_guard_step(v6, v6, g, np.zeros(6), np.zeros(12), np.zeros(6), 0.25, 0.02, 1.0, 1.0, 0.02, 2e4, 1.0)
     return True
