@@ -32,7 +32,11 @@ browser:
 # Two passes: the suite in PYTEST_WORKERS processes (pytest-xdist), then the timing-sensitive tests (marker
 # `serial`: wall-clock leases, a terminal or a browser against a live runtime, loop timing) alone. Both always run.
 PYTEST_WORKERS ?= 2
+# The package's bytecode, compiled before the suite's ~400 interpreters start: where PYTHONDONTWRITEBYTECODE is set
+# (this machine's environment) each of them compiled every module it imports from source again (~0.3 s CPU a `gac run`).
+PYC := $(BIN)/python -m compileall -q -j 0 gac_runtime tests
 test: $(STAMP) browser
+	@$(PYC)
 	@fail=0; \
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not serial" --durations=10 || fail=1; \
 	$(BIN)/python -m pytest -q -m serial --durations=5 || fail=1; \
@@ -40,6 +44,7 @@ test: $(STAMP) browser
 
 # The inner loop: the suite without the end-to-end runs and long sweeps (markers slow, long), in parallel.
 test-fast: $(STAMP)
+	@$(PYC)
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow and not long and not serial" --durations=5
 
 demo: $(STAMP)
