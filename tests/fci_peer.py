@@ -97,9 +97,11 @@ def stall(host: str, seconds: float) -> dict:
 
 
 def step(host: str, seconds: float) -> dict:
-    """A torque step of 5 N m on joint 1 from one command to the next (the rate limit allows 1 N m a millisecond)."""
+    """A torque step of 80 N m on joint 1 (its range: 87) from one command to the next: the rate limit allows 1 N m a
+    millisecond over the cycles since the last command taken, so only 80 missed commands before it would allow it (a
+    5 N m step once passed after a 5-cycle gap of stale commands on a loaded host)."""
     robot = connect(host)
-    return after(robot, until_reflex(robot, lambda n: [5.0 if n >= 100 else 0.0] + [0.0] * 6))
+    return after(robot, until_reflex(robot, lambda n: [80.0 if n >= 100 else 0.0] + [0.0] * 6))
 
 
 def errors(host: str, seconds: float) -> dict:
