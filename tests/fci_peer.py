@@ -91,7 +91,8 @@ def stall(host: str, seconds: float) -> dict:
 
     out = after(robot, until_reflex(robot, zero_then_stall))
     robot.automatic_error_recovery()
-    s = robot.read_once()
+    for _ in range(3):  # the third state after the reply (once, under the parallel pass's load, the first one read
+        s = robot.read_once()  # still said Reflex: a state sent before the reply, delivered after it)
     out.update(recovered_mode=str(s.robot_mode), recovered_errors=str(s.current_errors))
     return out
 
