@@ -104,3 +104,18 @@ def test_a_number_written_1e5_is_a_number_as_yaml_1_2_reads_it(tmp_path, demo_di
     assert load(write(tmp_path, text), DemoConfig).controller.period_s == 0.008
     with pytest.raises(ConfigError, match="expected a number, got string '8e-3x'"):
         load(write(tmp_path, text.replace("8e-3", "8e-3x")), DemoConfig)
+
+
+def test_an_arm_named_under_robot_schedules_follows_its_own_phases():
+    from gac_runtime.runtime.config import load_run_config
+
+    lr = load_run_config()
+    fr = load_run_config(overrides={"robot.model": "fr3", "link.kind": "sim"})
+    assert lr.phase_schedule() == lr.schedule and lr.schedule[1].gains.action[2] == pytest.approx(0.67)
+    assert fr.phase_schedule() == fr.robot_schedules["fr3"] != fr.schedule
+    assert [p.name for p in fr.phase_schedule()] == ["approach", "insert"]
+    assert all(a == -1.0 for p in fr.phase_schedule() for a in p.gains.action[3:])  # the FR3's soft rotation
+    for value, words in (({"ur10": [{"name": "a", "gains": {"action": [0.0] * 6}}]}, "no arm of that name; the arms: fr3"),
+                         ({"fr3": []}, "needs at least one phase")):
+        with pytest.raises(ConfigError, match=words):
+            load_run_config(overrides={"robot_schedules": value})

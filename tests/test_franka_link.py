@@ -68,6 +68,24 @@ def test_gac_demo_on_the_fr3_inserts_over_fci_in_velocity_mode(tmp_path):
 
 
 @pytest.mark.slow
+def test_gic_over_fci_inserts_on_a_tilted_hole_with_the_fr3s_schedule(tmp_path):
+    """`gac demo --robot fr3 --law gic` in torque mode, lockstep: the FR3's own schedule (robot_schedules.fr3) inserts
+    on case1's tilted hole without touching the collision thresholds (with the LR Mate's, the peg met the rim at
+    160-380 N and the robot's cartesian reflex ended the run)."""
+    out = tmp_path / "demo.json"
+    r = gac("demo", "--robot", "fr3", "--law", "gic", "--task", "case1", "--mode", "lockstep", "--summary-json", str(out),
+            timeout=120)
+    if not (r.returncode == 0 and "RESULT: INSERTED" in r.stdout):
+        pytest.fail(f"rc {r.returncode}\n{r.stdout}\n{r.stderr}")
+    s = json.loads(out.read_text())
+    assert s["run"]["law"] == "gic" and s["run"]["success"] and s["run"]["link"]["reflexes"] == 0
+    emu = s["emulator"]
+    assert emu["reflexes_by_error"] == {} and emu["controller"]["limit_violations"] == 0
+    assert emu["controller"]["peak_force_n"] < 20.0  # far below the 60 N thresholds link.franka sets
+    assert "gains from schedule (fr3's)" in r.stdout
+
+
+@pytest.mark.slow
 def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_nothing_moves_after(fr3, tmp_path):
     """GIC over FCI (torque mode); the runtime frozen 80 ms (SIGSTOP, SIGCONT): more than 20 commands missed in a
     row, the robot's communication reflex; the runtime ends in a named fault with the robot's error in one line, and

@@ -183,7 +183,8 @@ def run(args) -> int:
     where = link.where(getattr(cfg.link, link.section))
     if cfg.link.ft.source == "rdt":
         where += f", F/T rdt://{cfg.link.ft.host}:{cfg.link.ft.port}"
-    source = f"policy {cfg.policy.checkpoint}" if cfg.policy.checkpoint else "schedule"
+    source = f"policy {cfg.policy.checkpoint}" if cfg.policy.checkpoint else "schedule" + (
+        f" ({cfg.robot.model}'s)" if cfg.robot.model in cfg.robot_schedules else "")
     channel = f"udp://{server.address[0]}:{server.address[1]}" if server is not None else "off"
     dry = link.dry_run and getattr(cfg.link, link.section).dry_run
     print(f"gac run: {DRY_BANNER.get(link.name, 'DRY RUN (nothing moves) ') if dry else ''}{cfg.controller.law.upper()} on task "

@@ -17,7 +17,7 @@ from gac_runtime.control.gain_source import PhaseConfig
 from gac_runtime.control.safety import SafetyConfig
 from gac_runtime.control.schema import ControllerConfig, RobotConfig
 from gac_runtime.robots.netft.config import FtLinkConfig
-from gac_runtime.model.registry import get_robot
+from gac_runtime.model.registry import ROBOTS, get_robot
 from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
@@ -142,6 +142,7 @@ class RunConfig:
     loop: LoopConfig
     ft: FtConfig
     schedule: tuple[PhaseConfig, ...]
+    robot_schedules: dict[str, tuple[PhaseConfig, ...]] = field(default_factory=dict)  # an arm's own, for robot.model
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
@@ -151,6 +152,11 @@ class RunConfig:
     def __post_init__(self):
         if not self.schedule:
             raise ConfigValueError("schedule", "needs at least one phase")
+        for model, phases in self.robot_schedules.items():
+            if model not in ROBOTS:
+                raise ConfigValueError(f"robot_schedules.{model}", f"no arm of that name; the arms: {', '.join(sorted(ROBOTS))}")
+            if not phases:
+                raise ConfigValueError(f"robot_schedules.{model}", "needs at least one phase")
         if self.loop.spin_s >= self.controller.period_s:
             raise ConfigValueError("loop.spin_s", f"must be below controller.period_s ({self.controller.period_s}), "
                                                   f"got {self.loop.spin_s}")
@@ -165,6 +171,10 @@ class RunConfig:
                                                        f"are {self.loop.stale_ticks * self.controller.period_s:g} s, over "
                                                        f"the hard ceiling {c.limit:g} s ({c.why})")
         self._check_gain_bounds_stable()
+
+    def phase_schedule(self) -> tuple[PhaseConfig, ...]:
+        """The phases this run's arm follows: its own under ``robot_schedules``, else ``schedule``."""
+        return self.robot_schedules.get(self.robot.model, self.schedule)
 
     def _check_gain_bounds_stable(self) -> None:
         """Every gain the channel may apply keeps the admittance law's discrete update stable (M, K, K_d, dt): the

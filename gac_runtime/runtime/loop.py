@@ -70,7 +70,7 @@ def make_gain_source(cfg: RunConfig, mapping) -> GainSource:
         ckpt = load_checkpoint(cfg.policy.checkpoint)
         ckpt.check(cfg.policy.input, mapping)  # PolicyError: a clear refusal, before any motion
         return PolicySchedule(ckpt, mapping)
-    return PhaseSchedule(cfg.schedule, mapping)
+    return PhaseSchedule(cfg.phase_schedule(), mapping)
 
 
 class Runtime:
