@@ -115,6 +115,7 @@ def test_an_arm_named_under_robot_schedules_follows_its_own_phases():
     assert fr.phase_schedule() == fr.robot_schedules["fr3"] != fr.schedule
     assert [p.name for p in fr.phase_schedule()] == ["approach", "insert"]
     assert all(a == -1.0 for p in fr.phase_schedule() for a in p.gains.action[3:])  # the FR3's soft rotation
+    assert hash(lr) == hash(load_run_config())  # a run config stays hashable, as frozen configs are
     for value, words in (({"ur10": [{"name": "a", "gains": {"action": [0.0] * 6}}]}, "no arm of that name; the arms: fr3"),
                          ({"fr3": []}, "needs at least one phase")):
         with pytest.raises(ConfigError, match=words):

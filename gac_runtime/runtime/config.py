@@ -142,7 +142,8 @@ class RunConfig:
     loop: LoopConfig
     ft: FtConfig
     schedule: tuple[PhaseConfig, ...]
-    robot_schedules: dict[str, tuple[PhaseConfig, ...]] = field(default_factory=dict)  # an arm's own, for robot.model
+    # an arm's own schedule, for its robot.model (out of the hash: a dict has none; equality still compares it)
+    robot_schedules: dict[str, tuple[PhaseConfig, ...]] = field(default_factory=dict, hash=False)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     gain_channel: GainChannelConfig = field(default_factory=GainChannelConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
