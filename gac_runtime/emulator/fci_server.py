@@ -18,7 +18,8 @@ What libfranka meets on a real FR3, and so here (vendors.md section 1, docs/fran
   act), GetRobotModel returns the FR3's URDF.
 
 realtime: the robot is the clock (a cycle every millisecond of wall time); lockstep: a cycle per command answering
-the latest state, or after ``lockstep_timeout_s`` without one (a missed cycle).
+the latest state, or after ``lockstep_timeout_s`` without one (a missed cycle); while the arm stands, and in a motion
+until its first command, a cycle every millisecond.
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ class FciServer:
                          "recoveries": 0}
         self.reflexes: dict[str, int] = {}
         self._pending: F.RobotCommand | None = None
+        self._commanded = False  # the motion has had a valid command (lockstep: till then the clock is the robot's)
         self._prepared: bytes | None = None  # the next cycle's state, computed at the end of this one
         self._contact: np.ndarray | None = None  # this cycle's contact wrench at the sensor (sensor axes)
         self._zero7 = np.zeros(F.DOF)
@@ -293,6 +295,7 @@ class FciServer:
         self._tau_last = np.zeros(F.DOF)
         self._stream.reset()
         self.motion = (cid, kind)
+        self._commanded = False
         self.robot_mode = F.RobotMode.MOVE
         self._prepared = None  # the next state shows the motion
         self.missed_in_row = 0
@@ -375,6 +378,7 @@ class FciServer:
             if valid:
                 self.counters["commands_valid"] += 1
                 self.missed_in_row = 0
+                self._commanded = True
             else:
                 self.counters["cycles_missed"] += 1
                 self.missed_in_row += 1
@@ -528,7 +532,9 @@ class FciServer:
                     continue
                 if self.client_udp is not None and self.mode == "lockstep":
                     due = self._pending is not None and self._pending.message_id == self.message_id
-                    idle = self.motion is None
+                    # before a motion's first command the robot keeps its own 1 ms clock: libfranka reads states
+                    # until one shows the motion running, and answers only the one after (it drains the rest)
+                    idle = self.motion is None or not self._commanded
                     if due or (idle and now - last_cycle >= period) or now - last_cycle >= self.cfg.lockstep_timeout_s:
                         self._cycle()
                         last_cycle = time.monotonic()
