@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gac_runtime.common.config import ConfigValueError
-from gac_runtime.core.laws import discrete_spectral_radius
+from gac_runtime.core.laws import discrete_spectral_radii, discrete_spectral_radius
 
 
 @dataclass(frozen=True)
@@ -70,10 +70,7 @@ def unstable_pair(m: float, dt: float, k_range, d_range) -> tuple[float, float, 
     discrete law is unstable; None if stable throughout (a 16 x 16 grid in log space, its corners included)."""
     k, d = np.meshgrid(np.geomspace(k_range[0], k_range[1], 16), np.geomspace(d_range[0], d_range[1], 16), indexing="ij")
     k, d = k.ravel(), d.ravel()
-    a = dt / m  # discrete_spectral_radius's matrices, all 256 in one eigvals call (the same LAPACK call for each)
-    A = np.empty((k.size, 2, 2))
-    A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1] = 1.0 - dt * a * k, dt * (1.0 - a * d), -a * k, 1.0 - a * d
-    rho = np.abs(np.linalg.eigvals(A)).max(axis=1)
+    rho = discrete_spectral_radii(m, k, d, dt)  # all 256 in one eigvals call
     bad = np.flatnonzero(rho >= 1.0)
     if bad.size == 0:
         return None

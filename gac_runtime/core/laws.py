@@ -51,9 +51,16 @@ def discrete_spectral_radius(m: float, k: float, d: float, dt: float) -> float:
 
     State [x, V]: V' = V + dt/m (-k x - d V), x' = x + dt V'. The law is stable for radius < 1.
     """
+    return float(discrete_spectral_radii(m, k, d, dt))
+
+
+def discrete_spectral_radii(m: float, k, d, dt: float) -> np.ndarray:
+    """``discrete_spectral_radius`` over arrays of k and d (broadcast together), in one eigvals call."""
+    k, d = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(d, dtype=float))
     a = dt / m
-    A = np.array(((1.0 - dt * a * k, dt * (1.0 - a * d)), (-a * k, 1.0 - a * d)))
-    return float(np.abs(np.linalg.eigvals(A)).max())
+    A = np.empty(k.shape + (2, 2))
+    A[..., 0, 0], A[..., 0, 1], A[..., 1, 0], A[..., 1, 1] = 1.0 - dt * a * k, dt * (1.0 - a * d), -a * k, 1.0 - a * d
+    return np.abs(np.linalg.eigvals(A)).max(axis=-1)
 
 
 class AdmittanceLaw:
