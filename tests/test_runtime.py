@@ -207,3 +207,28 @@ def test_the_summary_carries_the_gain_channels_counters(base_cfg):
     d = s.to_dict()
     assert set(d["gain_channel"]) == set(GP.COUNTER_NAMES + GP.COUNTER_NAMES_V3)
     assert all(isinstance(v, int) for v in d["gain_channel"].values())
+
+
+@pytest.mark.parametrize("law", ["gac", "gic"])
+def test_a_latched_stop_ends_the_sim_session_once_the_arm_stands(law):
+    """The emulator's own protective stop latches (the runtime's last command is ignored): the in-process link ends the
+    session as soon as the arm is at rest (the servo's command zero; torque-driven, the joints still), not after a
+    second of braking cycles."""
+    from gac_runtime.runtime import load_run_config
+    from gac_runtime.runtime.config import torque_overrides
+
+    overrides = {"controller.law": law, "loop.pacing": "robot", "gain_channel.enabled": False, "link.kind": "sim",
+                 "link.sim.seed": 2, "link.sim.emulator.force_limit_n": 0.3}  # below the runtime's: the emulator stops
+    if law == "gic":
+        overrides = {**torque_overrides(), **overrides}
+    cfg = load_run_config(task="default", overrides=overrides)
+    t = load_task("default")
+    robot = make_robot(cfg, t)
+    s = Runtime(cfg, robot, t).run()
+    c = robot.controller
+    assert s.stop_reason == "robot_protective_stop" and c.counters.protective_stops == 1
+    assert not c.active and not c.qdot_cmd.any()
+    if law == "gic":
+        assert float(np.abs(c.physics.qdot).max()) < 1e-3
+    assert c.counters.cycles - s.ticks * round(cfg.controller.period_s / c.cfg.cycle_s) < 400  # 1000 more before
+

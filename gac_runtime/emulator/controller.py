@@ -354,10 +354,17 @@ class EmulatedController:
         if self.bits.stopped and not self._standstill_logged and float(np.abs(self.physics.qdot).max()) < 1e-3:
             self._standstill_logged = True
             log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
-        at_rest = float(np.abs(self.physics.qdot).max()) < 1e-3 if self.torque_driven else not self.qdot_cmd.any()
-        if self._end_after_stop and at_rest:
+        if self._end_after_stop and self._at_rest():
             self.end_session()
         return self.status()
+
+    def _at_rest(self) -> bool:
+        """The arm stands: its joints below 1e-3 rad/s (torque-driven), the servo's command zero (velocity)."""
+        return float(np.abs(self.physics.qdot_view).max()) < 1e-3 if self.torque_driven else not self.qdot_cmd.any()
+
+    def stopped_at_rest(self) -> bool:
+        """A stop (commanded, protective, an alarm, the watchdog) latched and the arm at rest: nothing more will move."""
+        return self.bits.stopped and self._at_rest()
 
     def _execute_velocity(self) -> None:
         """This cycle's velocity servo: a stop decelerates, and no cycle steps the velocity beyond the limits."""

@@ -71,8 +71,8 @@ class SimRobot(Robot):
                 self._send_torque(c.seq, np.asarray(last, dtype=float), True)
             else:
                 self._send(c.seq, np.zeros(self.qdot_max.shape), True)
-            for _ in range(1000):  # let the controlled stop finish
-                if not c.active:
+            for _ in range(1000):  # let the controlled stop finish: the session ends, or a latched stop stands still
+                if not c.active or c.stopped_at_rest():
                     break
                 c.cycle(None)
             c.end_session()
