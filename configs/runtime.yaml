@@ -58,7 +58,8 @@ loop:                            # the loop's period is controller.period_s
   stale_ticks: 10                # no new status for this many ticks -> zero velocity, fault
   taken_window: 25               # of the last this many commands the controller reported on (J519: COMMAND_RECEIVED) ...
   max_not_taken: 12              # ... more not taken (late, lost) -> zero velocity, fault (link_degraded)
-  disable_gc: true
+  disable_gc: true               # no garbage collection in an episode (one before it), where a clock waits: not
+                                 #   for the in-process sim in lockstep (--link sim, pacing robot)
   progress_s: 0.5
   rehearse_s: 0.0012             # robot pacing: run the tick's code once this long before a status is due (warm
                                  #   caches, the law's SVD off the tick: docs/realtime.md), and again and again

@@ -232,3 +232,28 @@ def test_a_latched_stop_ends_the_sim_session_once_the_arm_stands(law):
         assert float(np.abs(c.physics.qdot).max()) < 1e-3
     assert c.counters.cycles - s.ticks * round(cfg.controller.period_s / c.cfg.cycle_s) < 400  # 1000 more before
 
+
+def test_the_garbage_collector_is_held_off_where_a_clock_waits_and_not_in_lockstep(base_cfg, monkeypatch):
+    """loop.disable_gc: off through an episode on a link with its own clock (here a replayed one), on through the
+    in-process sim's lockstep episodes (a study's trials), and on again after either."""
+    import gc
+
+    from gac_runtime.model.registry import get_robot
+    from gac_runtime.robots.replay import ReplayRobot
+
+    seen = []
+
+    class Logged(ReplayRobot):
+        def _read_state(self, *a, **k):
+            seen.append(gc.isenabled())
+            return super()._read_state(*a, **k)
+
+    cfg = replace(base_cfg, task="default")
+    rec = dict(np.load(Path(__file__).parent / "data" / "replay" / "default_gac.npz"))
+    Runtime(cfg, Logged(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec)).run()
+    assert len(seen) > 100 and not any(seen) and gc.isenabled()
+    seen.clear()
+    read = SimRobot._read_state
+    monkeypatch.setattr(SimRobot, "_read_state", lambda self, *a, **k: (seen.append(gc.isenabled()), read(self, *a, **k))[1])
+    rt, robot, s = run(cfg, seed=1)
+    assert s.success and len(seen) > 100 and all(seen) and gc.isenabled()

@@ -32,6 +32,7 @@ class Robot(abc.ABC):
 
     actuations: tuple[str, ...] = ("velocity",)  # what the link takes: joint velocities, joint torques
     one_command_per_status = False  # True: a status answered once is never answered again (J519: it would replace it)
+    clocked = True  # its statuses come on a clock of its own (False: each command advances it, as the in-process sim)
 
     def __init__(self, qdot_max=None, limits: JointLimits | None = None, dt: float | None = None):
         if limits is not None:

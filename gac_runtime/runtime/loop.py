@@ -393,11 +393,16 @@ class Runtime:
                 return StopReason.PREFLIGHT, f"loop.realtime: {e}"
         return None
 
+    def _gc_held_off(self) -> bool:
+        """loop.disable_gc, where a clock waits: a robot's own or the loop's. The in-process sim in lockstep waits for
+        the runtime: a full collection before each of a study's trials would cost it time and buy nothing."""
+        return self.cfg.loop.disable_gc and (self.robot.clocked or self.cfg.loop.pacing == "fixed_rate")
+
     def _connect(self, ep: Episode) -> tuple[RobotState | None, tuple[StopReason, str] | None]:
         """The link's first status (connecting if it is not), the law's actuation checked against it, the rehearsal
         schedule handed over: (state, None), or (None, why not)."""
         cfg, robot, dt = self.cfg, self.robot, self.dt
-        if cfg.loop.disable_gc:  # before the first status: nothing slow may sit between it and the first command
+        if self._gc_held_off():  # before the first status: nothing slow may sit between it and the first command
             gc.collect()
             gc.disable()
         try:
@@ -474,7 +479,7 @@ class Runtime:
                 if rate is not None:
                     late = rate.wait()
         finally:
-            if cfg.loop.disable_gc:
+            if self._gc_held_off():
                 gc.enable()
             try:
                 robot.stop()

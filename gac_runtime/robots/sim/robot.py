@@ -21,6 +21,8 @@ from gac_runtime.transport.protocol import Command, CommandFlags, TorqueCommand,
 class SimRobot(Robot):
     """Each ``send_velocity`` advances the emulated robot by one cycle; ``read_state`` returns the new status."""
 
+    clocked = False
+
     def __init__(self, robot: RobotDescription, cfg: SimRobotConfig = SimRobotConfig(), task: Task | None = None, flange_T_tool=None,
                  *, limits=None, dt=None):
         super().__init__(robot.qdot_max, limits, dt)
