@@ -32,8 +32,10 @@ browser:
 # Two passes: the suite in PYTEST_WORKERS processes (pytest-xdist), then the timing-sensitive tests (marker
 # `serial`: wall-clock leases, a terminal or a browser against a live runtime, loop timing) alone. Both always run.
 PYTEST_WORKERS ?= 2
-# The package's bytecode, compiled before the suite's ~400 interpreters start: where PYTHONDONTWRITEBYTECODE is set
-# (this machine's environment) each of them compiled every module it imports from source again (~0.3 s CPU a `gac run`).
+# The package's bytecode, compiled before the suite's ~400 interpreters start; and bytecode written for a module no
+# one compiled yet (tools/venv_install.py compiles the ones in use): where PYTHONDONTWRITEBYTECODE is set (this machine's
+# environment) each interpreter compiled every module it imports from source again (~0.3 s CPU a `gac run`).
+unexport PYTHONDONTWRITEBYTECODE
 PYC := $(BIN)/python -m compileall -q -j 0 gac_runtime tests
 test: $(STAMP) browser
 	@$(PYC)

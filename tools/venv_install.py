@@ -4,6 +4,10 @@ With uv (installed into the venv first; it resolves and unpacks in parallel) the
 third of pip's time; uv is handed pip's own settings — its find-links (where this machine keeps the CPU torch wheel),
 constraints and index — so both pick the same files. Without uv in reach, or when uv fails, pip does it. Either way
 torch is pinned and checked to be a CPU build afterwards: nothing may pull a CUDA build.
+
+uv installs without bytecode; one interpreter then imports what the suite imports (the package, torch, Ray, ...) with
+bytecode writing on, so the modules in use are compiled once, not the 16 000 files of the whole set (sympy's, pandas'
+and torch's tests among them) nor again by each of the suite's first processes at once.
 """
 
 from __future__ import annotations
@@ -50,8 +54,7 @@ def main(venv: str, extras: str) -> int:
     quiet = subprocess.DEVNULL
     rc = 1
     if subprocess.run([python, "-m", "pip", "install", "--quiet", "uv"], stdout=quiet, stderr=quiet).returncode == 0:
-        cmd = [python, "-m", "uv", "pip", "install", "--quiet", "--python", python, "--compile-bytecode",
-               *uv_args(pip_settings(python)), TORCH, spec]
+        cmd = [python, "-m", "uv", "pip", "install", "--quiet", "--python", python, *uv_args(pip_settings(python)), TORCH, spec]
         # uv reads no pip configuration: the settings above are passed as flags
         rc = subprocess.run(cmd, env={**os.environ, "UV_NO_CONFIG": "1"}).returncode
         if rc:
@@ -67,7 +70,23 @@ def main(venv: str, extras: str) -> int:
         print(f"venv_install: {TORCH} came as a CUDA {cuda} build; this project needs the CPU wheel "
               "(pip install torch==2.13.0 from this machine's find-links)", file=sys.stderr)
         return 1
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([python, "-W", "ignore", "-c", WARM], env=env, stdout=quiet, stderr=quiet)  # best effort
     return 0
+
+
+# The modules the suite's processes import, imported once so that their bytecode is written (a missing extra: skipped)
+WARM = """
+import importlib, pkgutil
+import gac_runtime
+names = [m.name for m in pkgutil.walk_packages(gac_runtime.__path__, "gac_runtime.") if not m.name.endswith("__main__")]
+for name in names + ["torch", "torch.optim", "matplotlib.pyplot", "ray", "pandas", "pyarrow", "scipy.linalg", "pytest",
+                     "xdist", "hypothesis", "selenium.webdriver", "imageio", "pylibfranka"]:
+    try:
+        importlib.import_module(name)
+    except Exception:
+        pass
+"""
 
 
 if __name__ == "__main__":
