@@ -8,6 +8,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -231,6 +232,64 @@ def test_a_client_of_another_version_is_told_so_and_let_go(fci_emulator):
     s.settimeout(2)
     assert s.recv(64) == b""  # the robot closed the connection
     s.close()
+
+
+def test_in_lockstep_the_robot_keeps_its_clock_until_a_motions_first_command(fci_emulator):
+    """A raw FCI client (the codec, real sockets) starts a torque motion against the lockstep emulator and reads, as
+    libfranka does, without answering until a state shows the motion running: till then states come every
+    millisecond (the robot's clock). Once a command has answered a state, the lockstep robot waits for the next."""
+    host, emu = fci_emulator(mode="lockstep")
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind((host, 0))
+    tcp = socket.create_connection((host, F.COMMAND_PORT), timeout=5, source_address=(host, 0))  # states go to its host
+
+    def reply(n: int) -> bytes:
+        data = b""
+        while len(data) < n:
+            data += tcp.recv(n - len(data))
+        return data
+
+    robot = []  # where the states come from: commands go there
+
+    def states(window_s: float, one: bool = False) -> list:
+        got, end = [], time.monotonic() + window_s
+        while (left := end - time.monotonic()) > 0:
+            udp.settimeout(left)
+            try:
+                data, addr = udp.recvfrom(2048)
+            except socket.timeout:
+                break
+            robot[:] = [addr]
+            got.append(F.decode_state(data))
+            if one:
+                break
+        return got
+
+    def next_state() -> list:
+        return states(0.5, one=True)
+
+    try:
+        tcp.sendall(F.encode_request(0, F.ConnectRequest(F.VERSION, udp.getsockname()[1])))
+        h = F.decode_header(reply(12))
+        assert F.decode_response(h, reply(h.size - 12))[0] == F.ConnectStatus.SUCCESS
+        tcp.sendall(F.encode_request(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER,
+                                                      F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))))
+        h = F.decode_header(reply(12))
+        assert F.decode_response(h, reply(h.size - 12))[0] == F.MoveStatus.MOTION_STARTED
+        seen = []  # libfranka's way: states read until one shows the motion running, none answered before
+        while not (seen and seen[-1].robot_mode == F.RobotMode.MOVE) and len(seen) < 500:
+            got = next_state()
+            assert got, f"no state within 0.5 s after {len(seen)}"
+            seen += got
+        assert seen[-1].robot_mode == F.RobotMode.MOVE and seen[-1].controller_mode == F.ControllerMode.EXTERNAL_CONTROLLER
+        last = seen[-1].message_id
+        udp.sendto(F.encode_command(F.RobotCommand(last)), robot[0])
+        after = states(0.3)
+        assert after and after[0].message_id == last + 1 and after[0].robot_mode == F.RobotMode.MOVE
+        assert len(after) <= 3, len(after)  # answered: one state, then the robot waits for the next command
+    finally:
+        tcp.close()
+        udp.close()
 
 
 def test_fci_carries_seven_joints_only():

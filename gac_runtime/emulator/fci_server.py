@@ -542,8 +542,8 @@ class FciServer:
                 socks = [self.tcp, self.udp] + ([self.client] if self.client is not None else []) + \
                     ([self.netft.sock] if self.netft is not None else [])
                 wait = max(0.0, next_t - time.monotonic()) if self.client_udp is not None else 0.05
-                if self.mode == "lockstep" and self.client_udp is not None:
-                    wait = period if self.motion is None else self.cfg.lockstep_timeout_s
+                if self.mode == "lockstep" and self.client_udp is not None:  # (idle: the 1 ms clock above, kept)
+                    wait = period if self.motion is None or not self._commanded else self.cfg.lockstep_timeout_s
                 if wait > 0.0003 or self.client_udp is None or self.mode == "lockstep":
                     r, _, _ = select.select(socks, [], [], max(0.0, wait - 0.0002) if self.mode == "realtime" else wait)
                 else:
