@@ -148,3 +148,36 @@ def test_every_law_inserts_on_the_in_process_fr3(law):
     assert s.success, s.message
     assert rt.trajectory["q"].shape[1] == 7
     assert robot.controller.counters.limit_violations == 0  # velocity and acceleration, or torque and its rate
+
+
+def test_the_expert_drives_the_fr3_over_the_gain_channel():
+    """The gain channel on a 7-joint arm: the runtime waits for its first gains publishing telemetry (its twist and
+    wrench fields 6 long whatever the joint count; a traceback in `gac collect` on the FR3 before), and the scripted
+    expert, answering that telemetry over UDP from a thread as `gac expert` does, brings GIC at 1 kHz to insert."""
+    import threading
+
+    from gac_runtime.apps.expert import ScriptedExpert, run_expert
+    from gac_runtime.control.task import load_task
+    from gac_runtime.core.mapping import ActionMapping
+    from gac_runtime.runtime import Runtime, load_run_config, make_robot
+    from gac_runtime.runtime.config import torque_overrides
+    from gac_runtime.transport.gain_client import GainClient
+
+    cfg = load_run_config(None, {**torque_overrides(0.001), "robot.model": "fr3", "controller.law": "gic",
+                                 "loop.pacing": "robot", "gain_channel.port": 0,
+                                 "gain_channel.wait_for_first_gain_s": 10.0}, task="default")
+    task = load_task(cfg.task)
+    rt = Runtime(cfg, make_robot(cfg, task), task)
+    client, stop = GainClient("127.0.0.1", rt.open_gain_channel().address[1]), threading.Event()
+    expert = threading.Thread(target=run_expert, args=(client, ScriptedExpert(seed=3), ActionMapping()),
+                              kwargs={"stop": stop}, daemon=True)
+    expert.start()
+    try:
+        s = rt.run()
+    finally:
+        stop.set()
+        expert.join(5)
+        client.close()
+        rt.close()
+    assert s.success, s.message
+    assert rt.arbiter.source == "udp" and s.gain_channel["accepted"] > 100

@@ -54,6 +54,7 @@ from gac_runtime.runtime.summary import Progress, RunSummary
 from gac_runtime.transport import gain_protocol as GP
 
 log = get_logger(__name__)
+_ZERO6 = np.zeros(6)  # a twist or wrench of nothing (telemetry while waiting for gains)
 
 
 def make_robot(cfg: RunConfig, task: Task | None) -> Robot:
@@ -591,7 +592,7 @@ class Runtime:
             return StopReason.NO_GAIN_SOURCE, f"no gain packet within {wait_s:g} s (gain_channel.wait_for_first_gain_s)"
         if server.subscribers:
             e_hold = G.gcev(self.step.g, self.step.g_d, check=False)
-            server.publish(now, lambda: self._telemetry(state, 0.0, e_hold, self.arbiter.safe_k, self._zero, self._zero))
+            server.publish(now, lambda: self._telemetry(state, 0.0, e_hold, self.arbiter.safe_k, _ZERO6, _ZERO6))
         return None
 
     def _control(self, state: RobotState, server: GainServer | None) -> tuple[StopReason, str] | None:
