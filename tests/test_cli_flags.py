@@ -143,3 +143,24 @@ def test_an_export_into_a_folder_not_there_yet_creates_it(tmp_path, recorded_sim
     ep = next(recorded_sim.glob("*.gacrec"))
     r = gac("dataset", "plot", str(ep), "--out", str(tmp_path / "g/h/p.png"), timeout=120)
     assert r.returncode == 0 and (tmp_path / "g/h/p.png").stat().st_size > 10_000, r.stderr
+
+
+def test_collect_checks_a_torque_laws_config_as_its_workers_run_it(tmp_path, monkeypatch):
+    """A torque law is collected on the in-process arm, whose ceilings are a study's (a force stop up to 1e6 N, as
+    `gac reproduce table1` writes): accepted there, and still refused for a velocity law over a robot link."""
+    import yaml
+
+    from gac_runtime.apps import collect as C
+    from gac_runtime.common import resources
+
+    d = yaml.safe_load(resources.config_path("runtime.yaml").read_text())
+    d["safety"]["max_force_n"] = 1.0e6
+    (tmp_path / "rt.yaml").write_text(yaml.safe_dump(d))
+    calls = []
+    monkeypatch.setattr(C, "collect", lambda *a, **k: calls.append((a, k)) or {
+        "episodes": 0, "successes": 0, "incomplete": 0, "samples": 0, "wall_time_s": 0.0, "workers": 1, "out": "x"})
+    common = ("collect", "--config", str(tmp_path / "rt.yaml"), "--out", str(tmp_path / "d"), "--episodes", "1")
+    r = gac_here(*common, "--law", "gic")
+    assert r.returncode == 0 and len(calls) == 1, r.stderr
+    r = gac_here(*common, "--law", "gac")
+    assert r.returncode == 2 and "safety.max_force_n" in r.stderr and "1000 N" in r.stderr and len(calls) == 1

@@ -31,12 +31,14 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from gac_runtime.apps.collect import collect
+    from gac_runtime.apps.collect import TORQUE_LAWS, collect
     from gac_runtime.cli.common import shipped
-    from gac_runtime.runtime.config import load_run_config
+    from gac_runtime.runtime.config import TORQUE_PERIOD_S, load_run_config, torque_overrides
 
     check_tasks([args.task])
-    load_run_config(args.config)  # a bad runtime config is one line here, not an error in every worker
+    # a bad runtime config is one line here, not an error in every worker; checked as the workers run it (a torque law:
+    # on the in-process arm, whose ceilings are a study's)
+    load_run_config(args.config, torque_overrides(args.period or TORQUE_PERIOD_S) if args.law in TORQUE_LAWS else {})
     s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
                 args.law, args.period, resume=args.resume, backend=args.backend, address=args.address)
     write_json(args.summary_json, s)
