@@ -10,7 +10,7 @@ from gac_runtime.core.redundancy import NullSpace, NullSpaceParams
 from gac_runtime.model.fr3 import FR3
 from gac_runtime.model.kinematics import Kinematics
 
-from conftest import gac_here
+from conftest import gac, gac_here
 
 
 @pytest.fixture(scope="module")
@@ -181,3 +181,28 @@ def test_the_expert_drives_the_fr3_over_the_gain_channel():
         rt.close()
     assert s.success, s.message
     assert rt.arbiter.source == "udp" and s.gain_channel["accepted"] > 100
+
+
+@pytest.mark.slow
+def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path):
+    """`gac reproduce fr3`, tiny (4 demonstrations per law, 2 trials per cell, the default hole only): the expert's data
+    collected on the FR3 at 1 kHz, the four policies, no paper's number in any cell and the table saying why; a task
+    that is not the table's refused in one line before any work."""
+    import json
+
+    r = gac_here("reproduce", "fr3", "--tasks", "paper_case1,case1", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "--tasks: case1; table fr3's tasks are paper_default, paper_case1" in r.stderr
+    assert not (tmp_path / "x").exists()
+    r = gac("reproduce", "fr3", "--scale", "0.011", "--epochs", "3", "--tasks", "paper_default", "--out", str(tmp_path),
+            timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "fr3.json").read_text())
+    assert s["robot"] == "fr3" and s["period_s"] == 0.001 and s["tasks"] == ["paper_default"]
+    assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
+    assert all(c["paper"] is None for row in s["cells"].values() for c in row.values())
+    stage = s["stages"]["collect_gic"]
+    assert stage["episodes"] == 4 and stage["samples"] / stage["episodes"] > 1500  # ~2.5 s at 1 kHz (500 Hz: half)
+    assert s["results"]["GIC+GCEV"]["paper_default"]["successes"] >= 1
+    md = (tmp_path / "fr3.md").read_text()
+    assert md.startswith("Table I's protocol on the Franka FR3 (the paper has no such table)") and "/ —" in md
+    assert "Franka FR3 (7 joints" in md and (tmp_path / "runtime.yaml").read_text().count("model: fr3") == 1

@@ -31,7 +31,7 @@ def _trial(job: dict) -> dict:
     from gac_runtime.control.task import Task, load_task
     from gac_runtime.core.laws import ACTUATION
     from gac_runtime.runtime import Runtime, load_run_config, make_robot
-    from gac_runtime.runtime.config import torque_overrides
+    from gac_runtime.runtime.config import TORQUE_PERIOD_S, torque_overrides
 
     if not _cache:
         gac_log.configure("error")
@@ -41,8 +41,8 @@ def _trial(job: dict) -> dict:
                  "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
                  "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test",  # never a training start
                  "episode.seed": job["seed"], "episode.seed_stream": "test"}  # nor a training hole-pose error
-    if ACTUATION[job["law"]] == "torque":  # the paper's torque-driven arm at its 500 Hz (a policy of GIC/CIC data)
-        overrides.update(torque_overrides())
+    if ACTUATION[job["law"]] == "torque":  # the torque-driven arm (a policy of GIC/CIC data), at the paper's 500 Hz
+        overrides.update(torque_overrides(job.get("period_s", TORQUE_PERIOD_S)))
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)
@@ -71,8 +71,9 @@ def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend
 
 def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
              runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True,
-             backend: str = "local", address: str | None = None) -> dict:
-    """Every checkpoint on every task, ``trials`` seeded trials each, on the local pool or Ray (apps.backends)."""
+             backend: str = "local", address: str | None = None, torque_period_s: float | None = None) -> dict:
+    """Every checkpoint on every task, ``trials`` seeded trials each, on the local pool or Ray (apps.backends);
+    ``torque_period_s``: a torque law's period (default: the paper's 2 ms)."""
     from gac_runtime.learning.policy import load_checkpoint
 
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
@@ -90,6 +91,8 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                 rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
+                if torque_period_s is not None:
+                    jobs[-1]["period_s"] = torque_period_s
     t0 = time.monotonic()
     details = _run_jobs(jobs, workers, progress, "eval", backend, address, tuple(methods.values()))
     results: dict = {}

@@ -1,11 +1,12 @@
-"""`gac reproduce table1|table3`: the paper's tables as the paper ran them, beside the paper's numbers.
+"""`gac reproduce table1|table3|fr3`: the paper's tables as the paper ran them, beside the paper's numbers.
 
 Table I: the torque laws GIC and CIC at 500 Hz on the torque-driven arm, the expert's demonstrations collected on the
 paper's training set-up (`paper_train`) only with each law, four behaviour-cloned policies (GIC+GCEV, CIC+CEV, GIC+CEV,
 CIC+GCEV), each evaluated on the paper's default and cases 1-3 (`paper_default`, `paper_case1..3`: its hole placements,
 test starts and time limits). Table III: the hardware protocol in the emulator: admittance (GAC) at the controller's
 8 ms cycle, 0.05 mm clearance, 75 demonstrations on `paper_hw_default`, GAC+GCEV evaluated 10 times on the default
-hole, +30 deg about x and -22.5 deg about y, 60 s each.
+hole, +30 deg about x and -22.5 deg about y, 60 s each. FR3: Table I's protocol on the Franka FR3, torque-driven at
+1 kHz (the claim tested on a second, redundant arm; the paper has no such table, so no cell has a paper's number).
 
 Every cell: our success rate with its Wilson 95 % interval, the paper's number, and whether the paper's number lies
 inside our interval (or ours is higher). Markdown, JSON and a PNG in ``out``. ``scale`` shrinks a run (demonstrations
@@ -25,6 +26,7 @@ from gac_runtime.apps.evaluate import evaluate
 from gac_runtime.apps.plots import bar_chart, fisher_one_sided, wilson_interval
 from gac_runtime.common.errors import UsageError
 from gac_runtime.common.log import get_logger
+from gac_runtime.runtime.config import TORQUE_PERIOD_S
 
 log = get_logger(__name__)
 
@@ -54,6 +56,9 @@ class TableSpec:
     force_stop_n: float | None  # raised stops (the paper had none), or None: the shipped ones
     differences: tuple[str, ...]
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None  # None: the shipped box
+    title: str | None = None  # None: "Table NAME as the paper ran it"
+    robot: str | None = None  # the arm model (robot.model); None: the shipped config's
+    period_s: float = TORQUE_PERIOD_S  # the torque laws' control period and the arm's cycle
 
 
 TABLE1 = TableSpec(
@@ -98,7 +103,21 @@ TABLE3 = TableSpec(
         "is used, 0.05 mm clearance per side, 60 s per trial, no stuck check.",
     ) + _COMMON,
 )
-TABLES = {"table1": TABLE1, "table3": TABLE3}
+# Table I's protocol on a second, redundant arm (issue 26 item 6; the paper has no such table): the paper's holes, its
+# training set-up and test starts, the four policies, the FR3 torque-driven at 1 kHz as over FCI
+TABLE_FR3 = replace(
+    TABLE1, name="FR3", paper={}, robot="fr3", period_s=0.001,
+    title="Table I's protocol on the Franka FR3 (the paper has no such table)",
+    differences=(
+        "Arm: the Franka FR3 (7 joints, Franka's published limits; model/fr3) instead of the LR Mate, torque-driven "
+        "at 1 kHz as over FCI, the robot compensating gravity; the in-process arm (no network latency). The redundant "
+        "joint is held by the laws' null-space posture term. The policies are cloned from the same scripted expert's "
+        "demonstrations on the FR3.",
+        "Tasks: Table I's (the paper's hole placements, test starts and time limits, in the same base frame: the FR3 "
+        "stands where the LR Mate stood).",
+    ) + TABLE1.differences[1:2] + _COMMON,
+)
+TABLES = {"table1": TABLE1, "table3": TABLE3, "fr3": TABLE_FR3}
 
 
 def _hole_note(task: str) -> str:
@@ -135,9 +154,16 @@ def _size(spec: TableSpec, scale: float) -> tuple[int, int]:
 
 def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0, progress: bool = True,
               backend: str = "local", address: str | None = None, hole_error_m: float = 0.0,
-              max_epochs: int | None = None) -> dict:
-    """Collect, train and evaluate one table into ``out``; a folder's existing datasets and checkpoints are reused."""
+              max_epochs: int | None = None, tasks: tuple[str, ...] | None = None) -> dict:
+    """Collect, train and evaluate one table into ``out``; a folder's existing datasets and checkpoints are reused.
+    ``tasks``: evaluate on these of the table's tasks only (None: all)."""
     spec = TABLES[table]
+    if tasks is not None:
+        unknown = [t for t in tasks if t not in spec.tasks]
+        if unknown or not tasks:
+            raise UsageError(f"--tasks: {', '.join(unknown) or 'none given'}; table {table}'s tasks are "
+                             f"{', '.join(spec.tasks)}")
+        spec = replace(spec, tasks=tuple(t for t in spec.tasks if t in tasks))
     episodes, trials = _size(spec, scale)
     _check_hole_error(hole_error_m)
     out = Path(out)
@@ -148,14 +174,15 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     stages: dict = {}
     jobs = dict(workers=workers, runtime_config=runtime_config, progress=progress, backend=backend, address=address)
     for law in sorted({law for law, _ in spec.policies}):
-        _collect_into(out / f"data_{law}", tasks[spec.train_task], episodes, seed, law, stages, f"collect_{law}", **jobs)
+        _collect_into(out / f"data_{law}", tasks[spec.train_task], episodes, seed, law, stages, f"collect_{law}",
+                      period=spec.period_s, **jobs)
     checkpoints = []
     for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
         stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], _train_cfg(inp, seed, max_epochs), progress)
         checkpoints.append(str(ck))
     ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
-                  progress=progress, backend=backend, address=address)
+                  progress=progress, backend=backend, address=address, torque_period_s=spec.period_s)
     by_file = {tasks[t]: t for t in spec.tasks}
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
@@ -164,7 +191,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
-    summary = {"table": spec.name, "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
+    summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "period_s": spec.period_s, "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
                "transfer_test": _transfer_test(results, spec.tasks),
                "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),
                "paper": spec.paper, "cells": _cells(results, spec.paper), "differences": differences, "stages": stages,
@@ -267,7 +294,8 @@ def table2(out: str | Path, scale: float = 1.0, workers: int = 2, seed: int = 0,
 
 
 def _collect_into(data: Path, task: str, n: int, seed: int, law: str, stages: dict, stage: str, *, workers: int,
-                  runtime_config: str, progress: bool, backend: str, address: str | None) -> None:
+                  runtime_config: str, progress: bool, backend: str, address: str | None,
+                  period: float | None = None) -> None:
     """Demonstrations into ``data`` until it holds ``n`` episodes (a folder's existing ones are kept and resumed
     from); what was collected is added to ``stages[stage]``."""
     from gac_runtime.data.dataset import episode_files
@@ -275,8 +303,8 @@ def _collect_into(data: Path, task: str, n: int, seed: int, law: str, stages: di
     have = len(episode_files(data)) if data.exists() else 0
     if have >= n:
         return
-    r = collect(task, n - have, workers, data, seed, runtime_config, law=law, progress=progress, resume=have > 0,
-                backend=backend, address=address)
+    r = collect(task, n - have, workers, data, seed, runtime_config, law=law, period=period, progress=progress,
+                resume=have > 0, backend=backend, address=address)
     st = stages.setdefault(stage, {"episodes": 0, "successes": 0, "samples": 0, "wall_time_s": 0.0})
     for key in st:
         st[key] += r[key]
@@ -347,7 +375,7 @@ def _task_file(out: Path, name: str, hole_error_m: float) -> str:
 def table_overrides(spec: TableSpec) -> dict:
     """The run-config keys a table changes from the shipped runtime.yaml (its folder's runtime.yaml holds them; a
     run in-process takes them as overrides): the widened workspace box and the dropped force stops."""
-    ov = {}
+    ov = {} if spec.robot is None else {"robot.model": spec.robot}
     if spec.workspace is not None:
         ov["safety.workspace.min"], ov["safety.workspace.max"] = list(spec.workspace[0]), list(spec.workspace[1])
     if spec.force_stop_n is not None:
@@ -402,8 +430,9 @@ def markdown(summary: dict) -> str:
     compare = comparable(summary)
     setup = summary.get("setup") or (f"{summary['episodes_per_law']} demonstrations per law on {summary['train_task']}, "
                                      f"{summary['trials_per_task']} trials per cell")
-    lines = [f"Table {summary['table']} as the paper ran it (scale {summary['scale']:g}: {setup}). "
-             f"Each cell: ours % [Wilson 95 %] / paper %.",
+    title = summary.get("title") or f"Table {summary['table']} as the paper ran it"
+    each = "ours % [Wilson 95 %] / paper %" if summary["paper"] else "ours % [Wilson 95 %] (—: no paper's number)"
+    lines = [f"{title} (scale {summary['scale']:g}: {setup}). Each cell: {each}.",
              "", "| Method | " + " | ".join(tasks) + " |", "|---|" + "---|" * len(tasks)]
     for m, row in summary["cells"].items():
         cells = []
@@ -414,7 +443,7 @@ def markdown(summary: dict) -> str:
                          f"{'—' if c['paper'] is None else c['paper']}{mark}")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     if compare:
-        lines += ["", "✗: the paper's number lies above our interval."]
+        lines += ["", "✗: the paper's number lies above our interval."] if summary["paper"] else []
     else:
         lines += ["", f"**Too small to compare**: at {summary['scale']:g} of the paper's size, {summary['trials_per_task']} "
                       f"trial(s) per cell (and the demonstrations scaled alike) cannot tell one success rate from another; "
@@ -438,5 +467,5 @@ def _write(summary: dict, out: Path, table: str) -> None:
     (out / f"{table}.md").write_text(markdown(summary))
     bar_chart({"results": summary["results"], "tasks": summary["tasks"], "trials_per_task": summary["trials_per_task"]},
               out / f"{table}.png", title=f"Table {summary['table']} reproduced ({summary['trials_per_task']} trials per "
-              f"cell; x: the paper's)", reference=summary["paper"])
+              "cell" + ("; x: the paper's)" if summary["paper"] else ")"), reference=summary["paper"])
     log.info("table_written", table=summary["table"], out=str(out))
