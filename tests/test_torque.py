@@ -206,11 +206,14 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
 @pytest.mark.slow
 @pytest.mark.long(27)
 def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose_error(tmp_path):
-    r = gac("reproduce", "table3", "--scale", "0.01", "--hole-error-mm", "0.02", "--out", str(tmp_path), timeout=600)
+    """A tiny Table III evaluated on one of its holes (--tasks; Table I's test runs every hole): the hardware protocol's
+    hole with the hole-pose error carried into a task file of the folder, the contact it ran with in the table."""
+    r = gac("reproduce", "table3", "--scale", "0.01", "--hole-error-mm", "0.02", "--tasks", "paper_hw_case1", "--epochs",
+            "5", "--out", str(tmp_path), timeout=600)  # (its policy is not judged: 5 epochs)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "table3.json").read_text())
-    assert s["tasks"] == ["paper_hw_default", "paper_hw_case1", "paper_hw_case2"] and set(s["cells"]) == {"GAC+GCEV"}
-    assert s["cells"]["GAC+GCEV"]["paper_hw_case2"]["paper"] == 100 and s["hole_error_m"] == pytest.approx(2e-5)
+    assert s["tasks"] == ["paper_hw_case1"] and set(s["cells"]) == {"GAC+GCEV"} and s["trials_per_task"] == 2
+    assert s["cells"]["GAC+GCEV"]["paper_hw_case1"]["paper"] == 100 and s["hole_error_m"] == pytest.approx(2e-5)
     copy = yaml.safe_load((tmp_path / "tasks" / "paper_hw_case1.yaml").read_text())
     assert copy["hole"]["pose_error"]["position_m"] == [2e-5, 2e-5, 0.0] and copy["hole"]["clearance_m"] == 5e-5
     md = (tmp_path / "table3.md").read_text()
