@@ -191,7 +191,8 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
-    summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "period_s": spec.period_s, "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
+    summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "period_s": spec.period_s, "scale": scale,
+               "episodes_per_law": episodes, "trials_per_task": trials,
                "transfer_test": _transfer_test(results, spec.tasks),
                "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),
                "paper": spec.paper, "cells": _cells(results, spec.paper), "differences": differences, "stages": stages,

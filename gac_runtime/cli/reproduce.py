@@ -19,11 +19,12 @@ EXAMPLE = """examples:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("table", choices=["table1", "table2", "table3", "fr3"], help="table1: GIC/CIC torque laws at 500 Hz, trained "
-                   "on the paper's default, evaluated on its default and cases 1-3; table2: GIC+GCEV trained on the default "
-                   "against GIC+CEV trained on tilts in +-90 deg, tested in and out of that range; table3: the hardware "
-                   "protocol (admittance at 8 ms, 0.05 mm clearance, 60 s) on its default and two tilted holes; fr3: "
-                   "table1's protocol on the Franka FR3, torque at 1 kHz (the paper has no such table)")
+    p.add_argument("table", choices=["table1", "table2", "table3", "fr3"],
+                   help="table1: GIC/CIC torque laws at 500 Hz, trained on the paper's default, evaluated on its default "
+                   "and cases 1-3; table2: GIC+GCEV trained on the default against GIC+CEV trained on tilts in +-90 deg, "
+                   "tested in and out of that range; table3: the hardware protocol (admittance at 8 ms, 0.05 mm "
+                   "clearance, 60 s) on its default and two tilted holes; fr3: table1's protocol on the Franka FR3, "
+                   "torque at 1 kHz (the paper has no such table)")
     p.add_argument("--out", help="folder for data, checkpoints, TABLE.md/.json/.png (default runs/TABLE); "
                                  "what it holds already is reused")
     p.add_argument("--hole-error-mm", type=float, default=0.0, help="a calibration error: each hole within +-MM (x, y) "
@@ -46,7 +47,8 @@ def run(args) -> int:
     kw = dict(backend=args.backend, address=args.address, hole_error_m=args.hole_error_mm * 1e-3, max_epochs=args.epochs)
     if args.table == "table2":
         if args.tasks is not None:
-            raise UsageError("--tasks: table2 tests one tilt per trial in two ranges, not named tasks (table1, table3, fr3)")
+            raise UsageError("--tasks: table2 tests one tilt per trial in two ranges, not named tasks "
+                             "(--tasks is for table1, table3, fr3)")
         s = R.table2(out, args.scale, args.workers, args.seed, **kw)
     else:
         s = R.reproduce(args.table, out, args.scale, args.workers, args.seed, tasks=args.tasks, **kw)
