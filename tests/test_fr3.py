@@ -197,7 +197,7 @@ def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path
             timeout=600)
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "fr3.json").read_text())
-    assert s["robot"] == "fr3" and s["period_s"] == 0.001 and s["tasks"] == ["paper_default"]
+    assert s["robot"] == "fr3" and s["torque_period_s"] == 0.001 and s["tasks"] == ["paper_default"]
     assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
     assert all(c["paper"] is None for row in s["cells"].values() for c in row.values())
     stage = s["stages"]["collect_gic"]

@@ -214,6 +214,10 @@ def test_gac_reproduce_table3_runs_the_hardware_protocol_and_carries_a_hole_pose
     s = json.loads((tmp_path / "table3.json").read_text())
     assert s["tasks"] == ["paper_hw_case1"] and set(s["cells"]) == {"GAC+GCEV"} and s["trials_per_task"] == 2
     assert s["cells"]["GAC+GCEV"]["paper_hw_case1"]["paper"] == 100 and s["hole_error_m"] == pytest.approx(2e-5)
+    # the demonstrations at the J519 cycle, 8 ms (a torque table's period is its torque laws' only)
+    info = gac_here("dataset", "info", str(tmp_path / "data_gac"))
+    lines = [ln for ln in info.stdout.splitlines() if ".gacrec:" in ln]
+    assert lines and all(abs(float(ln.split()[3]) / int(ln.split()[1]) - 0.008) < 1e-4 for ln in lines), info.stdout
     copy = yaml.safe_load((tmp_path / "tasks" / "paper_hw_case1.yaml").read_text())
     assert copy["hole"]["pose_error"]["position_m"] == [2e-5, 2e-5, 0.0] and copy["hole"]["clearance_m"] == 5e-5
     md = (tmp_path / "table3.md").read_text()

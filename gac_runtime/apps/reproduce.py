@@ -26,6 +26,7 @@ from gac_runtime.apps.evaluate import evaluate
 from gac_runtime.apps.plots import bar_chart, fisher_one_sided, wilson_interval
 from gac_runtime.common.errors import UsageError
 from gac_runtime.common.log import get_logger
+from gac_runtime.core.laws import ACTUATION
 from gac_runtime.runtime.config import TORQUE_PERIOD_S
 
 log = get_logger(__name__)
@@ -58,7 +59,8 @@ class TableSpec:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None  # None: the shipped box
     title: str | None = None  # None: "Table NAME as the paper ran it"
     robot: str | None = None  # the arm model (robot.model); None: the shipped config's
-    period_s: float = TORQUE_PERIOD_S  # the torque laws' control period and the arm's cycle
+    torque_period_s: float = TORQUE_PERIOD_S  # the torque laws' control period and the arm's cycle (a velocity law
+    #                                            runs at the config's: the J519 cycle)
 
 
 TABLE1 = TableSpec(
@@ -106,7 +108,7 @@ TABLE3 = TableSpec(
 # Table I's protocol on a second, redundant arm (issue 26 item 6; the paper has no such table): the paper's holes, its
 # training set-up and test starts, the four policies, the FR3 torque-driven at 1 kHz as over FCI
 TABLE_FR3 = replace(
-    TABLE1, name="FR3", paper={}, robot="fr3", period_s=0.001,
+    TABLE1, name="FR3", paper={}, robot="fr3", torque_period_s=0.001,
     title="Table I's protocol on the Franka FR3 (the paper has no such table)",
     differences=(
         "Arm: the Franka FR3 (7 joints, Franka's published limits; model/fr3) instead of the LR Mate, torque-driven "
@@ -175,14 +177,14 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     jobs = dict(workers=workers, runtime_config=runtime_config, progress=progress, backend=backend, address=address)
     for law in sorted({law for law, _ in spec.policies}):
         _collect_into(out / f"data_{law}", tasks[spec.train_task], episodes, seed, law, stages, f"collect_{law}",
-                      period=spec.period_s, **jobs)
+                      period=spec.torque_period_s if ACTUATION[law] == "torque" else None, **jobs)
     checkpoints = []
     for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
         stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], _train_cfg(inp, seed, max_epochs), progress)
         checkpoints.append(str(ck))
     ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
-                  progress=progress, backend=backend, address=address, torque_period_s=spec.period_s)
+                  progress=progress, backend=backend, address=address, torque_period_s=spec.torque_period_s)
     by_file = {tasks[t]: t for t in spec.tasks}
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
@@ -191,8 +193,8 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     differences.append(f"Calibration: every hole lies within +-{hole_error_m * 1e3:g} mm (x, y, hole frame) of where the "
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
-    summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "period_s": spec.period_s, "scale": scale,
-               "episodes_per_law": episodes, "trials_per_task": trials,
+    summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "torque_period_s": spec.torque_period_s,
+               "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
                "transfer_test": _transfer_test(results, spec.tasks),
                "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),
                "paper": spec.paper, "cells": _cells(results, spec.paper), "differences": differences, "stages": stages,
