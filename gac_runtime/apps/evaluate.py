@@ -42,7 +42,7 @@ def _trial(job: dict) -> dict:
                  "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test",  # never a training start
                  "episode.seed": job["seed"], "episode.seed_stream": "test"}  # nor a training hole-pose error
     if ACTUATION[job["law"]] == "torque":  # the torque-driven arm (a policy of GIC/CIC data), at the paper's 500 Hz
-        overrides.update(torque_overrides(job.get("period_s", TORQUE_PERIOD_S)))
+        overrides.update(torque_overrides(job.get("period_s") or TORQUE_PERIOD_S))
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)
@@ -90,9 +90,8 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
             for i in range(trials):
                 rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
-                             "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec})
-                if torque_period_s is not None:
-                    jobs[-1]["period_s"] = torque_period_s
+                             "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec,
+                             "period_s": torque_period_s})
     t0 = time.monotonic()
     details = _run_jobs(jobs, workers, progress, "eval", backend, address, tuple(methods.values()))
     results: dict = {}

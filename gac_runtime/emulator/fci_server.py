@@ -512,6 +512,11 @@ class FciServer:
         return F.encode_state(s)
 
     # ------------------------------------------------------------------ the loop
+    def _own_clock(self) -> bool:
+        """Lockstep: the robot keeps its own 1 ms clock while the arm stands and, in a motion, until its first command
+        (libfranka reads states until one shows the motion running, and answers only the one after)."""
+        return self.motion is None or not self._commanded
+
     def serve(self, max_sessions: int | None = None, max_duration_s: float | None = None) -> dict:
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         period = 1e-3
@@ -532,18 +537,16 @@ class FciServer:
                     continue
                 if self.client_udp is not None and self.mode == "lockstep":
                     due = self._pending is not None and self._pending.message_id == self.message_id
-                    # before a motion's first command the robot keeps its own 1 ms clock: libfranka reads states
-                    # until one shows the motion running, and answers only the one after (it drains the rest)
-                    idle = self.motion is None or not self._commanded
-                    if due or (idle and now - last_cycle >= period) or now - last_cycle >= self.cfg.lockstep_timeout_s:
+                    if due or (self._own_clock() and now - last_cycle >= period) or \
+                            now - last_cycle >= self.cfg.lockstep_timeout_s:
                         self._cycle()
                         last_cycle = time.monotonic()
                         continue
                 socks = [self.tcp, self.udp] + ([self.client] if self.client is not None else []) + \
                     ([self.netft.sock] if self.netft is not None else [])
                 wait = max(0.0, next_t - time.monotonic()) if self.client_udp is not None else 0.05
-                if self.mode == "lockstep" and self.client_udp is not None:  # (idle: the 1 ms clock above, kept)
-                    wait = period if self.motion is None or not self._commanded else self.cfg.lockstep_timeout_s
+                if self.mode == "lockstep" and self.client_udp is not None:
+                    wait = period if self._own_clock() else self.cfg.lockstep_timeout_s
                 if wait > 0.0003 or self.client_udp is None or self.mode == "lockstep":
                     r, _, _ = select.select(socks, [], [], max(0.0, wait - 0.0002) if self.mode == "realtime" else wait)
                 else:
