@@ -256,3 +256,23 @@ def test_an_evaluations_workers_get_the_drivers_checkpoints_and_never_import_tor
     jobs = [{"checkpoint": str(path)}] * 2
     assert run_jobs(loads_without_torch, jobs, 1, progress=False, init=partial(preload, ck)) == [(False, 4)] * 2
     assert run_jobs(loads_without_torch, jobs, 1, progress=False) == [(True, 4)] * 2
+
+
+def test_a_trial_whose_tick_fails_ends_the_study_instead_of_counting_as_a_failed_trial(trained, monkeypatch):
+    """A bug is not a result: a trial ending in ``internal_error`` raises in the worker (the driver re-raises it), where
+    a trial that did not insert is a row of the table."""
+    from gac_runtime.apps.evaluate import _trial
+    from gac_runtime.common import resources
+    from gac_runtime.control.step import ControlStep
+
+    path, _ = trained
+    job = {"method": "GAC+GCEV", "task": "default", "seed": 1000, "law": "gac", "input": "gcev", "checkpoint": str(path),
+           "runtime_config": str(resources.config_path("runtime.yaml")), "record_dir": None, "period_s": None}
+
+    def buggy(self, state, t, now):
+        raise FloatingPointError("overflow")
+
+    monkeypatch.setattr(ControlStep, "control", buggy)
+    with pytest.raises(RuntimeError, match=r"trial GAC\+GCEV on default seed 1000: internal error in tick \d+: "
+                                           r"FloatingPointError: overflow"):
+        _trial(job)

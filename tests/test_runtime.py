@@ -257,3 +257,58 @@ def test_the_garbage_collector_is_held_off_where_a_clock_waits_and_not_in_lockst
     monkeypatch.setattr(SimRobot, "_read_state", lambda self, *a, **k: (seen.append(gc.isenabled()), read(self, *a, **k))[1])
     rt, robot, s = run(cfg, seed=1)
     assert s.success and len(seen) > 100 and all(seen) and gc.isenabled()
+
+
+def test_an_exception_in_a_tick_stops_the_arm_and_ends_as_a_named_fault_with_its_recording_closed(tmp_path, monkeypatch):
+    """A bug in the runtime's own tick mid-motion: the arm is stopped (the session ended, the arm standing), the
+    episode ends as ``internal_error`` (a fault: exit 3) with its summary, and the recording carries that outcome."""
+    from gac_runtime.control.step import ControlStep
+    from gac_runtime.data.dataset import read_episode
+    from gac_runtime.runtime import load_run_config
+
+    cfg = load_run_config(None, {"link.kind": "sim", "loop.pacing": "robot", "gain_channel.enabled": False,
+                                 "record.dir": str(tmp_path), "record.auto": True})
+    task = load_task("default")
+    robot = make_robot(cfg, task)
+    rt = Runtime(cfg, robot, task)
+    control, calls, moving = ControlStep.control, [], []
+
+    def buggy(self, state, t, now):
+        calls.append(t)
+        if len(calls) == 60:
+            moving.append(float(np.abs(state.qdot).max()))
+            raise ZeroDivisionError("float division by zero")
+        return control(self, state, t, now)
+
+    monkeypatch.setattr(ControlStep, "control", buggy)
+    s = rt.run()
+    assert s.stop_reason == "internal_error" and s.stop_reason.is_fault and not s.success
+    assert s.message == f"internal error in tick {s.ticks}: ZeroDivisionError: float division by zero"
+    assert moving[0] > 0.01  # the arm was moving when the tick failed
+    c = robot.controller
+    assert not c.active and float(np.abs(c.physics.qdot).max()) < 0.1 * moving[0]  # the stream ended, the arm stopped
+    assert c.counters.protective_stops == 0
+    (rec,) = tmp_path.rglob("*.gacrec")
+    ep = read_episode(rec)
+    assert ep.outcome["stop_reason"] == "internal_error" and ep.outcome["success"] is False
+
+
+def test_a_link_error_mid_motion_ends_as_robot_error_with_its_summary(base_cfg, monkeypatch):
+    """A link whose library raises mid-motion (libfranka's "UDP receive: Timeout" as pylibfranka raises it, the link's
+    RobotError): the episode ends as ``robot_error`` with that message and its summary, no exception escapes."""
+    from gac_runtime.robots.base import RobotError
+
+    t = load_task("default")
+    robot = make_robot(base_cfg, t)
+    send, n = SimRobot._send, []
+
+    def failing(self, seq, qdot, last):
+        n.append(seq)
+        if len(n) == 100 and not last:
+            raise RobotError("the robot at 127.0.0.1: UDP receive: Timeout")
+        return send(self, seq, qdot, last)
+
+    monkeypatch.setattr(SimRobot, "_send", failing)
+    s = Runtime(base_cfg, robot, t).run()
+    assert s.stop_reason == "robot_error" and s.stop_reason.is_fault
+    assert s.message == "the robot at 127.0.0.1: UDP receive: Timeout"

@@ -1,7 +1,7 @@
 """The `gac` command: one module per subcommand (``gac --help`` lists them). The only layer that prints.
 
 A ``GacError`` (a user's mistake, a bad file, a refused link) is one line on stderr and its exit code (2, or 3
-for a fault); anything else is a bug and keeps its traceback.
+for a fault); anything else is a bug: its traceback, then one line, exit 4 (never 1, which says a task was not done).
 """
 
 from __future__ import annotations
@@ -10,9 +10,10 @@ import argparse
 import importlib
 import os
 import sys
+import traceback
 
 from gac_runtime import __version__
-from gac_runtime.cli.common import Formatter, Parser, check_outputs, fail, global_flags
+from gac_runtime.cli.common import EXIT_BUG, Formatter, Parser, check_outputs, fail, global_flags
 
 COMMANDS = ("demo", "emulator", "run", "freespace", "gains", "expert", "teleop", "collect", "train", "eval", "dataset",
             "config", "model", "teach", "ft_calibrate", "reproduce")
@@ -75,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (`gac model | head`): nothing left to say, and nowhere to say it
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except Exception as e:  # noqa: BLE001 - a bug: its traceback for the report, and an exit code of its own
+        traceback.print_exc()
+        return fail(f"internal error ({type(e).__name__}: {e}): a bug in gac_runtime {__version__}; the traceback above "
+                    "says where", EXIT_BUG)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ from typing import Any
 
 from gac_runtime.common.config import Override, parse_set
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_FAULT, EXIT_BUG = 0, 1, 2, 3, 4  # 1: the task not done; 4: a bug (traceback)
 
 
 def fail(message: str, code: int = EXIT_USAGE) -> int:

@@ -27,6 +27,7 @@ class StopReason(enum.StrEnum):
     FT_FAULT = "ft_fault"  # the F/T sensor link reported a fault or went silent
     RESET_FAILED = "reset_failed"  # the move to the episode's start pose did not end in time
     PREFLIGHT = "preflight"  # the controller refused, or was not fit, to start (e-stop, teach pendant, version, ...)
+    INTERNAL_ERROR = "internal_error"  # an exception in the runtime's own tick (a bug): the arm stopped, the traceback logged
 
     @property
     def is_fault(self) -> bool:

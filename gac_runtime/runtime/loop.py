@@ -15,6 +15,7 @@ import json
 import os
 import signal
 import time
+import traceback
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -479,6 +480,13 @@ class Runtime:
                 self._poll_gains(server)  # after the command has left: what came in applies from the next status on
                 if rate is not None:
                     late = rate.wait()
+        except RobotError as e:  # the link failed mid-motion (a vendor library's error): a fault, the summary written
+            reason, message = StopReason.ROBOT_ERROR, str(e)
+            log.error("tick_robot_error", tick=ep.ticks, error=str(e))
+        except Exception as e:  # noqa: BLE001 - a bug in a tick: the arm is stopped below, the episode ends as a fault
+            reason, message = StopReason.INTERNAL_ERROR, f"internal error in tick {ep.ticks}: {type(e).__name__}: {e}"
+            log.error("tick_internal_error", tick=ep.ticks, error=f"{type(e).__name__}: {e}",
+                      traceback=traceback.format_exc())
         finally:
             if self._gc_held_off():
                 gc.enable()
