@@ -75,6 +75,7 @@ def main() -> None:
         "stop_reasons": stop_reasons, "robot": {"cycles": f["cycles"], "commands_valid": f["commands_valid"],
                                                 "cycles_missed": f["cycles_missed"], "commands_stale": f["commands_stale"],
                                                 "commands_in_time_percent": round(100.0 * taken, 3),
+                                                "cycles_late": f.get("cycles_late"),  # the emulator behind its own clock
                                                 "reflexes": e["reflexes_by_error"]},
         "runtime_median_of_episodes_us": {"tick_p50": pooled("tick_compute_us", "p50"),
                                           "tick_p99": pooled("tick_compute_us", "p99"),

@@ -324,3 +324,66 @@ def test_the_net_ft_box_beside_the_emulated_fr3_reads_whichever_arm_holds_it():
         srv.tcp.close()
         srv.udp.close()
         box.close()
+
+
+def test_a_robot_whose_own_cycle_runs_long_still_takes_the_commands_that_came_in_time():
+    """The emulated FR3's cycle taking longer than its millisecond (a heavy contact step on a busy host): the cycles run
+    back to back, and each still takes the command that answered the state before it. The emulator read its socket
+    only between cycles, so while it was behind no command was seen: 20 such cycles were the communication reflex
+    that the client had not earned (the 1 kHz benchmark's reflexes). Its own lateness is counted apart."""
+    from gac_runtime.emulator.config import EmulatorConfig
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.emulator.fci_server import FciEmulatorConfig, FciServer
+    from gac_runtime.model.registry import get_robot
+
+    robot = get_robot("fr3")
+    emu = EmulatorConfig(cycle_s=0.001, physics_timestep_s=0.001, watchdog_cycles=10 ** 9, refuse_beyond_limits=False)
+    twins = {a: EmulatedController(robot, EmulatorConfig(**{**emu.__dict__, "actuation": a})) for a in ("torque", "velocity")}
+    host = free_host()
+    server = FciServer(twins["torque"], twins["velocity"], host, "realtime", FciEmulatorConfig())
+    after_physics = server._after_physics
+
+    def heavy(ctl):  # every cycle 1.2 ms: the robot is behind its clock for as long as the motion lasts
+        time.sleep(0.0012)
+        after_physics(ctl)
+
+    server._after_physics = heavy
+    summary = {}
+    thread = threading.Thread(target=lambda: summary.update(server.serve(max_duration_s=10.0)), daemon=True)
+    thread.start()
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind((host, 0))
+    udp.settimeout(1.0)
+    tcp = socket.create_connection((host, F.COMMAND_PORT), timeout=5, source_address=(host, 0))
+
+    def reply(n: int) -> bytes:
+        data = b""
+        while len(data) < n:
+            data += tcp.recv(n - len(data))
+        return data
+
+    try:
+        tcp.sendall(F.encode_request(0, F.ConnectRequest(F.VERSION, udp.getsockname()[1])))
+        h = F.decode_header(reply(12))
+        assert F.decode_response(h, reply(h.size - 12))[0] == F.ConnectStatus.SUCCESS
+        tcp.sendall(F.encode_request(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER,
+                                                      F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))))
+        h = F.decode_header(reply(12))
+        assert F.decode_response(h, reply(h.size - 12))[0] == F.MoveStatus.MOTION_STARTED
+        answered, modes = 0, set()
+        while answered < 300:
+            data, addr = udp.recvfrom(2048)
+            s = F.decode_state(data)
+            modes.add(s.robot_mode)
+            if s.robot_mode == F.RobotMode.MOVE:  # every state answered at once (zero torque: the arm floats)
+                udp.sendto(F.encode_command(F.RobotCommand(s.message_id)), addr)
+                answered += 1
+            assert s.robot_mode != F.RobotMode.REFLEX, f"a reflex after {answered} commands answered at once"
+        f, reflexes = dict(server.counters), dict(server.reflexes)  # before the client falls silent
+    finally:
+        server.request_stop()
+        thread.join(timeout=10)
+        tcp.close()
+        udp.close()
+    assert reflexes == {} and f["cycles_late"] >= 200 and summary["fci"]["cycles_late"] >= f["cycles_late"], f
+    assert f["commands_valid"] >= 0.95 * (f["commands_valid"] + f["cycles_missed"]), f

@@ -116,7 +116,7 @@ class FciServer:
         self.joint_impedance = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
         self.counters = {"sessions": 0, "cycles": 0, "commands": 0, "commands_valid": 0, "commands_stale": 0,
                          "cycles_missed": 0, "bad_packets": 0, "reflexes": 0, "moves": 0, "refused_connects": 0,
-                         "recoveries": 0}
+                         "recoveries": 0, "cycles_late": 0}  # cycles_late: this process behind its own 1 ms clock
         self.reflexes: dict[str, int] = {}
         self._pending: F.RobotCommand | None = None
         self._commanded = False  # the motion has had a valid command (lockstep: till then the clock is the robot's)
@@ -364,6 +364,7 @@ class FciServer:
         """One millisecond: the command answering the last state (or none) taken, the state computed in the last cycle
         sent at once (the client has the whole cycle to answer it, as on the robot, whose state leaves at the cycle's
         start), then the command applied, the physics, the checks, and the next cycle's state computed."""
+        self._read_udp()  # what came in since the last wait: a cycle run late, right after the one before, still sees it
         c, self._pending = self._pending, None
         valid = c is not None and c.message_id == self.message_id  # it answers the state sent last
         self._transmit()
@@ -530,11 +531,14 @@ class FciServer:
                 if max_sessions is not None and self.counters["sessions"] >= max_sessions and self.client is None:
                     break
                 if self.client_udp is not None and self.mode == "realtime" and now >= next_t:
+                    if now - next_t > 0.5 * period:
+                        self.counters["cycles_late"] += 1
                     self._cycle()
                     next_t += period
                     if next_t <= now:  # this process was late (a busy host): the lost cycles are skipped, never
                         next_t = now + period  # sent in a burst the client could not answer (missed commands)
-                    continue
+                    # no straight next cycle: the sockets are polled first (at once when behind), or a robot behind its
+                    # clock would not read the TCP requests (a Move, a stop) for as long as it stayed behind
                 if self.client_udp is not None and self.mode == "lockstep":
                     due = self._pending is not None and self._pending.message_id == self.message_id
                     if due or (self._own_clock() and now - last_cycle >= period) or \
