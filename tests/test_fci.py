@@ -234,14 +234,17 @@ def test_a_client_of_another_version_is_told_so_and_let_go(fci_emulator):
     s.close()
 
 
-def test_in_lockstep_the_robot_keeps_its_clock_until_a_motions_first_command(fci_emulator):
-    """A raw FCI client (the codec, real sockets) starts a torque motion against the lockstep emulator and reads, as
-    libfranka does, without answering until a state shows the motion running: till then states come every
-    millisecond (the robot's clock). Once a command has answered a state, the lockstep robot waits for the next."""
-    host, emu = fci_emulator(mode="lockstep")
+def raw_client(host: str) -> tuple[socket.socket, socket.socket]:
+    """A raw FCI client's sockets (the codec, no libfranka): UDP for the states, TCP 1337 from the same host (the
+    robot sends the states to the address the connection came from)."""
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp.bind((host, 0))
-    tcp = socket.create_connection((host, F.COMMAND_PORT), timeout=5, source_address=(host, 0))  # states go to its host
+    return udp, socket.create_connection((host, F.COMMAND_PORT), timeout=5, source_address=(host, 0))
+
+
+def start_torque_motion(tcp: socket.socket, udp: socket.socket) -> None:
+    """libfranka's handshake for a torque loop: Connect (this version, the UDP port), then Move (external controller),
+    each reply checked."""
 
     def reply(n: int) -> bytes:
         data = b""
@@ -249,6 +252,21 @@ def test_in_lockstep_the_robot_keeps_its_clock_until_a_motions_first_command(fci
             data += tcp.recv(n - len(data))
         return data
 
+    tcp.sendall(F.encode_request(0, F.ConnectRequest(F.VERSION, udp.getsockname()[1])))
+    h = F.decode_header(reply(12))
+    assert F.decode_response(h, reply(h.size - 12))[0] == F.ConnectStatus.SUCCESS
+    tcp.sendall(F.encode_request(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER,
+                                                  F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))))
+    h = F.decode_header(reply(12))
+    assert F.decode_response(h, reply(h.size - 12))[0] == F.MoveStatus.MOTION_STARTED
+
+
+def test_in_lockstep_the_robot_keeps_its_clock_until_a_motions_first_command(fci_emulator):
+    """A raw FCI client (the codec, real sockets) starts a torque motion against the lockstep emulator and reads, as
+    libfranka does, without answering until a state shows the motion running: till then states come every
+    millisecond (the robot's clock). Once a command has answered a state, the lockstep robot waits for the next."""
+    host, emu = fci_emulator(mode="lockstep")
+    udp, tcp = raw_client(host)
     robot = []  # where the states come from: commands go there
 
     def states(window_s: float, one: bool = False) -> list:
@@ -269,13 +287,7 @@ def test_in_lockstep_the_robot_keeps_its_clock_until_a_motions_first_command(fci
         return states(0.5, one=True)
 
     try:
-        tcp.sendall(F.encode_request(0, F.ConnectRequest(F.VERSION, udp.getsockname()[1])))
-        h = F.decode_header(reply(12))
-        assert F.decode_response(h, reply(h.size - 12))[0] == F.ConnectStatus.SUCCESS
-        tcp.sendall(F.encode_request(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER,
-                                                      F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))))
-        h = F.decode_header(reply(12))
-        assert F.decode_response(h, reply(h.size - 12))[0] == F.MoveStatus.MOTION_STARTED
+        start_torque_motion(tcp, udp)
         seen = []  # libfranka's way: states read until one shows the motion running, none answered before
         while not (seen and seen[-1].robot_mode == F.RobotMode.MOVE) and len(seen) < 500:
             got = next_state()
@@ -351,25 +363,10 @@ def test_a_robot_whose_own_cycle_runs_long_still_takes_the_commands_that_came_in
     summary = {}
     thread = threading.Thread(target=lambda: summary.update(server.serve(max_duration_s=10.0)), daemon=True)
     thread.start()
-    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    udp.bind((host, 0))
+    udp, tcp = raw_client(host)
     udp.settimeout(1.0)
-    tcp = socket.create_connection((host, F.COMMAND_PORT), timeout=5, source_address=(host, 0))
-
-    def reply(n: int) -> bytes:
-        data = b""
-        while len(data) < n:
-            data += tcp.recv(n - len(data))
-        return data
-
     try:
-        tcp.sendall(F.encode_request(0, F.ConnectRequest(F.VERSION, udp.getsockname()[1])))
-        h = F.decode_header(reply(12))
-        assert F.decode_response(h, reply(h.size - 12))[0] == F.ConnectStatus.SUCCESS
-        tcp.sendall(F.encode_request(1, F.MoveRequest(F.MoveControllerMode.EXTERNAL_CONTROLLER,
-                                                      F.MoveMotionGeneratorMode.NONE, (10, 3.12, 6.28), (10, 3.12, 6.28))))
-        h = F.decode_header(reply(12))
-        assert F.decode_response(h, reply(h.size - 12))[0] == F.MoveStatus.MOTION_STARTED
+        start_torque_motion(tcp, udp)
         answered, modes = 0, set()
         while answered < 300:
             data, addr = udp.recvfrom(2048)
