@@ -153,3 +153,53 @@ def test_a_dry_run_reads_the_robot_runs_the_law_and_sends_nothing(fr3, tmp_path)
     e = json.loads((tmp_path / "emu.json").read_text())
     assert e["fci"]["moves"] == 0 and e["fci"]["commands"] == 0 and e["fci"]["cycles"] > 400
     assert json.loads((tmp_path / "run.json").read_text())["ticks"] > 400  # the law ran on the robot's states
+
+
+@pytest.mark.slow
+def test_ft_calibrate_and_teach_set_up_the_fr3_over_fci(fr3, tmp_path):
+    """`gac ft-calibrate` and `gac teach` on the FR3 through pylibfranka (the lockstep emulator, with its Net F/T box):
+    the wrist poses are the FR3's last three joints within its limits, the first command follows the first state at
+    once (the kernels loaded before the link connects: their first load was a communication reflex), the tool's mass
+    and centre of mass come out of the box's readings, and the taught task is one the runtime reads."""
+    import numpy as np
+    import yaml
+
+    from gac_runtime.control.task import load_task
+    from gac_runtime.emulator.controller import EmulatedController
+    from gac_runtime.model.registry import get_robot
+    from gac_runtime.apps.procs import free_udp_port
+
+    box = free_udp_port()
+    host, emu = fr3("--mode", "lockstep", "--ft", "rdt", "--ft-port", str(box))
+    link = ("--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001")
+    r = gac("ft-calibrate", *link, "--ft", "rdt", "--ft-host", "127.0.0.1", "--ft-port", str(box), "--out",
+            str(tmp_path / "cell.yaml"), "--summary-json", str(tmp_path / "calib.json"), "--spread-deg", "25",
+            "--speed-scale", "0.5", "--samples", "10", log_level="warning")
+    assert r.returncode == 0, r.stderr
+    res = json.loads((tmp_path / "calib.json").read_text())
+    ph = EmulatedController(get_robot("fr3")).physics  # what MuJoCo's model hangs on the sensor
+    assert res["tool_mass_kg"] == pytest.approx(float(ph.model.body_subtreemass[ph.tool_body]), rel=0.01), res
+    np.testing.assert_allclose(res["tool_com_m"], [0.0, 0.0, 0.030], atol=1e-3)
+    assert res["poses"] == 7 and "franka_reflex" not in r.stderr
+    r = gac("teach", *link, "--from", "default", "--out", str(tmp_path / "taught.yaml"), log_level="warning")
+    assert r.returncode == 0 and "franka_reflex" not in r.stderr, r.stderr
+    assert load_task(str(tmp_path / "taught.yaml")).name == "taught"
+    assert yaml.safe_load((tmp_path / "cell.yaml").read_text())["ft"]["tool_mass_kg"] == pytest.approx(res["tool_mass_kg"], abs=1e-5)
+
+
+def test_calibration_poses_turn_the_wrist_of_any_arm_and_refuse_a_spread_beyond_its_limits():
+    import numpy as np
+
+    from gac_runtime.apps.setup import calibration_poses
+    from gac_runtime.common.errors import UsageError
+    from gac_runtime.model.registry import get_robot
+
+    for name, wrist in (("lrmate200id7l", [3, 4, 5]), ("fr3", [4, 5, 6])):
+        d = get_robot(name)
+        poses = calibration_poses(d.q_home, 40.0, d.q_min, d.q_max)
+        moved = {int(j) for q in poses for j in np.flatnonzero(np.abs(q - np.array(d.q_home)) > 1e-12)}
+        assert len(poses) == 7 and moved == set(wrist), (name, moved)
+    d = get_robot("fr3")
+    with pytest.raises(UsageError, match=r"--spread-deg 150: a calibration pose puts J\d at .* beyond its limits .* at "
+                                         r"most \d+ fits this arm's home"):
+        calibration_poses(d.q_home, 150.0, d.q_min, d.q_max)

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from gac_runtime.common.errors import RobotError
+from gac_runtime.common.errors import RobotError, UsageError
 from gac_runtime.common.log import get_logger
 from gac_runtime.control.ft import FtProcessor
 from gac_runtime.control.motion import arrived, joint_move_velocity
@@ -21,6 +21,15 @@ from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.robots.base import Robot
 
 log = get_logger(__name__)
+
+
+def _warm_up(kin: Kinematics, q) -> None:
+    """First-call costs paid before the link connects (the kernels the limiter runs, pinocchio): between a robot's first
+    state and the first command nothing may take long (an FR3's reflex comes at 20 ms without a command)."""
+    from gac_runtime.core import kernels
+
+    kernels.compile_all()
+    kin.forward(np.asarray(q, dtype=float))
 
 
 def _hold(robot: Robot, state, n: int, timeout_s: float):
@@ -40,6 +49,7 @@ def _hold(robot: Robot, state, n: int, timeout_s: float):
 def teach_hole(robot: Robot, kin: Kinematics, base: TaskConfig, depth_m: float, samples: int = 25, timeout_s: float = 0.5,
                name: str | None = None) -> tuple[TaskConfig, dict]:
     """The task ``base`` with its hole where the peg is held now: tip ``depth_m`` into the hole, on its axis."""
+    _warm_up(kin, kin.robot.q_home)
     state = robot.connect()
     try:
         states = _hold(robot, state, samples, timeout_s)
@@ -61,13 +71,26 @@ def teach_hole(robot: Robot, kin: Kinematics, base: TaskConfig, depth_m: float, 
     return cfg, info
 
 
-def calibration_poses(q_home, spread_deg: float = 40.0) -> list[np.ndarray]:
-    """Wrist poses about home that turn the sensor through gravity: J5 and J4, J6 tilts."""
+def calibration_poses(q_home, spread_deg: float = 40.0, q_min=None, q_max=None) -> list[np.ndarray]:
+    """Wrist poses about home that turn the sensor through gravity: the wrist's three joints (the last three of any arm:
+    J4-J6 of the LR Mate, J5-J7 of the FR3), its pitch and its two rolls tilted. A pose beyond the joint limits
+    ``q_min``/``q_max`` is refused before anything moves (UsageError naming the joint and a spread that fits)."""
     q0 = np.asarray(q_home, dtype=float)
     d = np.deg2rad(spread_deg)
-    offsets = [(0, 0, 0, 0, 0, 0), (0, 0, 0, 0, d, 0), (0, 0, 0, 0, -d, 0), (0, 0, 0, 1.5 * d, 0, 0),
-               (0, 0, 0, -1.5 * d, 0, 0), (0, 0, 0, 1.5 * d, d, 2 * d), (0, 0, 0, -1.5 * d, -d, -2 * d)]
-    return [q0 + np.array(o) for o in offsets]
+    wrist = [(0, 0, 0), (0, d, 0), (0, -d, 0), (1.5 * d, 0, 0), (-1.5 * d, 0, 0), (1.5 * d, d, 2 * d),
+             (-1.5 * d, -d, -2 * d)]  # (forearm roll, wrist pitch, flange roll)
+    poses = [q0 + np.concatenate([np.zeros(len(q0) - 3), w]) for w in wrist]
+    if q_min is not None and q_max is not None:
+        lo, hi = np.asarray(q_min, dtype=float), np.asarray(q_max, dtype=float)
+        for q in poses:
+            bad = np.flatnonzero((q < lo) | (q > hi))
+            if bad.size:
+                j = int(bad[0])
+                room = min(q0[j] - lo[j], hi[j] - q0[j]) / (np.deg2rad(1.0) * max(abs(w[j - len(q0) + 3]) / d for w in wrist))
+                raise UsageError(f"--spread-deg {spread_deg:g}: a calibration pose puts J{j + 1} at "
+                                 f"{np.rad2deg(q[j]):.1f} deg, beyond its limits [{np.rad2deg(lo[j]):.1f}, "
+                                 f"{np.rad2deg(hi[j]):.1f}] deg; at most {max(0.0, np.floor(room)):g} fits this arm's home")
+    return poses
 
 
 def _move(robot: Robot, state, q_target, v_max, tolerance_rad: float, timeout_s: float, max_ticks: int):
@@ -105,6 +128,7 @@ def identify_tool(rotations: list[np.ndarray], wrenches: list[np.ndarray], gravi
 def calibrate_tool(robot: Robot, kin: Kinematics, ft: FtProcessor, poses: list[np.ndarray], samples: int = 30,
                    speed_scale: float = 0.2, timeout_s: float = 0.5) -> dict:
     """Visit each pose, average the raw F/T reading at rest, identify mass, centre of mass and bias."""
+    _warm_up(kin, poses[0])
     state = robot.connect()
     rotations, wrenches = [], []
     try:

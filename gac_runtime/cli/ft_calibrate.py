@@ -52,7 +52,7 @@ def run(args) -> int:
     robot = make_robot(cfg, load_task(cfg.task))
     robot.open_devices()
     try:
-        res = calibrate_tool(robot, kin, ft, calibration_poses(desc.q_home, args.spread_deg), args.samples, args.speed_scale)
+        res = calibrate_tool(robot, kin, ft, calibration_poses(desc.q_home, args.spread_deg, desc.q_min, desc.q_max), args.samples, args.speed_scale)
     finally:
         robot.release()
     data = load_yaml(shipped(args.config, "runtime.yaml"))

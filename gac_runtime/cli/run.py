@@ -48,6 +48,8 @@ def add_link_arguments(p) -> None:
     config_flag(p, "--ft-host", "link.ft.host", "the Net F/T box's host")
     config_flag(p, "--ft-port", "link.ft.port", "the Net F/T box's RDT port", type=port)
     config_flag(p, "--seed", "link.sim.seed", "start-pose seed of the in-process robot", type=int)
+    config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick;"
+                " FCI takes 0.001)", type=float, metavar="S")
     add_set(p)
 
 
@@ -55,8 +57,6 @@ def _add_loop_arguments(p) -> None:
     config_flag(p, "--local-port", "link.gac.local_port", "local UDP port to bind (0: any)", type=port)
     config_flag(p, "--pacing", "loop.pacing", "robot: the robot is the clock; fixed_rate: the local clock", choices=["fixed_rate", "robot"])
     config_flag(p, "--stale-ticks", "loop.stale_ticks", "fault after N ticks without a new status", type=int, metavar="N")
-    config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick)",
-                type=float, metavar="S")
     config_flag(p, "--gains", "policy.checkpoint", "base gain source: 'schedule' (the config's phases) or 'policy:PATH'", metavar="SOURCE")
     config_flag(p, "--policy-input", "policy.input", "what the runtime feeds the policy (must match it)", choices=["gcev", "cev"])
     config_flag(p, "--gain-port", "gain_channel.port", "gain channel UDP port (0: any free port)", type=int)
