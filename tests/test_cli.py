@@ -132,3 +132,13 @@ def test_a_bug_outside_the_tick_is_its_traceback_one_line_and_exit_4(monkeypatch
     err = capsys.readouterr().err
     assert "Traceback" in err and "KeyError: 'link'" in err
     assert err.rstrip().splitlines()[-1].startswith("gac: error: internal error (KeyError: 'link'): a bug in gac_runtime")
+
+
+def test_freespace_takes_the_arm_by_name(tmp_path):
+    """`gac freespace --robot fr3`: Lemma 1 on the 7-joint arm from the command line (GAC left-invariant, CAC not)."""
+    r = gac_here("freespace", "--robot", "fr3", "--summary-json", str(tmp_path / "gac.json"))
+    assert r.returncode == 0 and "GAC on fr3 in MuJoCo" in r.stdout and "RESULT: PASS (converged, left-invariant)" in r.stdout
+    r = gac_here("freespace", "--robot", "fr3", "--law", "cac")
+    assert r.returncode == 1 and "RESULT: FAIL (not left-invariant)" in r.stdout
+    r = gac_here("freespace", "--robot", "ur5")
+    assert r.returncode == 2 and "--robot" in r.stderr and "fr3" in r.stderr

@@ -9,12 +9,16 @@ HELP = "in-process free-space closed loop + left-invariance check"
 EXAMPLE = """examples:
   gac freespace                 GAC from the configured start to the goal, then the task left-transformed
   gac freespace --law cac
+  gac freespace --robot fr3     the same on the Franka FR3 (7 joints: the null space holds the elbow)
 """
 
 
 def add_arguments(p) -> None:
     config_arg(p, "freespace.yaml", "free-space config")
+    from gac_runtime.model.registry import ROBOTS
+
     config_flag(p, "--law", "controller.law", "the law", choices=["gac", "cac"])
+    config_flag(p, "--robot", "robot.model", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
     add_set(p)
     p.add_argument("--summary-json", metavar="PATH", help="write the result as JSON")
 
