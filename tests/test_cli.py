@@ -118,18 +118,18 @@ def test_the_experts_rules_switch_at_their_thresholds():
     assert abs(dev.std() - c.noise_std) < 0.01 and np.abs(np.array(noisy)).max() <= c.noise_clip  # N(0, 0.05^2), clipped
 
 
-def test_a_bug_outside_the_tick_is_its_traceback_one_line_and_exit_4(monkeypatch, capsys):
+def test_a_bug_outside_the_tick_is_its_traceback_one_line_and_exit_4(monkeypatch):
     """An exception that is not a GacError is a bug: its traceback for the report, a line naming it, exit 4 (1 says a
     task was not done, which a caller such as `gac collect` takes as a normal outcome)."""
     import gac_runtime.cli.config as config_cmd
-    from gac_runtime.cli import main
 
     def broken(args):
         raise KeyError("link")
 
     monkeypatch.setattr(config_cmd, "run", broken)
-    assert main(["config", "dump", "/tmp/never-written"]) == 4
-    err = capsys.readouterr().err
+    r = gac_here("config", "dump", "/tmp/never-written")  # (the logging set-up put back after: main configures it)
+    assert r.returncode == 4
+    err = r.stderr
     assert "Traceback" in err and "KeyError: 'link'" in err
     assert err.rstrip().splitlines()[-1].startswith("gac: error: internal error (KeyError: 'link'): a bug in gac_runtime")
 

@@ -30,7 +30,7 @@ def _trial(job: dict) -> dict:
     from gac_runtime.common import log as gac_log
     from gac_runtime.control.task import Task, load_task
     from gac_runtime.core.laws import ACTUATION
-    from gac_runtime.runtime import Runtime, load_run_config, make_robot
+    from gac_runtime.runtime import Runtime, StopReason, load_run_config, make_robot
     from gac_runtime.runtime.config import TORQUE_PERIOD_S, torque_overrides
 
     if not _cache:
@@ -55,7 +55,7 @@ def _trial(job: dict) -> dict:
         s = rt.run()
     except IKError as e:  # a hole pose the arm cannot reach: counted as a failed trial
         return {**out, "success": False, "stop_reason": "unreachable", "message": str(e)}
-    if s.stop_reason == "internal_error":  # a bug, not a failed trial: it ends the study (the worker logged its traceback)
+    if s.stop_reason is StopReason.INTERNAL_ERROR:  # a bug, not a failed trial: it ends the study (the worker logged its traceback)
         raise RuntimeError(f"trial {job['method']} on {job['task']} seed {job['seed']}: {s.message}")
     return {**out, "success": s.success, "stop_reason": str(s.stop_reason), "message": s.message, "stall": s.stall,
             "time_to_success_s": s.time_to_success_s, "peak_force_n": s.peak_force_n, "final_depth_m": s.final_depth_m,

@@ -71,25 +71,27 @@ def teach_hole(robot: Robot, kin: Kinematics, base: TaskConfig, depth_m: float, 
     return cfg, info
 
 
+# the wrist's turns of the calibration, in units of the spread: (forearm roll, wrist pitch, flange roll)
+WRIST_TURNS = np.array([(0, 0, 0), (0, 1, 0), (0, -1, 0), (1.5, 0, 0), (-1.5, 0, 0), (1.5, 1, 2), (-1.5, -1, -2)])
+
+
 def calibration_poses(q_home, spread_deg: float = 40.0, q_min=None, q_max=None) -> list[np.ndarray]:
     """Wrist poses about home that turn the sensor through gravity: the wrist's three joints (the last three of any arm:
     J4-J6 of the LR Mate, J5-J7 of the FR3), its pitch and its two rolls tilted. A pose beyond the joint limits
     ``q_min``/``q_max`` is refused before anything moves (UsageError naming the joint and a spread that fits)."""
     q0 = np.asarray(q_home, dtype=float)
-    d = np.deg2rad(spread_deg)
-    wrist = [(0, 0, 0), (0, d, 0), (0, -d, 0), (1.5 * d, 0, 0), (-1.5 * d, 0, 0), (1.5 * d, d, 2 * d),
-             (-1.5 * d, -d, -2 * d)]  # (forearm roll, wrist pitch, flange roll)
-    poses = [q0 + np.concatenate([np.zeros(len(q0) - 3), w]) for w in wrist]
+    turns = np.hstack([np.zeros((len(WRIST_TURNS), len(q0) - 3)), WRIST_TURNS])  # per pose, per joint
+    poses = [q0 + np.deg2rad(spread_deg) * t for t in turns]
     if q_min is not None and q_max is not None:
         lo, hi = np.asarray(q_min, dtype=float), np.asarray(q_max, dtype=float)
         for q in poses:
             bad = np.flatnonzero((q < lo) | (q > hi))
             if bad.size:
                 j = int(bad[0])
-                room = min(q0[j] - lo[j], hi[j] - q0[j]) / (np.deg2rad(1.0) * max(abs(w[j - len(q0) + 3]) / d for w in wrist))
+                fits = np.rad2deg(min(q0[j] - lo[j], hi[j] - q0[j])) / np.abs(turns[:, j]).max()
                 raise UsageError(f"--spread-deg {spread_deg:g}: a calibration pose puts J{j + 1} at "
                                  f"{np.rad2deg(q[j]):.1f} deg, beyond its limits [{np.rad2deg(lo[j]):.1f}, "
-                                 f"{np.rad2deg(hi[j]):.1f}] deg; at most {max(0.0, np.floor(room)):g} fits this arm's home")
+                                 f"{np.rad2deg(hi[j]):.1f}] deg; at most {max(0.0, np.floor(fits)):g} fits this arm's home")
     return poses
 
 

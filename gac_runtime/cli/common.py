@@ -138,6 +138,14 @@ def config_flag(p: argparse.ArgumentParser, flag: str, key: str, help: str, **kw
     p.set_defaults(**{f"_key_{_dest(flag)}": key})
 
 
+def robot_flag(p: argparse.ArgumentParser, key: str = "robot.model") -> None:
+    """``--robot``: the arm model by name, into config key ``key`` (the registry loaded here: only a command that
+    drives an arm asks for it)."""
+    from gac_runtime.model.registry import ROBOTS
+
+    config_flag(p, "--robot", key, "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
+
+
 def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, overrides, port,
-                                    positive_float, positive_int, shipped, write_json)
+                                    positive_float, positive_int, robot_flag, shipped, write_json)
 from gac_runtime.common.errors import ConfigValueError
-from gac_runtime.model.registry import ROBOTS
 from gac_runtime.robots.registry import emulated, get_link
 
 NAME = "emulator"
@@ -34,7 +33,7 @@ def add_arguments(p) -> None:
                 type=float, metavar="S")
     config_flag(p, "--lockstep-timeout", "controller.lockstep_timeout_s", "lockstep: watchdog stop after S s without a command",
                 type=float, metavar="S")
-    config_flag(p, "--robot", "robot", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
+    robot_flag(p, "robot")
     config_flag(p, "--protocol", "protocol", "the robot link it speaks: " + "; ".join(
                 f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()) + " (fci: franka's other name)",
                 choices=emulated(with_aliases=True))

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from gac_runtime.cli.common import EXIT_FAILED, EXIT_OK, add_set, config_arg, config_flag, overrides, shipped, write_json
+from gac_runtime.cli.common import (EXIT_FAILED, EXIT_OK, add_set, config_arg, config_flag, overrides, robot_flag, shipped,
+                                    write_json)
 
 NAME = "freespace"
 HELP = "in-process free-space closed loop + left-invariance check"
@@ -15,10 +16,8 @@ EXAMPLE = """examples:
 
 def add_arguments(p) -> None:
     config_arg(p, "freespace.yaml", "free-space config")
-    from gac_runtime.model.registry import ROBOTS
-
     config_flag(p, "--law", "controller.law", "the law", choices=["gac", "cac"])
-    config_flag(p, "--robot", "robot.model", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
+    robot_flag(p)
     add_set(p)
     p.add_argument("--summary-json", metavar="PATH", help="write the result as JSON")
 

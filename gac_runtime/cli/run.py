@@ -6,10 +6,9 @@ import argparse
 import sys
 
 from gac_runtime.cli.common import (EXIT_FAILED, EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, nonneg_int,
-                                    overrides, port, write_json)
+                                    overrides, port, robot_flag, write_json)
 from gac_runtime.common.config import Override
 from gac_runtime.common.errors import UsageError
-from gac_runtime.model.registry import ROBOTS
 from gac_runtime.robots.registry import LINKS, choices, get_link
 
 NAME = "run"
@@ -34,7 +33,7 @@ def add_link_arguments(p) -> None:
     """The run config and the robot link: what every command that drives the arm takes (run, teach, ft-calibrate)."""
     config_arg(p, "runtime.yaml", "runtime config")
     config_flag(p, "--task", "task", "task name or YAML path")
-    config_flag(p, "--robot", "robot.model", "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
+    robot_flag(p)
     config_flag(p, "--link", "link.kind", "; ".join(f"{k.name}: {k.summary}" for k in LINKS.values())
                 + " ('udp' is gac's old name)", choices=choices())
     def keys(name: str) -> str:  # where --host / --port go, for each link that has an address

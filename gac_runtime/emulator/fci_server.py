@@ -364,7 +364,6 @@ class FciServer:
         """One millisecond: the command answering the last state (or none) taken, the state computed in the last cycle
         sent at once (the client has the whole cycle to answer it, as on the robot, whose state leaves at the cycle's
         start), then the command applied, the physics, the checks, and the next cycle's state computed."""
-        self._read_udp()  # what came in since the last wait: a cycle run late, right after the one before, still sees it
         c, self._pending = self._pending, None
         valid = c is not None and c.message_id == self.message_id  # it answers the state sent last
         self._transmit()
