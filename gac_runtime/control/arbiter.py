@@ -180,19 +180,22 @@ class GainArbiter:
         self.udp_d = np.clip(np.array(pkt.kd), self.d_min, self.d_max) if flags & GP.GainFlags.DAMPING else None
         self.source = "udp"
 
-    def step(self, base_k: np.ndarray, now: float) -> tuple[np.ndarray, np.ndarray]:
-        """The (stiffness, damping) to apply this tick."""
+    def resolve(self, now: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """This tick's pick, the lease's timeout first: (the target stiffness, None for the base source's; the damping
+        override's target or None)."""
         if self.source in ("udp", "hold") and self.lease and now - self.last_rx > self.cfg.timeout_s:
             self.source, self.udp_k, self.udp_d = "safe", None, None
             self.timed_out = True
             self.counters["timeouts"] += 1
             log.warning("gain_channel_timeout", silent_s=round(now - self.last_rx, 3), safe=np.round(self.safe_k, 2).tolist())
-        if self.source == "base":
+        target = None if self.source == "base" else self.safe_k if self.source == "safe" else self.udp_k
+        return target, (self.udp_d if self.udp_d is not None and self.source == "udp" else None)
+
+    def step(self, base_k: np.ndarray, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """The (stiffness, damping) to apply this tick."""
+        target, d_target = self.resolve(now)
+        if target is None:
             target = base_k  # clamped below (the bounds contain safe_k and udp_k already)
-        elif self.source == "safe":
-            target = self.safe_k
-        else:
-            target = self.udp_k
         # what the source commanded this tick, before the bounds and the slew (recorded as action_cmd)
         self.commanded = self.req_k if self.source == "udp" else target
         if self.fast and self.k is not None:
@@ -202,12 +205,19 @@ class GainArbiter:
             target, _ = self.clamp(target)
             self.k = target.copy() if self.k is None else self.k + self.alpha * (target - self.k)
             d = self.mapping.damping(self.k)
-        if self.udp_d is not None and self.source == "udp":
-            self.d_override = self.udp_d if self.d_override is None else self.d_override + self.alpha * (self.udp_d - self.d_override)
+        if d_target is not None:
+            self.d_override = d_target if self.d_override is None else self.d_override + self.alpha * (d_target - self.d_override)
             d = self.d_override
         else:
             self.d_override = None
         return self.k, d
+
+    def applied(self, k: np.ndarray, d_override: np.ndarray | None, base_k: np.ndarray | None) -> None:
+        """What ``step`` would have left, from a compiled tick (control.compiled) that computed it: the stiffness k,
+        the damping override (None: none), and the base source's stiffness when it was the target."""
+        self.k, self.d_override = k, d_override
+        self.commanded = self.req_k if self.source == "udp" else base_k if self.source == "base" else (
+            self.safe_k if self.source == "safe" else self.udp_k)
 
     @property
     def slewing(self) -> bool:

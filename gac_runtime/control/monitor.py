@@ -29,9 +29,14 @@ class TaskMonitor:
         if self.inside_since is None:
             self.inside_since = t
         if t - self.inside_since >= self.task.cfg.success.hold_s:
-            self.message = f"peg inserted {depth * 1e3:.1f} mm deep, {lateral * 1e3:.2f} mm off axis"
+            self.success_message(depth, lateral)
             return True
         return False
+
+    def success_message(self, depth: float, lateral: float) -> str:
+        """The success's ``message`` (set and returned)."""
+        self.message = f"peg inserted {depth * 1e3:.1f} mm deep, {lateral * 1e3:.2f} mm off axis"
+        return self.message
 
     def stuck(self, p: np.ndarray, t: float, depth: float) -> bool:
         """The tool moved slower than ``stuck.max_speed_m_s`` for ``stuck.duration_s``."""

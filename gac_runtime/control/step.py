@@ -14,6 +14,7 @@ import numpy as np
 from gac_runtime.common.objects import shallow_copy
 from gac_runtime.common.timing import SectionTimer
 from gac_runtime.control.arbiter import GainArbiter
+from gac_runtime.control.compiled import CompiledTick
 from gac_runtime.control.ft import FtProcessor
 from gac_runtime.control.gain_source import GainSource
 from gac_runtime.control.monitor import TaskMonitor
@@ -86,6 +87,15 @@ class ControlStep:
         self.peak_force = 0.0
         self._insertion = task.insertion_fast if law.fast else task.insertion  # the fast path: compiled, same numbers
         self._shadow_step: ControlStep | None = None  # what ``rehearse`` runs on
+        self.compiled: CompiledTick | None = None  # a torque law's tick as one compiled call (``compile_tick``)
+
+    def compile_tick(self) -> str | None:
+        """From now on a torque law's ``control`` is one compiled call (control.compiled); None, or why not."""
+        c = CompiledTick.build(self)
+        if isinstance(c, str):
+            return c
+        self.compiled = c
+        return None
 
     def reset(self) -> None:
         """A new episode: the law's twist, the gain source, the F/T bias and filter, the monitor."""
@@ -96,6 +106,8 @@ class ControlStep:
         self.ft.reset()
         self.monitor.reset()
         self.peak_force = 0.0
+        if self.compiled is not None:
+            self.compiled.reset()
 
     def observe(self, state: RobotState) -> np.ndarray:
         """Kinematics at the measured joints: the tool pose g (every tick with a state, whatever the phase)."""
@@ -111,6 +123,10 @@ class ControlStep:
     def control(self, state: RobotState, t: float, now: float) -> TickResult:
         """One tick of the law at control time t (s); ``now`` is the wall clock for the gain channel's timeouts."""
         r, g, timer = self.result, self.g, self.timer
+        if self.compiled is not None:  # kinematics to safety in one call, timed as the law's section
+            self.compiled.control(state, t, now, r)
+            timer.lap(LAW)
+            return r
         p = g[:3, 3]
 
         # --- task: a peg inserted deep enough ends the episode before anything else is computed
@@ -215,6 +231,7 @@ class ControlStep:
         if sh is None:
             sh = self._shadow_step = shallow_copy(self)
             sh._shadow_step, sh.result, sh.timer = None, TickResult(), _RehearsalTimer(self.timer.names)
+            sh.compiled = None  # (its state is the step's own: a shadow runs the kernels section by section)
             sh.source = _RehearsedSource(self.source, self.arbiter)
         sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
         sh.law, sh.arbiter, sh.ft = self.law.shadow(), self.arbiter.shadow(), self.ft.shadow()
@@ -243,6 +260,8 @@ class ControlStep:
             out = self.law.step(g, self.g_d, J_b, T_e, k, d)
             self.safety.check(0.0, g[:3, 3], J_b, out.qdot)
         self.task.inserted(g)
+        if self.compiled is not None:
+            self.compiled.compile()
         self.reset()
 
 

@@ -191,6 +191,12 @@ class PolicySchedule:
     def stiffness(self, s: np.ndarray, t: float) -> np.ndarray:
         return self.mapping.gains(self.policy(s))
 
+    def mlp(self) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What a compiled tick needs to run ``stiffness`` (control.compiled): the layers' W and b, the input's mean
+        and 1/std, the mapping's scale and offset."""
+        p, m = self.policy, self.mapping
+        return p.W, p.b, p.mean, p.inv_std, np.array(m.scale), np.array(m.offset)
+
     def rehearse(self, s: np.ndarray, t: float) -> None:
         """The forward pass once, its result dropped (a rehearsal before the status, loop.rehearse_s): it is pure."""
         self.mapping.gains(self.policy(s))

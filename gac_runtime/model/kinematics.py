@@ -76,6 +76,20 @@ class Kinematics:
         tool = np.ascontiguousarray(m.frames[self.tool_id].placement.homogeneous)
         return placements, axes, aligned, tool, np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros(n)
 
+    def computed(self, q: np.ndarray, g: np.ndarray, J_b: np.ndarray) -> None:
+        """``update(q)``'s result, computed by a compiled tick (core.tick) on this chain: the getters return it."""
+        self._q, self._g, self._J_b = q, g, J_b
+
+    def chain_inertial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """G(q)'s inputs for the compiled path (core.tick.chain_gravity_into): each joint's body mass (n) and centre of
+        mass in its frame (n,3), the gravity vector; None off the compiled path."""
+        if self._chain is None:
+            return None
+        n, m = self.model.nq, self.model
+        mass = np.array([m.inertias[j].mass for j in range(1, n + 1)])
+        lever = np.array([m.inertias[j].lever for j in range(1, n + 1)])
+        return mass, lever, np.array(m.gravity.linear)
+
     # ------------------------------------------------------------------ forward
     def update(self, q) -> None:
         """Forward kinematics and Jacobians at q (rad)."""

@@ -104,6 +104,10 @@ class Runtime:
         null_space = NullSpace(self.desc.dof, self.law_qdot_max, c.null_space.params()) if self.desc.dof > 6 else None
         self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
                                 self.task, SectionTimer(SECTIONS, 1), null_space)
+        if c.compiled_tick and self.law.actuation == "torque":
+            why = self.step.compile_tick()
+            if why is not None:
+                log.info("compiled_tick_off", reason=why)
         self.progress = progress
         self.gain_server: GainServer | None = None
         self.recorder: EpisodeRecorder | None = None
@@ -535,6 +539,8 @@ class Runtime:
         if state.sensor_fault is not None:
             self._send(state.seq, self._zero)
             return StopReason.FT_FAULT, f"F/T sensor: {state.sensor_fault}; decelerating to rest"
+        if self.ep.phase is Phase.CONTROL and self.step.compiled is not None:
+            return self._control(state, server)  # the kinematics are the compiled tick's
         self.step.observe(state)
         if self.ep.phase is Phase.RESET:
             return self._reset(state)

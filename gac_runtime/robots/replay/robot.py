@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from gac_runtime.core.limits import JointLimits
+from gac_runtime.core.limits import JointLimits, TorqueLimiter
 from gac_runtime.model.state import RobotState
 from gac_runtime.robots.base import Robot
 from gac_runtime.transport.protocol import ErrorCode, Status, StatusBits, robot_state
@@ -21,13 +21,20 @@ FIELDS = ("seq", "bits", "q", "qdot", "wrench")
 
 class ReplayRobot(Robot):
     def __init__(self, qdot_max, rec: Mapping[str, np.ndarray], *, keep: bool = True, repeat: int = 1,
-                 limits: JointLimits | None = None, dt: float | None = None, rehearsals: int = 0, cut_every: int = 0):
+                 limits: JointLimits | None = None, dt: float | None = None, rehearsals: int = 0, cut_every: int = 0,
+                 torque: tuple | None = None):
         """``keep``: store every command sent (``sent``); ``repeat``: play the recording this many times over;
         ``limits``, ``dt``: shape the commands with a link's joint limiter (as a real link does; else scale only);
         ``rehearsals``: run the loop's rehearsal (when it set one) this many times before each state, as a link
         waiting for its status does; ``cut_every``: ``status_waiting`` says True at every cut_every-th ask (0: never),
-        so that rehearsals are cut short after varying sections, as a status coming in during one cuts it."""
+        so that rehearsals are cut short after varying sections, as a status coming in during one cuts it;
+        ``torque``: (tau_max, tau_rate_max, dt): the link takes joint torques through that limiter (a torque law's
+        replay; ``sent`` then holds the torques)."""
         super().__init__(qdot_max, limits, dt)
+        if torque is not None:
+            self.actuations = ("torque",)
+            self.torque_limiter = TorqueLimiter(*torque)
+            self.mode = "torque"
         self.rehearsals_per_state = rehearsals
         self.cut_every, self.waiting_asks = cut_every, 0
         missing = [f for f in FIELDS if f not in rec]
@@ -63,6 +70,9 @@ class ReplayRobot(Robot):
             if self.keep:
                 self.sent.append((seq, np.array(qdot)))
             self.i += 1
+
+    def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
+        self._send(seq, tau, last)
 
     def _finish(self) -> None:
         self._send(0, np.zeros(len(self.qdot_max)), True)

@@ -1,0 +1,179 @@
+"""A torque law's tick as one compiled call (control.compiled, core.tick) against the readable reference: the same
+torques to 1e-12, the same stops with the same messages.
+
+On recorded runs (tests/data/replay_torque, tools/record_torque_replays.py: the in-process LR Mate at 2 ms and FR3 at
+1 ms, GIC and CIC, three tasks, the shipped schedule; reset, bias and control states alike) replayed through the whole
+runtime three ways: the reference (fast_path off), the kernels section by section, the compiled tick. Then the parts a
+replay of the shipped schedule does not reach: a policy's MLP on either input, the gain channel's gains and damping,
+a sensor zeroed or pushed under the runtime, G(q) against pinocchio.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gac_runtime.control.stop import StopReason
+from gac_runtime.core import kernels as K
+from gac_runtime.core import tick as T
+from gac_runtime.core.mapping import PAPER_MAPPING
+from gac_runtime.model.registry import get_robot
+from gac_runtime.robots.replay import ReplayRobot
+from gac_runtime.runtime import Runtime, load_run_config
+from gac_runtime.runtime.config import torque_overrides
+from gac_runtime.transport import gain_protocol as GP
+
+DATA = Path(__file__).parent / "data" / "replay_torque"
+OUTCOMES = json.loads((DATA / "outcomes.json").read_text())
+pytestmark = pytest.mark.skipif(not K.AVAILABLE, reason="numba not installed")
+PATHS = {"reference": {"controller.fast_path": False}, "kernels": {"controller.compiled_tick": False}, "compiled": {}}
+
+
+def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=()):
+    """(summary, runtime, torques sent) of recording ``name`` replayed on ``path``; ``hook(rt, t)`` after each control
+    tick."""
+    robot_model, law = name.split("_")[0], name.rsplit("_", 1)[1]
+    task = name[len(robot_model) + 1:-len(law) - 1]
+    period = OUTCOMES[name]["period_s"]
+    cfg = load_run_config(task=task, overrides={"controller.law": law, "loop.pacing": "robot", "gain_channel.enabled": False,
+                                                "robot.model": robot_model, **torque_overrides(period), **PATHS[path],
+                                                **dict(overrides)})
+    desc = get_robot(robot_model)
+    rec = dict(np.load(DATA / f"{name}.npz")) if rec is None else rec
+    robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
+    rt = Runtime(cfg, robot, source=source)
+    if hook is not None:
+        rt.on_tick = lambda t, state, r, qdot: hook(rt, t)
+    assert (rt.step.compiled is not None) == (path == "compiled")
+    s = rt.run()
+    return s, rt, np.array([c for _, c in robot.sent])
+
+
+def assert_same(runs):
+    (s0, rt0, tau0), *others = runs
+    for s, rt, tau in others:
+        assert (s.stop_reason, s.ticks, s.message) == (s0.stop_reason, s0.ticks, s0.message)
+        assert tau.shape == tau0.shape
+        np.testing.assert_allclose(tau, tau0, rtol=0, atol=1e-12 * max(1.0, np.abs(tau0).max()))
+        assert rt.step.peak_force == pytest.approx(rt0.step.peak_force, rel=1e-12)
+        assert dict(rt.arbiter.counters) == dict(rt0.arbiter.counters)
+
+
+@pytest.mark.parametrize("name", sorted(OUTCOMES))
+def test_recorded_torque_runs_give_the_reference_torques_on_the_compiled_tick(name):
+    runs = [replay(name, path) for path in PATHS]
+    assert_same(runs)
+    assert runs[2][1].step.compiled.I[T.I_SOURCE] == T.SOURCE_PHASES
+    s, rt, tau = runs[0]
+    assert rt.ep.control_ticks > 300 and len(tau) >= s.ticks and np.abs(tau).max() > 1.0  # the law ran, and pushed
+    if OUTCOMES[name]["states"] < 1500:  # the whole episode recorded: it ends as it did on the arm
+        assert str(s.stop_reason) == OUTCOMES[name]["stop_reason"] and s.ticks == OUTCOMES[name]["ticks"]
+
+
+def _policy(input_kind: str, seed: int):
+    from gac_runtime.learning.policy import Checkpoint, PolicySchedule
+
+    rng = np.random.default_rng(seed)
+    sizes = (6, 64, 32, 6)
+    weights = [(rng.normal(scale=1.0 / np.sqrt(a), size=(b, a)), rng.normal(scale=0.1, size=b)) for a, b in zip(sizes, sizes[1:])]
+    meta = {"input_mean": rng.normal(scale=1e-3, size=6).tolist(), "input_std": rng.uniform(1e-3, 1e-2, 6).tolist()}
+    ckpt = Checkpoint("random.pt", input_kind, "gic", sizes[1:-1], PAPER_MAPPING.to_dict(), weights, meta)
+    return lambda: PolicySchedule(ckpt, PAPER_MAPPING)
+
+
+@pytest.mark.parametrize("name,input_kind", [("lrmate200id7l_case1_gic", "gcev"), ("fr3_default_cic", "cev")])
+def test_a_policys_mlp_on_the_compiled_tick_gives_the_numpy_forward_passs_torques(name, input_kind):
+    make = _policy(input_kind, 11)
+    runs = [replay(name, path, source=make()) for path in PATHS]
+    assert_same(runs)
+    assert runs[2][1].step.compiled.I[T.I_SOURCE] == T.SOURCE_MLP
+    ks = [rt.arbiter.k for _, rt, _ in runs]
+    assert not np.allclose(ks[0], runs[0][1].arbiter.safe_k)  # the policy's gains, not a fallback's
+    np.testing.assert_allclose(ks[2], ks[0], rtol=1e-12)
+
+
+class _Sweep:
+    """A gain source with no compiled form: its stiffness is handed to the compiled tick."""
+
+    input, index, phase, name = "gcev", 0, "sweep", "Sweep"
+
+    def reset(self):
+        pass
+
+    def stiffness(self, e, t):
+        return np.array([300.0, 300.0, 100.0 + 200.0 * t, 50.0, 50.0, 50.0]) * (1.0 + np.abs(e).sum())
+
+
+def test_a_gain_source_with_no_compiled_form_hands_its_stiffness_in():
+    runs = [replay("lrmate200id7l_case2_gic", path, source=_Sweep()) for path in PATHS]
+    assert_same(runs)
+    assert runs[2][1].step.compiled.I[T.I_SOURCE] == T.SOURCE_GIVEN
+
+
+def test_gains_and_damping_from_the_channel_and_their_timeout_apply_as_on_the_reference():
+    """Control tick 50: gains with damping; 150: HOLD; 250: DEFAULTS; 300: gains beyond the bounds (clamped); 400:
+    gains received 10 s ago (the lease ends at the next tick: the safe gains)."""
+    zero3, zero6 = (0.0,) * 3, (0.0,) * 6
+    persist = GP.GainFlags.PERSIST
+    packets = {50: (GP.GainFlags.DAMPING | persist, (800.0, 900.0, 300.0), (30.0, 40.0, 50.0), (60.0, 60.0, 40.0, 3.0, 3.0, 3.0)),
+               150: (GP.GainFlags.HOLD | persist, zero3, zero3, zero6), 250: (GP.GainFlags.DEFAULTS, zero3, zero3, zero6),
+               300: (persist, (5000.0, 5000.0, 5000.0), (1.0, 1.0, 1.0), zero6), 400: (GP.GainFlags(0), (500.0,) * 3, (50.0,) * 3, zero6)}
+
+    def hook(rt, t):
+        i = round(t / rt.dt)
+        if i in packets:
+            flags, kp, kr, kd = packets[i]
+            rt.arbiter.on_gain(GP.Gain(i, flags, kp, kr, kd), time.monotonic() - (10.0 if i == 400 else 0.0))
+
+    runs = [replay("fr3_default_gic", path, hook=hook) for path in PATHS]
+    assert_same(runs)
+    c = runs[0][1].arbiter.counters
+    assert c["accepted"] == 5 and c["timeouts"] == 1 and c["clamped"] == 1
+    np.testing.assert_allclose(runs[2][1].arbiter.k, runs[0][1].arbiter.k, rtol=1e-12)
+
+
+def test_a_sensor_zeroed_or_pushed_under_the_runtime_stops_both_paths_with_the_same_message():
+    name = "lrmate200id7l_default_cic"
+    rec = dict(np.load(DATA / f"{name}.npz"))
+    for change in ("zeroed", "pushed"):
+        r = {k: v.copy() for k, v in rec.items()}
+        if change == "zeroed":
+            r["wrench"][700:] = 0.0  # a foreign "set software bias": every axis to zero in one sample
+        else:
+            r["wrench"][600:, 2] += 8.0  # a phantom 8 N that no contact gives back
+        runs = [replay(name, path, rec=r) for path in PATHS]
+        assert_same(runs)
+        assert runs[0][0].stop_reason is StopReason.FT_FAULT, runs[0][0].message
+
+
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
+def test_the_compiled_gravity_is_pinocchios(robot):
+    from gac_runtime.core.tick import chain_gravity_into
+    from gac_runtime.model.kinematics import Kinematics
+
+    desc = get_robot(robot)
+    kin = Kinematics(desc, np.array(desc.flange_T_tool), fast=True)
+    mass, lever, gvec = kin.chain_inertial()
+    axes = kin._chain[1]
+    R_w, p_w = kin._chain[4], kin._chain[5]
+    rng = np.random.default_rng(2)
+    q_min, q_max, _ = desc.limits()
+    tau = np.zeros(desc.dof)
+    for _ in range(300):
+        q = rng.uniform(q_min, q_max)
+        kin.update(q)
+        chain_gravity_into(R_w, p_w, axes, mass, lever, gvec, tau)
+        want = kin.gravity(q)
+        np.testing.assert_allclose(tau, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
+
+
+def test_an_admittance_law_says_why_it_has_no_compiled_tick():
+    from gac_runtime.control.compiled import CompiledTick
+
+    cfg = load_run_config(overrides={"gain_channel.enabled": False})
+    desc = get_robot(cfg.robot.model)
+    rt = Runtime(cfg, ReplayRobot(desc.qdot_max, dict(np.load(DATA / "lrmate200id7l_default_gic.npz"))))
+    assert rt.step.compiled is None
+    assert "admittance" in CompiledTick.build(rt.step)
