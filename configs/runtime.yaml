@@ -48,7 +48,7 @@ controller:
   joint_speed_scale: 0.5
   fast_path: true                # compiled per-tick math (numba; same commands to 1e-12); false: the reference path
   fast_kinematics: true          # with fast_path, the pose and J_b compiled as well (pinocchio's numbers to the bit)
-  compiled_tick: true            # with both, a torque law's tick is one compiled call (the same commands to 1e-12)
+  compiled_tick: true            # with both, the tick is one compiled call (the same commands to 1e-12)
   # mapping: the action-to-gain mapping h(a); default: the paper's (gac_runtime/core/mapping.py), e.g.
   #   mapping: {scale: [1.0, 1.0, 1.5, 0.6, 0.6, 0.6], offset: [2.5, 2.5, 2.0, 2.0, 2.0, 2.0], damping_factor: 8.0}
 loop:                            # the loop's period is controller.period_s

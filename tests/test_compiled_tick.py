@@ -1,5 +1,6 @@
-"""A torque law's tick as one compiled call (control.compiled, core.tick) against the readable reference: the same
-torques to 1e-12, the same stops with the same messages.
+"""The tick as one compiled call (control.compiled, core.tick) against the readable reference: the same commands to
+1e-12, the same stops with the same messages. (The admittance laws' recorded runs of every shipped task are replayed
+on it in tests/test_fast_path.py and tests/test_replay.py.)
 
 On recorded runs (tests/data/replay_torque, tools/record_torque_replays.py: the in-process LR Mate at 2 ms and FR3 at
 1 ms, GIC and CIC, three tasks, the shipped schedule; reset, bias and control states alike) replayed through the whole
@@ -32,17 +33,25 @@ PATHS = {"reference": {"controller.fast_path": False}, "kernels": {"controller.c
 
 
 def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=()):
-    """(summary, runtime, torques sent) of recording ``name`` replayed on ``path``; ``hook(rt, t)`` after each control
-    tick."""
-    robot_model, law = name.split("_")[0], name.rsplit("_", 1)[1]
-    task = name[len(robot_model) + 1:-len(law) - 1]
-    period = OUTCOMES[name]["period_s"]
-    cfg = load_run_config(task=task, overrides={"controller.law": law, "loop.pacing": "robot", "gain_channel.enabled": False,
-                                                "robot.model": robot_model, **torque_overrides(period), **PATHS[path],
-                                                **dict(overrides)})
-    desc = get_robot(robot_model)
-    rec = dict(np.load(DATA / f"{name}.npz")) if rec is None else rec
-    robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
+    """(summary, runtime, commands sent) of recording ``name`` replayed on ``path``; ``hook(rt, t)`` after each control
+    tick. ``name``: a torque run of tests/data/replay_torque, or an admittance run of tests/data/replay (the LR Mate
+    over the gac link at 8 ms, rehearsed three times before each state)."""
+    law = name.rsplit("_", 1)[1]
+    if law in ("gac", "cac"):
+        cfg = load_run_config(task=name[:-4], overrides={"controller.law": law, "loop.pacing": "robot",
+                                                          "gain_channel.enabled": False, **PATHS[path], **dict(overrides)})
+        rec = dict(np.load(DATA.parent / "replay" / f"{name}.npz")) if rec is None else rec
+        robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec,
+                            rehearsals=3)
+    else:
+        robot_model = name.split("_")[0]
+        period = OUTCOMES[name]["period_s"]
+        cfg = load_run_config(task=name[len(robot_model) + 1:-4], overrides={
+            "controller.law": law, "loop.pacing": "robot", "gain_channel.enabled": False, "robot.model": robot_model,
+            **torque_overrides(period), **PATHS[path], **dict(overrides)})
+        desc = get_robot(robot_model)
+        rec = dict(np.load(DATA / f"{name}.npz")) if rec is None else rec
+        robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
     rt = Runtime(cfg, robot, source=source)
     if hook is not None:
         rt.on_tick = lambda t, state, r, qdot: hook(rt, t)
@@ -83,7 +92,8 @@ def _policy(input_kind: str, seed: int):
     return lambda: PolicySchedule(ckpt, PAPER_MAPPING)
 
 
-@pytest.mark.parametrize("name,input_kind", [("lrmate200id7l_case1_gic", "gcev"), ("fr3_default_cic", "cev")])
+@pytest.mark.parametrize("name,input_kind", [("lrmate200id7l_case1_gic", "gcev"), ("fr3_default_cic", "cev"),
+                                             ("case1_gac", "gcev"), ("case2_cac", "cev")])
 def test_a_policys_mlp_on_the_compiled_tick_gives_the_numpy_forward_passs_torques(name, input_kind):
     make = _policy(input_kind, 11)
     runs = [replay(name, path, source=make()) for path in PATHS]
@@ -106,13 +116,15 @@ class _Sweep:
         return np.array([300.0, 300.0, 100.0 + 200.0 * t, 50.0, 50.0, 50.0]) * (1.0 + np.abs(e).sum())
 
 
-def test_a_gain_source_with_no_compiled_form_hands_its_stiffness_in():
-    runs = [replay("lrmate200id7l_case2_gic", path, source=_Sweep()) for path in PATHS]
+@pytest.mark.parametrize("name", ["lrmate200id7l_case2_gic", "default_gac"])
+def test_a_gain_source_with_no_compiled_form_hands_its_stiffness_in(name):
+    runs = [replay(name, path, source=_Sweep()) for path in PATHS]
     assert_same(runs)
     assert runs[2][1].step.compiled.I[T.I_SOURCE] == T.SOURCE_GIVEN
 
 
-def test_gains_and_damping_from_the_channel_and_their_timeout_apply_as_on_the_reference():
+@pytest.mark.parametrize("name", ["fr3_default_gic", "case1_cac"])
+def test_gains_and_damping_from_the_channel_and_their_timeout_apply_as_on_the_reference(name):
     """Control tick 50: gains with damping; 150: HOLD; 250: DEFAULTS; 300: gains beyond the bounds (clamped); 400:
     gains received 10 s ago (the lease ends at the next tick: the safe gains)."""
     zero3, zero6 = (0.0,) * 3, (0.0,) * 6
@@ -127,22 +139,22 @@ def test_gains_and_damping_from_the_channel_and_their_timeout_apply_as_on_the_re
             flags, kp, kr, kd = packets[i]
             rt.arbiter.on_gain(GP.Gain(i, flags, kp, kr, kd), time.monotonic() - (10.0 if i == 400 else 0.0))
 
-    runs = [replay("fr3_default_gic", path, hook=hook) for path in PATHS]
+    runs = [replay(name, path, hook=hook) for path in PATHS]
     assert_same(runs)
     c = runs[0][1].arbiter.counters
     assert c["accepted"] == 5 and c["timeouts"] == 1 and c["clamped"] == 1
     np.testing.assert_allclose(runs[2][1].arbiter.k, runs[0][1].arbiter.k, rtol=1e-12)
 
 
-def test_a_sensor_zeroed_or_pushed_under_the_runtime_stops_both_paths_with_the_same_message():
-    name = "lrmate200id7l_default_cic"
-    rec = dict(np.load(DATA / f"{name}.npz"))
+@pytest.mark.parametrize("name", ["lrmate200id7l_default_cic", "case2_gac"])
+def test_a_sensor_zeroed_or_pushed_under_the_runtime_stops_both_paths_with_the_same_message(name):
+    rec = dict(np.load((DATA if name.startswith(("lrmate", "fr3")) else DATA.parent / "replay") / f"{name}.npz"))
     for change in ("zeroed", "pushed"):
         r = {k: v.copy() for k, v in rec.items()}
         if change == "zeroed":
-            r["wrench"][700:] = 0.0  # a foreign "set software bias": every axis to zero in one sample
+            r["wrench"][int(0.7 * len(r["q"])):] = 0.0  # a foreign "set software bias": every axis to zero in one sample
         else:
-            r["wrench"][600:, 2] += 8.0  # a phantom 8 N that no contact gives back
+            r["wrench"][int(0.5 * len(r["q"])):, 2] += 8.0  # a phantom 8 N that no contact gives back
         runs = [replay(name, path, rec=r) for path in PATHS]
         assert_same(runs)
         assert runs[0][0].stop_reason is StopReason.FT_FAULT, runs[0][0].message
@@ -169,11 +181,15 @@ def test_the_compiled_gravity_is_pinocchios(robot):
         np.testing.assert_allclose(tau, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
 
 
-def test_an_admittance_law_says_why_it_has_no_compiled_tick():
+def test_what_has_no_compiled_tick_says_why():
     from gac_runtime.control.compiled import CompiledTick
 
-    cfg = load_run_config(overrides={"gain_channel.enabled": False})
-    desc = get_robot(cfg.robot.model)
-    rt = Runtime(cfg, ReplayRobot(desc.qdot_max, dict(np.load(DATA / "lrmate200id7l_default_gic.npz"))))
-    assert rt.step.compiled is None
-    assert "admittance" in CompiledTick.build(rt.step)
+    rec = dict(np.load(DATA / "fr3_default_gic.npz"))
+    for overrides, why in (({"robot.model": "fr3", "link.kind": "sim"}, "on 7 joints"), ({"controller.fast_path": False}, "reference path"),
+                           ({"controller.fast_kinematics": False}, "pinocchio's")):
+        cfg = load_run_config(overrides={"gain_channel.enabled": False, **overrides})
+        desc = get_robot(cfg.robot.model)
+        rt = Runtime(cfg, ReplayRobot(desc.qdot_max, {k: v[:, :desc.dof] if v.ndim == 2 and k != "wrench" else v
+                                                      for k, v in rec.items()}))
+        assert rt.step.compiled is None
+        assert why in CompiledTick.build(rt.step)

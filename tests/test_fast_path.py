@@ -197,24 +197,30 @@ def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
     task, law = name.rsplit("_", 1)
     rec = dict(np.load(DATA / f"{name}.npz"))
     sent = {}
-    runs = ((False, 0, False, 0), (True, 0, False, 0), (True, 3, False, 0), (True, 3, True, 0), (True, 3, True, 7))
-    for fast, rehearsals, kin, cut_every in runs:
+    # (fast path, rehearsals before each state, compiled kinematics, cut every n-th ask, the tick as one call)
+    runs = ((False, 0, False, 0, False), (True, 0, False, 0, False), (True, 3, False, 0, False), (True, 3, True, 0, False),
+            (True, 3, True, 7, False), (True, 0, True, 0, True), (True, 3, True, 0, True), (True, 3, True, 7, True))
+    for fast, rehearsals, kin, cut_every, compiled in runs:
         cfg = load_run_config(task=task, overrides={"controller.law": law, "controller.fast_path": fast,
-                                                    "controller.fast_kinematics": kin,
+                                                    "controller.fast_kinematics": kin, "controller.compiled_tick": compiled,
                                                     "loop.pacing": "robot", "gain_channel.enabled": False})
         robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec,
                             rehearsals=rehearsals, cut_every=cut_every)
         rt = Runtime(cfg, robot)
         s = rt.run()
-        assert rt.kin.fast == kin
-        sent[fast, rehearsals, kin, cut_every] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]),
-                                                  rt.step.peak_force, dict(rt.arbiter.counters))
+        assert rt.kin.fast == kin and (rt.step.compiled is not None) == compiled
+        sent[fast, rehearsals, kin, cut_every, compiled] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]),
+                                                            rt.step.peak_force, dict(rt.arbiter.counters))
         assert (robot.rehearsals == 0) if rehearsals == 0 else (robot.rehearsals >= 3 * (s.ticks - 1))  # 3 before each read
-        # every 7th ask of status_waiting says a status is in: rehearsals cut short after varying sections
-        assert (robot.rehearsals_cut > robot.rehearsals // 2) if cut_every else robot.rehearsals_cut == 0
-    ref = sent[False, 0, False, 0]
+        # every 7th ask of status_waiting says a status is in: rehearsals cut short after varying sections (the
+        # compiled tick's, before its one call)
+        if cut_every:
+            assert robot.rehearsals_cut > (0 if compiled else robot.rehearsals // 2)
+        else:
+            assert robot.rehearsals_cut == 0
+    ref = sent[runs[0]]
     # the fast path; with rehearsals of the whole tick before every state; with the compiled kinematics too; with
-    # those rehearsals cut short anywhere
+    # those rehearsals cut short anywhere; the tick as one compiled call, rehearsed and not
     for key in runs[1:]:
         assert sent[key][:2] == ref[:2]
         np.testing.assert_allclose(sent[key][2], ref[2], rtol=0, atol=1e-12)

@@ -188,6 +188,10 @@ class GainArbiter:
             self.timed_out = True
             self.counters["timeouts"] += 1
             log.warning("gain_channel_timeout", silent_s=round(now - self.last_rx, 3), safe=np.round(self.safe_k, 2).tolist())
+        return self.pick()
+
+    def pick(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``resolve``'s pick as things stand, nothing changed (a rehearsal's)."""
         target = None if self.source == "base" else self.safe_k if self.source == "safe" else self.udp_k
         return target, (self.udp_d if self.udp_d is not None and self.source == "udp" else None)
 

@@ -1,11 +1,13 @@
-"""``CompiledTick``: a torque law's control tick as one compiled call (core.tick.torque_tick) over a ControlStep's parts.
+"""``CompiledTick``: a control tick as one compiled call (core.tick) over a ControlStep's parts.
 
 Built once per runtime from the parts' configuration (task, F/T processor and guard, gain source, arbiter, law,
 safety, null space, kinematics), which stay the reference path and keep the state a reader asks for (the arbiter's
-k, the schedule's phase, the monitor's success timer, the peak force): each tick copies those few scalars in and
-out, and the F/T filter and guard run on the kernel's own copy from the first control tick of an episode on.
-``CompiledTick.build`` says why not (a string) where a part has no compiled form: an admittance law, a chain that is
-not revolute, a gain source that is neither a phase schedule nor an MLP (then the stiffness is handed in).
+k, the schedule's phase, the monitor's success timer, the peak force, an admittance law's twist V and its Weyl
+reference): each tick copies those few values in and out, and the F/T filter and guard run on the kernel's own copy
+from the first control tick of an episode on. A gain source that is neither a phase schedule nor an MLP has its
+stiffness handed in; an admittance tick whose LU solve is not proven undamped takes the law's DLS here, then the
+compiled safety step. ``CompiledTick.build`` says why not (a string) where a part has no compiled form: the
+pinocchio kinematics, the reference path, an admittance law on more than six joints.
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ from gac_runtime.control.gain_source import PhaseSchedule
 from gac_runtime.control.stop import StopReason
 from gac_runtime.core import kernels as K
 from gac_runtime.core import tick as T
+from gac_runtime.core.limits import dls_inverse_apply
 
 
 class CompiledTick:
-    """The packed arrays of one ControlStep's torque tick, and the call that runs it."""
+    """The packed arrays of one ControlStep's tick, and the call that runs it."""
 
     def __init__(self, step):
         self.step = step
@@ -46,7 +49,11 @@ class CompiledTick:
         put(T.O_GUARD, gd._args)
         put(T.O_ARB, [arbiter.alpha], arbiter.k_min, arbiter.k_max, [arbiter.mapping.damping_factor])
         sc = safety.cfg
-        put(T.O_SAFETY, safety._ws_min, safety._ws_max, [sc.max_force_n, sc.max_tool_speed_torque_m_s])
+        put(T.O_SAFETY, safety._ws_min, safety._ws_max, [sc.max_force_n, sc.max_tool_speed_torque_m_s, sc.max_tool_speed_m_s])
+        self.torque = law.actuation == "torque"
+        if not self.torque:
+            put(T.O_LAW, law._dt_Minv, law.qdot_max, [law.dls.sigma_threshold])
+            I[T.I_SVD_EVERY] = law.SVD_EVERY
         ns = step.null_space
         put(T.O_NULL, [ns.params.stiffness, ns.d] if ns is not None else [0.0, 0.0])
         chain = kin.chain_inertial()
@@ -84,7 +91,11 @@ class CompiledTick:
         self.P = np.ascontiguousarray(np.concatenate(P) if P else np.zeros(0))
         self.S = np.zeros(T.S_Q0 + n + 1 + 12 * n)
         self.x = np.zeros(T.X_Q + 3 * n)
-        self._n_out = T.OUT_TAU + n
+        self._n_out = T.OUT_CMD + n
+        self._kernel = T.torque_tick if self.torque else T.velocity_tick
+        if not self.torque:  # the law's Weyl reference lives in S: its own refresh (a rehearsal's) writes it there
+            self.S[T.S_J_REF:T.S_J_REF + 36] = law._J_ref.ravel()
+            law._J_ref = self.S[T.S_J_REF:T.S_J_REF + 36].reshape(6, 6)
         self._source_given = self.I[T.I_SOURCE] == T.SOURCE_GIVEN
         self._phases = isinstance(src, PhaseSchedule)
         self._synced = False
@@ -94,8 +105,9 @@ class CompiledTick:
         """The compiled tick of ``step``, or why it has none."""
         if not K.AVAILABLE:
             return "numba is not installed"
-        if step.law.actuation != "torque":
-            return f"the {step.law.name} law is an admittance law (the compiled tick is the torque laws')"
+        if step.law.actuation != "torque" and not step.law.fast:
+            return (f"the {step.law.name} law runs its reference path (controller.fast_path off, or an admittance law "
+                    f"on {step.kin.robot.dof} joints: its LU solve wants six)")
         if not step.kin.fast:
             return "the kinematics are pinocchio's (controller.fast_kinematics is off or the arm is no revolute chain)"
         if not step.ft.fast:
@@ -104,23 +116,25 @@ class CompiledTick:
 
     def compile(self) -> None:
         """Compile (or load from numba's cache) the kernel, on a copy of the state (nothing of this tick changes)."""
-        T.torque_tick(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.empty((4, 4)),
-                      np.empty((6, self.n)))
+        self._kernel(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.empty((4, 4)),
+                     np.empty((6, self.n)))
+        if not self.torque:
+            T.velocity_safety(self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.eye(4), np.zeros((6, 6)))
 
     def reset(self) -> None:
         """A new episode: the F/T filter and guard are read from their objects again at its first control tick."""
         self._synced = False
 
-    def _sync_in(self) -> None:
-        """The episode's first control tick: the state the bias phase left in the F/T processor and guard."""
-        ft, gd, S = self.step.ft, self.step.ft.guard, self.S
+    def _sync_in(self, S: np.ndarray) -> None:
+        """The episode's first control tick (or a rehearsal before it, into its copy): the state the bias phase left in
+        the F/T processor and guard."""
+        ft, gd = self.step.ft, self.step.ft.guard
         S[T.S_FILTERED:T.S_FILTERED + 6] = ft._filtered
         S[T.S_GUARD_PREV:T.S_GUARD_PREV + 6] = gd._prev
         S[T.S_GUARD_P:T.S_GUARD_P + 12] = gd._p
         S[T.S_GUARD_ST:T.S_GUARD_ST + 6] = gd._st
         S[T.S_AdT_BIAS:T.S_AdT_BIAS + 6] = ft._AdT_bias
         S[T.S_BIAS:T.S_BIAS + 3] = (ft._bias_sum / ft._bias_n)[:3] if ft._bias_n else ft.bias[:3]
-        self._synced = True
 
     def _sync_out(self) -> None:
         """An episode's stop: the F/T filter and guard state back into their objects (messages and later reads)."""
@@ -128,25 +142,16 @@ class CompiledTick:
         ft._filtered = S[T.S_FILTERED:T.S_FILTERED + 6].copy()
         gd._prev, gd._p, gd._st = (S[a:a + m].copy() for a, m in ((T.S_GUARD_PREV, 6), (T.S_GUARD_P, 12), (T.S_GUARD_ST, 6)))
 
-    def control(self, state, t: float, now: float, r):
-        """``ControlStep.observe`` and ``control`` for a torque law, into the TickResult r."""
-        step, S, x, n = self.step, self.S, self.x, self.n
+    def _prepare(self, state, t: float, target, d_target, S: np.ndarray) -> None:
+        """This tick's inputs into x, and what the Python parts hold into S (the arbiter's pick, the timers, V)."""
+        step, x, n = self.step, self.x, self.n
         arbiter, monitor = step.arbiter, step.monitor
-        if not self._synced:
-            self._sync_in()
-        # --- what the Python parts hold that a tick reads: the arbiter's pick, the schedule's phase, the timers
-        target, d_target = arbiter.resolve(now)
         x[T.X_T] = t
         x[T.X_Q:T.X_Q + n] = state.q
         x[T.X_Q + n:T.X_Q + 2 * n] = state.qdot
         x[T.X_WRENCH:T.X_WRENCH + 6] = state.wrench
         if target is None:
             x[T.X_MODE] = 0.0
-            if self._source_given:  # a source with no compiled form: its stiffness from e_G (or e_C), handed in
-                e = np.empty(6)
-                step.observe(state)
-                (K.gcev_into if step.source.input == "gcev" else K.cev_into)(step.g, step.g_d, e)
-                x[T.X_TARGET:T.X_TARGET + 6] = step.source.stiffness(e, t)
         else:
             x[T.X_MODE] = 1.0
             x[T.X_TARGET:T.X_TARGET + 6] = target
@@ -155,20 +160,53 @@ class CompiledTick:
         else:
             x[T.X_D_MODE] = 1.0
             x[T.X_D_TARGET:T.X_D_TARGET + 6] = d_target
-        if self.I[T.I_GRAVITY] == 2:
-            x[T.X_Q + 2 * n:T.X_Q + 3 * n] = step.kin.gravity(state.q)
         S[T.S_INSIDE_SINCE] = math.nan if monitor.inside_since is None else monitor.inside_since
         S[T.S_PEAK] = step.peak_force
         S[T.S_HAS_K] = 0.0 if arbiter.k is None else 1.0
         S[T.S_HAS_D] = 0.0 if arbiter.d_override is None else 1.0
         if self._phases:
             S[T.S_PHASE] = step.source.index
-        ns = step.null_space
-        if ns is not None:
-            S[T.S_Q0 + n] = 0.0 if ns.q_0 is None else 1.0
+        if self.torque:
+            ns = step.null_space
+            if ns is not None:
+                S[T.S_Q0 + n] = 0.0 if ns.q_0 is None else 1.0
+        else:
+            law = step.law
+            S[T.S_V:T.S_V + 6] = law.V
+            S[T.S_SIGMA_REF], S[T.S_SINCE_SVD] = law._sigma_ref, law._since_svd
+
+    def rehearse(self, state, t: float) -> None:
+        """The tick's call on the last state and copies of its state, changing nothing (loop.rehearse_s): its code and
+        data warm when the status comes. An admittance law's Weyl reference is refreshed first (its SVD off the tick)."""
+        step = self.step
+        if not self.torque and step.J_b is not None:
+            step.law.refresh_reference(step.J_b)
+        target, d_target = step.arbiter.pick()
+        S = self.S.copy()
+        if not self._synced:  # before the episode's first control tick: its state as that tick will find it
+            self._sync_in(S)
+        self._prepare(state, t, target, d_target, S)
+        self._kernel(self.x, self.P, self.I, S, np.empty(self._n_out), np.empty((4, 4)), np.empty((6, self.n)))
+
+    def control(self, state, t: float, now: float, r):
+        """``ControlStep.observe`` and ``control``, into the TickResult r."""
+        step, S, x, n = self.step, self.S, self.x, self.n
+        arbiter, monitor = step.arbiter, step.monitor
+        if not self._synced:
+            self._sync_in(S)
+            self._synced = True
+        target, d_target = arbiter.resolve(now)
+        self._prepare(state, t, target, d_target, S)
+        if target is None and self._source_given:  # a source with no compiled form: its stiffness, handed in
+            e = np.empty(6)
+            step.observe(state)
+            (K.gcev_into if step.source.input == "gcev" else K.cev_into)(step.g, step.g_d, e)
+            x[T.X_TARGET:T.X_TARGET + 6] = step.source.stiffness(e, t)
+        if self.I[T.I_GRAVITY] == 2:
+            x[T.X_Q + 2 * n:T.X_Q + 3 * n] = step.kin.gravity(state.q)
 
         O, g, J_b = np.empty(self._n_out), np.empty((4, 4)), np.empty((6, n))  # new arrays: earlier ticks' stay
-        code = T.torque_tick(x, self.P, self.I, S, O, g, J_b)
+        code = self._kernel(x, self.P, self.I, S, O, g, J_b)
         step.kin.computed(x[T.X_Q:T.X_Q + n].copy(), g, J_b)
         step.g, step.J_b = g, J_b
 
@@ -192,9 +230,28 @@ class CompiledTick:
         r.e_G, r.k, r.d = O[T.OUT_E_G:T.OUT_E_G + 6], O[T.OUT_K:T.OUT_K + 6], O[T.OUT_D:T.OUT_D + 6]
         arbiter.applied(r.k, r.d if d_target is not None else None,
                         O[T.OUT_BASE_K:T.OUT_BASE_K + 6] if target is None else None)
-        if ns is not None and ns.q_0 is None:
-            ns.q_0 = S[T.S_Q0:T.S_Q0 + n].copy()
-        r.tau, r.law_scale = O[T.OUT_TAU:T.OUT_TAU + n], 1.0
+        cmd = O[T.OUT_CMD:T.OUT_CMD + n]
+        if self.torque:
+            ns = step.null_space
+            if ns is not None and ns.q_0 is None:
+                ns.q_0 = S[T.S_Q0:T.S_Q0 + n].copy()
+            r.tau, r.law_scale = cmd, 1.0
+        else:
+            law = step.law
+            if code == T.NEED_SVD:  # near a singularity (or the 16th tick unrehearsed): the law's DLS on the updated V
+                J = S[T.S_J_S:T.S_J_S + 36].reshape(6, 6) if self.I[T.I_CARTESIAN] else J_b
+                V = S[T.S_V:T.S_V + 6]
+                cmd[:], s_min, _ = dls_inverse_apply(J, V, law.dls)
+                law._J_ref[:] = J_b
+                S[T.S_SIGMA_REF], S[T.S_SINCE_SVD] = s_min, 0.0
+                law.svd_ticks += 1
+                O[T.OUT_SCALE] = K.scale_into_limits(cmd, law.qdot_max, V)
+                code = T.velocity_safety(self.P, self.I, S, O, g, J_b)
+            else:
+                law.lu_ticks += 1
+            law.V = S[T.S_V:T.S_V + 6].copy()
+            law._sigma_ref, law._since_svd = float(S[T.S_SIGMA_REF]), int(S[T.S_SINCE_SVD])
+            r.qdot, r.law_scale = cmd, float(O[T.OUT_SCALE])
         if code == T.STOP_NONE:
             r.stop = None
         else:

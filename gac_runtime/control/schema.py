@@ -123,8 +123,8 @@ class ControllerConfig:
     # the tool pose and J_b compiled too (core.kernels.chain_pose_jacobian, with fast_path): pinocchio's bits; false:
     # pinocchio computes them
     fast_kinematics: bool = True
-    # a torque law's tick as one compiled call (control.compiled, with fast_path and fast_kinematics): the same
-    # commands to 1e-12; false: the fast path's kernels called section by section
+    # the tick as one compiled call (control.compiled, with fast_path and fast_kinematics): the same commands to
+    # 1e-12; false: the fast path's kernels called section by section
     compiled_tick: bool = True
 
     def __post_init__(self):

@@ -215,6 +215,9 @@ class ControlStep:
         """
         if interrupted is not None and interrupted():
             raise RehearsalCut
+        if self.compiled is not None:  # the tick's one call, on copies of its state
+            self.compiled.rehearse(state, t)
+            return
         if self.J_b is not None:
             self.law.refresh_reference(self.J_b)
         shadow = self._shadow()

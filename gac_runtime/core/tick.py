@@ -1,10 +1,12 @@
-"""The torque tick as one compiled call: task, F/T, gains, law and safety over arrays packed once at connect.
+"""The tick as one compiled call: kinematics, task, F/T, gains, law and safety over arrays packed once at start-up.
 
-``torque_tick`` is ``ControlStep.control`` (control/step.py) for a torque law, section for section, on the kernels of
-core.kernels: the success test, the F/T contact wrench, its filter and guard, e_G, the base gain source (a phase
-schedule or the policy's MLP, or a stiffness handed in), the arbiter's clamp and slew, G(q) of a revolute chain, the
-law (GIC, eq. control_law_mod; CIC, eq. conventional_impedance), a redundant arm's posture in the null space, and the
-force, workspace and tool-speed checks. The readable parts stay its configuration and its reference
+``torque_tick`` and ``velocity_tick`` are ``ControlStep.observe`` + ``control`` (control/step.py), section for
+section, on the kernels of core.kernels: the tool pose and J_b, the success test, the F/T contact wrench, its filter
+and guard, e_G, the base gain source (a phase schedule or the policy's MLP, or a stiffness handed in), the arbiter's
+clamp and slew; then a torque law (GIC, eq. control_law_mod; CIC, eq. conventional_impedance) with G(q) of a revolute
+chain and a redundant arm's posture in the null space, or an admittance law (GAC, eq. desired_admittance; CAC) on six
+joints, its DLS left to the caller where Weyl's bound does not prove the LU solve undamped; and the force, workspace
+and tool-speed checks. The readable parts stay its configuration and its reference
 (tests/test_compiled_tick.py holds the two to 1e-12 on recorded runs); control/compiled.py packs them.
 
 Five arrays carry everything, so that the call's dispatch checks five arguments instead of fifty:
@@ -18,12 +20,14 @@ import math
 
 import numpy as np
 
-from gac_runtime.core.kernels import (_JIT, cev_into, chain_pose_jacobian, contact_wrench_into, ft_guard_step, gcev_into,
-                                      hole_depth_lateral, impedance_tick, njit, solve_into, tool_speed_or_outside)
+from gac_runtime.core.kernels import (_JIT, admittance_tick, cev_into, chain_pose_jacobian, contact_wrench_into,
+                                      ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick, njit, solve_into,
+                                      tool_speed_or_outside)
 
 # --- I: sizes and switches, then where each group of parameters starts in P
-(I_N, I_CARTESIAN, I_SOURCE, I_INPUT_CEV, I_N_PHASES, I_N_LAYERS, I_FILTER, I_GUARD, I_GRAVITY, I_NULL,
- O_CHAIN, O_TASK, O_GD, O_FT, O_GUARD, O_ARB, O_SAFETY, O_NULL, O_GRAV, O_PHASES, O_MLP, I_ALIGNED, I_LAYERS) = range(23)
+(I_N, I_CARTESIAN, I_SOURCE, I_INPUT_CEV, I_N_PHASES, I_N_LAYERS, I_FILTER, I_GUARD, I_GRAVITY, I_NULL, I_SVD_EVERY,
+ O_CHAIN, O_TASK, O_GD, O_FT, O_GUARD, O_ARB, O_SAFETY, O_NULL, O_GRAV, O_LAW, O_PHASES, O_MLP, I_ALIGNED, I_LAYERS) = range(25)
+# (O_LAW: an admittance law's dt M^-1 (6), its joint-speed limits (6), the DLS threshold)
 # (O_CHAIN: each joint's placement (n 4x4), axis (n 3), the tool frame (4x4); I_ALIGNED: where in I the joints' axis
 # kinds are, ``chain_pose_jacobian``'s ``aligned``; I_LAYERS on: the MLP's (out, in) per layer)
 SOURCE_GIVEN, SOURCE_PHASES, SOURCE_MLP = 0, 1, 2  # the base stiffness: handed in (x), a phase schedule, the MLP
@@ -31,17 +35,20 @@ SOURCE_GIVEN, SOURCE_PHASES, SOURCE_MLP = 0, 1, 2  # the base stiffness: handed 
 # --- S: the state carried from tick to tick (offsets; the null space's posture q_0 at S_Q0, n long)
 S_FILTERED, S_GUARD_PREV, S_GUARD_P, S_GUARD_ST = 0, 6, 12, 24
 S_INSIDE_SINCE, S_PEAK, S_PHASE, S_K, S_HAS_K, S_D, S_HAS_D, S_AdT_BIAS, S_BIAS = 30, 31, 32, 33, 39, 40, 46, 47, 53
-S_Q0 = 56  # then n entries, then S_Q0 + n: has q_0, then the joint frames' scratch: R_w (9n), p_w (3n)
+S_V, S_SIGMA_REF, S_SINCE_SVD, S_J_REF, S_J_S = 56, 62, 63, 64, 100  # an admittance law's (six joints): V, Weyl's reference, J_s
+S_Q0 = 136  # then n entries, then S_Q0 + n: has q_0, then the joint frames' scratch: R_w (9n), p_w (3n)
 
 # --- x: this tick's inputs: q at X_Q, qdot at X_Q + n, G(q) at X_Q + 2n when handed in (I_GRAVITY 2)
 X_T, X_MODE, X_TARGET, X_D_MODE, X_D_TARGET, X_WRENCH, X_Q = 0, 1, 2, 8, 9, 15, 21
 
 # --- O: outputs
-(OUT_STOP, OUT_DEPTH, OUT_LATERAL, OUT_FORCE, OUT_STEP, OUT_SPEED) = range(6)
-OUT_T_E, OUT_E_G, OUT_K, OUT_D, OUT_BASE_K, OUT_TAU = 6, 12, 18, 24, 30, 36  # tau: n entries
+(OUT_STOP, OUT_DEPTH, OUT_LATERAL, OUT_FORCE, OUT_STEP, OUT_SPEED, OUT_SCALE, OUT_BOUND) = range(8)
+OUT_T_E, OUT_E_G, OUT_K, OUT_D, OUT_BASE_K, OUT_CMD = 8, 14, 20, 26, 32, 38  # the command (tau or qdot): n entries
+OUT_TAU = OUT_CMD
 
 # stop codes (OUT_STOP)
 STOP_NONE, STOP_SUCCESS, STOP_FT_ZEROED, STOP_FT_PUSHED, STOP_FORCE, STOP_WORKSPACE, STOP_SPEED = range(7)
+NEED_SVD = 7  # an admittance tick whose LU solve is not proven undamped: V is updated, the DLS is the caller's
 
 
 @njit(**_JIT)
@@ -159,11 +166,10 @@ def _mlp_stiffness(P, o, I, n_layers, s, k):
 
 
 @njit(**_JIT)
-def torque_tick(x, P, I, S, O, g, J_b):
-    """One torque-law tick (``ControlStep.observe`` + ``control`` + ``_torque``) into O, g and J_b; returns the stop
-    code (STOP_NONE: tau at O[OUT_TAU:] is the command)."""
+def _front(x, P, I, S, O, g, J_b):
+    """Kinematics, task, F/T and gains, as ``ControlStep.observe`` + ``control`` up to the law: STOP_NONE, or a stop."""
     n = I[I_N]
-    q, qdot = x[X_Q:X_Q + n], x[X_Q + n:X_Q + 2 * n]
+    q = x[X_Q:X_Q + n]
     t = x[X_T]
 
     # --- kinematics: the tool pose g and J_b at q (pinocchio's bits), the joint frames kept for G(q)
@@ -259,9 +265,28 @@ def torque_tick(x, P, I, S, O, g, J_b):
         S[S_HAS_D] = 1.0
     else:
         S[S_HAS_D] = 0.0
+    return STOP_NONE
+
+
+@njit(**_JIT)
+def torque_tick(x, P, I, S, O, g, J_b):
+    """One torque-law tick (``ControlStep.observe`` + ``control`` + ``_torque``) into O, g and J_b; returns the stop
+    code (STOP_NONE: tau at O[OUT_CMD:] is the command)."""
+    code = _front(x, P, I, S, O, g, J_b)
+    if code != STOP_NONE:
+        O[OUT_STOP] = code
+        return code
+    n = I[I_N]
+    q, qdot = x[X_Q:X_Q + n], x[X_Q + n:X_Q + 2 * n]
+    k, d, force = O[OUT_K:OUT_K + 6], O[OUT_D:OUT_D + 6], O[OUT_FORCE]
+    g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
+    c = I[O_CHAIN]
+    axes = P[c + 16 * n:c + 19 * n].reshape((n, 3))
+    w = S_Q0 + n + 1
+    R_w, p_w = S[w:w + 9 * n].reshape((n, 3, 3)), S[w + 9 * n:w + 12 * n].reshape((n, 3))
 
     # --- law: T = J^T (-f - K_d V) + G(q), the posture in the null space of a redundant arm
-    tau = O[OUT_TAU:OUT_TAU + n]
+    tau = O[OUT_CMD:OUT_CMD + n]
     gravity = np.zeros(n)
     if I[I_GRAVITY] == 1:
         c = I[O_GRAV]
@@ -296,5 +321,56 @@ def torque_tick(x, P, I, S, O, g, J_b):
     if v_tool > P[c + 7]:
         O[OUT_STOP] = STOP_SPEED
         return STOP_SPEED
+    O[OUT_STOP] = STOP_NONE
+    return STOP_NONE
+
+
+@njit(**_JIT)
+def velocity_tick(x, P, I, S, O, g, J_b):
+    """One admittance tick (``ControlStep.observe`` + ``control``, six joints) into O, g and J_b: the update and
+    qdot = J^-1 V by LU while Weyl's bound proves it undamped (``core.kernels.admittance_tick``), then safety
+    (``velocity_safety``); NEED_SVD: V is updated, the caller takes the DLS and calls ``velocity_safety``."""
+    code = _front(x, P, I, S, O, g, J_b)
+    if code != STOP_NONE:
+        O[OUT_STOP] = code
+        return code
+    g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
+    c = I[O_LAW]
+    V, qdot = S[S_V:S_V + 6], O[OUT_CMD:OUT_CMD + 6]
+    bound, scale = admittance_tick(I[I_CARTESIAN] != 0, g, g_d, J_b, O[OUT_T_E:OUT_T_E + 6], O[OUT_K:OUT_K + 6],
+                                   O[OUT_D:OUT_D + 6], V, P[c:c + 6], np.empty(6), np.empty((3, 3)),
+                                   S[S_J_S:S_J_S + 36].reshape((6, 6)), S[S_J_REF:S_J_REF + 36].reshape((6, 6)),
+                                   S[S_SIGMA_REF], S[S_SINCE_SVD] < I[I_SVD_EVERY], P[c + 12], qdot, np.empty((6, 6)),
+                                   P[c + 6:c + 12])
+    O[OUT_BOUND] = bound
+    if bound < 0.0:
+        O[OUT_STOP] = NEED_SVD
+        return NEED_SVD
+    S[S_SINCE_SVD] += 1.0
+    O[OUT_SCALE] = scale
+    return velocity_safety(P, I, S, O, g, J_b)
+
+
+@njit(**_JIT)
+def velocity_safety(P, I, S, O, g, J_b):
+    """``Safety.check`` on an admittance command: force and workspace stops, the tool-point speed scaled into its
+    limit with the twist state (``AdmittanceLaw.rescale``)."""
+    c = I[O_SAFETY]
+    if O[OUT_FORCE] > P[c + 6]:
+        O[OUT_STOP] = STOP_FORCE
+        return STOP_FORCE
+    p = np.empty(3)
+    p[0], p[1], p[2] = g[0, 3], g[1, 3], g[2, 3]
+    qdot = O[OUT_CMD:OUT_CMD + 6]
+    v_tool = tool_speed_or_outside(p, P[c:c + 3], P[c + 3:c + 6], J_b, qdot)
+    O[OUT_SPEED] = v_tool
+    if v_tool < 0.0:
+        O[OUT_STOP] = STOP_WORKSPACE
+        return STOP_WORKSPACE
+    if v_tool > P[c + 8]:
+        s = P[c + 8] / v_tool
+        for i in range(6):
+            S[S_V + i] = S[S_V + i] * s
+            qdot[i] = qdot[i] * s
     O[OUT_STOP] = STOP_NONE
     return STOP_NONE

@@ -104,7 +104,7 @@ class Runtime:
         null_space = NullSpace(self.desc.dof, self.law_qdot_max, c.null_space.params()) if self.desc.dof > 6 else None
         self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
                                 self.task, SectionTimer(SECTIONS, 1), null_space)
-        if c.compiled_tick and self.law.actuation == "torque":
+        if c.compiled_tick:
             why = self.step.compile_tick()
             if why is not None:
                 log.info("compiled_tick_off", reason=why)
