@@ -32,7 +32,7 @@ pytestmark = pytest.mark.skipif(not K.AVAILABLE, reason="numba not installed")
 PATHS = {"reference": {"controller.fast_path": False}, "kernels": {"controller.compiled_tick": False}, "compiled": {}}
 
 
-def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=()):
+def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=(), task=None):
     """(summary, runtime, commands sent) of recording ``name`` replayed on ``path``; ``hook(rt, t)`` after each control
     tick. ``name``: a torque run of tests/data/replay_torque, or an admittance run of tests/data/replay (the LR Mate
     over the gac link at 8 ms, rehearsed three times before each state)."""
@@ -52,7 +52,7 @@ def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=())
         desc = get_robot(robot_model)
         rec = dict(np.load(DATA / f"{name}.npz")) if rec is None else rec
         robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
-    rt = Runtime(cfg, robot, source=source)
+    rt = Runtime(cfg, robot, task, source=source)
     if hook is not None:
         rt.on_tick = lambda t, state, r, qdot: hook(rt, t)
     assert (rt.step.compiled is not None) == (path == "compiled")
@@ -158,6 +158,22 @@ def test_a_sensor_zeroed_or_pushed_under_the_runtime_stops_both_paths_with_the_s
         runs = [replay(name, path, rec=r) for path in PATHS]
         assert_same(runs)
         assert runs[0][0].stop_reason is StopReason.FT_FAULT, runs[0][0].message
+
+
+@pytest.mark.parametrize("name", ["default_gac", "lrmate200id7l_default_gic"])
+def test_a_goal_the_controller_is_told_wrongly_moves_the_compiled_ticks_goal_as_the_references(name):
+    """hole.pose_error: each episode gives the controller its own g_d (drawn from episode.seed), not the task's."""
+    from dataclasses import replace
+
+    from gac_runtime.control.task import PoseErrorConfig, Task, load_task
+
+    base = load_task("default")
+    task = Task(replace(base.cfg, hole=replace(base.cfg.hole, pose_error=PoseErrorConfig((0.002, 0.002, 0.0)))))
+    runs = [replay(name, path, task=task, overrides={"episode.seed": 4}) for path in PATHS]
+    assert_same(runs)
+    rt = runs[2][1]
+    assert not np.allclose(rt.step.g_d, task.g_d)  # the told goal is not the true one
+    np.testing.assert_array_equal(rt.step.compiled.P[rt.step.compiled.I[T.O_GD]:][:16], rt.step.g_d.ravel())
 
 
 @pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])

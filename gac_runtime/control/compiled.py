@@ -99,6 +99,7 @@ class CompiledTick:
         self._source_given = self.I[T.I_SOURCE] == T.SOURCE_GIVEN
         self._phases = isinstance(src, PhaseSchedule)
         self._synced = False
+        self._g_d = step.g_d  # the goal packed into P (a new episode may give the controller another)
 
     @staticmethod
     def build(step) -> CompiledTick | str:
@@ -160,6 +161,9 @@ class CompiledTick:
         else:
             x[T.X_D_MODE] = 1.0
             x[T.X_D_TARGET:T.X_D_TARGET + 6] = d_target
+        if step.g_d is not self._g_d:  # the goal the controller is given, drawn per episode (hole.pose_error)
+            self._g_d = step.g_d
+            self.P[self.I[T.O_GD]:self.I[T.O_GD] + 16] = np.ravel(step.g_d)
         S[T.S_INSIDE_SINCE] = math.nan if monitor.inside_since is None else monitor.inside_since
         S[T.S_PEAK] = step.peak_force
         S[T.S_HAS_K] = 0.0 if arbiter.k is None else 1.0
