@@ -206,3 +206,20 @@ def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path
     md = (tmp_path / "fr3.md").read_text()
     assert md.startswith("Table I's protocol on the Franka FR3 (the paper has no such table)") and "/ —" in md
     assert "Franka FR3 (7 joints" in md and (tmp_path / "runtime.yaml").read_text().count("model: fr3") == 1
+    # the same arm by name on the commands a user runs by hand: collect (a torque law; a velocity law refused in one
+    # line before anything starts), and eval at the FR3's 1 kHz on the table's own checkpoint
+    r = gac_here("collect", "--robot", "fr3", "--law", "gac", "--episodes", "1", "--out", str(tmp_path / "v"))
+    assert r.returncode == 2 and "torque law" in r.stderr and "Traceback" not in r.stderr and not (tmp_path / "v").exists()
+    r = gac("collect", "--robot", "fr3", "--law", "gic", "--period", "0.001", "--episodes", "1", "--workers", "1", "--out",
+            str(tmp_path / "d"), timeout=300)  # the shipped config, which names the LR Mate
+    assert r.returncode == 0, r.stderr
+    from gac_runtime.data.dataset import episode_files, read_episode
+
+    (ep,) = [read_episode(p) for p in episode_files(tmp_path / "d")]
+    assert ep.meta["robot"] == "fr3" and ep.records["q"].shape[1] == 7 and len(ep.records) > 1500
+    r = gac_here("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--robot", "fr3", "--period", "0.001", "--tasks",
+                 "default", "--trials", "1", "--workers", "1", "--summary-json", str(tmp_path / "e.json"), "--plot",
+                 str(tmp_path / "e.png"))
+    assert r.returncode == 0, r.stderr
+    e = json.loads((tmp_path / "e.json").read_text())
+    assert e["robot"] == "fr3" and e["details"][0]["robot"] == "fr3"  # the trial's own runtime ran the FR3

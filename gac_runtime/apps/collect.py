@@ -65,16 +65,19 @@ def _json_lines(fd: int):
 
 
 def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_config: str, law: str | None,
-               period: float | None, on_episode, spawned=lambda p: None) -> WorkerResult:
+               period: float | None, on_episode, spawned=lambda p: None, robot: str | None = None) -> WorkerResult:
     """One worker: emulator, runtime and expert processes; the runtime's JSON events say how each episode ended.
-    ``spawned(p)`` is told of each child process as it starts (the driver's Ctrl-C ends them)."""
+    ``spawned(p)`` is told of each child process as it starts (the driver's Ctrl-C ends them); ``robot``: the arm
+    model (default: the runtime config's)."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     torque = law in TORQUE_LAWS
+    arm = ["--robot", robot] if robot else []
     if torque:
         period = period or TORQUE_PERIOD_S
-        emu, robot_args = None, ["--link", "sim", "--actuation", "torque", "--set", f"link.sim.seed={seed}"]
+        emu, robot_args = None, ["--link", "sim", "--actuation", "torque", "--set", f"link.sim.seed={seed}", *arm]
     else:
-        emu, robot_args = _start_emulator(task, seed, episodes, period, env, spawned)
+        emu, robot_args = _start_emulator(task, seed, episodes, period, env, spawned, arm)
+        robot_args += arm
     run_r, run_w = _events_pipe()
     run_args = ["--log-level", "error", "run", "--config", runtime_config, "--task", task, *robot_args,
                 "--pacing", "robot", "--gain-port", "0", "--episodes", str(episodes), "--record", str(out),
@@ -91,12 +94,13 @@ def run_worker(i: int, episodes: int, task: str, out: Path, seed: int, runtime_c
     return _run_and_expert(i, run_args, run_w, run_r, emu, seed, env, on_episode, spawned)
 
 
-def _start_emulator(task: str, seed: int, episodes: int, period: float | None, env: dict, spawned):
+def _start_emulator(task: str, seed: int, episodes: int, period: float | None, env: dict, spawned, arm=()):
     """The lockstep emulator of a velocity-law worker, bound: (process, the runtime's link flags)."""
     emu_port = free_udp_port()
     emu_r, emu_w = _events_pipe()
     emu_args = ["--log-level", "error", "emulator", "--mode", "lockstep", "--task", task, "--port", str(emu_port),
-                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5", "--events", f"/dev/fd/{emu_w}"]
+                "--seed", str(seed), "--sessions", str(episodes), "--lockstep-timeout", "5", "--events", f"/dev/fd/{emu_w}",
+                *arm]
     if period:
         emu_args += ["--cycle", str(period)]
     emu = subprocess.Popen(gac_command(*emu_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, env=env,
@@ -149,7 +153,7 @@ def _ray_worker(job: dict) -> dict:
     """One worker as a Ray job: ``run_worker`` into a folder of the node that runs it; the recordings come back as bytes."""
     with tempfile.TemporaryDirectory(prefix="gac_collect_") as d:
         r = run_worker(job["worker"], job["episodes"], job["task"], Path(d), job["seed"], job["runtime_config"],
-                       job["law"], job["period"], lambda success: None)
+                       job["law"], job["period"], lambda success: None, robot=job.get("robot"))
         files = {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(Path(d).rglob("*")) if p.is_file()}
     return {"result": dataclasses.asdict(r), "files": files}
 
@@ -169,10 +173,10 @@ def _collect_on_ray(jobs: list[dict], out: Path, workers: int, address: str | No
 
 def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int = 0, runtime_config: str | None = None,
             law: str | None = None, period: float | None = None, progress: bool = True, resume: bool = False,
-            backend: str = "local", address: str | None = None) -> dict:
+            backend: str = "local", address: str | None = None, robot: str | None = None) -> dict:
     """``workers`` workers of (emulator, runtime, expert); worker w draws starts with seed + 1000 w (``resume``: after
     the seeds an existing dataset in ``out`` used). ``backend="ray"``: each worker a Ray job (apps.backends), the same
-    workers, seeds and episodes."""
+    workers, seeds and episodes. ``robot``: the arm model (default: the runtime config's)."""
     from gac_runtime.apps.backends import check_backend
 
     check_backend(backend, address)
@@ -192,7 +196,7 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     plan = [(i, n) for i, n in enumerate(_split(episodes, workers)) if n > 0]
     if backend == "ray":
         jobs = [{"worker": i, "episodes": n, "task": task, "seed": seed + 1000 * i, "runtime_config": runtime_config,
-                 "law": law, "period": period} for i, n in plan]
+                 "law": law, "period": period, "robot": robot} for i, n in plan]
         return _summary(task, seed, out, workers, t0, _collect_on_ray(jobs, out, workers, address, progress), backend)
     bar = progress_bar(total=episodes, desc=f"collect {task}", unit="ep", enabled=progress, file=sys.stderr)
     lock = threading.Lock()
@@ -218,7 +222,8 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     threads = []
     for i, n in plan:
         th = threading.Thread(target=lambda i=i, n=n: results.append(
-            run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode, spawned)), daemon=True)
+            run_worker(i, n, task, out, seed + 1000 * i, runtime_config, law, period, on_episode, spawned, robot)),
+            daemon=True)
         th.start()
         threads.append(th)
     try:

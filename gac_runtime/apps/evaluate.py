@@ -41,12 +41,14 @@ def _trial(job: dict) -> dict:
                  "policy.checkpoint": job["checkpoint"], "policy.input": job["input"], "link.kind": "sim",
                  "link.sim.seed": job["seed"], "link.sim.emulator.seed_stream": "test",  # never a training start
                  "episode.seed": job["seed"], "episode.seed_stream": "test"}  # nor a training hole-pose error
+    if job.get("robot"):
+        overrides["robot.model"] = job["robot"]
     if ACTUATION[job["law"]] == "torque":  # the torque-driven arm (a policy of GIC/CIC data), at the paper's 500 Hz
         overrides.update(torque_overrides(job.get("period_s") or TORQUE_PERIOD_S))
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)
-    out = {k: job[k] for k in ("method", "task", "seed")}
+    out = {**{k: job[k] for k in ("method", "task", "seed")}, "robot": cfg.robot.model}
     if "angle_deg" in job:
         out["angle_deg"] = job["angle_deg"]
     try:
@@ -73,9 +75,11 @@ def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend
 
 def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
              runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True,
-             backend: str = "local", address: str | None = None, torque_period_s: float | None = None) -> dict:
+             backend: str = "local", address: str | None = None, torque_period_s: float | None = None,
+             robot: str | None = None) -> dict:
     """Every checkpoint on every task, ``trials`` seeded trials each, on the local pool or Ray (apps.backends);
-    ``torque_period_s``: a torque law's period (default: the paper's 2 ms)."""
+    ``torque_period_s``: a torque law's period (default: the paper's 2 ms); ``robot``: the arm model (default: the
+    runtime config's)."""
     from gac_runtime.learning.policy import load_checkpoint
 
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
@@ -93,7 +97,7 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                 rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec,
-                             "period_s": torque_period_s})
+                             "period_s": torque_period_s, "robot": robot})
     t0 = time.monotonic()
     details = _run_jobs(jobs, workers, progress, "eval", backend, address, tuple(methods.values()))
     results: dict = {}
@@ -102,11 +106,18 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                           "stalls": _stalls([d for d in details if d["method"] == m and d["task"] == t])} for t in tasks}
     details.sort(key=lambda d: (d["method"], tasks.index(d["task"]), d["seed"]))
     summary = {"results": results, "tasks": tasks, "trials_per_task": trials, "seed": seed, "wall_time_s": time.monotonic() - t0,
-               "backend": backend,
+               "backend": backend, "robot": robot or _config_robot(runtime_config),
                "checkpoints": {m: ck.path for m, ck in methods.items()}, "details": details}
     if plot_trials:
         summary["trial_plots"] = plot_recordings(Path(plot_trials) / "recordings", Path(plot_trials))
     return summary
+
+
+def _config_robot(runtime_config: str) -> str:
+    """The arm model a runtime config names."""
+    from gac_runtime.runtime.config import load_run_config
+
+    return load_run_config(runtime_config, {"link.kind": "sim"}).robot.model
 
 
 def _stalls(trials: list[dict]) -> dict[str, int]:
@@ -158,8 +169,10 @@ def plot_recordings(root: Path, out: Path) -> list[str]:
 
 
 def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int = 1000, base_task: str = "default",
-          runtime_config: str | None = None, progress: bool = True, backend: str = "local", address: str | None = None) -> dict:
-    """Success against hole tilt about one axis: spec 'AXIS:START:STOP:STEP' in degrees, e.g. x:-135:135:15."""
+          runtime_config: str | None = None, progress: bool = True, backend: str = "local", address: str | None = None,
+          robot: str | None = None, torque_period_s: float | None = None) -> dict:
+    """Success against hole tilt about one axis: spec 'AXIS:START:STOP:STEP' in degrees, e.g. x:-135:135:15; ``robot``:
+    the arm model (default: the runtime config's)."""
     from gac_runtime.learning.policy import load_checkpoint
     from gac_runtime.control.task import load_task, tilted
 
@@ -181,7 +194,8 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
         tcfg = tilted(base.cfg, axis, ang, name=f"{base_task}_{axis}{ang:+.0f}")
         for i in range(trials):
             jobs.append({"method": ck.method, "task": tcfg.name, "task_cfg": tcfg, "angle_deg": ang, "seed": seed + i,
-                         "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config})
+                         "law": ck.law, "input": ck.input, "checkpoint": ck.path, "runtime_config": runtime_config,
+                         "robot": robot, "period_s": torque_period_s})
     details = _run_jobs(jobs, workers, progress, f"sweep {axis}", backend, address, (ck,))
     by_angle = {ang: {"trials": trials, "successes": sum(d["success"] for d in details if d["angle_deg"] == ang)} for ang in angles}
     return {"method": ck.method, "axis": axis, "angles_deg": angles, "results": by_angle, "details": details}

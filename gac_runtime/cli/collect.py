@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from gac_runtime.cli.common import EXIT_FAULT, EXIT_OK, backend_args, check_tasks, positive_float, positive_int, write_json
+from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, backend_args, check_tasks, positive_float, positive_int,
+                                    robot_choice, write_json)
 
 NAME = "collect"
 HELP = "collect expert demonstrations: lockstep emulators, recording runtimes"
@@ -24,6 +25,7 @@ def add_arguments(p) -> None:
                    "torque laws on the in-process torque-driven arm, 2 ms unless --period")
     p.add_argument("--period", type=positive_float, metavar="S", help="control period and robot cycle, s (default: the config's)")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
+    robot_choice(p)
     p.add_argument("--continue", dest="resume", action="store_true",
                    help="add to a dataset folder that has episodes, with seeds after the ones it used")
     p.add_argument("--summary-json", metavar="PATH", help="write the collection summary as JSON")
@@ -38,9 +40,18 @@ def run(args) -> int:
     check_tasks([args.task])
     # a bad runtime config is one line here, not an error in every worker; checked as the workers run it (a torque law:
     # on the in-process arm, whose ceilings are a study's)
-    load_run_config(args.config, torque_overrides(args.period or TORQUE_PERIOD_S) if args.law in TORQUE_LAWS else {})
+    cfg = load_run_config(args.config, torque_overrides(args.period or TORQUE_PERIOD_S) if args.law in TORQUE_LAWS else {})
+    if args.robot:
+        from gac_runtime.common.errors import UsageError
+        from gac_runtime.model.registry import get_robot
+
+        law = args.law or cfg.controller.law
+        if get_robot(args.robot).dof > 6 and law not in TORQUE_LAWS:
+            raise UsageError(f"--robot {args.robot}: its demonstrations are collected with a torque law on the "
+                             f"in-process arm (--law {' or '.join(TORQUE_LAWS)}); a velocity law ({law}) would need the "
+                             "FCI emulator, which collect does not run")
     s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
-                args.law, args.period, resume=args.resume, backend=args.backend, address=args.address)
+                args.law, args.period, resume=args.resume, backend=args.backend, address=args.address, robot=args.robot)
     write_json(args.summary_json, s)
     print(f"collected {s['episodes']} episodes ({s['successes']} successful, {s['incomplete']} incomplete), "
           f"{s['samples']} samples in {s['wall_time_s']:.1f} s with {s['workers']} workers -> {s['out']}")

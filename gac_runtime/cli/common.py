@@ -146,6 +146,15 @@ def robot_flag(p: argparse.ArgumentParser, key: str = "robot.model") -> None:
     config_flag(p, "--robot", key, "the arm model: " + ", ".join(sorted(ROBOTS)), choices=sorted(ROBOTS))
 
 
+def robot_choice(p: argparse.ArgumentParser) -> None:
+    """``--robot``: the arm model by name, as a plain value (for a command that hands it on to the processes or
+    trials it starts)."""
+    from gac_runtime.model.registry import ROBOTS
+
+    p.add_argument("--robot", choices=sorted(ROBOTS), help="the arm model (default: the runtime config's): "
+                   + ", ".join(sorted(ROBOTS)))
+
+
 def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from gac_runtime.cli.common import EXIT_OK, backend_args, check_tasks, fail, positive_int, shipped, tasks_arg
+from gac_runtime.cli.common import (EXIT_OK, backend_args, check_tasks, fail, positive_float, positive_int, robot_choice,
+                                    shipped, tasks_arg)
 
 NAME = "eval"
 HELP = "transfer study: success per task and method, or a tilt sweep"
@@ -23,6 +24,9 @@ def add_arguments(p) -> None:
     p.add_argument("--plot", help="bar chart / sweep PNG (default: eval.png / sweep.png)")
     p.add_argument("--plot-trials", metavar="DIR", help="record every trial and plot e_G, gains, wrench per trial")
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
+    robot_choice(p)
+    p.add_argument("--period", type=positive_float, metavar="S", help="a torque law's control period and the arm's cycle, s "
+                   "(default: the paper's 0.002; the FR3 over FCI runs 0.001)")
     p.add_argument("--summary-json", metavar="PATH", help="write the results as JSON")
     backend_args(p)
 
@@ -33,13 +37,14 @@ def run(args) -> int:
     from gac_runtime.runtime.config import load_run_config
 
     config = str(shipped(args.config, "runtime.yaml"))
-    load_run_config(config, {"link.kind": "sim"})  # a bad config is one line here, before any worker starts (trials
-    #                                                  run in-process, on the emulated arm)
+    arm = {"robot.model": args.robot} if args.robot else {}
+    load_run_config(config, {"link.kind": "sim", **arm})  # a bad config is one line here, before any worker starts
+    #                                                        (trials run in-process, on the emulated arm)
     if args.sweep:
         if len(args.policy) != 1:
             return fail("--sweep evaluates one policy: give one --policy")
         s = E.sweep(args.policy[0], args.sweep, args.trials, args.workers, args.seed, runtime_config=config,
-                    backend=args.backend, address=args.address)
+                    backend=args.backend, address=args.address, robot=args.robot, torque_period_s=args.period)
         plot = args.plot or "sweep.png"
         sweep_plot(s, plot)
         E.write(s, args.summary_json)
@@ -54,7 +59,7 @@ def run(args) -> int:
         return fail("--tasks: expected one or more comma-separated task names")
     check_tasks(tasks)
     s = E.evaluate(args.policy, tasks, args.trials, args.workers, args.seed, config, args.plot_trials,
-                   backend=args.backend, address=args.address)
+                   backend=args.backend, address=args.address, torque_period_s=args.period, robot=args.robot)
     plot = args.plot or "eval.png"
     bar_chart(s, plot)
     E.write(s, args.summary_json)
