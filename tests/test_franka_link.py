@@ -122,15 +122,21 @@ def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_not
 
 
 def test_pre_flight_mistakes_are_one_line(fr3, tmp_path):
-    """No robot at the host; a wrong period; --port on a link whose robot listens on 1337; pylibfranka missing."""
+    """No robot at the host; a wrong period (none given: the link's own); --port on a link whose robot listens on 1337;
+    pylibfranka missing."""
     host = free_loopback_host(1337)
     r = run_franka(host, "--set", "link.franka.connect_timeout_s=0.5", timeout=30)
     assert r.returncode == 3 and f"no FCI at {host}:" in r.stderr and "is the robot on" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--port", "1400", "--no-gain-channel")
     assert r.returncode == 2 and "--port: link franka's robot listens on port 1337 always; give --host" in r.stderr
-    r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--no-gain-channel")  # before any Robot
+    r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.008",  # before any Robot
+                 "--no-gain-channel")
     assert r.returncode == 3 and "FCI cycles every 1 ms; controller.period_s is 0.008 s (set --period 0.001)" in r.stderr
+    # without --period the link's own cycle is the period (the shipped 8 ms is J519's): on to the connect
+    r = gac_here("run", "--robot", "fr3", "--link", "franka", "--host", host, "--no-gain-channel", "--set",
+                 "link.franka.connect_timeout_s=0.5")
+    assert r.returncode == 3 and f"no FCI at {host}:" in r.stderr and "period_from_link" in r.stderr, r.stderr
     fake = tmp_path / "site"
     (fake / "pylibfranka").mkdir(parents=True)
     (fake / "pylibfranka" / "__init__.py").write_text("raise ImportError('no libfranka here')\n")

@@ -9,7 +9,10 @@ from gac_runtime.cli.common import (EXIT_FAILED, EXIT_FAULT, EXIT_OK, Events, ad
                                     overrides, port, robot_flag, write_json)
 from gac_runtime.common.config import Override
 from gac_runtime.common.errors import UsageError
+from gac_runtime.common.log import get_logger
 from gac_runtime.robots.registry import LINKS, choices, get_link
+
+log = get_logger(__name__)
 
 NAME = "run"
 HELP = "the fixed-rate GAC loop on task episodes against a robot link"
@@ -48,7 +51,7 @@ def add_link_arguments(p) -> None:
     config_flag(p, "--ft-port", "link.ft.port", "the Net F/T box's RDT port", type=port)
     config_flag(p, "--seed", "link.sim.seed", "start-pose seed of the in-process robot", type=int)
     config_flag(p, "--period", "controller.period_s", "control period, s (also raises stale-ticks to 80 ms and the bias to a tick;"
-                " FCI takes 0.001)", type=float, metavar="S")
+                " default on a link with a cycle of its own: that cycle, FCI's 0.001)", type=float, metavar="S")
     add_set(p)
 
 
@@ -125,10 +128,16 @@ def load_config(args):
     if link_ov:
         ov += link_ov
         cfg = load_run_config(args.config, ov)
-    if getattr(args, "period", None) is not None:  # a shorter period keeps J519's 80 ms link timeout and one bias tick
-        derived = [Override("ft.bias_duration_s", max(cfg.ft.bias_duration_s, args.period), "--period")]
+    period, source = getattr(args, "period", None), "--period"
+    if (period is None and link.period_s is not None and cfg.controller.period_s != link.period_s
+            and not any(o.key == "controller.period_s" for o in ov)):  # the robot's own cycle (FCI: 1 ms), unless set
+        period, source = link.period_s, f"link {link.name}"
+        ov.append(Override("controller.period_s", period, source))
+        log.info("period_from_link", link=link.name, period_s=period)
+    if period is not None:  # a shorter period keeps J519's 80 ms link timeout and one bias tick
+        derived = [Override("ft.bias_duration_s", max(cfg.ft.bias_duration_s, period), source)]
         if getattr(args, "stale_ticks", None) is None:
-            derived.append(Override("loop.stale_ticks", max(cfg.loop.stale_ticks, int(round(0.08 / args.period))), "--period"))
+            derived.append(Override("loop.stale_ticks", max(cfg.loop.stale_ticks, int(round(0.08 / period))), source))
         cfg = load_run_config(args.config, ov + derived)
     return cfg
 
