@@ -178,7 +178,7 @@ def test_ft_calibrate_and_teach_set_up_the_fr3_over_fci(fr3, tmp_path):
     box = free_udp_port()
     host, emu = fr3("--mode", "lockstep", "--ft", "rdt", "--ft-port", str(box))
     link = ("--robot", "fr3", "--link", "franka", "--host", host, "--period", "0.001")
-    r = gac("ft-calibrate", *link, "--ft", "rdt", "--ft-host", "127.0.0.1", "--ft-port", str(box), "--out",
+    r = gac("ft-calibrate", *link, "--ft", "rdt", "--ft-host", host, "--ft-port", str(box), "--out",
             str(tmp_path / "cell.yaml"), "--summary-json", str(tmp_path / "calib.json"), "--spread-deg", "25",
             "--speed-scale", "0.5", "--samples", "10", log_level="warning")
     assert r.returncode == 0, r.stderr
@@ -209,3 +209,18 @@ def test_calibration_poses_turn_the_wrist_of_any_arm_and_refuse_a_spread_beyond_
     with pytest.raises(UsageError, match=r"--spread-deg 150: a calibration pose puts J\d at .* beyond its limits .* at "
                                          r"most \d+ fits this arm's home"):
         calibration_poses(d.q_home, 150.0, d.q_min, d.q_max)
+
+
+def test_the_emulated_cells_net_ft_box_binds_the_cells_address():
+    """`gac emulator --protocol fci --host H --ft rdt`: the arm on TCP 1337 of H and its Net F/T box on UDP of H too (it
+    bound 127.0.0.1 whatever --host said); --ft-host puts the box elsewhere."""
+    host = free_loopback_host(1337)
+    for extra, box in (((), host), (("--ft-host", "127.0.0.1"), "127.0.0.1")):
+        p = subprocess.Popen(gac_argv("--log-level", "error", "emulator", "--robot", "fr3", "--protocol", "fci", "--host",
+                                      host, "--ft", "rdt", "--ft-port", "0", "--duration", "30", *extra),
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+        try:
+            line = p.stdout.readline()
+        finally:
+            stop(p)
+        assert f"fci://{host}:1337" in line and f"Net F/T box on udp://{box}:" in line, line

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from gac_runtime.cli.common import (EXIT_FAULT, EXIT_OK, Events, add_set, config_arg, config_flag, fail, overrides, port,
                                     positive_float, positive_int, robot_flag, shipped, write_json)
+from gac_runtime.common.config import Override
 from gac_runtime.common.errors import ConfigValueError
 from gac_runtime.robots.registry import emulated, get_link
 
@@ -40,6 +41,7 @@ def add_arguments(p) -> None:
     config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
                 choices=["none", "rdt", "status"])
     config_flag(p, "--ft-port", "netft.port", "the Net F/T box's RDT port", type=port)
+    config_flag(p, "--ft-host", "netft.host", "the Net F/T box's address (default: --host's, where given)")
     config_flag(p, "--delay-ms", "stream_motion.delay_s", "stream-motion: command-to-motion delay, ms", type=float,
                 metavar="MS")
     add_set(p)
@@ -58,8 +60,10 @@ def run(args) -> int:
     from gac_runtime.emulator.server import EmulatorProcessConfig
     from gac_runtime.model.registry import get_robot
 
-    cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig,
-                    overrides(args, {"task": lambda t: None if t == "none" else t, "delay_ms": lambda ms: ms / 1000.0}))
+    ov = overrides(args, {"task": lambda t: None if t == "none" else t, "delay_ms": lambda ms: ms / 1000.0})
+    if getattr(args, "host", None) is not None and getattr(args, "ft_host", None) is None:  # one emulated cell, one address
+        ov.append(Override("netft.host", args.host, "--host"))
+    cfg = load_with(shipped(args.config, "emulator.yaml"), EmulatorProcessConfig, ov)
     link = get_link(cfg.protocol)
     if cfg.controller.actuation == "torque" and not link.torque:
         return fail(f"--actuation torque: link {link.name} carries no joint torques; a torque-driven arm speaks --protocol "
