@@ -55,6 +55,10 @@ from gac_runtime.runtime.summary import Progress, RunSummary
 from gac_runtime.transport import gain_protocol as GP
 
 log = get_logger(__name__)
+
+
+def _no_cpu_clock() -> int:
+    return 0
 _ZERO6 = np.zeros(6)  # a twist or wrench of nothing (telemetry while waiting for gains)
 
 
@@ -127,6 +131,9 @@ class Runtime:
         self._period_ns = int(round(self.dt * 1e9))
         self._zero = np.zeros(robot.qdot_max.shape)
         self.torque = self.law.actuation == "torque"  # a torque law: holds and commands are joint torques
+        # the tick's thread CPU time beside its wall time (a system call each, two a tick); not on the in-process arm,
+        # whose physics runs inside the tick's send (tick_cpu_us reads 0 there)
+        self._cpu_ns = _no_cpu_clock if cfg.link.kind == "sim" else time.thread_time_ns
 
     # ------------------------------------------------------------------ gain channel, recording
     def open_gain_channel(self) -> GainServer | None:
@@ -308,7 +315,7 @@ class Runtime:
     def _stamped(self, sent: np.ndarray) -> np.ndarray:
         """Note when (wall and thread CPU) the tick's command left: the tick's timing ends here."""
         self.ep.t_sent = time.perf_counter_ns()
-        self.ep.c_sent = time.thread_time_ns()
+        self.ep.c_sent = self._cpu_ns()
         return sent
 
     def _rehearse(self) -> None:
@@ -462,7 +469,7 @@ class Runtime:
                         late = robot_late
                 # its CPU time beside the wall time (what the hypervisor took shows as the difference), read first: the
                 # read is a system call, left out of the wall time it would lengthen
-                c0 = time.thread_time_ns()
+                c0 = self._cpu_ns()
                 t0 = time.perf_counter_ns()  # a tick is timed from the state in hand to the command sent
                 ep.t_sent = ep.arrived_ns = 0
                 timer.start(t0)
@@ -477,7 +484,7 @@ class Runtime:
                             stats.add_reply(ep.t_sent - arrived)
                             ep.arrived_ns = arrived
                     else:
-                        stats.add(time.perf_counter_ns() - t0, late, time.thread_time_ns() - c0)
+                        stats.add(time.perf_counter_ns() - t0, late, self._cpu_ns() - c0)
                 if stop is not None:
                     reason, message = stop
                     break

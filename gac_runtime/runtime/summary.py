@@ -33,7 +33,7 @@ class RunSummary:
     stale_ticks: int
     tick_compute_us: dict[str, float]
     wake_late_us: dict[str, float]
-    tick_cpu_us: dict[str, float]  # the tick's thread CPU time (thread_time_ns), beside its wall time
+    tick_cpu_us: dict[str, float]  # the tick's thread CPU time (thread_time_ns), beside its wall time (0: the in-process arm)
     peak_force_n: float
     final_depth_m: float
     final_lateral_m: float
