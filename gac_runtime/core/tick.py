@@ -278,7 +278,7 @@ def torque_tick(x, P, I, S, O, g, J_b):
         return code
     n = I[I_N]
     q, qdot = x[X_Q:X_Q + n], x[X_Q + n:X_Q + 2 * n]
-    k, d, force = O[OUT_K:OUT_K + 6], O[OUT_D:OUT_D + 6], O[OUT_FORCE]
+    k, d = O[OUT_K:OUT_K + 6], O[OUT_D:OUT_D + 6]
     g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
     c = I[O_CHAIN]
     axes = P[c + 16 * n:c + 19 * n].reshape((n, 3))
@@ -307,22 +307,25 @@ def torque_tick(x, P, I, S, O, g, J_b):
                                np.empty((6, 6)))
 
     # --- safety: force and workspace; the measured tool speed beyond its limit is a stop
+    code = _force_and_box(P, I, O, g, J_b, qdot)
+    if code == STOP_NONE and O[OUT_SPEED] > P[I[O_SAFETY] + 7]:
+        code = STOP_SPEED
+    O[OUT_STOP] = code
+    return code
+
+
+@njit(**_JIT)
+def _force_and_box(P, I, O, g, J_b, qdot):
+    """``Safety.check``'s stops common to both actuations: the contact force, the tool point outside its box; the
+    tool-point speed |J_b[:3] qdot| into O[OUT_SPEED]."""
     c = I[O_SAFETY]
-    if force > P[c + 6]:
-        O[OUT_STOP] = STOP_FORCE
+    if O[OUT_FORCE] > P[c + 6]:
         return STOP_FORCE
     p = np.empty(3)
     p[0], p[1], p[2] = g[0, 3], g[1, 3], g[2, 3]
     v_tool = tool_speed_or_outside(p, P[c:c + 3], P[c + 3:c + 6], J_b, qdot)
     O[OUT_SPEED] = v_tool
-    if v_tool < 0.0:
-        O[OUT_STOP] = STOP_WORKSPACE
-        return STOP_WORKSPACE
-    if v_tool > P[c + 7]:
-        O[OUT_STOP] = STOP_SPEED
-        return STOP_SPEED
-    O[OUT_STOP] = STOP_NONE
-    return STOP_NONE
+    return STOP_WORKSPACE if v_tool < 0.0 else STOP_NONE
 
 
 @njit(**_JIT)
@@ -356,17 +359,12 @@ def velocity_safety(P, I, S, O, g, J_b):
     """``Safety.check`` on an admittance command: force and workspace stops, the tool-point speed scaled into its
     limit with the twist state (``AdmittanceLaw.rescale``)."""
     c = I[O_SAFETY]
-    if O[OUT_FORCE] > P[c + 6]:
-        O[OUT_STOP] = STOP_FORCE
-        return STOP_FORCE
-    p = np.empty(3)
-    p[0], p[1], p[2] = g[0, 3], g[1, 3], g[2, 3]
     qdot = O[OUT_CMD:OUT_CMD + 6]
-    v_tool = tool_speed_or_outside(p, P[c:c + 3], P[c + 3:c + 6], J_b, qdot)
-    O[OUT_SPEED] = v_tool
-    if v_tool < 0.0:
-        O[OUT_STOP] = STOP_WORKSPACE
-        return STOP_WORKSPACE
+    code = _force_and_box(P, I, O, g, J_b, qdot)
+    if code != STOP_NONE:
+        O[OUT_STOP] = code
+        return code
+    v_tool = O[OUT_SPEED]
     if v_tool > P[c + 8]:
         s = P[c + 8] / v_tool
         for i in range(6):
