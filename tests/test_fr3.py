@@ -207,7 +207,7 @@ def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path
     assert md.startswith("Table I's protocol on the Franka FR3 (the paper has no such table)") and "/ —" in md
     assert "Franka FR3 (7 joints" in md and (tmp_path / "runtime.yaml").read_text().count("model: fr3") == 1
     # the same arm by name on the commands a user runs by hand: collect (a torque law; a velocity law refused in one
-    # line before anything starts), and eval at the FR3's 1 kHz on the table's own checkpoint
+    # line before anything starts), and eval on the table's own checkpoint (its period kept in it; another is noted)
     r = gac_here("collect", "--robot", "fr3", "--law", "gac", "--episodes", "1", "--out", str(tmp_path / "v"))
     assert r.returncode == 2 and "torque law" in r.stderr and "Traceback" not in r.stderr and not (tmp_path / "v").exists()
     r = gac("collect", "--robot", "fr3", "--law", "gic", "--period", "0.001", "--episodes", "1", "--workers", "1", "--out",
@@ -217,9 +217,18 @@ def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path
 
     (ep,) = [read_episode(p) for p in episode_files(tmp_path / "d")]
     assert ep.meta["robot"] == "fr3" and ep.records["q"].shape[1] == 7 and len(ep.records) > 1500
-    r = gac_here("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--robot", "fr3", "--period", "0.001", "--tasks",
-                 "default", "--trials", "1", "--workers", "1", "--summary-json", str(tmp_path / "e.json"), "--plot",
-                 str(tmp_path / "e.png"))
+    from gac_runtime.learning.policy import load_checkpoint
+
+    ck = load_checkpoint(tmp_path / "gic_gcev.pt")  # the checkpoint keeps the arm and period of its demonstrations
+    assert ck.meta["robot"] == "fr3" and ck.meta["period_s"] == 0.001
+    r = gac_here("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--robot", "fr3", "--tasks", "default", "--trials",
+                 "1", "--workers", "1", "--summary-json", str(tmp_path / "e.json"), "--plot", str(tmp_path / "e.png"))
     assert r.returncode == 0, r.stderr
     e = json.loads((tmp_path / "e.json").read_text())
-    assert e["robot"] == "fr3" and e["details"][0]["robot"] == "fr3"  # the trial's own runtime ran the FR3
+    # the trial's own runtime ran the FR3, at the period the policy was trained at (no --period given)
+    assert e["robot"] == "fr3" and e["details"][0]["robot"] == "fr3" and e["details"][0]["period_s"] == 0.001
+    assert "eval_period_differs_from_training" not in r.stderr
+    r = gac_here("eval", "--policy", str(tmp_path / "gic_gcev.pt"), "--tasks", "default", "--trials", "1", "--workers",
+                 "1", "--period", "0.002", "--summary-json", str(tmp_path / "e2.json"), "--plot", str(tmp_path / "e2.png"))
+    assert r.returncode == 0 and "eval_period_differs_from_training" in r.stderr
+    assert "eval_arm_differs_from_training" in r.stderr  # the shipped config's LR Mate

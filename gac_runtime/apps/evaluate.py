@@ -48,7 +48,7 @@ def _trial(job: dict) -> dict:
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)
-    out = {**{k: job[k] for k in ("method", "task", "seed")}, "robot": cfg.robot.model}
+    out = {**{k: job[k] for k in ("method", "task", "seed")}, "robot": cfg.robot.model, "period_s": cfg.controller.period_s}
     if "angle_deg" in job:
         out["angle_deg"] = job["angle_deg"]
     try:
@@ -91,13 +91,15 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
         methods[ck.method] = ck
     jobs = []
     folders = _task_folders(tasks)
+    arm = robot or _config_robot(runtime_config)
     for m, ck in methods.items():
+        period = _trained_period(ck, torque_period_s, arm)
         for t in tasks:
             for i in range(trials):
                 rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None
                 jobs.append({"method": m, "task": t, "seed": seed + i, "law": ck.law, "input": ck.input,
                              "checkpoint": ck.path, "runtime_config": runtime_config, "record_dir": rec,
-                             "period_s": torque_period_s, "robot": robot})
+                             "period_s": period, "robot": robot})
     t0 = time.monotonic()
     details = _run_jobs(jobs, workers, progress, "eval", backend, address, tuple(methods.values()))
     results: dict = {}
@@ -106,11 +108,22 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
                           "stalls": _stalls([d for d in details if d["method"] == m and d["task"] == t])} for t in tasks}
     details.sort(key=lambda d: (d["method"], tasks.index(d["task"]), d["seed"]))
     summary = {"results": results, "tasks": tasks, "trials_per_task": trials, "seed": seed, "wall_time_s": time.monotonic() - t0,
-               "backend": backend, "robot": robot or _config_robot(runtime_config),
+               "backend": backend, "robot": arm,
                "checkpoints": {m: ck.path for m, ck in methods.items()}, "details": details}
     if plot_trials:
         summary["trial_plots"] = plot_recordings(Path(plot_trials) / "recordings", Path(plot_trials))
     return summary
+
+
+def _trained_period(ck, period_s: float | None, robot: str) -> float | None:
+    """A torque law's period for ``ck``'s trials: the one given, else the one its demonstrations ran at (a checkpoint
+    of this release keeps it; else None: the paper's 2 ms). A period or an arm other than the training's is logged."""
+    trained = ck.meta.get("period_s")
+    if period_s is not None and trained is not None and abs(period_s - trained) > 1e-12:
+        log.warning("eval_period_differs_from_training", checkpoint=ck.path, period_s=period_s, trained_period_s=trained)
+    if ck.meta.get("robot") not in (None, robot):
+        log.warning("eval_arm_differs_from_training", checkpoint=ck.path, robot=robot, trained_robot=ck.meta["robot"])
+    return period_s if period_s is not None else trained
 
 
 def _config_robot(runtime_config: str) -> str:
@@ -188,6 +201,7 @@ def sweep(checkpoint: str, spec: str, trials: int, workers: int = 2, seed: int =
     ck = load_checkpoint(checkpoint)
     base = load_task(base_task)
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
+    torque_period_s = _trained_period(ck, torque_period_s, robot or _config_robot(runtime_config))
     angles = [a0 + k * step for k in range(int(round((a1 - a0) / step)) + 1)]
     jobs = []
     for ang in angles:

@@ -26,7 +26,8 @@ def add_arguments(p) -> None:
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
     robot_choice(p)
     p.add_argument("--period", type=positive_float, metavar="S", help="a torque law's control period and the arm's cycle, s "
-                   "(default: the paper's 0.002; the FR3 over FCI runs 0.001)")
+                   "(default: the period the policy's demonstrations ran at, as its checkpoint keeps it; else the "
+                   "paper's 0.002)")
     p.add_argument("--summary-json", metavar="PATH", help="write the results as JSON")
     backend_args(p)
 

@@ -81,7 +81,9 @@ def load_training_data(roots, input_kind: str, success_only: bool = True, label:
     if pairing == "next":  # observation t+1 with action t (the paper's code): one sample fewer per episode
         X, Y = [x[1:] for x in X], [y[:-1] for y in Y]
     mapping = ActionMapping(**json.loads(mappings.pop())) if eps[0].meta.get("mapping") else ActionMapping()
-    return X, Y, laws.pop(), mapping, [str(ep.path) for ep in eps]
+    # the arm and the control period the demonstrations ran at, where every episode agrees (a checkpoint keeps them)
+    arm = {k: (vals.pop() if len(vals := {ep.meta.get(k) for ep in eps}) == 1 else None) for k in ("robot", "period_s")}
+    return X, Y, laws.pop(), mapping, [str(ep.path) for ep in eps], arm
 
 
 def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | Path | None = None, progress: bool = True) -> dict:
@@ -90,7 +92,7 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
     from gac_runtime.common.progress import progress as progress_bar
 
     t0 = time.monotonic()
-    X_eps, Y_eps, law, mapping, paths = load_training_data(roots, cfg.input, cfg.success_only, cfg.label, cfg.pairing)
+    X_eps, Y_eps, law, mapping, paths, arm = load_training_data(roots, cfg.input, cfg.success_only, cfg.label, cfg.pairing)
     train_ids, val_ids = split_episodes(len(X_eps), cfg.val_fraction, cfg.seed)
     n_val = len(val_ids)
     if len(train_ids) == 0:
@@ -135,7 +137,7 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
             "train_episodes": len(train_ids), "val_episodes": int(n_val), "samples": int(len(Xtr) + len(Xva)),
             "best_epoch": best_epoch, "best_val_loss": best, "epochs_run": len(hist["train"]), "config": asdict(cfg),
             "history": hist, "input_mean": mean.astype(float).tolist(), "input_std": std.astype(float).tolist(),
-            "interrupted": interrupted}
+            "interrupted": interrupted, "robot": arm["robot"], "period_s": arm["period_s"]}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, model, cfg.input, law, cfg.hidden, mapping, meta)
     if plot:
@@ -143,7 +145,7 @@ def train(roots, out: str | Path, cfg: TrainConfig = TrainConfig(), plot: str | 
     summary = {"checkpoint": str(out), "law": law, "input": cfg.input, "samples": meta["samples"], "episodes": len(X_eps),
                "epochs": meta["epochs_run"], "best_epoch": best_epoch, "initial_val_loss": hist["val"][0],
                "best_val_loss": best, "wall_time_s": time.monotonic() - t0, "dataset_hash": data_hash,
-               "interrupted": interrupted}
+               "interrupted": interrupted, "robot": arm["robot"], "period_s": arm["period_s"]}
     log.info("train_done", **{k: v for k, v in summary.items() if k != "checkpoint"})
     return summary
 
