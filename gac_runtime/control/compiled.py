@@ -260,5 +260,5 @@ class CompiledTick:
             r.stop = None
         else:
             self._sync_out()
-            r.stop, r.message = step.safety.torque_stop(code - T.STOP_FORCE, r.force, step.g[:3, 3], float(O[T.OUT_SPEED]))
+            r.stop, r.message = step.safety.stop_for(code - T.STOP_FORCE, r.force, step.g[:3, 3], float(O[T.OUT_SPEED]))
         return r

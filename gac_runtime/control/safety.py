@@ -69,27 +69,27 @@ class Safety:
         ``torque``: qdot is the measured joint velocity under a torque law; beyond ``max_tool_speed_torque_m_s`` a stop."""
         cfg = self.cfg
         if force > cfg.max_force_n:
-            return self.torque_stop(0, force, p, 0.0)[0]
+            return self.stop_for(0, force, p, 0.0)[0]
         if self.fast:
             v_tool = K.tool_speed_or_outside(p, self._ws_min, self._ws_max, J_b, qdot)
             outside = v_tool < 0.0
         else:
             outside = bool(np.any(p < self._ws_min) or np.any(p > self._ws_max))
         if outside:
-            return self.torque_stop(1, force, p, 0.0)[0]
+            return self.stop_for(1, force, p, 0.0)[0]
         if not self.fast:
             v_tool = float(np.linalg.norm(J_b[:3] @ qdot))  # |J_s[:3] qdot| = |R J_b[:3] qdot|: no second Jacobian
         if torque:
             if v_tool > cfg.max_tool_speed_torque_m_s:
-                return self.torque_stop(2, force, p, v_tool)[0]
+                return self.stop_for(2, force, p, v_tool)[0]
             return 1.0
         if v_tool > cfg.max_tool_speed_m_s:
             return cfg.max_tool_speed_m_s / v_tool
         return 1.0
 
-    def torque_stop(self, which: int, force: float, p: np.ndarray, v_tool: float) -> tuple[StopReason, str]:
+    def stop_for(self, which: int, force: float, p: np.ndarray, v_tool: float) -> tuple[StopReason, str]:
         """The stop ``check`` returns, by index (0: force, 1: workspace, 2: tool speed under a torque law), and its
-        ``message`` (set and returned)."""
+        ``message`` (set and returned): one wording for this step and the compiled tick's (control.compiled)."""
         if which == 0:
             self.message = f"contact force {force:.1f} N over the limit {self.cfg.max_force_n:g} N"
             return StopReason.FORCE_LIMIT, self.message

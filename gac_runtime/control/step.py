@@ -2,7 +2,8 @@
 
 No sockets, no clocks of its own: the loop (gac_runtime.runtime.loop) hands it a ``RobotState``, the control
 time t and the wall time for the gain channel's timeouts, sends what it returns and records it. Like
-franka_ros's ``update()``: pure per-tick compute under comment headers, safety a named step.
+franka_ros's ``update()``: pure per-tick compute under comment headers, safety a named step. These sections are the
+reference; with ``controller.compiled_tick`` the same tick runs as one compiled call (``compile_tick``).
 """
 
 from __future__ import annotations
@@ -87,10 +88,11 @@ class ControlStep:
         self.peak_force = 0.0
         self._insertion = task.insertion_fast if law.fast else task.insertion  # the fast path: compiled, same numbers
         self._shadow_step: ControlStep | None = None  # what ``rehearse`` runs on
-        self.compiled: CompiledTick | None = None  # a torque law's tick as one compiled call (``compile_tick``)
+        self.compiled: CompiledTick | None = None  # the tick as one compiled call (``compile_tick``)
 
     def compile_tick(self) -> str | None:
-        """From now on a torque law's ``control`` is one compiled call (control.compiled); None, or why not."""
+        """From now on ``control`` (and the kinematics of a control tick) is one compiled call (control.compiled);
+        None, or why not."""
         c = CompiledTick.build(self)
         if isinstance(c, str):
             return c

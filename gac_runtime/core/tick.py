@@ -35,7 +35,8 @@ SOURCE_GIVEN, SOURCE_PHASES, SOURCE_MLP = 0, 1, 2  # the base stiffness: handed 
 # --- S: the state carried from tick to tick (offsets; the null space's posture q_0 at S_Q0, n long)
 S_FILTERED, S_GUARD_PREV, S_GUARD_P, S_GUARD_ST = 0, 6, 12, 24
 S_INSIDE_SINCE, S_PEAK, S_PHASE, S_K, S_HAS_K, S_D, S_HAS_D, S_AdT_BIAS, S_BIAS = 30, 31, 32, 33, 39, 40, 46, 47, 53
-S_V, S_SIGMA_REF, S_SINCE_SVD, S_J_REF, S_J_S = 56, 62, 63, 64, 100  # an admittance law's (six joints): V, Weyl's reference, J_s
+# an admittance law's (six joints): its twist V, Weyl's reference (sigma_min, ticks since the SVD, J_ref), J_s
+S_V, S_SIGMA_REF, S_SINCE_SVD, S_J_REF, S_J_S = 56, 62, 63, 64, 100
 S_Q0 = 136  # then n entries, then S_Q0 + n: has q_0, then the joint frames' scratch: R_w (9n), p_w (3n)
 
 # --- x: this tick's inputs: q at X_Q, qdot at X_Q + n, G(q) at X_Q + 2n when handed in (I_GRAVITY 2)
@@ -44,7 +45,6 @@ X_T, X_MODE, X_TARGET, X_D_MODE, X_D_TARGET, X_WRENCH, X_Q = 0, 1, 2, 8, 9, 15, 
 # --- O: outputs
 (OUT_STOP, OUT_DEPTH, OUT_LATERAL, OUT_FORCE, OUT_STEP, OUT_SPEED, OUT_SCALE, OUT_BOUND) = range(8)
 OUT_T_E, OUT_E_G, OUT_K, OUT_D, OUT_BASE_K, OUT_CMD = 8, 14, 20, 26, 32, 38  # the command (tau or qdot): n entries
-OUT_TAU = OUT_CMD
 
 # stop codes (OUT_STOP)
 STOP_NONE, STOP_SUCCESS, STOP_FT_ZEROED, STOP_FT_PUSHED, STOP_FORCE, STOP_WORKSPACE, STOP_SPEED = range(7)
