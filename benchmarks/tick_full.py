@@ -96,7 +96,7 @@ def speed_probe(n_hot: int = 2000, n_cold: int = 60) -> dict:
     return {"hot_us": round(float(np.median(hot)) / 1e3, 2), "cold_us": round(float(np.median(cold)) / 1e3, 2)}
 
 
-def _one_run(law: str, run_extra: list[str], emu_extra: list[str], d: str, i: int, tree: Path | None) -> dict:
+def _one_run(law: str, run_extra: list[str], emu_extra: list[str], summary: Path, tree: Path | None) -> dict:
     """One `gac run` against one `gac emulator` (of ``tree``, a checkout with its own configs; None: this one)."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     own: dict[str, list[str]] = {"run": [], "emulator": []}
@@ -111,7 +111,6 @@ def _one_run(law: str, run_extra: list[str], emu_extra: list[str], d: str, i: in
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env, cwd=cwd)
     try:  # the emulator never outlives its run (a failed run would leave it waiting for a session)
         emu.stdout.readline()
-        summary = Path(d) / f"run{i}.json"
         probe = speed_probe()
         j0 = cpu_jiffies()
         r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "error", "run", *own["run"], "--port",
@@ -156,8 +155,7 @@ def real(law: str, runs: int, run_extra: list[str], emu_extra: list[str], trees:
     with tempfile.TemporaryDirectory() as d:
         for i in range(runs):
             for name, tree in trees.items():
-                out[name].append(_one_run(law, run_extra, emu_extra, d, len(out[name]) + runs * list(trees).index(name),
-                                          tree))
+                out[name].append(_one_run(law, run_extra, emu_extra, Path(d) / f"{name}{i}.json", tree))
     agg = {name: _aggregate(o) for name, o in out.items()}
     return agg["this"] if list(agg) == ["this"] else agg
 

@@ -180,6 +180,8 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     from gac_runtime.apps.backends import check_backend
 
     check_backend(backend, address)
+    if robot is not None:
+        _check_arm(robot, law or _config_law(runtime_config))
     from gac_runtime.common.progress import progress as progress_bar
 
     out = Path(out)
@@ -240,6 +242,23 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     finally:
         bar.close()
     return _summary(task, seed, out, workers, t0, results, backend)
+
+
+def _config_law(runtime_config: str | None) -> str:
+    from gac_runtime.runtime.config import load_run_config
+
+    return load_run_config(runtime_config).controller.law
+
+
+def _check_arm(robot: str, law: str) -> None:
+    """UsageError before any process starts: a 7-joint arm's demonstrations are a torque law's, on the in-process arm
+    (a velocity law's lockstep emulator speaks a 6-joint protocol; the FCI emulator is not one collect runs)."""
+    from gac_runtime.model.registry import get_robot
+
+    if get_robot(robot).dof > 6 and law not in TORQUE_LAWS:
+        raise UsageError(f"--robot {robot}: its demonstrations are collected with a torque law on the in-process arm "
+                         f"(--law {' or '.join(TORQUE_LAWS)}); a velocity law ({law}) would need the FCI emulator, which "
+                         "collect does not run")
 
 
 def _end_children(procs: list[subprocess.Popen], grace_s: float = 5.0) -> None:

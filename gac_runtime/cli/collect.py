@@ -40,16 +40,7 @@ def run(args) -> int:
     check_tasks([args.task])
     # a bad runtime config is one line here, not an error in every worker; checked as the workers run it (a torque law:
     # on the in-process arm, whose ceilings are a study's)
-    cfg = load_run_config(args.config, torque_overrides(args.period or TORQUE_PERIOD_S) if args.law in TORQUE_LAWS else {})
-    if args.robot:
-        from gac_runtime.common.errors import UsageError
-        from gac_runtime.model.registry import get_robot
-
-        law = args.law or cfg.controller.law
-        if get_robot(args.robot).dof > 6 and law not in TORQUE_LAWS:
-            raise UsageError(f"--robot {args.robot}: its demonstrations are collected with a torque law on the "
-                             f"in-process arm (--law {' or '.join(TORQUE_LAWS)}); a velocity law ({law}) would need the "
-                             "FCI emulator, which collect does not run")
+    load_run_config(args.config, torque_overrides(args.period or TORQUE_PERIOD_S) if args.law in TORQUE_LAWS else {})
     s = collect(args.task, args.episodes, args.workers, args.out, args.seed, str(shipped(args.config, "runtime.yaml")),
                 args.law, args.period, resume=args.resume, backend=args.backend, address=args.address, robot=args.robot)
     write_json(args.summary_json, s)

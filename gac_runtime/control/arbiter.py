@@ -220,8 +220,8 @@ class GainArbiter:
         """What ``step`` would have left, from a compiled tick (control.compiled) that computed it: the stiffness k,
         the damping override (None: none), and the base source's stiffness when it was the target."""
         self.k, self.d_override = k, d_override
-        self.commanded = self.req_k if self.source == "udp" else base_k if self.source == "base" else (
-            self.safe_k if self.source == "safe" else self.udp_k)
+        target = self.pick()[0]
+        self.commanded = self.req_k if self.source == "udp" else base_k if target is None else target
 
     @property
     def slewing(self) -> bool:

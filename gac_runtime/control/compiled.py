@@ -56,15 +56,10 @@ class CompiledTick:
             I[T.I_SVD_EVERY] = law.SVD_EVERY
         ns = step.null_space
         put(T.O_NULL, [ns.params.stiffness, ns.d] if ns is not None else [0.0, 0.0])
-        chain = kin.chain_inertial()
-        if step._zero_gravity is not None:
-            I[T.I_GRAVITY] = 0  # the robot compensates gravity itself
-        elif chain is not None:
-            mass, lever, gvec = chain
+        if step._zero_gravity is None:  # G(q) of the chain (else the robot compensates gravity itself)
+            mass, lever, gvec = kin.chain_inertial()
             put(T.O_GRAV, gvec, mass, lever)
             I[T.I_GRAVITY] = 1
-        else:
-            I[T.I_GRAVITY] = 2  # pinocchio's G(q), handed in
         layers: list[int] = []
         if isinstance(src, PhaseSchedule):
             I[T.I_SOURCE], I[T.I_N_PHASES] = T.SOURCE_PHASES, len(src.phases)
@@ -90,7 +85,7 @@ class CompiledTick:
         self.I[T.I_NULL] = int(ns is not None)
         self.P = np.ascontiguousarray(np.concatenate(P) if P else np.zeros(0))
         self.S = np.zeros(T.S_Q0 + n + 1 + 12 * n)
-        self.x = np.zeros(T.X_Q + 3 * n)
+        self.x = np.zeros(T.X_Q + 2 * n)
         self._n_out = T.OUT_CMD + n
         self._kernel = T.torque_tick if self.torque else T.velocity_tick
         if not self.torque:  # the law's Weyl reference lives in S: its own refresh (a rehearsal's) writes it there
@@ -106,13 +101,13 @@ class CompiledTick:
         """The compiled tick of ``step``, or why it has none."""
         if not K.AVAILABLE:
             return "numba is not installed"
-        if step.law.actuation != "torque" and not step.law.fast:
-            return (f"the {step.law.name} law runs its reference path (controller.fast_path off, or an admittance law "
-                    f"on {step.kin.robot.dof} joints: its LU solve wants six)")
+        if not step.ft.fast:  # (what controller.fast_path sets in every part)
+            return "controller.fast_path is off: the reference path runs"
         if not step.kin.fast:
             return "the kinematics are pinocchio's (controller.fast_kinematics is off or the arm is no revolute chain)"
-        if not step.ft.fast:
-            return "controller.fast_path is off"
+        if step.law.actuation != "torque" and not step.law.fast:
+            return (f"the {step.law.name} law runs its reference path (an admittance law on {step.kin.robot.dof} "
+                    "joints: its LU solve wants six)")
         return CompiledTick(step)
 
     def compile(self) -> None:
@@ -135,7 +130,7 @@ class CompiledTick:
         S[T.S_GUARD_P:T.S_GUARD_P + 12] = gd._p
         S[T.S_GUARD_ST:T.S_GUARD_ST + 6] = gd._st
         S[T.S_AdT_BIAS:T.S_AdT_BIAS + 6] = ft._AdT_bias
-        S[T.S_BIAS:T.S_BIAS + 3] = (ft._bias_sum / ft._bias_n)[:3] if ft._bias_n else ft.bias[:3]
+        S[T.S_BIAS:T.S_BIAS + 3] = ft.bias_estimate()[:3]
 
     def _sync_out(self) -> None:
         """An episode's stop: the F/T filter and guard state back into their objects (messages and later reads)."""
@@ -206,8 +201,6 @@ class CompiledTick:
             step.observe(state)
             (K.gcev_into if step.source.input == "gcev" else K.cev_into)(step.g, step.g_d, e)
             x[T.X_TARGET:T.X_TARGET + 6] = step.source.stiffness(e, t)
-        if self.I[T.I_GRAVITY] == 2:
-            x[T.X_Q + 2 * n:T.X_Q + 3 * n] = step.kin.gravity(state.q)
 
         O, g, J_b = np.empty(self._n_out), np.empty((4, 4)), np.empty((6, n))  # new arrays: earlier ticks' stay
         code = self._kernel(x, self.P, self.I, S, O, g, J_b)

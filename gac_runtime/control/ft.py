@@ -120,10 +120,13 @@ class FtProcessor:
         self._bias_n += 1
         return why
 
+    def bias_estimate(self) -> np.ndarray:
+        """The bias as known now: the mean of the samples so far (``finish_bias``: the same mean), else the last one."""
+        return self._bias_sum / self._bias_n if self._bias_n else self.bias
+
     def unloaded_force(self, R_wt: np.ndarray) -> float:
         """|force| the sensor reads with nothing touching the tool at orientation R_wt (the bias so far and the weight)."""
-        bias = self._bias_sum / self._bias_n if self._bias_n else self.bias  # (finish_bias: the same mean)
-        return float(np.linalg.norm(bias[:3] + self.weight_load(R_wt)[:3]))
+        return float(np.linalg.norm(self.bias_estimate()[:3] + self.weight_load(R_wt)[:3]))
 
     def finish_bias(self) -> np.ndarray:
         if self._bias_n:

@@ -39,7 +39,7 @@ S_INSIDE_SINCE, S_PEAK, S_PHASE, S_K, S_HAS_K, S_D, S_HAS_D, S_AdT_BIAS, S_BIAS 
 S_V, S_SIGMA_REF, S_SINCE_SVD, S_J_REF, S_J_S = 56, 62, 63, 64, 100
 S_Q0 = 136  # then n entries, then S_Q0 + n: has q_0, then the joint frames' scratch: R_w (9n), p_w (3n)
 
-# --- x: this tick's inputs: q at X_Q, qdot at X_Q + n, G(q) at X_Q + 2n when handed in (I_GRAVITY 2)
+# --- x: this tick's inputs: q at X_Q, qdot at X_Q + n
 X_T, X_MODE, X_TARGET, X_D_MODE, X_D_TARGET, X_WRENCH, X_Q = 0, 1, 2, 8, 9, 15, 21
 
 # --- O: outputs
@@ -288,13 +288,10 @@ def torque_tick(x, P, I, S, O, g, J_b):
     # --- law: T = J^T (-f - K_d V) + G(q), the posture in the null space of a redundant arm
     tau = O[OUT_CMD:OUT_CMD + n]
     gravity = np.zeros(n)
-    if I[I_GRAVITY] == 1:
+    if I[I_GRAVITY]:  # (0: the robot compensates gravity itself)
         c = I[O_GRAV]
         chain_gravity_into(R_w, p_w, axes, P[c + 3:c + 3 + n], P[c + 3 + n:c + 3 + 4 * n].reshape((n, 3)), P[c:c + 3],
                            gravity)
-    elif I[I_GRAVITY] == 2:
-        for j in range(n):
-            gravity[j] = x[X_Q + 2 * n + j]
     f, V = np.empty(6), np.empty(6)
     impedance_tick(I[I_CARTESIAN] != 0, g, g_d, J_b, qdot, k, d, gravity, tau, f, V, np.empty((3, 3)), np.empty((6, n)))
     if I[I_NULL]:
