@@ -37,7 +37,14 @@ PYTEST_WORKERS ?= 2
 # environment) each interpreter compiled every module it imports from source again (~0.3 s CPU a `gac run`).
 unexport PYTHONDONTWRITEBYTECODE
 PYC := $(BIN)/python -m compileall -q -j 0 gac_runtime tests
-test: $(STAMP) browser
+# numba's kernels compiled into their cache by two processes before the suite's start (else each of its first dozen
+# processes compiles them: ~25 s of CPU each); again only when a kernel module changed
+KERNELS := $(VENV)/.kernels
+$(KERNELS): $(STAMP) gac_runtime/core/kernels.py gac_runtime/core/tick.py
+	@$(BIN)/python tools/warm_kernels.py
+	@touch $(KERNELS)
+
+test: $(STAMP) browser $(KERNELS)
 	@$(PYC)
 	@fail=0; \
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not serial" --durations=10 || fail=1; \
@@ -45,7 +52,7 @@ test: $(STAMP) browser
 	exit $$fail
 
 # The inner loop: the suite without the end-to-end runs and long sweeps (markers slow, long), in parallel.
-test-fast: $(STAMP)
+test-fast: $(STAMP) $(KERNELS)
 	@$(PYC)
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not slow and not long and not serial" --durations=5
 
