@@ -2,7 +2,7 @@
 
 The tight loop of tick_full.py (``Runtime`` over recorded states, tests/data/replay, the joint limiter of a real link),
 with before each state: nothing (back to back), a sleep of ``--sleep-ms`` (the idle part of an 8 ms period), and the
-sleep followed by 1 or ``--many`` rehearsals (``loop.rehearse_s``: the tick's own code on a shadow of the step, then
+sleep followed by 1 or ``--many`` rehearsals (``loop.rehearse_s``: the compiled tick's call on copies of its state, then
 the send path; the ReplayRobot runs them as a link waiting for its status does), and the same idle time spent
 spinning on the clock instead of sleeping (the CPU never idles, nothing of the tick runs: whatever else evicts the
 tick's code from the caches shows here, a sleep's own cost does not). One process on one CPU.

@@ -96,8 +96,7 @@ def test_the_compiled_task_and_ft_checks_give_the_reference_numbers():
         for i in range(500):
             g = task.g_d @ random_pose(rng, 0.05)
             raw = rng.normal(scale=20.0, size=6)
-            commit = i % 3 != 0  # a rehearsal's reading leaves the filter as it is
-            (T_r, f_r), (T_f, f_f) = ref.contact(raw, g, commit), fast.contact(np.frombuffer(raw.tobytes()), g, commit)
+            (T_r, f_r), (T_f, f_f) = ref.contact(raw, g), fast.contact(np.frombuffer(raw.tobytes()), g)
             np.testing.assert_allclose(T_f, T_r, rtol=0, atol=1e-12)
             assert f_f == pytest.approx(f_r, rel=1e-13, abs=1e-12)
             np.testing.assert_allclose(task.insertion_fast(g), task.insertion(g), rtol=0, atol=1e-12)
@@ -174,8 +173,7 @@ def test_a_rehearsal_between_ticks_takes_the_svd_off_the_tick_and_changes_no_com
         d = 8.0 * np.sqrt(k)
         if J_prev is not None:
             for _ in range(1 + i % 3):  # once, or again and again (loop.rehearse_repeat)
-                fast.refresh_reference(J_prev)  # what ControlStep.rehearse does with the law: the reference, then
-                fast.shadow().step(g, g_d, J_prev, T_e, k, d)  # the last tick again on a shadow
+                fast.refresh_reference(J_prev)  # what ControlStep.rehearse does with the law
         n_svd = fast.svd_ticks
         a, b, c = ref.step(g, g_d, J, T_e, k, d), fast.step(g, g_d, J, T_e, k, d), plain.step(g, g_d, J, T_e, k, d)
         if far and i > 0:  # the episode's first tick has no reference yet: it takes the SVD
@@ -212,10 +210,9 @@ def test_recorded_runs_give_the_same_commands_on_the_fast_path(name):
         sent[fast, rehearsals, kin, cut_every, compiled] = (str(s.stop_reason), s.ticks, np.array([c for _, c in robot.sent]),
                                                             rt.step.peak_force, dict(rt.arbiter.counters))
         assert (robot.rehearsals == 0) if rehearsals == 0 else (robot.rehearsals >= 3 * (s.ticks - 1))  # 3 before each read
-        # every 7th ask of status_waiting says a status is in: rehearsals cut short after varying sections (the
-        # compiled tick's, before its one call)
+        # every 7th ask of status_waiting says a status is in: those rehearsals cut short before they run
         if cut_every:
-            assert robot.rehearsals_cut > (0 if compiled else robot.rehearsals // 2)
+            assert robot.rehearsals_cut > 0
         else:
             assert robot.rehearsals_cut == 0
     ref = sent[runs[0]]

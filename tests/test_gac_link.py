@@ -114,7 +114,7 @@ def test_status_waiting_and_the_kernel_arrival_time_of_the_newest_status(fake_ro
     robot_sock.sendto(_status(1), client)
     t_sent = time.perf_counter_ns()
     time.sleep(0.03)
-    assert r.status_waiting()  # what a rehearsal asks after each section
+    assert r.status_waiting()  # what a rehearsal asks before its call and its send path
     st = r.read_state(0.5)
     assert st is not None and st.seq == 1 and not r.status_waiting()
     arrived = r.status_arrival_ns()

@@ -53,19 +53,18 @@ def test_bad_action_and_gain_raise():
         PAPER_MAPPING.action([1, 1, 0, 1, 1, 1])
 
 
-def test_a_rehearsed_phase_schedule_tests_its_condition_but_stays_in_its_phase():
-    """loop.rehearse_s runs the schedule's end-condition test before each status; only the tick moves the phase on."""
+def test_a_phase_schedule_moves_on_when_its_end_condition_holds_and_stays_in_its_last_phase():
     from gac_runtime.control.gain_source import PhaseSchedule
     from gac_runtime.runtime import load_run_config
 
     cfg = load_run_config(task="default")
     s = PhaseSchedule(cfg.schedule, ActionMapping())
     assert len(s.phases) >= 2 and s.index == 0
-    e_G = np.zeros(6)  # at the goal: every end condition on e_G holds
-    for _ in range(5):
-        s.rehearse(e_G, 100.0)
+    far = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])  # 10 mm off laterally: the approach goes on
+    s.stiffness(far, 1.0)
     assert s.index == 0
+    e_G = np.zeros(6)  # at the goal: every end condition on e_G holds
     s.stiffness(e_G, 100.0)
     assert s.index == len(s.phases) - 1
-    s.rehearse(e_G, 100.0)  # in the last phase: nothing to test
+    s.stiffness(far, 101.0)  # the last phase has nothing to test: it stays
     assert s.index == len(s.phases) - 1

@@ -355,7 +355,8 @@ def test_the_arm_ends_at_the_last_commanded_position_through_the_servos_lag(task
 
 @pytest.mark.serial  # "not yet" holds for the 8 ms to the next status: a busy neighbour could stretch the check past it
 def test_the_link_says_when_a_status_is_waiting_so_a_rehearsal_can_stop(task):
-    """Runtime._rehearse asks status_waiting after each section (RehearsalCut): over J519 the connected socket tells."""
+    """Runtime._rehearse asks status_waiting before the tick's call and its send path (RehearsalCut): over J519 the
+    connected socket tells."""
     import time
 
     srv, th = serve(task, "realtime")

@@ -9,7 +9,7 @@ T = TypeVar("T")
 
 def shallow_copy(obj: T) -> T:
     """``copy.copy`` for a plain object (attributes in its ``__dict__``), without the copy protocol's cost: a
-    rehearsal takes several every period."""
+    rehearsal takes one every period."""
     c = object.__new__(type(obj))
     c.__dict__.update(obj.__dict__)
     return c

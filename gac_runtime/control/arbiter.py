@@ -21,7 +21,6 @@ import numpy as np
 from gac_runtime.common.config import ConfigValueError
 from gac_runtime.common.config import positive as _positive
 from gac_runtime.common.log import get_logger
-from gac_runtime.common.objects import shallow_copy
 from gac_runtime.control import ceilings
 from gac_runtime.control.schema import FixedGainsConfig, Vec3, Vec6
 from gac_runtime.core import kernels as K
@@ -142,13 +141,6 @@ class GainArbiter:
         last_seq, last_rx = self.last_seq, self.last_rx
         self.reset()
         self.last_seq, self.last_rx = last_seq, last_rx
-
-    def shadow(self) -> GainArbiter:
-        """A copy whose ``step`` leaves this arbiter as it is (a rehearsal's): its own counters, and no lease, so that
-        it never times out nor logs it (those are the tick's to note)."""
-        s = shallow_copy(self)
-        s.counters, s.lease = Counter(), False
-        return s
 
     def clamp(self, k: np.ndarray) -> tuple[np.ndarray, bool]:
         c = np.clip(k, self.k_min, self.k_max)

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gac_runtime.common.config import ConfigValueError
-from gac_runtime.common.objects import shallow_copy
 from gac_runtime.control.schema import PoseConfig, Vec3
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
@@ -138,37 +137,27 @@ class FtProcessor:
         """External wrench on the tool at the sensor origin, sensor frame (compensated, not filtered)."""
         return raw - self.bias - self.weight_load(R_wt)
 
-    def process(self, raw: np.ndarray, R_wt: np.ndarray, commit: bool = True) -> np.ndarray:
+    def process(self, raw: np.ndarray, R_wt: np.ndarray) -> np.ndarray:
         """T_e: external wrench on the tool, tool axes at the tool point (compensated, filtered).
 
         T_e = Ad^T (raw - bias - weight(R_wt)), with Ad^T bias and Ad^T W precomputed (``contact_sensor`` is the
         same in the sensor frame); the filter is linear, so filtering in tool axes is filtering in sensor axes.
-        ``commit=False``: the filter state stays (a rehearsal).
         """
         T = self._AdT @ raw - self._AdT_bias - self._AdT_W @ (R_wt.T @ self._mg)
-        if self.alpha < 1.0 and commit:
+        if self.alpha < 1.0:
             self._filtered = self._filtered + self.alpha * (T - self._filtered)
             return self._filtered
         return T
 
-    def shadow(self) -> FtProcessor:
-        """A copy whose ``contact`` leaves this processor as it is (a rehearsal's): the filter state is replaced, never
-        written into, and the kernel's input buffer is its own."""
-        s = shallow_copy(self)
-        s._raw = np.zeros(6)
-        s.guard = self.guard.shadow()
-        s.guard.ft = s
-        return s
-
-    def contact(self, raw: np.ndarray, g: np.ndarray, commit: bool = True) -> tuple[np.ndarray, float]:
+    def contact(self, raw: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, float]:
         """(T_e, |T_e force|) at tool pose g: ``process`` and the force's magnitude, N (the fast path: one kernel)."""
         if not self.fast:
-            T = self.process(raw, g[:3, :3], commit)
+            T = self.process(raw, g[:3, :3])
             return T, float(np.linalg.norm(T[:3]))
         self._raw[:] = raw
         T = np.empty(6)
         force = K.contact_wrench_into(self._AdT, self._raw, self._AdT_bias, self._AdT_W, g, self._mg, T)
-        if self.alpha < 1.0 and commit:
+        if self.alpha < 1.0:
             self._filtered = T = self._filtered + self.alpha * (T - self._filtered)
             force = float(np.linalg.norm(T[:3]))
         return T, force
@@ -201,12 +190,6 @@ class FtGuard:
         """J: the most work a passive contact could give back now (max_work_j + F_peak^2 / 2k + the tool's peak kinetic
         energy)."""
         return self.cfg.max_work_j + 0.5 * float(self._st[4]) / self.cfg.contact_stiffness_n_m + float(self._st[5])
-
-    def shadow(self) -> FtGuard:
-        """A copy whose checks leave this guard as it is (a rehearsal's)."""
-        s = shallow_copy(self)
-        s._prev, s._p, s._st = self._prev.copy(), self._p.copy(), self._st.copy()
-        return s
 
     def _zeroed_message(self, step: float, R_wt: np.ndarray) -> str | None:
         unloaded = self.ft.unloaded_force(R_wt)

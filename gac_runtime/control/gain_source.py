@@ -98,12 +98,6 @@ class PhaseSchedule:
     def phase(self) -> str:
         return self.phases[self.index].name
 
-    def rehearse(self, e_G: np.ndarray, t: float) -> None:
-        """``stiffness``'s test of the phase's end condition, the phase left as it is (a rehearsal, loop.rehearse_s)."""
-        until = self.phases[self.index].until
-        if until is not None and self.index + 1 < len(self.phases):
-            until.holds(e_G, t)
-
     def stiffness(self, e_G: np.ndarray, t: float) -> np.ndarray:
         while self.index + 1 < len(self.phases):
             until = self.phases[self.index].until

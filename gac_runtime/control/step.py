@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gac_runtime.common.objects import shallow_copy
 from gac_runtime.common.timing import SectionTimer
 from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.compiled import CompiledTick
@@ -36,21 +35,6 @@ KINEMATICS, TASK, FT, GAINS, LAW, SAFETY, SEND, RECORD = range(len(SECTIONS))
 
 class RehearsalCut(Exception):
     """A status came in during a rehearsal: the rehearsal stops where it is, the tick it warmed for is due now."""
-
-
-class _RehearsalTimer(SectionTimer):
-    """A shadow's timer: each section's end, timed as the tick's are, also asks ``interrupted()`` (a status in?) and
-    cuts the rehearsal short (RehearsalCut) when it says so: a rehearsal never holds a status up longer than a
-    section."""
-
-    def __init__(self, names: tuple[str, ...]):
-        super().__init__(names, 1)
-        self.interrupted = None
-
-    def lap(self, i: int) -> None:
-        SectionTimer.lap(self, i)
-        if self.interrupted is not None and self.interrupted():
-            raise RehearsalCut
 
 
 @dataclass(slots=True)
@@ -87,7 +71,6 @@ class ControlStep:
         self.result = TickResult()
         self.peak_force = 0.0
         self._insertion = task.insertion_fast if law.fast else task.insertion  # the fast path: compiled, same numbers
-        self._shadow_step: ControlStep | None = None  # what ``rehearse`` runs on
         self.compiled: CompiledTick | None = None  # the tick as one compiled call (``compile_tick``)
 
     def compile_tick(self) -> str | None:
@@ -202,49 +185,17 @@ class ControlStep:
         timer.lap(SAFETY)
         return r
 
-    def rehearse(self, state: RobotState, t: float, now: float, interrupted=None) -> None:
-        """The tick's own code (``observe``, then ``control``) on the last state, on a shadow of this step, changing
-        nothing, shortly before the next status is due (``loop.rehearse_s``).
-
-        After the idle part of a period code runs slower than hot code (cold caches, branch predictors trained on other
-        code; docs/realtime.md measures it); what the rehearsal runs is warm when the status comes, and what it does not
-        run is not. So it runs the same methods the tick runs, in the same order, on
-        ``_shadow()``: shallow copies of the stateful parts taken now, with their own scratch arrays, so that the
-        branches are the next tick's and nothing of this step changes (tests/test_fast_path.py: the reference's
-        commands within 1e-12 with three rehearsals before every state). The law's sigma_min reference is refreshed first (its SVD off the tick).
-        ``interrupted()`` (the link's ``status_waiting``) is asked before that and after each section: True raises
-        RehearsalCut there, so that a status never waits for a rehearsal (a cold one can take longer than a tick).
-        """
+    def rehearse(self, state: RobotState, t: float, interrupted=None) -> None:
+        """Shortly before the next status is due (``loop.rehearse_s``), changing nothing: the compiled tick's call on
+        copies of its state, so that its code and data are warm when the status comes (docs/realtime.md measures it);
+        on the section path, the admittance law's Weyl reference only (its SVD off the tick). ``interrupted()`` (the
+        link's ``status_waiting``) True raises RehearsalCut: a status never waits for a rehearsal."""
         if interrupted is not None and interrupted():
             raise RehearsalCut
-        if self.compiled is not None:  # the tick's one call, on copies of its state
+        if self.compiled is not None:
             self.compiled.rehearse(state, t)
-            return
-        if self.J_b is not None:
+        elif self.J_b is not None and self.law.actuation != "torque":
             self.law.refresh_reference(self.J_b)
-        shadow = self._shadow()
-        shadow.timer.interrupted = interrupted
-        shadow.observe(state)
-        shadow.control(state, t, now)
-
-    def _shadow(self) -> ControlStep:
-        """This step with copies of its stateful parts as they are now (see ``rehearse``; each part's ``shadow``
-        knows what a tick writes into); kinematics, task and the gain source's state are not copied: kinematics at the
-        last q gives the last tick's pose again, the task is read only, and the source is asked through its own pure
-        ``rehearse`` where it has one."""
-        sh = self._shadow_step
-        if sh is None:
-            sh = self._shadow_step = shallow_copy(self)
-            sh._shadow_step, sh.result, sh.timer = None, TickResult(), _RehearsalTimer(self.timer.names)
-            sh.compiled = None  # (its state is the step's own: a shadow runs the kernels section by section)
-            sh.source = _RehearsedSource(self.source, self.arbiter)
-        sh.peak_force, sh.J_b, sh.g_d = self.peak_force, self.J_b, self.g_d
-        sh.law, sh.arbiter, sh.ft = self.law.shadow(), self.arbiter.shadow(), self.ft.shadow()
-        sh.monitor, sh.safety = shallow_copy(self.monitor), shallow_copy(self.safety)  # scalars and strings only
-        if self.null_space is not None:  # the posture it holds is set on its first tick
-            sh.null_space = shallow_copy(self.null_space)
-        sh.source.arbiter = sh.arbiter
-        return sh
 
     def warm_up(self, q) -> None:
         """One dry tick at q before the link connects, so first-call costs (compiling the kernels, LAPACK, pinocchio)
@@ -268,19 +219,3 @@ class ControlStep:
         if self.compiled is not None:
             self.compiled.compile()
         self.reset()
-
-
-class _RehearsedSource:
-    """A gain source as a rehearsal asks it: its own pure ``rehearse(s, t)`` where it has one, then the stiffness the
-    arbiter applies now (a rehearsal must not move a phase schedule on)."""
-
-    def __init__(self, source: GainSource, arbiter: GainArbiter):
-        self.input = source.input
-        self._rehearse = getattr(source, "rehearse", None)
-        self.arbiter = arbiter
-
-    def stiffness(self, s: np.ndarray, t: float) -> np.ndarray:
-        if self._rehearse is not None:
-            self._rehearse(s, t)
-        a = self.arbiter
-        return a.k if a.k is not None else a.safe_k

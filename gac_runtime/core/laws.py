@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gac_runtime.common.objects import shallow_copy
 from gac_runtime.core import geometry as G
 from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import DlsParams, dls_inverse_apply, scale_to_limits
@@ -94,7 +93,6 @@ class AdmittanceLaw:
         self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
         self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0
-        self._shadow_scratch: tuple | None = None  # ``shadow``'s scratch arrays, made once
 
     def reset(self, V=None) -> None:
         """Zero (or set) the twist state, e.g. at the start of an episode."""
@@ -131,16 +129,6 @@ class AdmittanceLaw:
             self.svd_ticks += 1
             scale = K.scale_into_limits(x, self.qdot_max, V)
         return LawOutput(qdot=x.copy(), V=V.copy(), wrench=self._f.copy(), scale=scale, sigma_min=s_min, damped=damped)
-
-    def shadow(self) -> AdmittanceLaw:
-        """A copy whose ``step`` leaves this law as it is (a rehearsal's, loop.rehearse_s): the state a tick writes in
-        place (V, the Weyl reference) copied, the kernels' scratch arrays its own."""
-        s = shallow_copy(self)
-        s.V, s._J_ref = self.V.copy(), self._J_ref.copy()
-        if self._shadow_scratch is None:
-            self._shadow_scratch = tuple(np.empty_like(a) for a in (self._f, self._A, self._x, self._LU, self._J))
-        s._f, s._A, s._x, s._LU, s._J = self._shadow_scratch
-        return s
 
     def refresh_reference(self, J_b: np.ndarray) -> None:
         """The fast path's Weyl reference: sigma_min of this J_b (the last tick's), by SVD, unless just taken; the next

@@ -196,7 +196,3 @@ class PolicySchedule:
         and 1/std, the mapping's scale and offset."""
         p, m = self.policy, self.mapping
         return p.W, p.b, p.mean, p.inv_std, np.array(m.scale), np.array(m.offset)
-
-    def rehearse(self, s: np.ndarray, t: float) -> None:
-        """The forward pass once, its result dropped (a rehearsal before the status, loop.rehearse_s): it is pure."""
-        self.mapping.gains(self.policy(s))

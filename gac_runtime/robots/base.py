@@ -219,8 +219,8 @@ class Robot(abc.ABC):
     def disconnect(self) -> None: ...
 
     def status_waiting(self) -> bool:
-        """A datagram is waiting to be read (a status, most likely): a rehearsal asks after each section and stops.
-        Links that cannot tell say False."""
+        """A datagram is waiting to be read (a status, most likely): a rehearsal asks before its call and its send
+        path, and stops. Links that cannot tell say False."""
         return False
 
     def status_arrival_ns(self) -> int:

@@ -1,7 +1,7 @@
 """The loop's rehearsal schedule, handed to the link that waits for the status (loop.rehearse_s, rehearse_repeat).
 
 A link waiting for a status whose due time it knows breaks its wait ``lead_s`` before that time and runs the loop's
-rehearsal (the tick's own code on a shadow of its state, changing nothing): once, or with ``repeat`` again and again
+rehearsal (the tick's own code on copies of its state, changing nothing): once, or with ``repeat`` again and again
 until the status is in. The schedule decides when; the link only asks it. Its clock is injected (tests drive it).
 """
 

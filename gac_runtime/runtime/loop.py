@@ -325,7 +325,7 @@ class Runtime:
         """
         waiting = self.robot.status_waiting
         try:
-            self.step.rehearse(self.ep.last_state, self.ep.control_ticks * self.dt, time.monotonic(), waiting)
+            self.step.rehearse(self.ep.last_state, self.ep.control_ticks * self.dt, waiting)
             if not waiting():
                 self.robot.rehearse_send()
         except RehearsalCut:  # the status is in: the tick it rehearsed for is due now

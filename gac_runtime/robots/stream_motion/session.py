@@ -31,7 +31,8 @@ class Transport(Protocol):
         """One datagram, waiting at most timeout_s (0: only if one is waiting)."""
 
     def waiting(self) -> bool:
-        """A datagram is waiting to be read (a rehearsal asks after each section; optional: without it, False)."""
+        """A datagram is waiting to be read (a rehearsal asks before its call and its send path; optional: without
+        it, False)."""
 
     def arrival_ns(self) -> int:
         """When the last datagram read reached this host (perf_counter_ns), 0 if unknown (optional: without it, 0)."""
