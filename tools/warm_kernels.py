@@ -21,13 +21,25 @@ PARTS = {
 
 
 def run_part(name: str) -> int:
-    from gac_runtime.cli import main
+    import re
+    import tempfile
+    from pathlib import Path
 
-    for extra in PARTS[name]:
-        rc = main(["--log-level", "error", "run", "--link", "sim", "--no-gain-channel", "--quiet", *extra])
-        if rc == 2:  # a refusal compiled nothing; not inserted (1) or a safe stop (3) ran the kernels all the same
-            print(f"warm_kernels: `gac run --link sim {' '.join(extra)}` exited {rc}", file=sys.stderr)
-            return rc
+    from gac_runtime.cli import main
+    from gac_runtime.common.resources import task_path
+
+    # the default task cut to half a second: the kernels compile before the first tick; the ticks after the bias
+    # call them with the arrays a run passes
+    text = re.sub(r"(?m)^time_limit_s:.*$", "time_limit_s: 0.5", task_path("default").read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        task = Path(tmp) / "warm.yaml"
+        task.write_text(text)
+        for extra in PARTS[name]:
+            rc = main(["--log-level", "error", "run", "--link", "sim", "--no-gain-channel", "--quiet", "--task", str(task),
+                       *extra])
+            if rc == 2:  # a refusal compiled nothing; not inserted (1) or a safe stop (3) ran the kernels all the same
+                print(f"warm_kernels: `gac run --link sim {' '.join(extra)}` exited {rc}", file=sys.stderr)
+                return rc
     return 0
 
 
