@@ -32,6 +32,9 @@ browser:
 # Two passes: the suite in PYTEST_WORKERS processes (pytest-xdist), then the timing-sensitive tests (marker
 # `serial`: wall-clock leases, a terminal or a browser against a live runtime, loop timing) alone. Both always run.
 PYTEST_WORKERS ?= 2
+# the serial pass collects only the files that mark a test serial (the others' imports, torch and Ray among them,
+# would cost it seconds for nothing)
+SERIAL_FILES := $(shell grep -l "mark\.serial" tests/test_*.py)
 # The package's bytecode, compiled before the suite's ~400 interpreters start; and bytecode written for a module no
 # one compiled yet (tools/venv_install.py compiles the ones in use): where PYTHONDONTWRITEBYTECODE is set (this machine's
 # environment) each interpreter compiled every module it imports from source again (~0.3 s CPU a `gac run`).
@@ -48,7 +51,7 @@ test: $(STAMP) browser $(KERNELS)
 	@$(PYC)
 	@fail=0; \
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) -m "not serial" --durations=10 || fail=1; \
-	$(BIN)/python -m pytest -q -m serial --durations=5 || fail=1; \
+	$(BIN)/python -m pytest -q -m serial --durations=5 $(SERIAL_FILES) || fail=1; \
 	exit $$fail
 
 # The inner loop: the suite without the end-to-end runs and long sweeps (markers slow, long), in parallel.
