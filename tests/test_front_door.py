@@ -121,3 +121,19 @@ def test_the_version_is_one_number_everywhere():
     assert r.returncode == 0 and r.stdout.strip() == f"gac_runtime {version}"
     newest = re.search(r"^## (\S+)", (root / "CHANGELOG.md").read_text(), re.M).group(1)
     assert newest == version
+
+
+def test_a_start_up_step_that_runs_long_says_so_while_it_runs_and_a_quick_one_says_nothing():
+    """numba compiling the kernels after an install (20-30 s of silence before anything moved): a notice while it runs."""
+    import threading
+
+    from gac_runtime.common.timing import notice_if_slow
+
+    before = threading.active_count()
+    came = threading.Event()
+    with notice_if_slow(0.01, came.set):
+        assert came.wait(10)  # the block outlives the threshold: the notice comes while it is still running
+    said = []
+    with notice_if_slow(60.0, lambda: said.append(1)):
+        pass
+    assert said == [] and threading.active_count() == before  # a quick block: nothing said, no timer left behind

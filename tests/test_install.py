@@ -80,10 +80,12 @@ def test_a_built_wheel_carries_configs_and_runs_from_another_folder(tmp_path):
     probe = subprocess.run([sys.executable, "-c", "import gac_runtime, sys; print(gac_runtime.__file__)"],
                            capture_output=True, text=True, cwd=away, env=env, check=True)
     assert probe.stdout.startswith(str(site))
-    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "warning", "run", "--link", "sim", "--task", "case1",
-                        "--quiet", "--no-gain-channel", "--summary-json", "s.json"],
+    r = subprocess.run([sys.executable, "-m", "gac_runtime", "--log-level", "info", "run", "--link", "sim", "--task", "case1",
+                        "--no-gain-channel", "--summary-json", "s.json"],
                        capture_output=True, text=True, cwd=away, env=env, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+    # a fresh install compiles the kernels (numba's cache is beside the installed files): said while it runs
+    assert "kernels_compiling" in r.stderr and "first run after an install" in r.stderr, r.stderr[-2000:]
     assert json.loads((away / "s.json").read_text())["success"] is True
     d = subprocess.run([sys.executable, "-m", "gac_runtime", "config", "dump", "mine"], capture_output=True, text=True,
                        cwd=away, env=env, check=True)

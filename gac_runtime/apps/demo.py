@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gac_runtime.apps.procs import free_loopback_host, free_udp_port, gac_command
+from gac_runtime.common.timing import KERNELS_COMPILING, notice_if_slow
 from gac_runtime.robots.registry import get_link
 
 
@@ -68,7 +69,8 @@ def run_two_processes(
             stderr=subprocess.PIPE,
             text=True,
         )
-        emu.stdout.readline()  # "gac emulator: ... on ..." once it is bound (or nothing: it failed, said on stderr)
+        with notice_if_slow(3.0, lambda: out(f"({KERNELS_COMPILING})")):  # bound in ~1 s once the cache holds them
+            emu.stdout.readline()  # "gac emulator: ... on ..." once it is bound (or nothing: it failed, said on stderr)
         run_args = ["--log-level", "warning", "run", "--config", runtime_config, "--task", task, *where,
                     "--summary-json", str(run_json), *timeouts_run, *run_link, *extra_run_args,
                     *(["--gain-port", str(gain_port)] if gain_port is not None else ["--no-gain-channel"])]

@@ -6,8 +6,11 @@ a whole period skips the deadlines it missed instead of bursting to catch up.
 
 from __future__ import annotations
 
+import threading
 import time
 from array import array
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -136,3 +139,24 @@ class SectionTimer:
 
     def summary(self) -> dict[str, dict[str, float]]:
         return {name: TickStats._pct(self.samples(i)) for i, name in enumerate(self.names)}
+
+
+# what a process says while numba compiles the kernels instead of loading them from its cache (control/step.py,
+# emulator/controller.py, apps/demo.py)
+KERNELS_COMPILING = ("numba is compiling the control kernels: the first run after an install or an upgrade takes 20-30 s "
+                     "more; later runs load them from its cache")
+
+
+@contextmanager
+def notice_if_slow(after_s: float, notice: Callable[[], None]) -> Iterator[None]:
+    """Call ``notice()`` (from a timer thread, once) if the block is still running ``after_s`` seconds in: a start-up
+    step that is quick when cached and slow when not (numba compiling the kernels after an install) says so while it
+    runs. The timer is gone when the block ends."""
+    timer = threading.Timer(after_s, notice)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        timer.join()

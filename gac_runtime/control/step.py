@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gac_runtime.common.timing import SectionTimer
+from gac_runtime.common.log import get_logger
+from gac_runtime.common.timing import KERNELS_COMPILING, SectionTimer, notice_if_slow
 from gac_runtime.control.arbiter import GainArbiter
 from gac_runtime.control.compiled import CompiledTick
 from gac_runtime.control.ft import FtProcessor
@@ -27,6 +28,8 @@ from gac_runtime.core.laws import AdmittanceLaw, ImpedanceLaw
 from gac_runtime.core.redundancy import NullSpace
 from gac_runtime.model.kinematics import Kinematics
 from gac_runtime.model.state import RobotState
+
+log = get_logger(__name__)
 
 # the sections of one tick, in order; the loop times the last two (sending, recording + telemetry)
 SECTIONS = ("kinematics", "task", "ft", "gains", "law", "safety", "send", "record")
@@ -200,6 +203,10 @@ class ControlStep:
     def warm_up(self, q) -> None:
         """One dry tick at q before the link connects, so first-call costs (compiling the kernels, LAPACK, pinocchio)
         stay out of the loop."""
+        with notice_if_slow(2.0, lambda: log.info("kernels_compiling", note=KERNELS_COMPILING)):
+            self._warm_up(q)
+
+    def _warm_up(self, q) -> None:
         K.compile_all()  # the limiter and the checks use the kernels whatever controller.fast_path says
         self.kin.update(np.asarray(q, dtype=float))
         g = self.kin.pose()

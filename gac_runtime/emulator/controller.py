@@ -27,6 +27,7 @@ import numpy as np
 
 from gac_runtime.common.errors import ConfigError, IKError
 from gac_runtime.common.log import get_logger
+from gac_runtime.common.timing import KERNELS_COMPILING, notice_if_slow
 from gac_runtime.control.task import Task, sample_start_configuration
 from gac_runtime.core import kernels as K
 from gac_runtime.core.limits import scale_to_limits
@@ -133,7 +134,8 @@ class EmulatedController:
         self._load_jac = np.zeros((3, self.physics.model.nv))
         self.counters = Counters()
         self.stream_check = StreamCheck(robot.joint_limits(), cfg.cycle_s)
-        K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
+        with notice_if_slow(2.0, lambda: log.info("kernels_compiling", note=KERNELS_COMPILING)):
+            K.compile_all()  # the command checks' kernels, compiled (or loaded) before any client is served
         self._accel_max = np.array(robot.qddot_max) * (1.0 + 1e-6)
         self._room = self._accel_max * cfg.cycle_s  # the largest velocity step the servo takes in a cycle
         self._kernels = K.AVAILABLE  # the servo and the safety checks compiled; False: their numpy reference lines
