@@ -102,19 +102,22 @@ def test_the_compiled_task_and_ft_checks_give_the_reference_numbers():
             np.testing.assert_allclose(task.insertion_fast(g), task.insertion(g), rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
 @pytest.mark.parametrize("law", ["gac", "cac"])
-def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_singularities(law):
+def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_singularities(law, robot):
+    """Six joints: an LU solve; the FR3's seven: the least-norm solve (J^+ V by QR), each against the SVD's DLS."""
     rng = np.random.default_rng(2)
-    qdot_max = np.array(get_robot("lrmate200id7l").qdot_max) * 0.5
+    qdot_max = np.array(get_robot(robot).qdot_max) * 0.5
+    n = qdot_max.size
     ref = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams())
     fast = make_law(law, [4, 4, 4, 1, 1, 1], 0.008, qdot_max, DlsParams(), fast=True)
     assert fast.fast and not ref.fast
     g_d = random_pose(rng)
-    U, _, Vt = np.linalg.svd(rng.normal(size=(6, 6)))
+    U, _, Vt = np.linalg.svd(rng.normal(size=(6, n)))
     for i in range(3000):
         # a Jacobian drifting through the damping threshold: sigma_min from 0.2 down to 0 and back, other values ~1
         s = np.array([2.0, 1.5, 1.0, 0.7, 0.4, abs(0.2 * np.cos(i / 150.0))])
-        J = U @ np.diag(s) @ Vt + 1e-4 * np.sin(i / 7.0)
+        J = U @ np.diag(s) @ Vt[:6] + 1e-4 * np.sin(i / 7.0)
         g = g_d @ random_pose(rng, 0.05)
         T_e = rng.normal(scale=5.0, size=6)
         if i % 500 == 499:

@@ -105,9 +105,9 @@ class CompiledTick:
             return "controller.fast_path is off: the reference path runs"
         if not step.kin.fast:
             return "the kinematics are pinocchio's (controller.fast_kinematics is off or the arm is no revolute chain)"
-        if step.law.actuation != "torque" and not step.law.fast:
-            return (f"the {step.law.name} law runs its reference path (an admittance law on {step.kin.robot.dof} "
-                    "joints: its LU solve wants six)")
+        if step.law.actuation != "torque" and (not step.law.fast or step.kin.robot.dof != 6):
+            return (f"the {step.law.name} law runs section by section (an admittance law on {step.kin.robot.dof} "
+                    "joints: the compiled tick's admittance wants six)")
         return CompiledTick(step)
 
     def compile(self) -> None:

@@ -3,7 +3,7 @@
 The readable implementations stay the reference (``GeometricAdmittance.step`` and friends); tests hold these kernels
 to them within 1e-12 on recorded and random inputs. Each kernel writes into arrays the caller preallocated and
 allocates nothing. The DLS inverse: while the Jacobian's smallest singular value is provably above the damping
-threshold, J^+ = J^-1 and a 6x6 LU solve gives it; the proof is Weyl's inequality, sigma_min(J) >= sigma_min(J_ref)
+threshold, J^+ = J^-1 and a 6x6 LU solve gives it (a redundant arm's 6 x n J: the least-norm solve, by QR); the proof is Weyl's inequality, sigma_min(J) >= sigma_min(J_ref)
 - ||J - J_ref||_F, against the last Jacobian whose SVD was taken. Otherwise the caller takes the SVD (near
 singularities, and every ``SVD_EVERY`` ticks).
 
@@ -184,11 +184,51 @@ def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
 
 
 @njit(**_JIT)
+def min_norm_solve_into(J, b, x, Q, R):
+    """x = J^+ b = J^T (J J^T)^-1 b, the least-norm solution of J x = b for a 6 x n J of full row rank (n > 6): J^T =
+    Q R by modified Gram-Schmidt (Q n x 6, R 6 x 6 upper), then R^T y = b and x = Q y, so the error grows with J's
+    condition number, not its square (the normal equations'); False if J is numerically rank-deficient."""
+    n = J.shape[1]
+    for k in range(6):
+        for i in range(n):
+            Q[i, k] = J[k, i]
+        for j in range(k):
+            r = 0.0
+            for i in range(n):
+                r += Q[i, j] * Q[i, k]
+            R[j, k] = r
+            for i in range(n):
+                Q[i, k] -= r * Q[i, j]
+        nrm = 0.0
+        for i in range(n):
+            nrm += Q[i, k] * Q[i, k]
+        nrm = math.sqrt(nrm)
+        if not nrm > 1e-300:
+            return False
+        R[k, k] = nrm
+        for i in range(n):
+            Q[i, k] /= nrm
+    y = np.empty(6)
+    for i in range(6):
+        s = b[i]
+        for j in range(i):
+            s -= R[j, i] * y[j]
+        y[i] = s / R[i, i]
+    for i in range(n):
+        s = 0.0
+        for k in range(6):
+            s += Q[i, k] * y[k]
+        x[i] = s
+    return True
+
+
+@njit(**_JIT)
 def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_ref, sigma_ref, use_bound, threshold, x,
                     LU, qdot_max):
     """One admittance tick in one pass: ``gac_step`` (or, ``cartesian``, ``cac_step``), then qdot = J^-1 V by LU into x
-    while Weyl's bound proves sigma_min >= threshold, then ``scale_into_limits``. Returns (bound, scale); bound < 0:
-    not solved (``use_bound`` False, the bound below threshold, or J singular): V is updated, the caller takes the SVD."""
+    (six joints; more: J^+ V by ``min_norm_solve_into``, LU then (n + 6) x 6: R above Q) while Weyl's bound proves
+    sigma_min >= threshold, then ``scale_into_limits``. Returns (bound, scale); bound < 0: not solved (``use_bound``
+    False, the bound below threshold, or J singular): V is updated, the caller takes the SVD."""
     if cartesian:
         cac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, J_s)
         J = J_s
@@ -196,8 +236,10 @@ def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_
         gac_step(g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A)
         J = J_b
     bound = weyl_margin(J_b, J_ref, sigma_ref) if use_bound else -1.0
-    if bound >= threshold and solve_into(J, V, x, LU):
-        return bound, scale_into_limits(x, qdot_max, V)
+    if bound >= threshold:
+        n = J.shape[1]
+        if solve_into(J, V, x, LU) if n == 6 else min_norm_solve_into(J, V, x, LU[6:6 + n], LU[:6]):
+            return bound, scale_into_limits(x, qdot_max, V)
     return -1.0, 1.0
 
 

@@ -66,7 +66,8 @@ class AdmittanceLaw:
     """State and parameters common to both laws. Use ``make_law`` or a subclass.
 
     ``fast``: the compiled kernels (core.kernels) compute the same tick (to 1e-12, tests/test_fast_path.py): an LU
-    solve while Weyl's bound keeps sigma_min above the DLS threshold, the SVD near it and every ``SVD_EVERY`` ticks.
+    solve (more than six joints: the least-norm solve by QR) while Weyl's bound keeps sigma_min above the DLS
+    threshold, the SVD near it and every ``SVD_EVERY`` ticks.
     """
 
     name = "base"
@@ -89,8 +90,9 @@ class AdmittanceLaw:
         self.dls = dls
         self.V = np.zeros(6)
         n = len(qdot_max)
-        self.fast = bool(fast and K.AVAILABLE and n == 6)  # the kernels' LU solve wants a square J
-        self._f, self._A, self._x, self._LU, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n)), np.zeros((6, n))
+        self.fast = bool(fast and K.AVAILABLE and n >= 6)  # six joints: an LU solve; more: the least-norm solve
+        self._f, self._A, self._x, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n))
+        self._LU = np.zeros((6, 6) if n == 6 else (n + 6, 6))  # the solve's scratch (more joints: R above Q)
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
         self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0
 
