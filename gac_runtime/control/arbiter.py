@@ -208,12 +208,11 @@ class GainArbiter:
             self.d_override = None
         return self.k, d
 
-    def applied(self, k: np.ndarray, d_override: np.ndarray | None, base_k: np.ndarray | None) -> None:
+    def applied(self, k: np.ndarray, d_override: np.ndarray | None, target: np.ndarray) -> None:
         """What ``step`` would have left, from a compiled tick (control.compiled) that computed it: the stiffness k,
-        the damping override (None: none), and the base source's stiffness when it was the target."""
+        the damping override (None: none), and the stiffness it aimed for (the pick, or the base source's)."""
         self.k, self.d_override = k, d_override
-        target = self.pick()[0]
-        self.commanded = self.req_k if self.source == "udp" else base_k if target is None else target
+        self.commanded = self.req_k if self.source == "udp" else target
 
     @property
     def slewing(self) -> bool:

@@ -226,7 +226,7 @@ class CompiledTick:
             step.source.index = int(S[T.S_PHASE])
         r.e_G, r.k, r.d = O[T.OUT_E_G:T.OUT_E_G + 6], O[T.OUT_K:T.OUT_K + 6], O[T.OUT_D:T.OUT_D + 6]
         arbiter.applied(r.k, r.d if d_target is not None else None,
-                        O[T.OUT_BASE_K:T.OUT_BASE_K + 6] if target is None else None)
+                        O[T.OUT_BASE_K:T.OUT_BASE_K + 6] if target is None else target)
         cmd = O[T.OUT_CMD:T.OUT_CMD + n]
         if self.torque:
             ns = step.null_space

@@ -3,8 +3,8 @@
 The readable implementations stay the reference (``GeometricAdmittance.step`` and friends); tests hold these kernels
 to them within 1e-12 on recorded and random inputs. Each kernel writes into arrays the caller preallocated and
 allocates nothing. The DLS inverse: while the Jacobian's smallest singular value is provably above the damping
-threshold, J^+ = J^-1 and a 6x6 LU solve gives it (a redundant arm's 6 x n J: the least-norm solve, by QR); the proof is Weyl's inequality, sigma_min(J) >= sigma_min(J_ref)
-- ||J - J_ref||_F, against the last Jacobian whose SVD was taken. Otherwise the caller takes the SVD (near
+threshold, J^+ = J^-1 and a 6x6 LU solve gives it (a redundant arm's 6 x n J: the least-norm solve, by QR); the
+proof is Weyl's inequality, sigma_min(J) >= sigma_min(J_ref) - ||J - J_ref||_F, against the last Jacobian whose SVD was taken. Otherwise the caller takes the SVD (near
 singularities, and every ``SVD_EVERY`` ticks).
 
 ``AVAILABLE`` is False when numba cannot be imported: the laws then run their reference path (same numbers).
@@ -184,10 +184,10 @@ def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
 
 
 @njit(**_JIT)
-def min_norm_solve_into(J, b, x, Q, R):
+def min_norm_solve_into(J, b, x, Q, R, y):
     """x = J^+ b = J^T (J J^T)^-1 b, the least-norm solution of J x = b for a 6 x n J of full row rank (n > 6): J^T =
-    Q R by modified Gram-Schmidt (Q n x 6, R 6 x 6 upper), then R^T y = b and x = Q y, so the error grows with J's
-    condition number, not its square (the normal equations'); False if J is numerically rank-deficient."""
+    Q R by modified Gram-Schmidt (Q n x 6, R 6 x 6 upper), then R^T y = b (y: 6) and x = Q y, so the error grows with
+    J's condition number, not its square (the normal equations'); False if J is numerically rank-deficient."""
     n = J.shape[1]
     for k in range(6):
         for i in range(n):
@@ -208,7 +208,6 @@ def min_norm_solve_into(J, b, x, Q, R):
         R[k, k] = nrm
         for i in range(n):
             Q[i, k] /= nrm
-    y = np.empty(6)
     for i in range(6):
         s = b[i]
         for j in range(i):
@@ -226,7 +225,7 @@ def min_norm_solve_into(J, b, x, Q, R):
 def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_ref, sigma_ref, use_bound, threshold, x,
                     LU, qdot_max):
     """One admittance tick in one pass: ``gac_step`` (or, ``cartesian``, ``cac_step``), then qdot = J^-1 V by LU into x
-    (six joints; more: J^+ V by ``min_norm_solve_into``, LU then (n + 6) x 6: R above Q) while Weyl's bound proves
+    (six joints; more: J^+ V by ``min_norm_solve_into``, LU then (n + 7) x 6: R, Q, y) while Weyl's bound proves
     sigma_min >= threshold, then ``scale_into_limits``. Returns (bound, scale); bound < 0: not solved (``use_bound``
     False, the bound below threshold, or J singular): V is updated, the caller takes the SVD."""
     if cartesian:
@@ -238,7 +237,7 @@ def admittance_tick(cartesian, g, g_d, J_b, T_e, k, d, V, dt_Minv, f, A, J_s, J_
     bound = weyl_margin(J_b, J_ref, sigma_ref) if use_bound else -1.0
     if bound >= threshold:
         n = J.shape[1]
-        if solve_into(J, V, x, LU) if n == 6 else min_norm_solve_into(J, V, x, LU[6:6 + n], LU[:6]):
+        if solve_into(J, V, x, LU) if n == 6 else min_norm_solve_into(J, V, x, LU[6:6 + n], LU[:6], LU[6 + n]):
             return bound, scale_into_limits(x, qdot_max, V)
     return -1.0, 1.0
 

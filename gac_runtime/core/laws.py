@@ -92,7 +92,7 @@ class AdmittanceLaw:
         n = len(qdot_max)
         self.fast = bool(fast and K.AVAILABLE and n >= 6)  # six joints: an LU solve; more: the least-norm solve
         self._f, self._A, self._x, self._J = np.zeros(6), np.zeros((3, 3)), np.zeros(n), np.zeros((6, n))
-        self._LU = np.zeros((6, 6) if n == 6 else (n + 6, 6))  # the solve's scratch (more joints: R above Q)
+        self._LU = np.zeros((6, 6) if n == 6 else (n + 7, 6))  # the solve's scratch (more joints: R, Q, y)
         self._J_ref, self._sigma_ref, self._since_svd = np.zeros((6, n)), -1.0, 0
         self.svd_ticks = self.lu_ticks = self.svd_refreshes = 0
 

@@ -59,6 +59,8 @@ log = get_logger(__name__)
 
 def _no_cpu_clock() -> int:
     return 0
+
+
 _ZERO6 = np.zeros(6)  # a twist or wrench of nothing (telemetry while waiting for gains)
 
 
@@ -131,9 +133,9 @@ class Runtime:
         self._period_ns = int(round(self.dt * 1e9))
         self._zero = np.zeros(robot.qdot_max.shape)
         self.torque = self.law.actuation == "torque"  # a torque law: holds and commands are joint torques
-        # the tick's thread CPU time beside its wall time (a system call each, two a tick); not on the in-process arm,
-        # whose physics runs inside the tick's send (tick_cpu_us reads 0 there)
-        self._cpu_ns = _no_cpu_clock if cfg.link.kind == "sim" else time.thread_time_ns
+        # the tick's thread CPU time beside its wall time (a system call each, two a tick); not on an arm each command
+        # advances (the in-process sim: its physics runs inside the tick's send; tick_cpu_us reads 0 there)
+        self._cpu_ns = time.thread_time_ns if robot.clocked else _no_cpu_clock
 
     # ------------------------------------------------------------------ gain channel, recording
     def open_gain_channel(self) -> GainServer | None:
