@@ -176,7 +176,7 @@ def test_a_goal_the_controller_is_told_wrongly_moves_the_compiled_ticks_goal_as_
     np.testing.assert_array_equal(rt.step.compiled.P[rt.step.compiled.I[T.O_GD]:][:16], rt.step.g_d.ravel())
 
 
-@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3", "ur5e"])
 def test_the_compiled_gravity_is_pinocchios(robot):
     from gac_runtime.core.tick import chain_gravity_into
     from gac_runtime.model.kinematics import Kinematics

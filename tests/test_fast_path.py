@@ -102,7 +102,7 @@ def test_the_compiled_task_and_ft_checks_give_the_reference_numbers():
             np.testing.assert_allclose(task.insertion_fast(g), task.insertion(g), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3", "ur5e"])
 @pytest.mark.parametrize("law", ["gac", "cac"])
 def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_singularities(law, robot):
     """Six joints: an LU solve; the FR3's seven: the least-norm solve (J^+ V by QR), each against the SVD's DLS."""
@@ -133,7 +133,7 @@ def test_the_fast_law_gives_the_reference_commands_on_random_ticks_near_and_at_s
     assert fast.lu_ticks > 1000 and fast.svd_ticks > 3000 // fast.SVD_EVERY  # both paths ran
 
 
-@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3"])
+@pytest.mark.parametrize("robot", ["lrmate200id7l", "fr3", "ur5e"])
 @pytest.mark.parametrize("law", ["gic", "cic"])
 def test_the_fast_torque_law_gives_the_reference_torques_on_both_arms(law, robot):
     """GIC and CIC on the kernel (any joint count: the LR Mate's 6, the FR3's 7) against the reference, to 1e-12."""

@@ -78,13 +78,18 @@ def test_gravity_matches_mujoco(robot, kin, rng):
 def test_model_matches_published_kinematics(kin, robot):
     """At q = 0 the flange sits where the maker's kinematics put it: the LR Mate's at x = 0.050 + 0.420 + 0.080,
     z = 0.330 + 0.440 + 0.035, its z axis world +x (ROS-Industrial); the FR3's (frame F) at x = 0.088,
-    z = 0.333 + 0.316 + 0.384 - 0.107, its z axis world -z (Franka's DH table)."""
+    z = 0.333 + 0.316 + 0.384 - 0.107, its z axis world -z (Franka's DH table); the UR5e's at UR's DH parameters,
+    x = a2 + a3, y = -(d4 + d6), z = d1 - d5 (0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996 m), its z axis world -y."""
     g = kin.forward(np.zeros(robot.dof))
     tip = kin.flange_T_tool[:3, 3]
     total_mass = sum(i.mass for i in kin.model.inertias)
     if robot.name == "lrmate200id7l":
         assert np.allclose(g[:3, 3], [0.550 + tip[2], 0.0, 0.805], atol=1e-12)
         assert 20.0 < total_mass < 30.0
+    elif robot.name == "ur5e":
+        assert np.allclose(g[:3, 3], [-0.425 - 0.3922, -(0.1333 + 0.0996) - tip[2], 0.1625 - 0.0997], atol=1e-12)
+        assert np.allclose(g[:3, 2], [0.0, -1.0, 0.0], atol=1e-12)
+        assert 21.0 < total_mass < 22.5  # Menagerie's links (21.0 kg), the sensor and the peg
     else:
         assert np.allclose(g[:3, 3], [0.088, 0.0, 0.926 - tip[2]], atol=1e-12)
         assert np.allclose(g[:3, 2], [0.0, 0.0, -1.0], atol=1e-12)
