@@ -11,7 +11,7 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	@# uv with pip's own settings (pip without uv); torch pinned to 2.13.0, checked to be the CPU build
-	$(BIN)/python tools/venv_install.py $(VENV) test,learning,export,render,web,ray,bench,franka
+	$(BIN)/python tools/venv_install.py $(VENV) test,learning,export,render,web,ray,bench,franka,ur
 	@touch $(STAMP)
 
 install: $(STAMP)

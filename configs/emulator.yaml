@@ -31,6 +31,12 @@ fci:                         # the emulated FR3's FCI (protocol: franka; gac emu
   lockstep_timeout_s: 1.0    # lockstep: a cycle without a command after this long counts as missed
   urdf: null                 # what GetRobotModel returns; null: the FR3's (model/fr3/fr3.urdf)
   missed_for_reflex: 20      # commands missed in a row before the communication reflex: 20 on a real FR3
+ur:                          # the emulated UR controller (protocol: ur; gac emulator --robot ur5e --protocol rtde --host H)
+  version: 5.23.0.13079      # PolyScope: the controller version RTDE reports (major.minor.bugfix.build)
+  serial_number: "20235500001"
+  remote_control: true       # the pendant in remote control (ur_rtde needs it for a host not on this machine)
+  powered: true              # starts powered on with its brakes released; false: POWER_OFF (the dashboard powers it)
+  lockstep_timeout_s: 1.0    # lockstep: a cycle without a real-time command after this long counts as missed
 netft:                       # the emulated Net F/T box (ft: rdt)
   host: 127.0.0.1
   port: 49152

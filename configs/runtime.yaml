@@ -33,6 +33,12 @@ link:
     joint_impedance: [3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0]   # the velocity mode's, N m/rad
     load_kg: 0.0                 # SetLoad: a payload beyond the end effector Desk knows
     load_com_m: [0.0, 0.0, 0.0]
+  ur:                            # a UR e-Series over RTDE through ur_rtde (docs/ur.md); the law's period must be 2 ms
+    robot_host: 127.0.0.1        # ur_rtde connects to TCP 29999, 30003 and 30004 there
+    connect_timeout_s: 5.0
+    watchdog_hz: 50.0            # the control script stops when no command comes for 1/watchdog_hz s (setWatchdog)
+    payload_kg: null             # setPayload at connect (the tool beyond the flange); null: the installation's
+    payload_cog_m: [0.0, 0.0, 0.0]
   ft:                            # where the wrench comes from (the ft: section below processes it)
     source: robot                # robot: the gac status (an FR3's estimate); status: the J519 v4 status; rdt: a Net F/T box
     host: 127.0.0.1              # the Net F/T box (gac run --ft rdt --ft-host H --ft-port P)

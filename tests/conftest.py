@@ -182,6 +182,9 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+MODULE_PROCESSES: set[int] = set()  # pids a module-scoped fixture keeps across its tests (it stops them itself)
+
+
 @pytest.fixture(autouse=True)
 def no_leftover_processes():
     """A failing test must not leave an emulator or runtime running (it would load every later measurement)."""
@@ -190,6 +193,8 @@ def no_leftover_processes():
 
     yield
     for pid in _children(os.getpid()):
+        if pid in MODULE_PROCESSES:
+            continue
         try:
             with open(f"/proc/{pid}/cmdline", "rb") as f:
                 cmd = f.read()

@@ -57,7 +57,7 @@ BAD = [
     (("collect", "--out", "x", "--task", "case9"), "unknown task"),
     (("eval", "--policy", "p.pt", "--trials", "-3"), "--trials"),
     (("eval", "--policy", "p.pt", "--tasks", "default,case9"), "unknown task 'case9'"),
-    (("model", "--robot", "ur5e"), "invalid choice: 'ur5e' (choose from 'fr3', 'lrmate200id7l')"),
+    (("model", "--robot", "iiwa14"), "invalid choice: 'iiwa14' (choose from 'fr3', 'lrmate200id7l', 'ur5e')"),
     (("config", "check", "/no/such.yaml"), "cannot read"),
 ]
 

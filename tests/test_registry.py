@@ -33,7 +33,7 @@ def test_every_link_has_its_section_and_every_command_its_choices():
 
 
 def test_an_unknown_link_names_the_known_ones():
-    with pytest.raises(ConfigError, match=r"link.kind: expected one of 'gac', 'stream-motion', 'franka', 'sim', 'udp', 'fci', got 'fr3'"):
+    with pytest.raises(ConfigError, match=r"link.kind: expected one of 'gac', 'stream-motion', 'franka', 'ur', 'sim', 'udp', 'fci', 'rtde', got 'fr3'"):
         load_run_config(overrides={"link.kind": "fr3"})
     with pytest.raises(ConfigError, match="link stream-motion takes 'status', 'rdt'"):
         load_run_config(overrides={"link.kind": "stream-motion", "link.ft.source": "robot"})

@@ -36,7 +36,7 @@ def add_arguments(p) -> None:
                 type=float, metavar="S")
     robot_flag(p, "robot")
     config_flag(p, "--protocol", "protocol", "the robot link it speaks: " + "; ".join(
-                f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()) + " (fci: franka's other name)",
+                f"{get_link(n).name}: {get_link(n).summary}" for n in emulated()) + " (fci: franka's other name, rtde: ur's)",
                 choices=emulated(with_aliases=True))
     config_flag(p, "--ft", "ft", "also stream the F/T sensor: rdt (as an ATI Net F/T box), status (in the J519 v4 status), none",
                 choices=["none", "rdt", "status"])
@@ -83,7 +83,8 @@ def run(args) -> int:
         if netft is not None:
             netft.close()
         which = f"UDP {cfg.netft.host}:{cfg.netft.port}" if netft is None and cfg.ft == "rdt" else \
-            f"TCP {cfg.server.host}:1337" if link.name == "franka" else f"UDP {cfg.server.host}:{cfg.server.port}"
+            e.filename if e.filename else f"TCP {cfg.server.host}:{link.fixed_port}" if link.fixed_port else \
+            f"UDP {cfg.server.host}:{cfg.server.port}"
         return fail(f"cannot bind {which}: {e.strerror} (is another emulator running?)", EXIT_FAULT)
     ft = f", F/T as a Net F/T box on udp://{netft.address[0]}:{netft.address[1]}" if netft is not None else ""
     print(f"gac emulator: {cfg.robot} on {getattr(emu, 'scheme', 'udp')}://{emu.address[0]}:{emu.address[1]} ({link.name}), "

@@ -24,6 +24,7 @@ from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.emulator.fci_server import FciEmulatorConfig
 from gac_runtime.emulator.netft_server import NetFtServerConfig
 from gac_runtime.emulator.stream_motion_server import StreamMotionEmulatorConfig
+from gac_runtime.emulator.ur_server import UrEmulatorConfig
 from gac_runtime.common.log import get_logger
 from gac_runtime.common.signals import stop_signals
 from gac_runtime.common.timing import Rate, TickStats
@@ -59,12 +60,13 @@ class EmulatorProcessConfig:
     robot: str = "lrmate200id7l"
     task: str | None = "default"  # task whose hole is in the scene and whose start poses are sampled; null: no hole
     seed: int = 0  # start pose of session i is drawn from (seed, i)
-    protocol: Literal["gac", "stream-motion", "franka", "udp", "fci"] = "gac"  # the link it speaks (udp, fci: other names)
+    protocol: Literal["gac", "stream-motion", "franka", "ur", "udp", "fci", "rtde"] = "gac"  # the link it speaks (udp, fci, rtde: other names)
     ft: Literal["none", "rdt", "status"] = "none"  # also stream the sensor as a Net F/T box (rdt), or in the v4 status
     server: ServerConfig = field(default_factory=ServerConfig)
     controller: EmulatorConfig = field(default_factory=EmulatorConfig)
     stream_motion: StreamMotionEmulatorConfig = field(default_factory=StreamMotionEmulatorConfig)
     fci: FciEmulatorConfig = field(default_factory=FciEmulatorConfig)  # the emulated FR3's FCI (protocol franka)
+    ur: UrEmulatorConfig = field(default_factory=UrEmulatorConfig)  # the emulated UR controller (protocol ur / rtde)
     netft: NetFtServerConfig = field(default_factory=NetFtServerConfig)
 
     def __post_init__(self):

@@ -126,5 +126,10 @@ register(LinkKind(
     emulator="gac_runtime.emulator.fci_server:serve_fci", address="fci://{robot_host}", addressed=True,
     torque=True, joints=(7,), demo_ft="robot", fixed_port=1337, period_s=0.001, dry_run=True))
 register(LinkKind(
+    "ur", "a Universal Robots e-Series arm over RTDE, through ur_rtde (the 'ur' extra)", "ur",
+    "gac_runtime.robots.ur.robot:build", aliases=("rtde",), ft_sources=("robot", "rdt"),
+    emulator="gac_runtime.emulator.ur_server:serve_ur", address="rtde://{robot_host}", addressed=True,
+    joints=(6,), demo_ft="robot", fixed_port=30004, period_s=0.002, dry_run=True))
+register(LinkKind(
     "sim", "the emulated robot in this process (MuJoCo)", "sim", "gac_runtime.robots.sim.robot:build",
     ft_sources=("robot", "rdt"), address="in-process robot", torque=True))

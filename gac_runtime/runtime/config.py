@@ -22,6 +22,7 @@ from gac_runtime.robots.registry import get_link
 from gac_runtime.robots.sim.config import SimRobotConfig
 from gac_runtime.robots.stream_motion.config import StreamMotionConfig
 from gac_runtime.robots.franka.config import FrankaConfig
+from gac_runtime.robots.ur.config import UrConfig
 from gac_runtime.robots.gac.config import GacRobotConfig
 
 
@@ -37,6 +38,7 @@ class LinkConfig:
     stream_motion: StreamMotionConfig = field(default_factory=StreamMotionConfig)
     sim: SimRobotConfig = field(default_factory=SimRobotConfig)
     franka: FrankaConfig = field(default_factory=FrankaConfig)  # an FR3 over FCI (pylibfranka)
+    ur: UrConfig = field(default_factory=UrConfig)  # a UR e-Series over RTDE (ur_rtde)
     ft: FtLinkConfig = field(default_factory=FtLinkConfig)  # where the wrench comes from (the ft: section processes it)
 
     def __post_init__(self):

@@ -1,0 +1,139 @@
+"""The UR5e over RTDE (issue 28): the codec byte for byte; ur_rtde (UR's most used Python driver, 1.6.5) driving the
+emulated controller as a real one (its receive recipe served, speedJ / servoJ / speedStop / stopScript as the script
+says, the watchdog, protective stops, the dashboard)."""
+
+import json
+import math
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from gac_runtime.apps.procs import free_loopback_host
+from gac_runtime.common.errors import ProtocolError
+from gac_runtime.transport import rtde as R
+
+from conftest import ENV, MODULE_PROCESSES, start_emulator, stop
+
+PEER = Path(__file__).with_name("ur_peer.py")
+needs_ur_rtde = pytest.mark.skipif(__import__("importlib.util").util.find_spec("rtde_control") is None,
+                                   reason="ur_rtde: the 'ur' extra (pip install -e .[ur])")
+
+
+# ------------------------------------------------------------------ the codec
+def test_packets_have_rtdes_layout():
+    """Header {u16 size incl. header, u8 type}, big-endian; the setup replies' recipe id and types; U's values packed
+    in the recipe's order (a VECTOR6D six doubles)."""
+    assert R.encode(R.Type.CONTROL_PACKAGE_START) == b"\x00\x03S"
+    assert R.encode_accepted(R.Type.REQUEST_PROTOCOL_VERSION, True) == b"\x00\x04V\x01"
+    assert R.encode_controller_version(5, 23, 0, 13079) == b"\x00\x13v" + struct.pack(">IIII", 5, 23, 0, 13079)
+    assert R.encode_setup_reply(R.Type.CONTROL_PACKAGE_SETUP_OUTPUTS, 1, ["DOUBLE", "VECTOR6D"]) == \
+        b"\x00\x13O\x01DOUBLE,VECTOR6D"
+    r = R.Recipe(2, ["timestamp", "actual_q", "robot_mode"], ["DOUBLE", "VECTOR6D", "INT32"])
+    data = r.encode([1.5, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0], 7])
+    assert data[:4] == struct.pack(">HBB", 3 + 1 + 8 + 48 + 4, 85, 2) and data[4:12] == struct.pack(">d", 1.5)
+    (p,) = R.split(bytearray(data))
+    assert r.decode(p.payload) == {"timestamp": 1.5, "actual_q": (0.0, 1.0, 2.0, 3.0, 4.0, 5.0), "robot_mode": 7}
+    assert R.decode_setup_outputs(struct.pack(">d", 500.0) + b"timestamp,actual_q,") == (500.0, ["timestamp", "actual_q"])
+
+
+def test_a_stream_splits_into_whole_packets_and_bad_bytes_are_typed_errors():
+    buf = bytearray(R.encode(R.Type.CONTROL_PACKAGE_START) + R.encode(R.Type.CONTROL_PACKAGE_PAUSE)[:2])
+    assert [p.type for p in R.split(buf)] == [R.Type.CONTROL_PACKAGE_START] and buf == b"\x00\x03"
+    buf += b"P"
+    assert [p.type for p in R.split(buf)] == [R.Type.CONTROL_PACKAGE_PAUSE] and not buf
+    with pytest.raises(R.PacketLengthError, match="size field 2"):
+        R.split(bytearray(b"\x00\x02S"))
+    r = R.Recipe(1, ["input_double_register_0"], ["DOUBLE"])
+    with pytest.raises(R.NonFiniteValueError):
+        r.decode(b"\x01" + struct.pack(">d", math.nan))
+    with pytest.raises(R.PacketLengthError):
+        r.decode(b"\x01" + b"\x00" * 7)
+    with pytest.raises(R.FieldValueError, match="empty name"):
+        R.decode_setup_inputs(b"input_int_register_0,,input_int_register_1")
+    assert R.OUTPUTS["actual_q"] == "VECTOR6D" and R.INPUTS["input_int_register_47"] == "INT32"
+    assert "actual_q" not in R.INPUTS  # an output is not something a client writes
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=80))
+def test_fuzzed_bytes_give_typed_errors_only(data):
+    r = R.Recipe(1, ["input_int_register_0", "input_double_register_0"], ["INT32", "DOUBLE"])
+    for decode in (lambda b: R.split(bytearray(b)), R.decode_protocol_version, R.decode_setup_outputs,
+                   R.decode_setup_inputs, r.decode, R.recipe_id_of):
+        try:
+            decode(data)
+        except ProtocolError:
+            pass
+
+
+# ------------------------------------------------------------------ ur_rtde against the emulated controller
+@pytest.fixture(scope="module")
+def ur():
+    """A realtime emulated UR5e on a loopback address of its own (ur_rtde's ports are fixed); yields its host."""
+    host = free_loopback_host(R.PORT)
+    p = start_emulator("--robot", "ur5e", "--protocol", "rtde", "--host", host, log_level="warning")
+    MODULE_PROCESSES.add(p.pid)  # one controller for the module's ur_rtde sessions
+    yield host
+    MODULE_PROCESSES.discard(p.pid)
+    stop(p)
+
+
+def peer(host: str, what: str, timeout: float = 60) -> dict:
+    r = subprocess.run([sys.executable, str(PEER), host, what], capture_output=True, text=True, timeout=timeout, env=ENV)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@needs_ur_rtde
+def test_ur_rtdes_receive_interface_gets_its_default_recipe_at_500_hz(ur):
+    """Every variable the receive interface asks a PolyScope 5.23 controller for is served (one not there: ur_rtde's own
+    NOT_FOUND error naming it); the controller's clock steps 2 ms a package; the arm stands at home, powered."""
+    s = peer(ur, "receive")
+    steps = [round(b - a, 9) for a, b in zip(s["stamps"], s["stamps"][1:])]
+    assert len(steps) > 20 and all(d > 0 and abs(d / 0.002 - round(d / 0.002)) < 1e-6 for d in steps)
+    assert 0.002 in steps  # (how many the reader misses depends on its host's load, not on the controller)
+    assert s["robot_mode"] == 7 and s["safety_mode"] == 1 and s["runtime_state"] == 1 and s["connected"]
+    assert len(s["q"]) == 6 and max(abs(v) for v in s["qd"]) < 1e-2 and s["speed_scaling"] == 1.0
+    assert "not found by the controller: [no_such_variable]" in s["not_found"]
+    assert 6.0 < math.hypot(*s["ft_raw"][:3]) < 8.0  # the raw wrist sensor: the tool stack's 0.75 kg, uncompensated
+    assert max(abs(v) for v in s["tcp_force"]) < 0.05  # compensated: no contact, no force (the arm settling: mN)
+
+
+@needs_ur_rtde
+def test_ur_rtdes_control_interface_moves_the_arm_as_its_script_says(ur):
+    """ur_rtde uploads its control script and the program plays; speedJ ramps at the acceleration given (1 rad/s^2:
+    a·t after t s of the controller's clock, up to the 0.3 rad/s asked, and the travel its integral); speedStop waits
+    until the arm stands (0.1 s at 3 rad/s^2); servoJ reaches its target; a second control client is refused (its
+    inputs IN_USE); stopScript stops the program, after which speedJ is refused."""
+    s = peer(ur, "motions")
+    assert s["running"] is True
+    lag = 0.01  # the servo follows the ramp a few cycles behind
+    assert min(s["t_ramp"], 0.3) - lag - 0.005 <= s["qd_ramp"] <= min(s["t_ramp"], 0.3) + 0.002, s
+    assert s["qd_after_0.5s"] == pytest.approx(0.3, abs=0.002) and s["t_run"] > 0.3
+    travel = 0.045 + 0.3 * (s["t_run"] - 0.3)  # 0.3 s ramping (0.045 rad), then 0.3 rad/s
+    assert s["dq_speedj"] == pytest.approx(travel, abs=0.3 * lag + 0.003), s
+    assert s["speed_stop"] is True and s["speed_stop_s"] >= 0.09 and s["qd_after_stop"] < 0.01
+    assert s["servo_error"] < 2e-3 and s["servo_stop"] is True
+    assert "input registers are already in use" in s["second_client"]
+    assert s["running_after_stop_script"] is False and s["speedj_after_stop_script"] is False
+
+
+@needs_ur_rtde
+def test_what_a_ur_does_on_its_own_protective_stops_watchdog_and_the_dashboard(ur):
+    """A joint speed beyond 180 deg/s: a protective stop (the program stops, speedJ refused) until the dashboard
+    unlocks it; the script's RTDE watchdog stops the program after a silence; a command the emulator does not carry
+    out (moveJ) returns false at once instead of a false success; power off and on through the dashboard."""
+    s = peer(ur, "safety")
+    assert s["version"] == "5.23.0.13079" and s["serial"] == "20235500001" and s["remote"] is True
+    assert s["robotmode"] == "Robotmode: RUNNING" and s["safetystatus"] == "Safetystatus: NORMAL"
+    assert s["protective"] is True and s["safetystatus_stopped"] == "Safetystatus: PROTECTIVE_STOP"
+    assert s["running_after_protective"] is False and s["speedj_refused"] is False
+    assert s["protective_after_unlock"] is False and s["reupload"] is True and s["running_after_reupload"] is True
+    assert s["watchdog_set"] is True and s["running_after_silence"] is False
+    assert s["movej"] is False and s["movej_s"] < 1.0 and s["running_after_movej"] is False
+    assert s["robotmode_off"] == "Robotmode: POWER_OFF" and s["robot_mode_off"] == 3
+    assert s["robotmode_on"] == "Robotmode: RUNNING"
