@@ -35,7 +35,7 @@ def test_a_dry_run_says_so_and_what_it_would_have_sent(tmp_path):
 def test_a_dry_run_over_a_link_that_would_move_is_refused():
     r = gac("run", "--link", "sim", "--no-gain-channel", "--dry-run", timeout=60)
     assert r.returncode == 2 and r.stdout == "", (r.stdout, r.stderr)
-    assert r.stderr.strip().splitlines() == ["gac: error: --dry-run: only the stream-motion and franka links have a "
+    assert r.stderr.strip().splitlines() == ["gac: error: --dry-run: only the stream-motion, franka and ur links have a "
                                              "dry run; link sim would move the arm"], r.stderr
 
 

@@ -1,12 +1,16 @@
 """The UR5e over RTDE (issue 28): the codec byte for byte; ur_rtde (UR's most used Python driver, 1.6.5) driving the
 emulated controller as a real one (its receive recipe served, speedJ / servoJ / speedStop / stopScript as the script
-says, the watchdog, protective stops, the dashboard)."""
+says, the watchdog, protective stops, the dashboard); the runtime's UR link running the task, refusing a robot not
+ready in one line, a dry run sending nothing, a lost controller ending in a named stop."""
 
 import json
 import math
+import os
+import signal
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -16,7 +20,7 @@ from gac_runtime.apps.procs import free_loopback_host
 from gac_runtime.common.errors import ProtocolError
 from gac_runtime.transport import rtde as R
 
-from conftest import ENV, MODULE_PROCESSES, start_emulator, stop
+from conftest import ENV, MODULE_PROCESSES, gac, gac_argv, gac_here, start_emulator, stop
 
 PEER = Path(__file__).with_name("ur_peer.py")
 needs_ur_rtde = pytest.mark.skipif(__import__("importlib.util").util.find_spec("rtde_control") is None,
@@ -137,3 +141,102 @@ def test_what_a_ur_does_on_its_own_protective_stops_watchdog_and_the_dashboard(u
     assert s["movej"] is False and s["movej_s"] < 1.0 and s["running_after_movej"] is False
     assert s["robotmode_off"] == "Robotmode: POWER_OFF" and s["robot_mode_off"] == 3
     assert s["robotmode_on"] == "Robotmode: RUNNING"
+
+
+# ------------------------------------------------------------------ the runtime's UR link
+def run_ur(host, *args, timeout=90):
+    return gac("run", "--robot", "ur5e", "--link", "ur", "--host", host, "--no-gain-channel", "--quiet", *args,
+               timeout=timeout)
+
+
+@pytest.fixture
+def ur_emulator():
+    """``ur_emulator(*args)``: an emulated UR5e of its own (host, process), stopped at the test's end."""
+    started = []
+
+    def start(*args, log_level="warning"):
+        host = free_loopback_host(R.PORT)
+        started.append(start_emulator("--robot", "ur5e", "--protocol", "rtde", "--host", host, *args,
+                                      log_level=log_level, stderr=subprocess.PIPE))
+        return host, started[-1]
+
+    yield start
+    for p in started:
+        stop(p)
+
+
+@needs_ur_rtde
+def test_gac_demo_on_the_ur5e_inserts_over_rtde(tmp_path):
+    """`gac demo --robot ur5e`: the arm's own link (ur), the emulated controller in another process, ur_rtde between;
+    inserted, nothing beyond the limits, no protective stop."""
+    r = gac("demo", "--robot", "ur5e", "--summary-json", str(tmp_path / "demo.json"), timeout=120)
+    assert r.returncode == 0 and "RESULT: INSERTED" in r.stdout, (r.stdout, r.stderr)
+    assert "via rtde://127." in r.stdout and "period 2 ms" in r.stdout
+    s = json.loads((tmp_path / "demo.json").read_text())
+    e = s["emulator"]
+    assert e["protocol"] == "ur" and e["ur"]["scripts"] == 1 and e["controller"]["protective_stops"] == 0
+    assert e["controller"]["limit_violations"] == 0 and e["arm"]["peak_applied_accel_ratio"] <= 1.0 + 1e-9
+    assert s["run"]["stop_reason"] == "success" and s["run"]["link"]["commands_refused"] == 0
+
+
+@needs_ur_rtde
+def test_pre_flight_refuses_a_robot_not_ready_in_one_line(ur_emulator, tmp_path):
+    """Powered off; the pendant in local control; no controller at the host; a wrong period: one line each, exit 3,
+    and nothing uploaded (the emulator ran no script)."""
+    host, emu = ur_emulator("--set", "ur.powered=false", "--summary-json", str(tmp_path / "off.json"))
+    r = run_ur(host, timeout=60)
+    assert r.returncode == 3 and "the robot is not running (Robotmode: POWER_OFF): power it on" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    stop(emu)
+    assert json.loads((tmp_path / "off.json").read_text())["ur"]["scripts"] == 0
+    host, _ = ur_emulator("--set", "ur.remote_control=false")
+    r = run_ur(host, timeout=60)
+    assert r.returncode == 3 and "the robot is in local control: switch the pendant to remote control" in r.stderr
+    nobody = free_loopback_host(R.PORT)
+    r = run_ur(nobody, "--set", "link.ur.connect_timeout_s=0.3", timeout=60)
+    assert r.returncode == 3 and f"no UR dashboard server at {nobody}:29999" in r.stderr and "Traceback" not in r.stderr
+    r = gac_here("run", "--robot", "ur5e", "--link", "ur", "--host", nobody, "--period", "0.008", "--no-gain-channel")
+    assert r.returncode == 3 and "an e-Series controller cycles every 2 ms; controller.period_s is 0.008 s" in r.stderr
+
+
+@needs_ur_rtde
+def test_a_dry_run_reads_the_robot_runs_the_law_and_uploads_nothing(ur_emulator, tmp_path):
+    import yaml
+
+    from gac_runtime.common import resources
+
+    d = yaml.safe_load(resources.config_path("tasks/default.yaml").read_text())
+    d["stuck"]["duration_s"] = 0.5  # a dry run ends on the stall check: the arm never moves
+    task = tmp_path / "quick_stall.yaml"
+    task.write_text(yaml.safe_dump(d))
+    host, emu = ur_emulator("--sessions", "1", "--summary-json", str(tmp_path / "emu.json"))
+    r = run_ur(host, "--dry-run", "--task", str(task), "--summary-json", str(tmp_path / "run.json"), timeout=60)
+    assert r.stdout.splitlines()[0].startswith("gac run: DRY RUN (no control script uploaded: nothing is sent) GAC")
+    dry = [x for x in r.stdout.splitlines() if x.startswith("DRY RUN: nothing moved.")]
+    assert dry and "within them" in dry[0], r.stdout
+    assert json.loads((tmp_path / "run.json").read_text())["ticks"] > 200
+    stop(emu)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["ur"]["scripts"] == 0 and e["ur"]["packages_in"] == 0 and e["arm"]["cycles"] > 200
+
+
+@needs_ur_rtde
+def test_a_controller_gone_mid_motion_ends_in_a_named_stop(ur_emulator, tmp_path):
+    """The emulator killed while the runtime streams: no more states, the runtime stops in a named fault within a second
+    (ur_rtde's own reconnects and its 300 s wait for a speedStop's answer kept out of the stop)."""
+    host, emu = ur_emulator(log_level="info")
+    run = subprocess.Popen(gac_argv("--log-level", "warning", "run", "--robot", "ur5e", "--link", "ur", "--host", host,
+                                    "--no-gain-channel", "--summary-json", str(tmp_path / "run.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and "ur_script_started" not in emu.stderr.readline():
+        pass
+    time.sleep(0.3)
+    os.kill(emu.pid, signal.SIGKILL)
+    t0 = time.monotonic()
+    out, err = run.communicate(timeout=60)
+    assert time.monotonic() - t0 < 10
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert run.returncode == 3 and "Traceback" not in err, (out, err)
+    assert s["stop_reason"] == "stale_state" and "robot link lost: no new status" in err, (s["stop_reason"], err)
+    assert "ur_link_lost" in err  # no speedStop into a dead link (ur_rtde would wait 300 s for its answer)

@@ -15,6 +15,7 @@ EXAMPLE = """examples:
   gac demo --mode lockstep                  deterministic, faster than real time
   gac demo --link stream-motion             as on a real cell: J519 to the arm, RDT from the F/T box
   gac demo --robot fr3                      a Franka FR3 over FCI, driven through Franka's own pylibfranka
+  gac demo --robot ur5e                     a UR5e over RTDE, driven through ur_rtde
 """
 
 
@@ -25,7 +26,7 @@ def add_arguments(p) -> None:
     p.add_argument("--robot", choices=sorted(ROBOTS), help="the arm (default: the configs'; fr3 runs over FCI, "
                    "--link franka)")
     p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime", help="the emulator's mode")
-    p.add_argument("--link", choices=emulated(), help="default: gac, or the arm's own (--robot fr3: franka); " + "; ".join(
+    p.add_argument("--link", choices=emulated(), help="default: gac, or the arm's own (--robot fr3: franka, --robot ur5e: ur); " + "; ".join(
         f"{n}: {get_link(n).summary}" + (" + the sensor as a Net F/T box" if get_link(n).demo_ft == "rdt" else "")
         for n in emulated()))
     p.add_argument("--config", metavar="PATH", help="runtime config (default: the shipped runtime.yaml)")
@@ -45,8 +46,9 @@ def run(args) -> int:
 
     check_tasks([args.task])
     if args.robot is not None:
-        able = [n for n in emulated() if get_link(n).joints is None or get_robot(args.robot).dof in get_link(n).joints]
-        args.link = args.link or able[0]  # the arm's own link: --robot fr3 alone runs over FCI
+        desc = get_robot(args.robot)
+        able = [n for n in emulated() if get_link(n).joints is None or desc.dof in get_link(n).joints]
+        args.link = args.link or desc.own_link or able[0]  # the arm's own link: --robot fr3 alone runs over FCI
         try:
             get_link(args.link).check_arm(get_robot(args.robot))
         except ConfigValueError as e:

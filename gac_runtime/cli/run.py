@@ -143,7 +143,8 @@ def load_config(args):
 
 
 DRY_BANNER = {"stream-motion": "DRY RUN (do_motn_ctrl = 0: nothing moves) ",
-              "franka": "DRY RUN (no motion started: nothing is sent) "}
+              "franka": "DRY RUN (no motion started: nothing is sent) ",
+              "ur": "DRY RUN (no control script uploaded: nothing is sent) "}
 
 
 def _meta(items) -> dict:
@@ -171,7 +172,8 @@ def run(args) -> int:
     cfg = load_config(args)
     link = get_link(cfg.link.kind)
     if args.dry_run and not link.dry_run:
-        raise UsageError(f"--dry-run: only the {' and '.join(k.name for k in LINKS.values() if k.dry_run)} links have a "
+        able = [k.name for k in LINKS.values() if k.dry_run]
+        raise UsageError(f"--dry-run: only the {', '.join(able[:-1])} and {able[-1]} links have a "
                          f"dry run; link {cfg.link.kind} would move the arm")
     task = load_task(cfg.task)
     meta = _meta(args.meta)

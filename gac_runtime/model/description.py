@@ -43,6 +43,7 @@ class RobotDescription:
     tool_com_ft: tuple[float, float, float]  # its centre of mass in the F/T frame, m
     q_home: tuple[float, ...]  # a comfortable configuration above the work area
     torque: TorqueDrive  # the joints when torque-driven
+    own_link: str | None = None  # the link its maker's controller speaks (robots/registry.py): gac demo's default for it
 
     @property
     def dof(self) -> int:

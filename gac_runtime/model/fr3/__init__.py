@@ -48,6 +48,7 @@ FR3 = RobotDescription(
     # FCI's external controller: tau_J_d is "without gravity" (the robot compensates it); the joints as Menagerie's
     torque=TorqueDrive(armature=(0.195,) * 4 + (0.074,) * 3, damping=(0.21,) * 7, tau_max=_TAU_MAX,
                        tau_rate_max=_DTAU_MAX, gravity_compensated=True),
+    own_link="franka",
 )
 
 __all__ = ["FR3"]

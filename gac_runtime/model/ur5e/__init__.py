@@ -49,6 +49,7 @@ UR5E = RobotDescription(
     # the controller compensates gravity; armature as Menagerie's joints (no damping there: the drives' own, assumed)
     torque=TorqueDrive(armature=(0.1,) * 6, damping=(0.5,) * 6, tau_max=_TAU_MAX, tau_rate_max=_DTAU_MAX,
                        gravity_compensated=True),
+    own_link="ur",
 )
 
 __all__ = ["UR5E"]
