@@ -240,3 +240,26 @@ def test_a_controller_gone_mid_motion_ends_in_a_named_stop(ur_emulator, tmp_path
     assert run.returncode == 3 and "Traceback" not in err, (out, err)
     assert s["stop_reason"] == "stale_state" and "robot link lost: no new status" in err, (s["stop_reason"], err)
     assert "ur_link_lost" in err  # no speedStop into a dead link (ur_rtde would wait 300 s for its answer)
+
+
+@pytest.mark.slow
+def test_gac_reproduce_ur5e_runs_the_admittance_study_on_the_ur5e_at_2_ms(tmp_path):
+    """`gac reproduce ur5e`, tiny (4 demonstrations per law, 2 trials per cell, case 1 only): the expert's data
+    collected on the UR5e (the collection's emulated arm is the runtime config's, not the shipped LR Mate) at its 2 ms,
+    the four admittance policies evaluated at the period they were trained at, no paper's number in any cell."""
+    from gac_runtime.data.dataset import episode_files, read_episode
+
+    r = gac("reproduce", "ur5e", "--scale", "0.011", "--epochs", "5", "--tasks", "case1", "--out", str(tmp_path),
+            timeout=600)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "ur5e.json").read_text())
+    assert s["robot"] == "ur5e" and s["velocity_period_s"] == 0.002 and s["tasks"] == ["case1"]
+    assert set(s["cells"]) == {"GAC+GCEV", "CAC+CEV", "GAC+CEV", "CAC+GCEV"}
+    assert all(c["paper"] is None for row in s["cells"].values() for c in row.values())
+    for law in ("gac", "cac"):
+        assert s["stages"][f"collect_{law}"]["successes"] == 4
+        meta = read_episode(episode_files(tmp_path / f"data_{law}")[0]).meta
+        assert meta["robot"] == "ur5e" and meta["period_s"] == 0.002, meta
+    assert {d["period_s"] for d in s["details"]} == {0.002} and {d["robot"] for d in s["details"]} == {"ur5e"}
+    md = (tmp_path / "ur5e.md").read_text()
+    assert md.startswith("The admittance transfer study on the UR5e (the paper has no such table)") and "/ —" in md

@@ -180,8 +180,10 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     from gac_runtime.apps.backends import check_backend
 
     check_backend(backend, address)
-    if robot is not None:
-        _check_arm(robot, law or _config_law(runtime_config))
+    runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
+    cfg = _config(runtime_config)
+    robot = robot or cfg.robot.model  # the emulator's arm is the runtime's (a config naming the UR5e: both)
+    _check_arm(robot, law or cfg.controller.law)
     from gac_runtime.common.progress import progress as progress_bar
 
     out = Path(out)
@@ -193,7 +195,6 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
         used = [read_episode(p).meta.get("seed") for p in existing]
         seed = max([int(u) for u in used if isinstance(u, (int, float)) or str(u).lstrip("-").isdigit()] + [seed - 1000]) + 1000
     out.mkdir(parents=True, exist_ok=True)
-    runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
     t0 = time.monotonic()
     plan = [(i, n) for i, n in enumerate(_split(episodes, workers)) if n > 0]
     if backend == "ray":
@@ -244,10 +245,11 @@ def collect(task: str, episodes: int, workers: int, out: str | Path, seed: int =
     return _summary(task, seed, out, workers, t0, results, backend)
 
 
-def _config_law(runtime_config: str | None) -> str:
+def _config(runtime_config: str):
+    """The runtime config as the workers' runs read it (the in-process arm's ceilings: a table's dropped force stop)."""
     from gac_runtime.runtime.config import load_run_config
 
-    return load_run_config(runtime_config).controller.law
+    return load_run_config(runtime_config, {"link.kind": "sim"})
 
 
 def _check_arm(robot: str, law: str) -> None:

@@ -45,6 +45,8 @@ def _trial(job: dict) -> dict:
         overrides["robot.model"] = job["robot"]
     if ACTUATION[job["law"]] == "torque":  # the torque-driven arm (a policy of GIC/CIC data), at the paper's 500 Hz
         overrides.update(torque_overrides(job.get("period_s") or TORQUE_PERIOD_S))
+    elif job.get("period_s"):  # an admittance policy at its arm's controller cycle (the UR's 2 ms; default: the config's)
+        overrides.update({"controller.period_s": job["period_s"], "loop.stale_ticks": int(round(0.08 / job["period_s"]))})
     if job.get("record_dir"):
         overrides.update({"record.dir": job["record_dir"], "record.auto": True})
     cfg = load_run_config(job["runtime_config"], overrides)
@@ -76,10 +78,11 @@ def _run_jobs(jobs: list[dict], workers: int, progress: bool, desc: str, backend
 def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int = 2, seed: int = 1000,
              runtime_config: str | None = None, plot_trials: str | None = None, progress: bool = True,
              backend: str = "local", address: str | None = None, torque_period_s: float | None = None,
-             robot: str | None = None) -> dict:
+             robot: str | None = None, velocity_period_s: float | None = None) -> dict:
     """Every checkpoint on every task, ``trials`` seeded trials each, on the local pool or Ray (apps.backends);
-    ``torque_period_s``: a torque law's period (default: the paper's 2 ms); ``robot``: the arm model (default: the
-    runtime config's)."""
+    ``torque_period_s``: a torque law's period (default: the paper's 2 ms); ``velocity_period_s``: an admittance law's
+    (default: the runtime config's); ``robot``: the arm model (default: the runtime config's)."""
+    from gac_runtime.core.laws import ACTUATION
     from gac_runtime.learning.policy import load_checkpoint
 
     runtime_config = runtime_config or str(resources.config_path("runtime.yaml"))
@@ -93,7 +96,9 @@ def evaluate(checkpoints: list[str], tasks: list[str], trials: int, workers: int
     folders = _task_folders(tasks)
     arm = robot or _config_robot(runtime_config)
     for m, ck in methods.items():
-        period = _trained_period(ck, torque_period_s, arm)
+        torque = ACTUATION[ck.law] == "torque"
+        period = _trained_period(ck, torque_period_s if torque else velocity_period_s, arm) if torque or \
+            velocity_period_s is not None else None
         for t in tasks:
             for i in range(trials):
                 rec = str(Path(plot_trials) / "recordings" / m.replace("+", "_") / folders[t]) if plot_trials else None

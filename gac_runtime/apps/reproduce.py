@@ -1,4 +1,4 @@
-"""`gac reproduce table1|table3|fr3`: the paper's tables as the paper ran them, beside the paper's numbers.
+"""`gac reproduce table1|table3|fr3|ur5e`: the paper's tables as the paper ran them, beside the paper's numbers.
 
 Table I: the torque laws GIC and CIC at 500 Hz on the torque-driven arm, the expert's demonstrations collected on the
 paper's training set-up (`paper_train`) only with each law, four behaviour-cloned policies (GIC+GCEV, CIC+CEV, GIC+CEV,
@@ -7,6 +7,8 @@ test starts and time limits). Table III: the hardware protocol in the emulator: 
 8 ms cycle, 0.05 mm clearance, 75 demonstrations on `paper_hw_default`, GAC+GCEV evaluated 10 times on the default
 hole, +30 deg about x and -22.5 deg about y, 60 s each. FR3: Table I's protocol on the Franka FR3, torque-driven at
 1 kHz (the claim tested on a second, redundant arm; the paper has no such table, so no cell has a paper's number).
+UR5e: the admittance transfer study (GAC/CAC with GCEV/CEV policies trained on `default`, tested on `default` and
+`case1..3`) on the UR5e at its controller's 2 ms (a third arm; no paper's numbers either).
 
 Every cell: our success rate with its Wilson 95 % interval, the paper's number, and whether the paper's number lies
 inside our interval (or ours is higher). Markdown, JSON and a PNG in ``out``. ``scale`` shrinks a run (demonstrations
@@ -59,8 +61,8 @@ class TableSpec:
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None  # None: the shipped box
     title: str | None = None  # None: "Table NAME as the paper ran it"
     robot: str | None = None  # the arm model (robot.model); None: the shipped config's
-    torque_period_s: float = TORQUE_PERIOD_S  # the torque laws' control period and the arm's cycle (a velocity law
-    #                                            runs at the config's: the J519 cycle)
+    torque_period_s: float = TORQUE_PERIOD_S  # the torque laws' control period and the arm's cycle
+    velocity_period_s: float | None = None  # the velocity laws' (the arm's controller cycle); None: the config's (J519)
 
 
 TABLE1 = TableSpec(
@@ -119,7 +121,23 @@ TABLE_FR3 = replace(
         "stands where the LR Mate stood).",
     ) + TABLE1.differences[1:2] + _COMMON,
 )
-TABLES = {"table1": TABLE1, "table3": TABLE3, "fr3": TABLE_FR3}
+# the admittance transfer study on a third arm (issue 28 item 5; the paper has no such table): the four admittance
+# policies trained on the default hole, tested on it and on the three tilted ones, the UR5e at its controller's 2 ms
+TABLE_UR5E = TableSpec(
+    name="UR5e", train_task="default", tasks=("default", "case1", "case2", "case3"),
+    policies=(("gac", "gcev"), ("cac", "cev"), ("gac", "cev"), ("cac", "gcev")), full_episodes=300, full_trials=50,
+    paper={}, force_stop_n=None, robot="ur5e", velocity_period_s=0.002,
+    title="The admittance transfer study on the UR5e (the paper has no such table)",
+    differences=(
+        "Arm: the Universal Robots UR5e (UR's DH and limits, Menagerie's inertias; model/ur5e) instead of the LR Mate, "
+        "admittance at its controller's 2 ms cycle as through speedJ over RTDE; the in-process arm (no network "
+        "latency). The policies are cloned from the same scripted expert's demonstrations on the UR5e.",
+        "Tasks: the admittance study's (docs/results.md, \"Policies trained on default only\"): the default hole and "
+        "cases 1-3 (+30 deg about x, -30 deg about y, -90 deg about y), in the same base frame.",
+        "Safety: the shipped force stops stay on (runtime 150 N, the emulated controller's 200 N), as on a real cell.",
+    ) + _COMMON,
+)
+TABLES = {"table1": TABLE1, "table3": TABLE3, "fr3": TABLE_FR3, "ur5e": TABLE_UR5E}
 
 
 def _hole_note(task: str) -> str:
@@ -177,14 +195,15 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
     jobs = dict(workers=workers, runtime_config=runtime_config, progress=progress, backend=backend, address=address)
     for law in sorted({law for law, _ in spec.policies}):
         _collect_into(out / f"data_{law}", tasks[spec.train_task], episodes, seed, law, stages, f"collect_{law}",
-                      period=spec.torque_period_s if ACTUATION[law] == "torque" else None, **jobs)
+                      period=spec.torque_period_s if ACTUATION[law] == "torque" else spec.velocity_period_s, **jobs)
     checkpoints = []
     for law, inp in spec.policies:
         ck = out / f"{law}_{inp}.pt"
         stages[f"train_{law}_{inp}"] = _train_once(ck, [out / f"data_{law}"], _train_cfg(inp, seed, max_epochs), progress)
         checkpoints.append(str(ck))
     ev = evaluate(checkpoints, [tasks[t] for t in spec.tasks], trials, workers, seed=1000, runtime_config=runtime_config,
-                  progress=progress, backend=backend, address=address, torque_period_s=spec.torque_period_s)
+                  progress=progress, backend=backend, address=address, torque_period_s=spec.torque_period_s,
+                  velocity_period_s=spec.velocity_period_s)
     by_file = {tasks[t]: t for t in spec.tasks}
     results = {m: {by_file[f]: r for f, r in row.items()} for m, row in ev["results"].items()}
     for d in ev["details"]:
@@ -194,6 +213,7 @@ def reproduce(table: str, out: str | Path, scale: float = 1.0, workers: int = 2,
                        f"controller is told, drawn per episode." if hole_error_m else
                        "Calibration: the controller is told the exact hole pose (no hole-pose error).")
     summary = {"table": spec.name, "title": spec.title, "robot": spec.robot, "torque_period_s": spec.torque_period_s,
+               "velocity_period_s": spec.velocity_period_s,
                "scale": scale, "episodes_per_law": episodes, "trials_per_task": trials,
                "transfer_test": _transfer_test(results, spec.tasks),
                "hole_error_m": hole_error_m, "train_task": spec.train_task, "results": results, "tasks": list(spec.tasks),

@@ -1,5 +1,5 @@
-"""`gac reproduce table1|table2|table3|fr3`: a table of the paper as the paper ran it, beside the paper's numbers; fr3:
-Table I's protocol on the Franka FR3."""
+"""`gac reproduce table1|table2|table3|fr3|ur5e`: a table of the paper as the paper ran it, beside the paper's numbers;
+fr3: Table I's protocol on the Franka FR3; ur5e: the admittance transfer study on the UR5e."""
 
 from __future__ import annotations
 
@@ -15,16 +15,18 @@ EXAMPLE = """examples:
   gac reproduce table3 --out runs/table3                 the hardware protocol: 75 demonstrations, 10 trials per case
   gac reproduce table1 --hole-error-mm 0.5 --out runs/t1e  every hole within +-0.5 mm of where the controller is told
   gac reproduce fr3 --scale 0.3 --out runs/fr3           Table I's protocol on the FR3 (torque at 1 kHz), 30 trials per cell
+  gac reproduce ur5e --out runs/ur5e                     the admittance transfer study on the UR5e: 300 demonstrations
+                                                         per law, 50 trials per cell on the default and 3 tilted holes
 """
 
 
 def add_arguments(p) -> None:
-    p.add_argument("table", choices=["table1", "table2", "table3", "fr3"],
+    p.add_argument("table", choices=["table1", "table2", "table3", "fr3", "ur5e"],
                    help="table1: GIC/CIC torque laws at 500 Hz, trained on the paper's default, evaluated on its default "
                    "and cases 1-3; table2: GIC+GCEV trained on the default against GIC+CEV trained on tilts in +-90 deg, "
                    "tested in and out of that range; table3: the hardware protocol (admittance at 8 ms, 0.05 mm "
                    "clearance, 60 s) on its default and two tilted holes; fr3: table1's protocol on the Franka FR3, "
-                   "torque at 1 kHz (the paper has no such table)")
+                   "torque at 1 kHz; ur5e: the admittance transfer study on the UR5e at 2 ms (neither in the paper)")
     p.add_argument("--out", help="folder for data, checkpoints, TABLE.md/.json/.png (default runs/TABLE); "
                                  "what it holds already is reused")
     p.add_argument("--hole-error-mm", type=float, default=0.0, help="a calibration error: each hole within +-MM (x, y) "
@@ -48,7 +50,7 @@ def run(args) -> int:
     if args.table == "table2":
         if args.tasks is not None:
             raise UsageError("--tasks: table2 tests one tilt per trial in two ranges, not named tasks "
-                             "(--tasks is for table1, table3, fr3)")
+                             "(--tasks is for table1, table3, fr3, ur5e)")
         s = R.table2(out, args.scale, args.workers, args.seed, **kw)
     else:
         s = R.reproduce(args.table, out, args.scale, args.workers, args.seed, tasks=args.tasks, **kw)
