@@ -263,3 +263,29 @@ def test_gac_reproduce_ur5e_runs_the_admittance_study_on_the_ur5e_at_2_ms(tmp_pa
     assert {d["period_s"] for d in s["details"]} == {0.002} and {d["robot"] for d in s["details"]} == {"ur5e"}
     md = (tmp_path / "ur5e.md").read_text()
     assert md.startswith("The admittance transfer study on the UR5e (the paper has no such table)") and "/ —" in md
+
+
+@needs_ur_rtde
+def test_an_emergency_stop_mid_motion_is_named_and_the_robot_refused_until_reset(ur_emulator, tmp_path):
+    """The pendant's emergency stop pressed while the runtime streams (SIGUSR1 to the emulator): the runtime ends in
+    the robot's named emergency stop, the arm braked within its limits; the next run is refused at the pre-flight
+    while the button is down, and, released, until the arm is powered on again."""
+    host, emu = ur_emulator(log_level="info")
+    run = subprocess.Popen(gac_argv("--log-level", "warning", "run", "--robot", "ur5e", "--link", "ur", "--host", host,
+                                    "--no-gain-channel", "--summary-json", str(tmp_path / "run.json")),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and "ur_script_started" not in emu.stderr.readline():
+        pass
+    time.sleep(0.5)
+    os.kill(emu.pid, signal.SIGUSR1)
+    out, err = run.communicate(timeout=60)
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert run.returncode == 3 and s["stop_reason"] == "robot_error" and "robot emergency stop" in s["message"], (out, err)
+    assert "Traceback" not in err
+    r = run_ur(host, timeout=60)
+    assert r.returncode == 3 and "the robot's safety is not normal (Safetystatus: ROBOT_EMERGENCY_STOP)" in r.stderr
+    os.kill(emu.pid, signal.SIGUSR2)
+    time.sleep(0.1)
+    r = run_ur(host, timeout=60)
+    assert r.returncode == 3 and "the robot is not running (Robotmode: POWER_OFF)" in r.stderr, r.stderr

@@ -14,7 +14,9 @@ What ur_rtde 1.6.5 meets on a real UR, and so here (vendors.md section 2, docs/u
 - what a UR does on its own: a protective stop on a contact force above ``controller.force_limit_n``, on a joint at its
   position limit and on a joint velocity beyond its speed limit (the program stops; "unlock protective stop" releases
   it); the joints' acceleration limits (the servo never steps beyond them); the program stopped when its watchdog
-  (setWatchdog) sees no command for its period, or when the RTDE connection that set up its inputs closes.
+  (setWatchdog) sees no command for its period, or when the RTDE connection that set up its inputs closes;
+- its emergency stop, as the pendant's button (SIGUSR1 presses it, SIGUSR2 releases it: a test's hand): the program
+  stops, the arm brakes within its limits and powers off; released, it waits for power on and brake release.
 
 realtime: a cycle every 2 ms of wall time; lockstep: a cycle per real-time command package (speedJ, servoJ), or after
 ``lockstep_timeout_s`` without one (a missed cycle); while no real-time command streams, a cycle every 2 ms.
@@ -22,8 +24,10 @@ realtime: a cycle every 2 ms of wall time; lockstep: a cycle per real-time comma
 
 from __future__ import annotations
 
+import contextlib
 import re
 import select
+import signal
 import socket
 import time
 from dataclasses import dataclass
@@ -47,15 +51,16 @@ CYCLE_S = 0.002  # e-Series: 500 Hz
 # robot_mode (RTDE guide): the ones an emulated arm passes through
 POWER_OFF, IDLE, RUNNING = 3, 5, 7
 # safety_mode
-NORMAL, PROTECTIVE_STOP = 1, 3
+NORMAL, PROTECTIVE_STOP, ROBOT_EMERGENCY_STOP = 1, 3, 7
 # runtime_state
 STOPPED, PLAYING = 1, 2
 # safety_status_bits
 IS_NORMAL_MODE, IS_PROTECTIVE_STOPPED, IS_STOPPED_DUE_TO_SAFETY = 1 << 0, 1 << 2, 1 << 10
+IS_ROBOT_EMERGENCY_STOPPED, IS_EMERGENCY_STOPPED = 1 << 6, 1 << 7
 # robot_status_bits
 IS_POWER_ON, IS_PROGRAM_RUNNING = 1 << 0, 1 << 1
 _ROBOT_MODE_NAMES = {POWER_OFF: "POWER_OFF", IDLE: "IDLE", RUNNING: "RUNNING"}
-_SAFETY_MODE_NAMES = {NORMAL: "NORMAL", PROTECTIVE_STOP: "PROTECTIVE_STOP"}
+_SAFETY_MODE_NAMES = {NORMAL: "NORMAL", PROTECTIVE_STOP: "PROTECTIVE_STOP", ROBOT_EMERGENCY_STOP: "ROBOT_EMERGENCY_STOP"}
 _JOINT_RUNNING = 253  # joint_mode: JOINT_RUNNING_MODE
 
 
@@ -133,6 +138,7 @@ class UrServer:
         self._last_cmd_write = 0.0  # controller time of the last package writing the command register
         self._rt_due = False  # lockstep: a real-time command arrived since the last cycle
         self._stop = False
+        self._estop_press = self._estop_release = False  # the pendant's button (signals: handled in the loop)
         self._session_conn: _Conn | None = None  # the connection holding the inputs: this session's client
         self._end_session_when_still = False
         self._ft_zero = np.zeros(6)
@@ -141,7 +147,8 @@ class UrServer:
         self._jacp, self._jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         self.counters = {"sessions": 0, "cycles": 0, "rt_commands": 0, "packages_in": 0, "packages_out": 0,
                          "bad_packets": 0, "protective_stops": 0, "watchdog_stops": 0, "scripts": 0,
-                         "scripts_refused": 0, "dashboard_commands": 0, "cycles_missed": 0, "cycles_late": 0}
+                         "scripts_refused": 0, "dashboard_commands": 0, "cycles_missed": 0, "cycles_late": 0,
+                         "emergency_stops": 0}
 
     def request_stop(self, *_):
         self._stop = True
@@ -234,6 +241,8 @@ class UrServer:
             if self.robot_mode == IDLE:
                 self.robot_mode = RUNNING
             reply = "Brake releasing"
+        elif cmd == "unlock protective stop" and self.safety_mode == ROBOT_EMERGENCY_STOP:
+            reply = "Failed to execute: unlock protective stop"  # an emergency stop is released at the button
         elif cmd == "unlock protective stop":
             if self.safety_mode == PROTECTIVE_STOP:
                 self._unlock()
@@ -398,8 +407,29 @@ class UrServer:
         self.ctl.watchdog_armed = False
         log.info("ur_protective_stop_unlocked")
 
+    def _emergency(self) -> None:
+        """The pendant's button, pressed or released since the last cycle."""
+        if self._estop_press:
+            self._estop_press = False
+            if self.safety_mode != ROBOT_EMERGENCY_STOP:
+                self.safety_mode = ROBOT_EMERGENCY_STOP
+                self.counters["emergency_stops"] += 1
+                log.warning("ur_emergency_stop", cycle=self.cycle_index)
+                self._program_stop("emergency stop")
+        if self._estop_release:
+            self._estop_release = False
+            if self.safety_mode == ROBOT_EMERGENCY_STOP:
+                self.safety_mode = NORMAL
+                self.robot_mode = POWER_OFF  # released: power on and brake release before the arm moves again
+                self.ctl.start_session(q0=self.ctl.physics.q)
+                self.ctl.watchdog_armed = False
+                log.info("ur_emergency_stop_released")
+        if self.safety_mode == ROBOT_EMERGENCY_STOP and self.robot_mode != POWER_OFF and not self._moving():
+            self.robot_mode = POWER_OFF  # braked to a stand: the arm's power goes
+
     def _cycle(self) -> None:
         """One 2 ms cycle: the script's command taken, the arm moved, the safety checked, the outputs sent."""
+        self._emergency()
         ctl, s = self.ctl, self.script
         now = self.cycle_index * CYCLE_S
         qdot = np.zeros(self.dof)
@@ -454,7 +484,8 @@ class UrServer:
         s = self.script
         running = s is not None and s.running
         status_bits = (IS_POWER_ON if self.robot_mode in (IDLE, RUNNING) else 0) | (IS_PROGRAM_RUNNING if running else 0)
-        safety_bits = IS_NORMAL_MODE if self.safety_mode == NORMAL else IS_PROTECTIVE_STOPPED | IS_STOPPED_DUE_TO_SAFETY
+        safety_bits = IS_NORMAL_MODE if self.safety_mode == NORMAL else IS_STOPPED_DUE_TO_SAFETY | (
+            IS_PROTECTIVE_STOPPED if self.safety_mode == PROTECTIVE_STOP else IS_ROBOT_EMERGENCY_STOPPED | IS_EMERGENCY_STOPPED)
         ref = ctl.servo_reference().tolist()
         out = {"timestamp": self.cycle_index * CYCLE_S, "actual_q": q, "actual_qd": dq, "target_q": ref,
                "target_qd": (s.velocity.tolist() if s is not None else [0.0] * 6), "target_qdd": [0.0] * 6,
@@ -510,7 +541,7 @@ class UrServer:
         t_end = None if max_duration_s is None else time.monotonic() + max_duration_s
         next_t = last_cycle = time.monotonic()
         done_at = None
-        with stop_signals(self.request_stop):
+        with stop_signals(self.request_stop), _emergency_button(self):
             while not self._stop:
                 now = time.monotonic()
                 if t_end is not None and now >= t_end:
@@ -572,6 +603,23 @@ class UrServer:
 
     def _moving(self) -> bool:
         return bool(np.abs(self.ctl.physics.qdot_view).max() > 1e-3)
+
+
+@contextlib.contextmanager
+def _emergency_button(server: UrServer):
+    """SIGUSR1 presses the emulated pendant's emergency stop, SIGUSR2 releases it (handled at the next cycle)."""
+    def press(*_):
+        server._estop_press = True
+
+    def release(*_):
+        server._estop_release = True
+
+    old = signal.signal(signal.SIGUSR1, press), signal.signal(signal.SIGUSR2, release)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGUSR1, old[0])
+        signal.signal(signal.SIGUSR2, old[1])
 
 
 def serve_ur(controller: EmulatedController, cfg, netft=None, viewer: bool = False) -> UrServer:

@@ -133,13 +133,13 @@ class UrRobot(Robot):
     def _preflight(self, db) -> None:
         """The dashboard's word before anything moves: powered and brakes released, no safety stop, remote control on,
         and no program of someone else's playing (ur_rtde would kill it)."""
+        safety = db.safetystatus().strip()  # first: an emergency stop also powers the arm off
+        if not safety.endswith("NORMAL"):
+            raise PreflightError(f"the robot's safety is not normal ({safety}): clear the stop on the pendant")
         mode = db.robotmode().strip()
         if not mode.endswith("RUNNING"):
             raise PreflightError(f"the robot is not running ({mode}): power it on and release its brakes (the pendant, "
                                  "or the dashboard's power on / brake release)")
-        safety = db.safetystatus().strip()
-        if not safety.endswith("NORMAL"):
-            raise PreflightError(f"the robot's safety is not normal ({safety}): clear the stop on the pendant")
         if not db.isInRemoteControl():
             raise PreflightError("the robot is in local control: switch the pendant to remote control")
         if db.running():
