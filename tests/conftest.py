@@ -38,10 +38,20 @@ def gac_argv(*args: str) -> list[str]:
 
 
 def gac(*args: str, timeout: float = 120, log_level: str | None = None, cwd=None, env=None) -> subprocess.CompletedProcess:
-    """Run ``gac ARGS`` to its end (``log_level``: put before the command), its output captured as text."""
+    """Run ``gac ARGS`` to its end (``log_level``: put before the command), its output captured as text; forked from
+    the fork server unless ``env`` asks for another environment than the suite's."""
     pre = ("--log-level", log_level) if log_level else ()
-    return subprocess.run(gac_argv(*pre, *args), capture_output=True, text=True, timeout=timeout, cwd=cwd,
-                          env=ENV if env is None else env)
+    if env is not None:
+        return subprocess.run(gac_argv(*pre, *args), capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
+    p = popen_gac([*pre, *args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                  cwd=cwd)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+        raise
+    return subprocess.CompletedProcess(gac_argv(*pre, *args), p.returncode, out, err)
 
 
 def gac_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
@@ -74,8 +84,10 @@ def gac_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
 def start_emulator(*args: str, log_level: str = "error", stderr=subprocess.DEVNULL, env=None) -> subprocess.Popen:
     """``gac --log-level L emulator ARGS`` started and bound: its first stdout line ("gac emulator: ...") is read
     before this returns, so its port is open."""
-    p = subprocess.Popen(gac_argv("--log-level", log_level, "emulator", *args), stdout=subprocess.PIPE, stderr=stderr,
-                         text=True, env=ENV if env is None else env)
+    argv = ("--log-level", log_level, "emulator", *args)
+    p = subprocess.Popen(gac_argv(*argv), stdout=subprocess.PIPE, stderr=stderr, text=True, env=env) \
+        if env is not None else popen_gac(list(argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=stderr,
+                                          text=True)
     line = p.stdout.readline()
     if "gac emulator:" not in line:
         p.kill()
@@ -192,6 +204,10 @@ def no_leftover_processes():
     import signal
 
     yield
+    for p in list(_FORKED):  # the fork server's children of this test
+        if p.pid not in MODULE_PROCESSES and p.poll() is None:
+            p.kill()
+            p.wait(10)
     for pid in _children(os.getpid()):
         if pid in MODULE_PROCESSES:
             continue
@@ -202,3 +218,168 @@ def no_leftover_processes():
             continue
         if b"gac_runtime" in cmd:
             os.kill(pid, signal.SIGKILL)
+
+
+# ------------------------------------------------------------------ the fork server (tests/zygote.py)
+class ForkedProcess:
+    """A `gac` process forked by the suite's fork server: as a ``subprocess.Popen`` for what the tests use of one (pid,
+    stdin / stdout / stderr pipes, poll, wait, communicate, send_signal, terminate, kill, returncode)."""
+
+    def __init__(self, args, conn, pid, stdin, stdout, stderr):
+        self.args, self._conn, self.pid = args, conn, pid
+        self.stdin, self.stdout, self.stderr = stdin, stdout, stderr
+        self.returncode = None
+        self._rx = b""
+
+    def _read_exit(self, timeout: float | None) -> bool:
+        import json
+        import select
+
+        if self.returncode is not None:
+            return True
+        while b"\n" not in self._rx:
+            r, _, _ = select.select([self._conn], [], [], timeout)
+            if not r:
+                return False
+            data = self._conn.recv(4096)
+            if not data:  # the server went away: the child cannot be waited for
+                self.returncode = -9
+                return True
+            self._rx += data
+        self.returncode = json.loads(self._rx.split(b"\n")[0])["returncode"]
+        self._conn.close()
+        _FORKED.discard(self)
+        return True
+
+    def poll(self):
+        self._read_exit(0)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None):
+        if not self._read_exit(timeout):
+            raise subprocess.TimeoutExpired(self.args, timeout)
+        return self.returncode
+
+    def send_signal(self, sig) -> None:
+        if self.poll() is None:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def terminate(self) -> None:
+        import signal
+
+        self.send_signal(signal.SIGTERM)
+
+    def kill(self) -> None:
+        import signal
+
+        self.send_signal(signal.SIGKILL)
+
+    def communicate(self, input=None, timeout: float | None = None):
+        import selectors
+        import time
+
+        if self.stdin is not None:
+            if input:
+                self.stdin.write(input)
+            self.stdin.close()
+        end = None if timeout is None else time.monotonic() + timeout
+        chunks = {f: [] for f in (self.stdout, self.stderr) if f is not None}
+        sel = selectors.DefaultSelector()
+        for f in chunks:
+            sel.register(f.fileno(), selectors.EVENT_READ, f)
+        while sel.get_map():
+            left = None if end is None else end - time.monotonic()
+            if left is not None and left <= 0:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            for key, _ in sel.select(left):
+                data = os.read(key.fd, 65536)
+                if data:
+                    chunks[key.data].append(data)
+                else:
+                    sel.unregister(key.fd)
+        out = []
+        for f in (self.stdout, self.stderr):
+            if f is None:
+                out.append(None)
+                continue
+            raw = b"".join(chunks[f])
+            out.append(raw.decode("utf-8", "replace") if getattr(f, "encoding", None) else raw)
+            f.close()
+        self.wait(None if end is None else max(0.0, end - time.monotonic()))
+        return tuple(out)
+
+
+_FORKED: set = set()  # forked processes not yet seen to end (swept after each test, as the suite's own children)
+_ZYGOTE: dict = {}
+
+
+def _fork_server():
+    """The fork server of this test process, started on first use (None where the suite runs without it:
+    GAC_TEST_FORK=0)."""
+    import tempfile
+
+    if os.environ.get("GAC_TEST_FORK", "1") == "0":
+        return None
+    if "path" not in _ZYGOTE:
+        path = os.path.join(tempfile.mkdtemp(prefix="gac_zygote_"), "s")
+        p = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "zygote.py"), path],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV)
+        if p.stdout.readline().strip() != "ready":
+            p.kill()
+            raise RuntimeError("the fork server did not start")
+        _ZYGOTE.update(path=path, proc=p)
+        MODULE_PROCESSES.add(p.pid)
+    return _ZYGOTE["path"]
+
+
+def _std(spec, mode: str, own: int):
+    """(the child's fd, the parent's end or None, a fd to close after the fork or None) for a Popen-style spec."""
+    if spec is None:
+        return own, None, None
+    if spec == subprocess.DEVNULL:
+        fd = os.open(os.devnull, os.O_RDWR)
+        return fd, None, fd
+    if spec == subprocess.PIPE:
+        r, w = os.pipe()
+        return (r, w, r) if mode == "w" else (w, r, w)
+    fd = spec if isinstance(spec, int) else spec.fileno()
+    return fd, None, None
+
+
+def popen_gac(argv: list[str], stdin=None, stdout=None, stderr=None, text: bool = False, cwd=None):
+    """``subprocess.Popen(gac_argv(*argv), ...)``, forked from the fork server (a ``ForkedProcess``), or a real Popen
+    when the suite runs without it."""
+    import array
+    import json
+    import socket
+
+    path = _fork_server()
+    if path is None:
+        return subprocess.Popen(gac_argv(*argv), stdin=stdin, stdout=stdout, stderr=stderr, text=text, cwd=cwd, env=ENV)
+    ends = [_std(stdin, "w", 0), _std(stdout, "r", 1), _std(stderr, "r", 2)]
+    conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    conn.connect(path)
+    msg = json.dumps({"argv": list(argv), "cwd": os.path.abspath(cwd or os.getcwd()), "env": ENV}).encode() + b"\n"
+    conn.sendmsg([msg], [(socket.SOL_SOCKET, socket.SCM_RIGHTS, array.array("i", [e[0] for e in ends]))])
+    for _, _, close in ends:
+        if close is not None:
+            os.close(close)
+    rx = b""
+    while b"\n" not in rx:
+        data = conn.recv(4096)
+        if not data:
+            raise RuntimeError("the fork server closed the connection")
+        rx += data
+    line, _, rest = rx.partition(b"\n")
+    pid = json.loads(line)["pid"]
+    files = []
+    for (_, parent, _), mode in zip(ends, ("w", "r", "r")):
+        files.append(None if parent is None else os.fdopen(parent, mode + ("" if text else "b"),
+                                                             **({"encoding": "utf-8", "errors": "replace"} if text else {})))
+    p = ForkedProcess(gac_argv(*argv), conn, pid, *files)
+    p._rx = rest
+    _FORKED.add(p)
+    return p
