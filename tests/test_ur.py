@@ -220,17 +220,23 @@ def test_a_dry_run_reads_the_robot_runs_the_law_and_uploads_nothing(ur_emulator,
     assert e["ur"]["scripts"] == 0 and e["ur"]["packages_in"] == 0 and e["arm"]["cycles"] > 200
 
 
-@needs_ur_rtde
-def test_a_controller_gone_mid_motion_ends_in_a_named_stop(ur_emulator, tmp_path):
-    """The emulator killed while the runtime streams: no more states, the runtime stops in a named fault within a second
-    (ur_rtde's own reconnects and its 300 s wait for a speedStop's answer kept out of the stop)."""
-    host, emu = ur_emulator(log_level="info")
+def start_streaming(host: str, emu, tmp_path) -> subprocess.Popen:
+    """`gac run --link ur` against ``emu``, returned once the emulator's log says the control script started."""
     run = subprocess.Popen(gac_argv("--log-level", "warning", "run", "--robot", "ur5e", "--link", "ur", "--host", host,
                                     "--no-gain-channel", "--summary-json", str(tmp_path / "run.json")),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and "ur_script_started" not in emu.stderr.readline():
         pass
+    return run
+
+
+@needs_ur_rtde
+def test_a_controller_gone_mid_motion_ends_in_a_named_stop(ur_emulator, tmp_path):
+    """The emulator killed while the runtime streams: no more states, the runtime stops in a named fault within a second
+    (ur_rtde's own reconnects and its 300 s wait for a speedStop's answer kept out of the stop)."""
+    host, emu = ur_emulator(log_level="info")
+    run = start_streaming(host, emu, tmp_path)
     time.sleep(0.3)
     os.kill(emu.pid, signal.SIGKILL)
     t0 = time.monotonic()
@@ -271,12 +277,7 @@ def test_an_emergency_stop_mid_motion_is_named_and_the_robot_refused_until_reset
     the robot's named emergency stop, the arm braked within its limits; the next run is refused at the pre-flight
     while the button is down, and, released, until the arm is powered on again."""
     host, emu = ur_emulator(log_level="info")
-    run = subprocess.Popen(gac_argv("--log-level", "warning", "run", "--robot", "ur5e", "--link", "ur", "--host", host,
-                                    "--no-gain-channel", "--summary-json", str(tmp_path / "run.json")),
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and "ur_script_started" not in emu.stderr.readline():
-        pass
+    run = start_streaming(host, emu, tmp_path)
     time.sleep(0.5)
     os.kill(emu.pid, signal.SIGUSR1)
     out, err = run.communicate(timeout=60)

@@ -26,8 +26,6 @@ NO_CMD, SPEEDJ, SERVOJ, SPEED_STOP, SERVO_STOP, STOPJ = 0, 9, 11, 15, 16, 34
 SET_PAYLOAD, ZERO_FT_SENSOR, SET_WATCHDOG, STOP_SCRIPT = 17, 8, 35, 255
 # the script's real-time commands: processed every cycle and answered ready (its main loop's list)
 REALTIME = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58})
-EMULATED = frozenset({NO_CMD, SPEEDJ, SERVOJ, SPEED_STOP, SERVO_STOP, STOPJ, SET_PAYLOAD, ZERO_FT_SENSOR,
-                      SET_WATCHDOG, STOP_SCRIPT})
 SCRIPT_NAME = "rtde_control"  # ur_rtde's program: def rtde_control(): ... end
 
 

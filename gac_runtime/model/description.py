@@ -10,6 +10,17 @@ import numpy as np
 from gac_runtime.core.limits import JointLimits
 
 
+def translation_z(z: float) -> tuple[tuple[float, ...], ...]:
+    """A pose z m along the z axis (a tool or sensor frame on the flange's axis)."""
+    return ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
+
+
+# the project's tool on every arm: an F/T sensor 25 mm thick on the flange, then holder 30 mm and peg 44 mm (0.5 kg
+# with their centre of mass 30 mm beyond the sensor); the tool frame at the peg tip, z along the peg
+PEG_TOOL = {"flange_T_tool": translation_z(0.099), "flange_T_ft": translation_z(0.025), "tool_mass": 0.5,
+            "tool_com_ft": (0.0, 0.0, 0.030)}
+
+
 @dataclass(frozen=True)
 class TorqueDrive:
     """The arm's joints when torque-driven: rotor armature and joint damping of the model, the drive's torque and

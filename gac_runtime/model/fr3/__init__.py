@@ -4,11 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from gac_runtime.model.description import RobotDescription, TorqueDrive
-
-
-def _translation_z(z: float) -> tuple[tuple[float, ...], ...]:
-    return ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
+from gac_runtime.model.description import PEG_TOOL, RobotDescription, TorqueDrive
 
 
 def _turned_half_about_z(z: float) -> tuple[tuple[float, ...], ...]:
@@ -39,10 +35,7 @@ FR3 = RobotDescription(
     # peg tip: sensor 25 mm + holder 30 mm + peg 44 mm along the flange z axis, as on the LR Mate; its x axis is the
     # flange's -x (the square peg is the same turned half a turn), so that the tasks' goals, whose tool x is world -x,
     # are reached with joint 7 near 0 (its range is +-172.8 deg)
-    flange_T_tool=_turned_half_about_z(0.099),
-    flange_T_ft=_translation_z(0.025),
-    tool_mass=0.5,
-    tool_com_ft=(0.0, 0.0, 0.030),
+    **{**PEG_TOOL, "flange_T_tool": _turned_half_about_z(0.099)},
     # tool tip at (0.45, 0, 0.30) m, peg pointing straight down (tool x along world -x), joints 1, 3, 5, 7 at 0
     q_home=(0.0, -0.2538008673830988, 0.0, -2.4380010221933217, 0.0, 2.1842001548102234, 0.0),
     # FCI's external controller: tau_J_d is "without gravity" (the robot compensates it); the joints as Menagerie's

@@ -6,13 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime.model.description import RobotDescription, TorqueDrive
+from gac_runtime.model.description import PEG_TOOL, RobotDescription, TorqueDrive
 
 _DEG = np.pi / 180.0
-
-
-def _translation_z(z: float) -> tuple[tuple[float, ...], ...]:
-    return ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
 
 
 LRMATE200ID7L = RobotDescription(
@@ -31,11 +27,7 @@ LRMATE200ID7L = RobotDescription(
     flange_site="flange",
     tool_site="tool",
     ft_site="ft",
-    # peg tip: sensor 25 mm + holder 30 mm + peg 44 mm along the flange z axis
-    flange_T_tool=_translation_z(0.099),
-    flange_T_ft=_translation_z(0.025),
-    tool_mass=0.5,
-    tool_com_ft=(0.0, 0.0, 0.030),
+    **PEG_TOOL,  # peg tip: sensor 25 mm + holder 30 mm + peg 44 mm along the flange z axis
     # tool tip at (0.45, 0, 0.30) m, peg pointing straight down (tool z = -world z)
     q_home=tuple(float(v) for v in np.array([0.0, 11.412, -35.405, 0.0, -43.183, 0.0]) * _DEG),
     # torque-driven (the paper's simulated arm): armature and joint damping of the paper code's LR Mate model

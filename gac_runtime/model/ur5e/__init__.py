@@ -6,12 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gac_runtime.model.description import RobotDescription, TorqueDrive
-
-
-def _translation_z(z: float) -> tuple[tuple[float, ...], ...]:
-    return ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, z), (0.0, 0.0, 0.0, 1.0))
-
+from gac_runtime.model.description import PEG_TOOL, RobotDescription, TorqueDrive
 
 _TWO_PI = 2.0 * np.pi
 # UR5e technical specifications: every joint +-360 deg at 180 deg/s (the elbow +-180 deg: it meets the arm beyond)
@@ -38,11 +33,7 @@ UR5E = RobotDescription(
     flange_site="flange",
     tool_site="tool",
     ft_site="ft",
-    # peg tip: sensor 25 mm + holder 30 mm + peg 44 mm along the flange z axis, as on the other arms
-    flange_T_tool=_translation_z(0.099),
-    flange_T_ft=_translation_z(0.025),
-    tool_mass=0.5,
-    tool_com_ft=(0.0, 0.0, 0.030),
+    **PEG_TOOL,  # the sensor and peg on the flange, as on the other arms
     # tool tip at (0.45, 0, 0.30) m, peg pointing straight down (tool x along world -x), elbow up, wrist 2 at -90 deg
     q_home=(2.840857734073693, -1.6949617451465349, 1.9150621397945078, -1.7908967214428697, -1.5707963267948968,
             1.2700614072787964),
