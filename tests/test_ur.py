@@ -262,6 +262,7 @@ def test_gac_reproduce_ur5e_runs_the_admittance_study_on_the_ur5e_at_2_ms(tmp_pa
     assert s["robot"] == "ur5e" and s["velocity_period_s"] == 0.002 and s["tasks"] == ["case1"]
     assert set(s["cells"]) == {"GAC+GCEV", "CAC+CEV", "GAC+CEV", "CAC+GCEV"}
     assert all(c["paper"] is None for row in s["cells"].values() for c in row.values())
+    assert set(s["transfer_test"]) == {"case1"} and 0 < s["transfer_test"]["case1"] <= 1  # GAC+GCEV against CAC+CEV
     for law in ("gac", "cac"):
         assert s["stages"][f"collect_{law}"]["successes"] == 4
         meta = read_episode(episode_files(tmp_path / f"data_{law}")[0]).meta

@@ -362,8 +362,9 @@ def _train_once(ck: Path, dirs: list, cfg, progress: bool) -> dict:
 
 
 def _transfer_test(results: dict, tasks) -> dict:
-    """Per hole: the one-sided Fisher exact p that GIC+GCEV beats CIC+CEV by chance alone (the paper's claim)."""
-    a, b = results.get("GIC+GCEV"), results.get("CIC+CEV")
+    """Per hole: the one-sided Fisher exact p that GIC+GCEV beats CIC+CEV by chance alone (the paper's claim; on an
+    admittance table GAC+GCEV and CAC+CEV)."""
+    a, b = results.get("GIC+GCEV", results.get("GAC+GCEV")), results.get("CIC+CEV", results.get("CAC+CEV"))
     if a is None or b is None:
         return {}
     return {t: fisher_one_sided(a[t]["successes"], a[t]["trials"], b[t]["successes"], b[t]["trials"]) for t in tasks}
