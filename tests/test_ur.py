@@ -291,3 +291,23 @@ def test_an_emergency_stop_mid_motion_is_named_and_the_robot_refused_until_reset
     time.sleep(0.1)
     r = run_ur(host, timeout=60)
     assert r.returncode == 3 and "the robot is not running (Robotmode: POWER_OFF)" in r.stderr, r.stderr
+
+
+@needs_ur_rtde
+def test_the_link_in_lockstep_with_an_ati_box_beside_the_arm_inserts(ur_emulator, tmp_path):
+    """The emulated controller in lockstep (a cycle per speedJ) and the F/T from an ATI Net F/T box beside the arm
+    (--ft rdt) instead of the wrist sensor: inserted, the box's samples read, the controller's cycles the commands'."""
+    from gac_runtime.apps.procs import free_udp_port
+
+    box = free_udp_port()
+    host, emu = ur_emulator("--mode", "lockstep", "--ft", "rdt", "--ft-port", str(box), "--sessions", "1",
+                            "--summary-json", str(tmp_path / "emu.json"))
+    r = run_ur(host, "--ft", "rdt", "--ft-host", host, "--ft-port", str(box), "--summary-json",
+               str(tmp_path / "run.json"), timeout=90)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert s["success"] and s["link"]["commands"] > 1000 and s["link"]["commands_refused"] == 0
+    emu.wait(timeout=20)
+    e = json.loads((tmp_path / "emu.json").read_text())
+    assert e["netft"].get("start_realtime", 0) >= 1 and e["ur"]["rt_commands"] >= s["link"]["commands"] - 5
+    assert e["controller"]["protective_stops"] == 0
