@@ -311,3 +311,21 @@ def test_the_link_in_lockstep_with_an_ati_box_beside_the_arm_inserts(ur_emulator
     e = json.loads((tmp_path / "emu.json").read_text())
     assert e["netft"].get("start_realtime", 0) >= 1 and e["ur"]["rt_commands"] >= s["link"]["commands"] - 5
     assert e["controller"]["protective_stops"] == 0
+
+
+@needs_ur_rtde
+def test_a_stalled_runtime_is_stopped_by_the_scripts_watchdog_and_says_so(ur_emulator, tmp_path):
+    """The runtime frozen 100 ms mid-motion (SIGSTOP, SIGCONT): the control script's RTDE watchdog (50 Hz: 20 ms) stops
+    the program on the controller; the runtime, thawed, ends in the robot's named watchdog stop, one line, exit 3."""
+    host, emu = ur_emulator(log_level="info")
+    run = start_streaming(host, emu, tmp_path)
+    time.sleep(0.4)
+    os.kill(run.pid, signal.SIGSTOP)
+    time.sleep(0.1)
+    os.kill(run.pid, signal.SIGCONT)
+    out, err = run.communicate(timeout=60)
+    s = json.loads((tmp_path / "run.json").read_text())
+    assert run.returncode == 3 and s["stop_reason"] == "robot_watchdog_stop", (s["stop_reason"], err)
+    assert "the control script stopped" in s["message"] and "Traceback" not in err
+    stop(emu)
+    assert "ur_watchdog_stop" in emu.stderr.read()

@@ -153,12 +153,18 @@ class UrRobot(Robot):
         if rr is None or not rr.isConnected():  # the controller gone: no state (the loop stops on the silence)
             return None
         end = time.perf_counter() + timeout_s
+        grace = True
         while True:
             stamp = rr.getTimestamp()
             if stamp != self._last_stamp:
                 break
             if time.perf_counter() >= end:
-                return None
+                if not grace:
+                    return None
+                # one more look two cycles on: ur_rtde's own thread may hold a package it has not handed over yet (a
+                # host that paused this process paused that thread too, and the deadline passed meanwhile)
+                grace = False
+                end = time.perf_counter() + 2 * PERIOD_S
             time.sleep(0.0001 if due_ns is None or time.perf_counter_ns() < due_ns - spin_s * 1e9 else 0.0)
         return self._state(rr, stamp)
 
