@@ -329,3 +329,19 @@ def test_a_stalled_runtime_is_stopped_by_the_scripts_watchdog_and_says_so(ur_emu
     assert "the control script stopped" in s["message"] and "Traceback" not in err
     stop(emu)
     assert "ur_watchdog_stop" in emu.stderr.read()
+
+
+@pytest.mark.slow
+@needs_ur_rtde
+def test_ft_calibrate_over_the_wrist_sensor_finds_the_tool(ur_emulator, tmp_path):
+    """`gac ft-calibrate` over the UR link with the e-Series' own wrist sensor (--ft robot: actual_TCP_force moved to the
+    F/T frame, the tool's weight put back): the poses within the UR's limits, and the tool the model carries found,
+    0.5 kg at 30 mm along the sensor's axis."""
+    host, _ = ur_emulator("--mode", "lockstep")
+    r = gac("ft-calibrate", "--robot", "ur5e", "--link", "ur", "--host", host, "--speed-scale", "0.8", "--samples", "10",
+            "--out", str(tmp_path / "cal.yaml"), log_level="warning", timeout=120)
+    assert r.returncode == 0, r.stderr
+    line = r.stdout.strip().splitlines()[-1]
+    mass = float(line.split("tool mass ")[1].split(" kg")[0])
+    com = [float(v) for v in line.split("centre of mass [")[1].split("]")[0].split(",")]
+    assert mass == pytest.approx(0.5, abs=0.005) and com == pytest.approx([0.0, 0.0, 0.030], abs=0.002), line
