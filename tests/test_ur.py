@@ -201,6 +201,8 @@ def test_pre_flight_refuses_a_robot_not_ready_in_one_line(ur_emulator, tmp_path)
 
 @needs_ur_rtde
 def test_a_dry_run_reads_the_robot_runs_the_law_and_uploads_nothing(ur_emulator, tmp_path):
+    """A dry run: the states read, the law run, no script uploaded, no package in. The controller a PolyScope 5.4 one
+    whose pendant says local control: remote control came with 5.6, so the pre-flight does not ask it."""
     import yaml
 
     from gac_runtime.common import resources
@@ -209,7 +211,8 @@ def test_a_dry_run_reads_the_robot_runs_the_law_and_uploads_nothing(ur_emulator,
     d["stuck"]["duration_s"] = 0.5  # a dry run ends on the stall check: the arm never moves
     task = tmp_path / "quick_stall.yaml"
     task.write_text(yaml.safe_dump(d))
-    host, emu = ur_emulator("--sessions", "1", "--summary-json", str(tmp_path / "emu.json"))
+    host, emu = ur_emulator("--sessions", "1", "--summary-json", str(tmp_path / "emu.json"), "--set",
+                            "ur.version=5.4.0.0", "--set", "ur.remote_control=false")
     r = run_ur(host, "--dry-run", "--task", str(task), "--summary-json", str(tmp_path / "run.json"), timeout=60)
     assert r.stdout.splitlines()[0].startswith("gac run: DRY RUN (no control script uploaded: nothing is sent) GAC")
     dry = [x for x in r.stdout.splitlines() if x.startswith("DRY RUN: nothing moved.")]

@@ -10,6 +10,7 @@ acceleration the arm's limit, the time one cycle); ``stop`` decelerates within t
 
 from __future__ import annotations
 
+import re
 import time
 
 import numpy as np
@@ -140,7 +141,9 @@ class UrRobot(Robot):
         if not mode.endswith("RUNNING"):
             raise PreflightError(f"the robot is not running ({mode}): power it on and release its brakes (the pendant, "
                                  "or the dashboard's power on / brake release)")
-        if not db.isInRemoteControl():
+        version = re.search(r"(\d+)\.(\d+)\.\d+\.\d+", db.polyscopeVersion())
+        if version is not None and (int(version[1]), int(version[2])) >= (5, 6) and not db.isInRemoteControl():
+            # (remote control came with PolyScope 5.6: ur_rtde's check says false on an older one, not local)
             raise PreflightError("the robot is in local control: switch the pendant to remote control")
         if db.running():
             raise PreflightError(f"a program is playing on the robot ({db.programState().strip()}): stop it first")
