@@ -131,7 +131,6 @@ class UrServer:
         self.input_holder: dict[str, _Conn] = {}  # input name -> the connection whose recipe writes it
         self.robot_mode = RUNNING if cfg.powered else POWER_OFF
         self.safety_mode = NORMAL
-        self.protective_reason: str | None = None
         self.script: ControlScript | None = None
         self.program_name = ""
         self.cycle_index = 0
@@ -394,7 +393,6 @@ class UrServer:
         if self.safety_mode == PROTECTIVE_STOP:
             return
         self.safety_mode = PROTECTIVE_STOP
-        self.protective_reason = reason
         self.counters["protective_stops"] += 1
         log.warning("ur_protective_stop", reason=reason, cycle=self.cycle_index)
         self._program_stop(f"protective stop: {reason}")
@@ -402,7 +400,6 @@ class UrServer:
     def _unlock(self) -> None:
         """Unlock protective stop: the latched stop released where the arm stands."""
         self.safety_mode = NORMAL
-        self.protective_reason = None
         self.ctl.start_session(q0=self.ctl.physics.q)
         self.ctl.watchdog_armed = False
         log.info("ur_protective_stop_unlocked")
@@ -459,7 +456,6 @@ class UrServer:
             ctl.end_session()
         self.cycle_index += 1
         self.counters["cycles"] += 1
-        ctl.status()  # the sensor's reading of this cycle (last_wrench), as the Net F/T box streams it
         self._publish()
         if self.netft is not None:
             self.netft.publish()
@@ -481,6 +477,7 @@ class UrServer:
         g_s = ph.site_pose(ph.ft_site)
         W_tcp = G.adjoint(G.se3_inverse(g_s, check=False) @ g, check=False).T @ W_s
         Rt = g[:3, :3]
+        pose = [*g[:3, 3].tolist(), *G.log_so3(Rt).tolist()]
         s = self.script
         running = s is not None and s.running
         status_bits = (IS_POWER_ON if self.robot_mode in (IDLE, RUNNING) else 0) | (IS_PROGRAM_RUNNING if running else 0)
@@ -489,8 +486,7 @@ class UrServer:
         ref = ctl.servo_reference().tolist()
         out = {"timestamp": self.cycle_index * CYCLE_S, "actual_q": q, "actual_qd": dq, "target_q": ref,
                "target_qd": (s.velocity.tolist() if s is not None else [0.0] * 6), "target_qdd": [0.0] * 6,
-               "actual_TCP_pose": [*g[:3, 3].tolist(), *G.log_so3(Rt).tolist()],
-               "target_TCP_pose": [*g[:3, 3].tolist(), *G.log_so3(Rt).tolist()],
+               "actual_TCP_pose": pose, "target_TCP_pose": pose,
                "actual_TCP_speed": v.tolist(), "target_TCP_speed": v.tolist(),
                "actual_TCP_force": [*(Rt @ W_tcp[:3]).tolist(), *(Rt @ W_tcp[3:]).tolist()],
                "ft_raw_wrench": (self._wrist_raw() - self._ft_zero).tolist(),
@@ -517,7 +513,7 @@ class UrServer:
         values = self._values()
         for c in due:
             r = c.outputs
-            row = [values.get(n, self._zero(n, t)) if not n.startswith("input_") else self._input(n)
+            row = [self._input(n) if n.startswith("input_") else values[n] if n in values else _zero(t)
                    for n, t in zip(r.names, r.types)]
             self._send(c, r.encode(row))
             self.counters["packages_out"] += 1
@@ -525,12 +521,6 @@ class UrServer:
     def _input(self, name: str):
         i = int(name.rsplit("_", 1)[1])
         return self.in_int[i] if "int" in name else self.in_double[i]
-
-    @staticmethod
-    def _zero(name: str, t: str):
-        if t in R.WIDTH:
-            return [0] * R.WIDTH[t] if "INT" in t else [0.0] * R.WIDTH[t]
-        return 0.0 if t == "DOUBLE" else (False if t == "BOOL" else 0)
 
     # ------------------------------------------------------------------ the loop
     def _streaming(self) -> bool:
@@ -603,6 +593,13 @@ class UrServer:
 
     def _moving(self) -> bool:
         return bool(np.abs(self.ctl.physics.qdot_view).max() > 1e-3)
+
+
+def _zero(t: str):
+    """A value of RTDE type ``t`` for a variable the emulated controller does not model (zeros)."""
+    if t in R.WIDTH:
+        return [0] * R.WIDTH[t] if "INT" in t else [0.0] * R.WIDTH[t]
+    return 0.0 if t == "DOUBLE" else (False if t == "BOOL" else 0)
 
 
 @contextlib.contextmanager
