@@ -3,8 +3,8 @@
 on it in tests/test_fast_path.py and tests/test_replay.py.)
 
 On recorded runs (tests/data/replay_torque, tools/record_torque_replays.py: the in-process LR Mate at 2 ms and FR3 at
-1 ms, GIC and CIC, three tasks, the shipped schedule; reset, bias and control states alike) replayed through the whole
-runtime three ways: the reference (fast_path off), the kernels section by section, the compiled tick. Then the parts a
+1 ms, GIC and CIC, three tasks, and the FR3's GAC and CAC, its posture in the null space; the shipped schedule; reset,
+bias and control states alike) replayed through the whole runtime three ways: the reference (fast_path off), the kernels section by section, the compiled tick. Then the parts a
 replay of the shipped schedule does not reach: a policy's MLP on either input, the gain channel's gains and damping,
 a sensor zeroed or pushed under the runtime, G(q) against pinocchio.
 """
@@ -23,7 +23,7 @@ from gac_runtime.core.mapping import PAPER_MAPPING
 from gac_runtime.model.registry import get_robot
 from gac_runtime.robots.replay import ReplayRobot
 from gac_runtime.runtime import Runtime, load_run_config
-from gac_runtime.runtime.config import torque_overrides
+from gac_runtime.runtime.config import in_process_overrides
 from gac_runtime.transport import gain_protocol as GP
 
 DATA = Path(__file__).parent / "data" / "replay_torque"
@@ -32,26 +32,29 @@ pytestmark = pytest.mark.skipif(not K.AVAILABLE, reason="numba not installed")
 PATHS = {"reference": {"controller.fast_path": False}, "kernels": {"controller.compiled_tick": False}, "compiled": {}}
 
 
-def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=(), task=None):
+def replay(name: str, path: str, rec=None, source=None, hook=None, overrides=(), task=None, rehearsals=3):
     """(summary, runtime, commands sent) of recording ``name`` replayed on ``path``; ``hook(rt, t)`` after each control
     tick. ``name``: a torque run of tests/data/replay_torque, or an admittance run of tests/data/replay (the LR Mate
     over the gac link at 8 ms, rehearsed three times before each state)."""
     law = name.rsplit("_", 1)[1]
-    if law in ("gac", "cac"):
+    if name not in OUTCOMES:
         cfg = load_run_config(task=name[:-4], overrides={"controller.law": law, "loop.pacing": "robot",
                                                           "gain_channel.enabled": False, **PATHS[path], **dict(overrides)})
         rec = dict(np.load(DATA.parent / "replay" / f"{name}.npz")) if rec is None else rec
         robot = ReplayRobot(np.array(get_robot(cfg.robot.model).qdot_max) * cfg.controller.joint_speed_scale, rec,
-                            rehearsals=3)
+                            rehearsals=rehearsals)
     else:
         robot_model = name.split("_")[0]
         period = OUTCOMES[name]["period_s"]
         cfg = load_run_config(task=name[len(robot_model) + 1:-4], overrides={
             "controller.law": law, "loop.pacing": "robot", "gain_channel.enabled": False, "robot.model": robot_model,
-            **torque_overrides(period), **PATHS[path], **dict(overrides)})
+            **in_process_overrides(law, period), **PATHS[path], **dict(overrides)})
         desc = get_robot(robot_model)
         rec = dict(np.load(DATA / f"{name}.npz")) if rec is None else rec
-        robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
+        if law in ("gac", "cac"):  # (the FR3's admittance runs: seven joints through the joint-velocity generator)
+            robot = ReplayRobot(np.array(desc.qdot_max) * cfg.controller.joint_speed_scale, rec, rehearsals=rehearsals)
+        else:
+            robot = ReplayRobot(desc.qdot_max, rec, torque=(desc.torque.tau_max, desc.torque.tau_rate_max, period))
     rt = Runtime(cfg, robot, task, source=source)
     if hook is not None:
         rt.on_tick = lambda t, state, r, qdot: hook(rt, t)
@@ -71,14 +74,60 @@ def assert_same(runs):
 
 
 @pytest.mark.parametrize("name", sorted(OUTCOMES))
-def test_recorded_torque_runs_give_the_reference_torques_on_the_compiled_tick(name):
+def test_recorded_in_process_runs_give_the_reference_commands_on_the_compiled_tick(name):
     runs = [replay(name, path) for path in PATHS]
     assert_same(runs)
-    assert runs[2][1].step.compiled.I[T.I_SOURCE] == T.SOURCE_PHASES
-    s, rt, tau = runs[0]
-    assert rt.ep.control_ticks > 300 and len(tau) >= s.ticks and np.abs(tau).max() > 1.0  # the law ran, and pushed
+    compiled = runs[2][1].step.compiled
+    assert compiled.I[T.I_SOURCE] == T.SOURCE_PHASES and compiled.I[T.I_NULL] == name.startswith("fr3")
+    s, rt, cmd = runs[0]
+    pushed = 1.0 if rt.step.law.actuation == "torque" else 0.01  # N m, rad/s: the law ran, and moved the arm
+    assert rt.ep.control_ticks > 300 and len(cmd) >= s.ticks and np.abs(cmd).max() > pushed
+    if rt.step.law.actuation != "torque":  # the compiled solve took the ticks, the SVD only its refreshes
+        law = runs[2][1].step.law
+        assert law.lu_ticks > 10 * max(1, law.svd_ticks) and cmd.shape[1] == 7
     if OUTCOMES[name]["states"] < 1500:  # the whole episode recorded: it ends as it did on the arm
         assert str(s.stop_reason) == OUTCOMES[name]["stop_reason"] and s.ticks == OUTCOMES[name]["ticks"]
+
+
+@pytest.mark.parametrize("name", ["fr3_case1_gac", "fr3_case1_cac"])
+def test_unrehearsed_the_fr3s_admittance_takes_the_svd_every_16th_tick_and_keeps_the_reference_commands(name):
+    """No rehearsal refreshes the Weyl reference: every 16th tick the compiled tick hands the DLS to the law (NEED_SVD),
+    the null space then added by its pinv, as the reference adds it."""
+    runs = [replay(name, path, rehearsals=0) for path in PATHS]
+    assert_same(runs)
+    law = runs[2][1].step.law
+    assert law.svd_ticks >= law.lu_ticks // 16 - 1 > 10
+
+
+def test_the_compiled_null_space_velocity_is_the_pinv_projectors():
+    """``null_space_velocity_into`` against NullSpace.velocity on random FR3 configurations, posture errors and task
+    commands near the joint-speed limits (so that the posture part is shrunk); False where J has a zero row (its callers
+reach it only once Weyl's bound has proven J_b far from singular)."""
+    from gac_runtime.core.redundancy import NullSpace, NullSpaceParams
+    from gac_runtime.core.tick import null_space_velocity_into
+
+    desc = get_robot("fr3")
+    qdot_max = np.array(desc.qdot_max)
+    ns = NullSpace(7, qdot_max, NullSpaceParams(velocity_gain=4.0))
+    rng = np.random.default_rng(5)
+    shrunk = 0
+    for _ in range(200):
+        J = rng.normal(size=(6, 7))
+        q, q_0 = rng.uniform(-2, 2, 7), rng.uniform(-2, 2, 7)
+        task = rng.uniform(-1, 1, 7) * qdot_max * rng.uniform(0.2, 1.0)
+        ns.reset(q_0)
+        want = ns.velocity(J, q, task)
+        got = task.copy()
+        assert null_space_velocity_into(J, q, q_0, 4.0, qdot_max, got, np.empty(7), np.empty(6), np.empty(6),
+                                        np.empty((7, 6)), np.empty((6, 6)))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
+        shrunk += bool(np.any(np.abs(want) >= qdot_max * (1 - 1e-12)))
+    assert shrunk > 20  # the shrink was exercised
+    J[5] = 0.0  # rank 5: no least-norm solve, nothing added
+    got = task.copy()
+    assert not null_space_velocity_into(J, q, q_0, 4.0, qdot_max, got, np.empty(7), np.empty(6), np.empty(6),
+                                        np.empty((7, 6)), np.empty((6, 6)))
+    np.testing.assert_array_equal(got, task)
 
 
 def _policy(input_kind: str, seed: int):
@@ -201,11 +250,14 @@ def test_what_has_no_compiled_tick_says_why():
     from gac_runtime.control.compiled import CompiledTick
 
     rec = dict(np.load(DATA / "fr3_default_gic.npz"))
-    for overrides, why in (({"robot.model": "fr3", "link.kind": "sim"}, "on 7 joints"), ({"controller.fast_path": False}, "reference path"),
+    for overrides, why in (({"robot.model": "fr3", "link.kind": "sim"}, None), ({"controller.fast_path": False}, "reference path"),
                            ({"controller.fast_kinematics": False}, "pinocchio's")):
         cfg = load_run_config(overrides={"gain_channel.enabled": False, **overrides})
         desc = get_robot(cfg.robot.model)
         rt = Runtime(cfg, ReplayRobot(desc.qdot_max, {k: v[:, :desc.dof] if v.ndim == 2 and k != "wrench" else v
                                                       for k, v in rec.items()}))
+        if why is None:  # the FR3's admittance (seven joints, the null space) has one
+            assert rt.step.law.actuation == "velocity" and isinstance(rt.step.compiled, CompiledTick)
+            continue
         assert rt.step.compiled is None
         assert why in CompiledTick.build(rt.step)

@@ -7,7 +7,7 @@ reference): each tick copies those few values in and out, and the F/T filter and
 from the first control tick of an episode on. A gain source that is neither a phase schedule nor an MLP has its
 stiffness handed in; an admittance tick whose LU solve is not proven undamped takes the law's DLS here, then the
 compiled safety step. ``CompiledTick.build`` says why not (a string) where a part has no compiled form: the
-pinocchio kinematics, the reference path, an admittance law on more than six joints.
+pinocchio kinematics, the reference path.
 """
 
 from __future__ import annotations
@@ -55,7 +55,8 @@ class CompiledTick:
             put(T.O_LAW, law._dt_Minv, law.qdot_max, [law.dls.sigma_threshold])
             I[T.I_SVD_EVERY] = law.SVD_EVERY
         ns = step.null_space
-        put(T.O_NULL, [ns.params.stiffness, ns.d] if ns is not None else [0.0, 0.0])
+        if ns is not None:  # the torque law's posture stiffness and damping, the admittance law's gain and room
+            put(T.O_NULL, [ns.params.stiffness, ns.d, ns.params.velocity_gain], ns.qdot_max)
         if step._zero_gravity is None:  # G(q) of the chain (else the robot compensates gravity itself)
             mass, lever, gvec = kin.chain_inertial()
             put(T.O_GRAV, gvec, mass, lever)
@@ -84,13 +85,15 @@ class CompiledTick:
         self.I[T.I_FILTER], self.I[T.I_GUARD] = int(ft.alpha < 1.0), int(gd.cfg.enabled)
         self.I[T.I_NULL] = int(ns is not None)
         self.P = np.ascontiguousarray(np.concatenate(P) if P else np.zeros(0))
-        self.S = np.zeros(T.S_Q0 + n + 1 + 12 * n)
+        self._j_ref, self._j_s, _, size = T.s_layout.py_func(n)
+        self.S = np.zeros(size)
         self.x = np.zeros(T.X_Q + 2 * n)
         self._n_out = T.OUT_CMD + n
         self._kernel = T.torque_tick if self.torque else T.velocity_tick
         if not self.torque:  # the law's Weyl reference lives in S: its own refresh (a rehearsal's) writes it there
-            self.S[T.S_J_REF:T.S_J_REF + 36] = law._J_ref.ravel()
-            law._J_ref = self.S[T.S_J_REF:T.S_J_REF + 36].reshape(6, 6)
+            J_ref = self.S[self._j_ref:self._j_ref + 6 * n]
+            J_ref[:] = law._J_ref.ravel()
+            law._J_ref = J_ref.reshape(6, n)
         self._source_given = self.I[T.I_SOURCE] == T.SOURCE_GIVEN
         self._phases = isinstance(src, PhaseSchedule)
         self._synced = False
@@ -105,9 +108,8 @@ class CompiledTick:
             return "controller.fast_path is off: the reference path runs"
         if not step.kin.fast:
             return "the kinematics are pinocchio's (controller.fast_kinematics is off or the arm is no revolute chain)"
-        if step.law.actuation != "torque" and (not step.law.fast or step.kin.robot.dof != 6):
-            return (f"the {step.law.name} law runs section by section (an admittance law on {step.kin.robot.dof} "
-                    "joints: the compiled tick's admittance wants six)")
+        if step.law.actuation != "torque" and not step.law.fast:
+            return f"the {step.law.name} law has no kernels for an arm of {step.kin.robot.dof} joints"
         return CompiledTick(step)
 
     def compile(self) -> None:
@@ -115,7 +117,8 @@ class CompiledTick:
         self._kernel(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.empty((4, 4)),
                      np.empty((6, self.n)))
         if not self.torque:
-            T.velocity_safety(self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.eye(4), np.zeros((6, 6)))
+            T.velocity_finish(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.eye(4),
+                              np.zeros((6, self.n)))
 
     def reset(self) -> None:
         """A new episode: the F/T filter and guard are read from their objects again at its first control tick."""
@@ -165,11 +168,10 @@ class CompiledTick:
         S[T.S_HAS_D] = 0.0 if arbiter.d_override is None else 1.0
         if self._phases:
             S[T.S_PHASE] = step.source.index
-        if self.torque:
-            ns = step.null_space
-            if ns is not None:
-                S[T.S_Q0 + n] = 0.0 if ns.q_0 is None else 1.0
-        else:
+        ns = step.null_space
+        if ns is not None:
+            S[T.S_Q0 + n] = 0.0 if ns.q_0 is None else 1.0
+        if not self.torque:
             law = step.law
             S[T.S_V:T.S_V + 6] = law.V
             S[T.S_SIGMA_REF], S[T.S_SINCE_SVD] = law._sigma_ref, law._since_svd
@@ -228,24 +230,28 @@ class CompiledTick:
         arbiter.applied(r.k, r.d if d_target is not None else None,
                         O[T.OUT_BASE_K:T.OUT_BASE_K + 6] if target is None else target)
         cmd = O[T.OUT_CMD:T.OUT_CMD + n]
+        ns = step.null_space
+        if ns is not None and ns.q_0 is None and S[T.S_Q0 + n] != 0.0:
+            ns.q_0 = S[T.S_Q0:T.S_Q0 + n].copy()
         if self.torque:
-            ns = step.null_space
-            if ns is not None and ns.q_0 is None:
-                ns.q_0 = S[T.S_Q0:T.S_Q0 + n].copy()
             r.tau, r.law_scale = cmd, 1.0
         else:
             law = step.law
             if code == T.NEED_SVD:  # near a singularity (or the 16th tick unrehearsed): the law's DLS on the updated V
-                J = S[T.S_J_S:T.S_J_S + 36].reshape(6, 6) if self.I[T.I_CARTESIAN] else J_b
+                J = S[self._j_s:self._j_s + 6 * n].reshape(6, n) if self.I[T.I_CARTESIAN] else J_b
                 V = S[T.S_V:T.S_V + 6]
                 cmd[:], s_min, _ = dls_inverse_apply(J, V, law.dls)
                 law._J_ref[:] = J_b
                 S[T.S_SIGMA_REF], S[T.S_SINCE_SVD] = s_min, 0.0
                 law.svd_ticks += 1
                 O[T.OUT_SCALE] = K.scale_into_limits(cmd, law.qdot_max, V)
-                code = T.velocity_safety(self.P, self.I, S, O, g, J_b)
+                code = T.NEED_NULL if ns is not None else T.velocity_safety(self.P, self.I, S, O, g, J_b)
             else:
                 law.lu_ticks += 1
+            if code == T.NEED_NULL:  # J_b near rank-deficient: the null space's pinv (its truncation) on the command
+                cmd[:] = ns.velocity(J_b, x[T.X_Q:T.X_Q + n], cmd)
+                S[T.S_Q0:T.S_Q0 + n], S[T.S_Q0 + n] = ns.q_0, 1.0
+                code = T.velocity_safety(self.P, self.I, S, O, g, J_b)
             law.V = S[T.S_V:T.S_V + 6].copy()
             law._sigma_ref, law._since_svd = float(S[T.S_SIGMA_REF]), int(S[T.S_SINCE_SVD])
             r.qdot, r.law_scale = cmd, float(O[T.OUT_SCALE])

@@ -4,8 +4,8 @@
 section, on the kernels of core.kernels: the tool pose and J_b, the success test, the F/T contact wrench, its filter
 and guard, e_G, the base gain source (a phase schedule or the policy's MLP, or a stiffness handed in), the arbiter's
 clamp and slew; then a torque law (GIC, eq. control_law_mod; CIC, eq. conventional_impedance) with G(q) of a revolute
-chain and a redundant arm's posture in the null space, or an admittance law (GAC, eq. desired_admittance; CAC) on six
-joints, its DLS left to the caller where Weyl's bound does not prove the LU solve undamped; and the force, workspace
+chain, or an admittance law (GAC, eq. desired_admittance; CAC) on any joint count, its DLS left to the caller where
+Weyl's bound does not prove the solve undamped; a redundant arm's posture in the null space; and the force, workspace
 and tool-speed checks. The readable parts stay its configuration and its reference
 (tests/test_compiled_tick.py holds the two to 1e-12 on recorded runs); control/compiled.py packs them.
 
@@ -21,23 +21,33 @@ import math
 import numpy as np
 
 from gac_runtime.core.kernels import (_JIT, admittance_tick, cev_into, chain_pose_jacobian, contact_wrench_into,
-                                      ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick, njit, solve_into,
-                                      tool_speed_or_outside)
+                                      ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick, min_norm_solve_into,
+                                      njit, solve_into, tool_speed_or_outside)
 
 # --- I: sizes and switches, then where each group of parameters starts in P
 (I_N, I_CARTESIAN, I_SOURCE, I_INPUT_CEV, I_N_PHASES, I_N_LAYERS, I_FILTER, I_GUARD, I_GRAVITY, I_NULL, I_SVD_EVERY,
  O_CHAIN, O_TASK, O_GD, O_FT, O_GUARD, O_ARB, O_SAFETY, O_NULL, O_GRAV, O_LAW, O_PHASES, O_MLP, I_ALIGNED, I_LAYERS) = range(25)
-# (O_LAW: an admittance law's dt M^-1 (6), its joint-speed limits (6), the DLS threshold)
+# (O_LAW: an admittance law's dt M^-1 (6), its joint-speed limits (n), the DLS threshold; O_NULL: the posture's
+# stiffness, damping, velocity gain, then its joint-speed limits (n))
 # (O_CHAIN: each joint's placement (n 4x4), axis (n 3), the tool frame (4x4); I_ALIGNED: where in I the joints' axis
 # kinds are, ``chain_pose_jacobian``'s ``aligned``; I_LAYERS on: the MLP's (out, in) per layer)
 SOURCE_GIVEN, SOURCE_PHASES, SOURCE_MLP = 0, 1, 2  # the base stiffness: handed in (x), a phase schedule, the MLP
 
-# --- S: the state carried from tick to tick (offsets; the null space's posture q_0 at S_Q0, n long)
+# --- S: the state carried from tick to tick (offsets; from S_Q0 on, sizes in n: ``s_layout``)
 S_FILTERED, S_GUARD_PREV, S_GUARD_P, S_GUARD_ST = 0, 6, 12, 24
 S_INSIDE_SINCE, S_PEAK, S_PHASE, S_K, S_HAS_K, S_D, S_HAS_D, S_AdT_BIAS, S_BIAS = 30, 31, 32, 33, 39, 40, 46, 47, 53
-# an admittance law's (six joints): its twist V, Weyl's reference (sigma_min, ticks since the SVD, J_ref), J_s
-S_V, S_SIGMA_REF, S_SINCE_SVD, S_J_REF, S_J_S = 56, 62, 63, 64, 100
-S_Q0 = 136  # then n entries, then S_Q0 + n: has q_0, then the joint frames' scratch: R_w (9n), p_w (3n)
+S_V, S_SIGMA_REF, S_SINCE_SVD = 56, 62, 63  # an admittance law's twist V, Weyl's reference sigma_min and its age
+S_Q0 = 64  # the null space's posture q_0 (n), then S_Q0 + n: has q_0
+
+
+@njit(**_JIT)
+def s_layout(n):
+    """Where S's n-sized parts start: an admittance law's Weyl reference J_ref (6 x n) and J_s (6 x n), the joint
+    frames' scratch R_w (9n), p_w (3n); and S's size."""
+    j_ref = S_Q0 + n + 1
+    frames = j_ref + 12 * n
+    return j_ref, j_ref + 6 * n, frames, frames + 12 * n
+
 
 # --- x: this tick's inputs: q at X_Q, qdot at X_Q + n
 X_T, X_MODE, X_TARGET, X_D_MODE, X_D_TARGET, X_WRENCH, X_Q = 0, 1, 2, 8, 9, 15, 21
@@ -48,7 +58,8 @@ OUT_T_E, OUT_E_G, OUT_K, OUT_D, OUT_BASE_K, OUT_CMD = 8, 14, 20, 26, 32, 38  # t
 
 # stop codes (OUT_STOP)
 STOP_NONE, STOP_SUCCESS, STOP_FT_ZEROED, STOP_FT_PUSHED, STOP_FORCE, STOP_WORKSPACE, STOP_SPEED = range(7)
-NEED_SVD = 7  # an admittance tick whose LU solve is not proven undamped: V is updated, the DLS is the caller's
+NEED_SVD = 7  # an admittance tick whose solve is not proven undamped: V is updated, the DLS is the caller's
+NEED_NULL = 8  # the law's command is in, the null space's solve failed (J_b rank-deficient): the caller's pinv adds it
 
 
 @njit(**_JIT)
@@ -100,6 +111,33 @@ def null_space_torque_into(J, q, qdot, q_0, stiffness, damping, tau, JJt, y, z, 
         for i in range(6):
             s += J[i, j] * z[i]
         tau[j] += stiffness * (q_0[j] - q[j]) - damping * qdot[j] - s
+    return True
+
+
+@njit(**_JIT)
+def null_space_velocity_into(J, q, q_0, gain, qdot_max, qdot, e, y, z, Q, R):
+    """qdot += N k_v (q_0 - q), N = I - J^+ J by the least-norm solve, the posture part shrunk so that no joint
+    exceeds qdot_max (redundancy.NullSpace.velocity); False (nothing added) where the solve finds J singular (its
+    callers: only once Weyl's bound has proven sigma_min above the DLS threshold)."""
+    n = q.shape[0]
+    for j in range(n):
+        e[j] = gain * (q_0[j] - q[j])
+    for i in range(6):
+        s = 0.0
+        for j in range(n):
+            s += J[i, j] * e[j]
+        y[i] = s
+    x = np.empty(n)
+    if not min_norm_solve_into(J, y, x, Q, R, z):
+        return False
+    shrink = math.inf
+    for j in range(n):
+        e[j] -= x[j]  # the posture velocity, projected
+        room = max(qdot_max[j] - abs(qdot[j]), 0.0)
+        if abs(e[j]) > room:
+            shrink = min(shrink, room / abs(e[j]))
+    for j in range(n):
+        qdot[j] += e[j] * shrink if shrink < math.inf else e[j]
     return True
 
 
@@ -176,7 +214,7 @@ def _front(x, P, I, S, O, g, J_b):
     c = I[O_CHAIN]
     placements, axes, tool = P[c:c + 16 * n].reshape((n, 4, 4)), P[c + 16 * n:c + 19 * n].reshape((n, 3)), \
         P[c + 19 * n:c + 19 * n + 16].reshape((4, 4))
-    w = S_Q0 + n + 1
+    w = s_layout(n)[2]
     R_w, p_w = S[w:w + 9 * n].reshape((n, 3, 3)), S[w + 9 * n:w + 12 * n].reshape((n, 3))
     chain_pose_jacobian(q, placements, axes, I[I[I_ALIGNED]:I[I_ALIGNED] + n], tool, R_w, p_w, g, J_b)
 
@@ -282,7 +320,7 @@ def torque_tick(x, P, I, S, O, g, J_b):
     g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
     c = I[O_CHAIN]
     axes = P[c + 16 * n:c + 19 * n].reshape((n, 3))
-    w = S_Q0 + n + 1
+    w = s_layout(n)[2]
     R_w, p_w = S[w:w + 9 * n].reshape((n, 3, 3)), S[w + 9 * n:w + 12 * n].reshape((n, 3))
 
     # --- law: T = J^T (-f - K_d V) + G(q), the posture in the null space of a redundant arm
@@ -327,27 +365,48 @@ def _force_and_box(P, I, O, g, J_b, qdot):
 
 @njit(**_JIT)
 def velocity_tick(x, P, I, S, O, g, J_b):
-    """One admittance tick (``ControlStep.observe`` + ``control``, six joints) into O, g and J_b: the update and
-    qdot = J^-1 V by LU while Weyl's bound proves it undamped (``core.kernels.admittance_tick``), then safety
-    (``velocity_safety``); NEED_SVD: V is updated, the caller takes the DLS and calls ``velocity_safety``."""
+    """One admittance tick (``ControlStep.observe`` + ``control``) into O, g and J_b: the update and qdot = J^-1 V (six
+    joints: LU; more: the least-norm solve) while Weyl's bound proves it undamped (``core.kernels.admittance_tick``),
+    then ``velocity_finish``; NEED_SVD: V is updated, the caller takes the DLS and calls ``velocity_finish``."""
     code = _front(x, P, I, S, O, g, J_b)
     if code != STOP_NONE:
         O[OUT_STOP] = code
         return code
+    n = I[I_N]
     g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
     c = I[O_LAW]
-    V, qdot = S[S_V:S_V + 6], O[OUT_CMD:OUT_CMD + 6]
+    j_ref, j_s, _, _ = s_layout(n)
+    V, qdot = S[S_V:S_V + 6], O[OUT_CMD:OUT_CMD + n]
+    LU = np.empty((6, 6)) if n == 6 else np.empty((n + 7, 6))  # the solve's scratch (more joints: R, Q, y)
     bound, scale = admittance_tick(I[I_CARTESIAN] != 0, g, g_d, J_b, O[OUT_T_E:OUT_T_E + 6], O[OUT_K:OUT_K + 6],
                                    O[OUT_D:OUT_D + 6], V, P[c:c + 6], np.empty(6), np.empty((3, 3)),
-                                   S[S_J_S:S_J_S + 36].reshape((6, 6)), S[S_J_REF:S_J_REF + 36].reshape((6, 6)),
-                                   S[S_SIGMA_REF], S[S_SINCE_SVD] < I[I_SVD_EVERY], P[c + 12], qdot, np.empty((6, 6)),
-                                   P[c + 6:c + 12])
+                                   S[j_s:j_s + 6 * n].reshape((6, n)), S[j_ref:j_ref + 6 * n].reshape((6, n)),
+                                   S[S_SIGMA_REF], S[S_SINCE_SVD] < I[I_SVD_EVERY], P[c + 6 + n], qdot, LU,
+                                   P[c + 6:c + 6 + n])
     O[OUT_BOUND] = bound
     if bound < 0.0:
         O[OUT_STOP] = NEED_SVD
         return NEED_SVD
     S[S_SINCE_SVD] += 1.0
     O[OUT_SCALE] = scale
+    return velocity_finish(x, P, I, S, O, g, J_b)
+
+
+@njit(**_JIT)
+def velocity_finish(x, P, I, S, O, g, J_b):
+    """After the law's command: a redundant arm's posture in the null space (NEED_NULL where its solve fails), then
+    ``velocity_safety``."""
+    if I[I_NULL]:
+        n = I[I_N]
+        q, q_0, c = x[X_Q:X_Q + n], S[S_Q0:S_Q0 + n], I[O_NULL]
+        if S[S_Q0 + n] == 0.0:  # the posture held: the episode's first control tick's
+            for j in range(n):
+                q_0[j] = q[j]
+            S[S_Q0 + n] = 1.0
+        if not null_space_velocity_into(J_b, q, q_0, P[c + 2], P[c + 3:c + 3 + n], O[OUT_CMD:OUT_CMD + n], np.empty(n),
+                                        np.empty(6), np.empty(6), np.empty((n, 6)), np.empty((6, 6))):
+            O[OUT_STOP] = NEED_NULL
+            return NEED_NULL
     return velocity_safety(P, I, S, O, g, J_b)
 
 
@@ -356,7 +415,7 @@ def velocity_safety(P, I, S, O, g, J_b):
     """``Safety.check`` on an admittance command: force and workspace stops, the tool-point speed scaled into its
     limit with the twist state (``AdmittanceLaw.rescale``)."""
     c = I[O_SAFETY]
-    qdot = O[OUT_CMD:OUT_CMD + 6]
+    qdot = O[OUT_CMD:OUT_CMD + I[I_N]]
     code = _force_and_box(P, I, O, g, J_b, qdot)
     if code != STOP_NONE:
         O[OUT_STOP] = code
@@ -366,6 +425,7 @@ def velocity_safety(P, I, S, O, g, J_b):
         s = P[c + 8] / v_tool
         for i in range(6):
             S[S_V + i] = S[S_V + i] * s
+        for i in range(qdot.shape[0]):
             qdot[i] = qdot[i] * s
     O[OUT_STOP] = STOP_NONE
     return STOP_NONE

@@ -219,6 +219,14 @@ def torque_overrides(period_s: float = TORQUE_PERIOD_S) -> dict:
             "loop.stale_ticks": int(round(0.08 / period_s))}
 
 
+def in_process_overrides(law: str, period_s: float) -> dict:
+    """The in-process arm at ``period_s``: torque-driven for a torque law (``torque_overrides``), velocity-servoed for an
+    admittance law, the link's stale limit kept at 80 ms either way."""
+    if law in ("gic", "cic"):
+        return torque_overrides(period_s)
+    return {"link.kind": "sim", "controller.period_s": period_s, "loop.stale_ticks": int(round(0.08 / period_s))}
+
+
 def load_run_config(path: str | Path | None = None, overrides: Sequence[Override] | Mapping[str, Any] = (), *,
                     task: str | None = None) -> RunConfig:
     """The run config from ``path`` (default: the shipped runtime.yaml) with overrides, checked as one file.
