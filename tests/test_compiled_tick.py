@@ -91,8 +91,8 @@ def test_recorded_in_process_runs_give_the_reference_commands_on_the_compiled_ti
 
 @pytest.mark.parametrize("name", ["fr3_case1_gac", "fr3_case1_cac"])
 def test_unrehearsed_the_fr3s_admittance_takes_the_svd_every_16th_tick_and_keeps_the_reference_commands(name):
-    """No rehearsal refreshes the Weyl reference: every 16th tick the compiled tick hands the DLS to the law (NEED_SVD),
-    the null space then added by its pinv, as the reference adds it."""
+    """No rehearsal refreshes the Weyl reference: every 16th tick takes the DLS by SVD (the compiled tick's own Jacobi
+    SVD against numpy's LAPACK on the reference), the null space then by that SVD's pinv, as the reference adds it."""
     runs = [replay(name, path, rehearsals=0) for path in PATHS]
     assert_same(runs)
     law = runs[2][1].step.law
@@ -100,11 +100,13 @@ def test_unrehearsed_the_fr3s_admittance_takes_the_svd_every_16th_tick_and_keeps
 
 
 def test_the_compiled_null_space_velocity_is_the_pinv_projectors():
-    """``null_space_velocity_into`` against NullSpace.velocity on random FR3 configurations, posture errors and task
-    commands near the joint-speed limits (so that the posture part is shrunk); False where J has a zero row (its callers
-reach it only once Weyl's bound has proven J_b far from singular)."""
+    """``null_space_velocity_into`` (least-norm solve) and ``null_space_velocity_svd_into`` (the Jacobi SVD's pinv,
+    truncated) against NullSpace.velocity on random FR3 configurations, posture errors and task commands near the
+    joint-speed limits (so that the posture part is shrunk), J near singular for the SVD's; the solve False where J
+    has a zero row (its callers reach it only once Weyl's bound has proven J_b far from singular)."""
+    from gac_runtime.core.kernels import jacobi_svd_into
     from gac_runtime.core.redundancy import NullSpace, NullSpaceParams
-    from gac_runtime.core.tick import null_space_velocity_into
+    from gac_runtime.core.tick import null_space_velocity_into, null_space_velocity_svd_into
 
     desc = get_robot("fr3")
     qdot_max = np.array(desc.qdot_max)
@@ -122,7 +124,20 @@ reach it only once Weyl's bound has proven J_b far from singular)."""
                                         np.empty((7, 6)), np.empty((6, 6)))
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
         shrunk += bool(np.any(np.abs(want) >= qdot_max * (1 - 1e-12)))
+        U, sv, Vt = np.linalg.svd(J)  # rank 5 within rcond now and then: the pinv's truncation decides
+        sv[-1] = rng.choice([sv[-1], 1e-3, 1e-9, 0.0])
+        J = (U * sv) @ Vt[:6]
+        ns.reset(q_0)
+        want = ns.velocity(J, q, task)
+        W, Z, s = np.empty((7, 6)), np.empty((6, 6)), np.empty(6)
+        jacobi_svd_into(J, W, Z, s)
+        got = task.copy()
+        null_space_velocity_svd_into(W, s, ns.params.rcond, q, q_0, 4.0, qdot_max, got, np.empty(7))
+        kept = sv[sv > ns.params.rcond * sv.max()]  # either side's projector is off by ~eps x the kept part's cond
+        tol = 1e-12 * max(1.0, kept.max() / kept.min() / 100.0) * max(1.0, np.abs(4.0 * (q_0 - q)).max())
+        np.testing.assert_allclose(got, want, rtol=0, atol=tol)
     assert shrunk > 20  # the shrink was exercised
+    J = rng.normal(size=(6, 7))
     J[5] = 0.0  # rank 5: no least-norm solve, nothing added
     got = task.copy()
     assert not null_space_velocity_into(J, q, q_0, 4.0, qdot_max, got, np.empty(7), np.empty(6), np.empty(6),

@@ -5,8 +5,7 @@ safety, null space, kinematics), which stay the reference path and keep the stat
 k, the schedule's phase, the monitor's success timer, the peak force, an admittance law's twist V and its Weyl
 reference): each tick copies those few values in and out, and the F/T filter and guard run on the kernel's own copy
 from the first control tick of an episode on. A gain source that is neither a phase schedule nor an MLP has its
-stiffness handed in; an admittance tick whose LU solve is not proven undamped takes the law's DLS here, then the
-compiled safety step. ``CompiledTick.build`` says why not (a string) where a part has no compiled form: the
+stiffness handed in. ``CompiledTick.build`` says why not (a string) where a part has no compiled form: the
 pinocchio kinematics, the reference path.
 """
 
@@ -20,7 +19,6 @@ from gac_runtime.control.gain_source import PhaseSchedule
 from gac_runtime.control.stop import StopReason
 from gac_runtime.core import kernels as K
 from gac_runtime.core import tick as T
-from gac_runtime.core.limits import dls_inverse_apply
 
 
 class CompiledTick:
@@ -52,11 +50,11 @@ class CompiledTick:
         put(T.O_SAFETY, safety._ws_min, safety._ws_max, [sc.max_force_n, sc.max_tool_speed_torque_m_s, sc.max_tool_speed_m_s])
         self.torque = law.actuation == "torque"
         if not self.torque:
-            put(T.O_LAW, law._dt_Minv, law.qdot_max, [law.dls.sigma_threshold])
+            put(T.O_LAW, law._dt_Minv, law.qdot_max, [law.dls.sigma_threshold, law.dls.lambda_max])
             I[T.I_SVD_EVERY] = law.SVD_EVERY
         ns = step.null_space
         if ns is not None:  # the torque law's posture stiffness and damping, the admittance law's gain and room
-            put(T.O_NULL, [ns.params.stiffness, ns.d, ns.params.velocity_gain], ns.qdot_max)
+            put(T.O_NULL, [ns.params.stiffness, ns.d, ns.params.velocity_gain, ns.params.rcond], ns.qdot_max)
         if step._zero_gravity is None:  # G(q) of the chain (else the robot compensates gravity itself)
             mass, lever, gvec = kin.chain_inertial()
             put(T.O_GRAV, gvec, mass, lever)
@@ -85,7 +83,7 @@ class CompiledTick:
         self.I[T.I_FILTER], self.I[T.I_GUARD] = int(ft.alpha < 1.0), int(gd.cfg.enabled)
         self.I[T.I_NULL] = int(ns is not None)
         self.P = np.ascontiguousarray(np.concatenate(P) if P else np.zeros(0))
-        self._j_ref, self._j_s, _, size = T.s_layout.py_func(n)
+        self._j_ref, _, _, size = T.s_layout.py_func(n)
         self.S = np.zeros(size)
         self.x = np.zeros(T.X_Q + 2 * n)
         self._n_out = T.OUT_CMD + n
@@ -116,9 +114,6 @@ class CompiledTick:
         """Compile (or load from numba's cache) the kernel, on a copy of the state (nothing of this tick changes)."""
         self._kernel(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.empty((4, 4)),
                      np.empty((6, self.n)))
-        if not self.torque:
-            T.velocity_finish(self.x.copy(), self.P, self.I, self.S.copy(), np.zeros(self._n_out), np.eye(4),
-                              np.zeros((6, self.n)))
 
     def reset(self) -> None:
         """A new episode: the F/T filter and guard are read from their objects again at its first control tick."""
@@ -237,21 +232,10 @@ class CompiledTick:
             r.tau, r.law_scale = cmd, 1.0
         else:
             law = step.law
-            if code == T.NEED_SVD:  # near a singularity (or the 16th tick unrehearsed): the law's DLS on the updated V
-                J = S[self._j_s:self._j_s + 6 * n].reshape(6, n) if self.I[T.I_CARTESIAN] else J_b
-                V = S[T.S_V:T.S_V + 6]
-                cmd[:], s_min, _ = dls_inverse_apply(J, V, law.dls)
-                law._J_ref[:] = J_b
-                S[T.S_SIGMA_REF], S[T.S_SINCE_SVD] = s_min, 0.0
+            if O[T.OUT_BOUND] < 0.0:  # near a singularity (or the 16th tick unrehearsed): the tick took the SVD
                 law.svd_ticks += 1
-                O[T.OUT_SCALE] = K.scale_into_limits(cmd, law.qdot_max, V)
-                code = T.NEED_NULL if ns is not None else T.velocity_safety(self.P, self.I, S, O, g, J_b)
             else:
                 law.lu_ticks += 1
-            if code == T.NEED_NULL:  # J_b near rank-deficient: the null space's pinv (its truncation) on the command
-                cmd[:] = ns.velocity(J_b, x[T.X_Q:T.X_Q + n], cmd)
-                S[T.S_Q0:T.S_Q0 + n], S[T.S_Q0 + n] = ns.q_0, 1.0
-                code = T.velocity_safety(self.P, self.I, S, O, g, J_b)
             law.V = S[T.S_V:T.S_V + 6].copy()
             law._sigma_ref, law._since_svd = float(S[T.S_SIGMA_REF]), int(S[T.S_SINCE_SVD])
             r.qdot, r.law_scale = cmd, float(O[T.OUT_SCALE])

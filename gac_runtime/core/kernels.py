@@ -184,6 +184,76 @@ def cac_step(g, g_d, J_b, T_e_b, k, d, V, dt_Minv, f, J_s):
 
 
 @njit(**_JIT)
+def jacobi_svd_into(J, W, Z, s):
+    """J (6 x n, n >= 6) = Z diag(s) W^T by one-sided Jacobi on the columns of J^T (Hestenes): W n x 6 with orthonormal
+    columns (a zero singular value's column: zero), Z 6 x 6 orthogonal, s >= 0 unsorted. No LAPACK (numba's would import
+    scipy in every process); relative accuracy, a few sweeps for six columns."""
+    n = J.shape[1]
+    for i in range(n):
+        for k in range(6):
+            W[i, k] = J[k, i]
+    for i in range(6):
+        for k in range(6):
+            Z[i, k] = 1.0 if i == k else 0.0
+    for _ in range(40):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                a = b = c = 0.0
+                for i in range(n):
+                    a += W[i, p] * W[i, p]
+                    b += W[i, q] * W[i, q]
+                    c += W[i, p] * W[i, q]
+                if c == 0.0 or abs(c) <= 1e-15 * math.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * c)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = cs * t
+                for i in range(n):
+                    wp, wq = W[i, p], W[i, q]
+                    W[i, p], W[i, q] = cs * wp - sn * wq, sn * wp + cs * wq
+                for i in range(6):
+                    zp, zq = Z[i, p], Z[i, q]
+                    Z[i, p], Z[i, q] = cs * zp - sn * zq, sn * zp + cs * zq
+        if not rotated:
+            break
+    for k in range(6):
+        nrm = 0.0
+        for i in range(n):
+            nrm += W[i, k] * W[i, k]
+        s[k] = math.sqrt(nrm)
+        if s[k] > 0.0:
+            for i in range(n):
+                W[i, k] /= s[k]
+
+
+@njit(**_JIT)
+def dls_into(J, V, threshold, lambda_max, x, W, Z, s):
+    """``limits.dls_inverse_apply`` on J's SVD by ``jacobi_svd_into`` (left in W, Z, s): x = W diag(s / (s^2 +
+    lambda^2)) Z^T V, lambda^2 = lambda_max^2 (1 - (sigma_min / threshold)^2) below the threshold, else 0; returns
+    sigma_min."""
+    jacobi_svd_into(J, W, Z, s)
+    s_min = s[0]
+    for k in range(1, 6):
+        s_min = min(s_min, s[k])
+    lam2 = 0.0 if s_min >= threshold else lambda_max * lambda_max * (1.0 - (s_min / threshold) ** 2)
+    w = np.empty(6)
+    for k in range(6):
+        u = 0.0
+        for i in range(6):
+            u += Z[i, k] * V[i]
+        w[k] = s[k] / (s[k] * s[k] + lam2) * u
+    for j in range(x.shape[0]):
+        v = 0.0
+        for k in range(6):
+            v += W[j, k] * w[k]
+        x[j] = v
+    return s_min
+
+
+@njit(**_JIT)
 def min_norm_solve_into(J, b, x, Q, R, y):
     """x = J^+ b = J^T (J J^T)^-1 b, the least-norm solution of J x = b for a 6 x n J of full row rank (n > 6): J^T =
     Q R by modified Gram-Schmidt (Q n x 6, R 6 x 6 upper), then R^T y = b (y: 6) and x = Q y, so the error grows with

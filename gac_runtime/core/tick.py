@@ -5,8 +5,8 @@ section, on the kernels of core.kernels: the tool pose and J_b, the success test
 and guard, e_G, the base gain source (a phase schedule or the policy's MLP, or a stiffness handed in), the arbiter's
 clamp and slew; then a torque law (GIC, eq. control_law_mod; CIC, eq. conventional_impedance) with G(q) of a revolute
 chain, or an admittance law (GAC, eq. desired_admittance; CAC) on any joint count, its DLS left to the caller where
-Weyl's bound does not prove the solve undamped; a redundant arm's posture in the null space; and the force, workspace
-and tool-speed checks. The readable parts stay its configuration and its reference
+Weyl's bound does not prove the solve undamped taken by a Jacobi SVD (no LAPACK); a redundant arm's posture in the
+null space; and the force, workspace and tool-speed checks. The readable parts stay its configuration and its reference
 (tests/test_compiled_tick.py holds the two to 1e-12 on recorded runs); control/compiled.py packs them.
 
 Five arrays carry everything, so that the call's dispatch checks five arguments instead of fifty:
@@ -21,14 +21,14 @@ import math
 import numpy as np
 
 from gac_runtime.core.kernels import (_JIT, admittance_tick, cev_into, chain_pose_jacobian, contact_wrench_into,
-                                      ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick, min_norm_solve_into,
-                                      njit, solve_into, tool_speed_or_outside)
+                                      dls_into, ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick,
+                                      jacobi_svd_into, min_norm_solve_into, njit, scale_into_limits, solve_into, tool_speed_or_outside)
 
 # --- I: sizes and switches, then where each group of parameters starts in P
 (I_N, I_CARTESIAN, I_SOURCE, I_INPUT_CEV, I_N_PHASES, I_N_LAYERS, I_FILTER, I_GUARD, I_GRAVITY, I_NULL, I_SVD_EVERY,
  O_CHAIN, O_TASK, O_GD, O_FT, O_GUARD, O_ARB, O_SAFETY, O_NULL, O_GRAV, O_LAW, O_PHASES, O_MLP, I_ALIGNED, I_LAYERS) = range(25)
-# (O_LAW: an admittance law's dt M^-1 (6), its joint-speed limits (n), the DLS threshold; O_NULL: the posture's
-# stiffness, damping, velocity gain, then its joint-speed limits (n))
+# (O_LAW: an admittance law's dt M^-1 (6), its joint-speed limits (n), the DLS threshold and lambda_max; O_NULL: the
+# posture's stiffness, damping, velocity gain, pinv rcond, then its joint-speed limits (n))
 # (O_CHAIN: each joint's placement (n 4x4), axis (n 3), the tool frame (4x4); I_ALIGNED: where in I the joints' axis
 # kinds are, ``chain_pose_jacobian``'s ``aligned``; I_LAYERS on: the MLP's (out, in) per layer)
 SOURCE_GIVEN, SOURCE_PHASES, SOURCE_MLP = 0, 1, 2  # the base stiffness: handed in (x), a phase schedule, the MLP
@@ -58,8 +58,6 @@ OUT_T_E, OUT_E_G, OUT_K, OUT_D, OUT_BASE_K, OUT_CMD = 8, 14, 20, 26, 32, 38  # t
 
 # stop codes (OUT_STOP)
 STOP_NONE, STOP_SUCCESS, STOP_FT_ZEROED, STOP_FT_PUSHED, STOP_FORCE, STOP_WORKSPACE, STOP_SPEED = range(7)
-NEED_SVD = 7  # an admittance tick whose solve is not proven undamped: V is updated, the DLS is the caller's
-NEED_NULL = 8  # the law's command is in, the null space's solve failed (J_b rank-deficient): the caller's pinv adds it
 
 
 @njit(**_JIT)
@@ -139,6 +137,35 @@ def null_space_velocity_into(J, q, q_0, gain, qdot_max, qdot, e, y, z, Q, R):
     for j in range(n):
         qdot[j] += e[j] * shrink if shrink < math.inf else e[j]
     return True
+
+
+@njit(**_JIT)
+def null_space_velocity_svd_into(W, s, rcond, q, q_0, gain, qdot_max, qdot, e):
+    """``null_space_velocity_into`` from J's SVD (``kernels.jacobi_svd_into``'s W, s): J^+ J = W_r W_r^T over the
+    singular values above rcond x the largest, as np.linalg.pinv truncates (the reference's projector near a
+    singularity)."""
+    n = q.shape[0]
+    s_max = 0.0
+    for k in range(6):
+        s_max = max(s_max, s[k])
+    for j in range(n):
+        e[j] = gain * (q_0[j] - q[j])
+    c = np.zeros(6)
+    for k in range(6):
+        if s[k] > rcond * s_max:
+            for j in range(n):
+                c[k] += W[j, k] * e[j]
+    shrink = math.inf
+    for j in range(n):
+        v = 0.0
+        for k in range(6):
+            v += W[j, k] * c[k]
+        e[j] -= v
+        room = max(qdot_max[j] - abs(qdot[j]), 0.0)
+        if abs(e[j]) > room:
+            shrink = min(shrink, room / abs(e[j]))
+    for j in range(n):
+        qdot[j] += e[j] * shrink if shrink < math.inf else e[j]
 
 
 @njit(**_JIT)
@@ -367,7 +394,8 @@ def _force_and_box(P, I, O, g, J_b, qdot):
 def velocity_tick(x, P, I, S, O, g, J_b):
     """One admittance tick (``ControlStep.observe`` + ``control``) into O, g and J_b: the update and qdot = J^-1 V (six
     joints: LU; more: the least-norm solve) while Weyl's bound proves it undamped (``core.kernels.admittance_tick``),
-    then ``velocity_finish``; NEED_SVD: V is updated, the caller takes the DLS and calls ``velocity_finish``."""
+    else the DLS by SVD, Weyl's reference renewed (``AdmittanceLaw._step_fast``: O[OUT_BOUND] < 0 on such a tick);
+    then a redundant arm's posture and the safety step."""
     code = _front(x, P, I, S, O, g, J_b)
     if code != STOP_NONE:
         O[OUT_STOP] = code
@@ -376,37 +404,41 @@ def velocity_tick(x, P, I, S, O, g, J_b):
     g_d = P[I[O_GD]:I[O_GD] + 16].reshape((4, 4))
     c = I[O_LAW]
     j_ref, j_s, _, _ = s_layout(n)
-    V, qdot = S[S_V:S_V + 6], O[OUT_CMD:OUT_CMD + n]
+    V, qdot, qdot_max = S[S_V:S_V + 6], O[OUT_CMD:OUT_CMD + n], P[c + 6:c + 6 + n]
+    J_s, J_ref = S[j_s:j_s + 6 * n].reshape((6, n)), S[j_ref:j_ref + 6 * n].reshape((6, n))
     LU = np.empty((6, 6)) if n == 6 else np.empty((n + 7, 6))  # the solve's scratch (more joints: R, Q, y)
+
+    # --- law: V(k+1) = V(k) + dt M^-1 (T_e - f - K_d V(k)), qdot_d = J^-1 V(k+1)
     bound, scale = admittance_tick(I[I_CARTESIAN] != 0, g, g_d, J_b, O[OUT_T_E:OUT_T_E + 6], O[OUT_K:OUT_K + 6],
-                                   O[OUT_D:OUT_D + 6], V, P[c:c + 6], np.empty(6), np.empty((3, 3)),
-                                   S[j_s:j_s + 6 * n].reshape((6, n)), S[j_ref:j_ref + 6 * n].reshape((6, n)),
-                                   S[S_SIGMA_REF], S[S_SINCE_SVD] < I[I_SVD_EVERY], P[c + 6 + n], qdot, LU,
-                                   P[c + 6:c + 6 + n])
+                                   O[OUT_D:OUT_D + 6], V, P[c:c + 6], np.empty(6), np.empty((3, 3)), J_s, J_ref,
+                                   S[S_SIGMA_REF], S[S_SINCE_SVD] < I[I_SVD_EVERY], P[c + 6 + n], qdot, LU, qdot_max)
     O[OUT_BOUND] = bound
-    if bound < 0.0:
-        O[OUT_STOP] = NEED_SVD
-        return NEED_SVD
-    S[S_SINCE_SVD] += 1.0
+    W, s = np.empty((n, 6)), np.empty(6)
+    if bound < 0.0:  # not proven undamped (or the reference aged): the DLS by SVD, the reference renewed with it
+        s_min = dls_into(J_s if I[I_CARTESIAN] else J_b, V, P[c + 6 + n], P[c + 7 + n], qdot, W, np.empty((6, 6)), s)
+        for i in range(6):
+            for j in range(n):
+                J_ref[i, j] = J_b[i, j]
+        S[S_SIGMA_REF], S[S_SINCE_SVD] = s_min, 0.0
+        scale = scale_into_limits(qdot, qdot_max, V)
+    else:
+        S[S_SINCE_SVD] += 1.0
     O[OUT_SCALE] = scale
-    return velocity_finish(x, P, I, S, O, g, J_b)
 
-
-@njit(**_JIT)
-def velocity_finish(x, P, I, S, O, g, J_b):
-    """After the law's command: a redundant arm's posture in the null space (NEED_NULL where its solve fails), then
-    ``velocity_safety``."""
+    # --- a redundant arm's posture in the null space (from the SVD where one was taken: the reference's pinv)
     if I[I_NULL]:
-        n = I[I_N]
         q, q_0, c = x[X_Q:X_Q + n], S[S_Q0:S_Q0 + n], I[O_NULL]
         if S[S_Q0 + n] == 0.0:  # the posture held: the episode's first control tick's
             for j in range(n):
                 q_0[j] = q[j]
             S[S_Q0 + n] = 1.0
-        if not null_space_velocity_into(J_b, q, q_0, P[c + 2], P[c + 3:c + 3 + n], O[OUT_CMD:OUT_CMD + n], np.empty(n),
-                                        np.empty(6), np.empty(6), np.empty((n, 6)), np.empty((6, 6))):
-            O[OUT_STOP] = NEED_NULL
-            return NEED_NULL
+        if bound < 0.0 or not null_space_velocity_into(J_b, q, q_0, P[c + 2], P[c + 4:c + 4 + n], qdot, np.empty(n),
+                                                        np.empty(6), np.empty(6), np.empty((n, 6)), np.empty((6, 6))):
+            if bound >= 0.0:  # (the solve found J_b singular: Weyl's bound said otherwise; the SVD decides)
+                jacobi_svd_into(J_b, W, np.empty((6, 6)), s)
+            null_space_velocity_svd_into(W, s, P[c + 3], q, q_0, P[c + 2], P[c + 4:c + 4 + n], qdot, np.empty(n))
+
+    # --- safety: force and workspace stop the episode; the tool-speed limit scales command and state
     return velocity_safety(P, I, S, O, g, J_b)
 
 
