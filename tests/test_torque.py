@@ -147,19 +147,18 @@ def test_a_law_the_link_cannot_take_is_refused_before_anything_moves():
 
 
 @pytest.mark.slow
-@pytest.mark.long(100)
+@pytest.mark.long(45)
 def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
-    """A tiny Table I (8 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
+    """A tiny Table I (4 demonstrations per law, 2 trials per cell): every file, every cell with its interval and the
     paper's number, the set-up's differences written in. Then the transfer claim as a seeded statistical test on its
     policies (issue 11 item 6): on the paper's three moved holes (Cases 1-3, 6 trials a method) GIC+GCEV inserts and
-    CIC+CEV does not, one-sided Fisher exact p < 0.05. Then Table II in the same folder, reusing Table I's default
-    data and GIC+GCEV."""
+    CIC+CEV does not, one-sided Fisher exact p < 0.05."""
     from gac_runtime.apps.plots import fisher_one_sided
 
-    r = gac("reproduce", "table1", "--scale", "0.022", "--epochs", "40", "--out", str(tmp_path), timeout=600)  # 40: the paper's
+    r = gac("reproduce", "table1", "--scale", "0.011", "--epochs", "40", "--out", str(tmp_path), timeout=600)  # 40: the paper's
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "table1.json").read_text())
-    assert s["episodes_per_law"] == 8 and s["trials_per_task"] == 2
+    assert s["episodes_per_law"] == 4 and s["trials_per_task"] == 2
     assert set(s["cells"]) == {"GIC+GCEV", "CIC+CEV", "GIC+CEV", "CIC+GCEV"}
     assert s["tasks"] == ["paper_default", "paper_case1", "paper_case2", "paper_case3"] and s["train_task"] == "paper_train"
     assert set(s["transfer_test"]) == set(s["tasks"]) and all(0 < p <= 1 for p in s["transfer_test"].values())
@@ -169,10 +168,10 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     md = (tmp_path / "table1.md").read_text()
     assert "| GIC+GCEV |" in md and "/ 99" in md and "Differences from the paper" in md and "force stop" in md
     # 2 trials per cell mean nothing against the paper's 100: said so, and no cell marked
-    assert s["comparable"] is False and "**Too small to compare**: at 0.022 of the paper's size, 2 trial(s)" in md
+    assert s["comparable"] is False and "**Too small to compare**: at 0.011 of the paper's size, 2 trial(s)" in md
     assert "✗" not in md and "✗" not in r.stdout
     assert (tmp_path / "table1.png").stat().st_size > 10_000
-    assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 8 for law in ("gic", "cic"))
+    assert all(len(list((tmp_path / f"data_{law}").glob("*.gacrec"))) == 4 for law in ("gic", "cic"))
     moved = ("paper_case1", "paper_case2", "paper_case3")  # the trained policies on the holes they were not shown
     trials = sum(s["results"]["GIC+GCEV"][t]["trials"] for t in moved)
     assert trials == sum(s["results"]["CIC+CEV"][t]["trials"] for t in moved)
@@ -182,16 +181,22 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
     assert fisher_one_sided(gic, trials, cic, trials) < 0.05
     r = gac_here("reproduce", "table1", "--scale", "2", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--scale" in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.long(45)
+def test_gac_reproduce_table2_collects_trains_and_tests_on_tilts_and_reuses_a_folders_data(tmp_path):
+    """A tiny Table II: the default data and the augmented data over drawn tilts, GIC+GCEV and GIC+CEV trained (the
+    paper's networks), trials on tilts in and out of the training range. Run again in the same folder (as in a Table I
+    folder, whose data_gic and gic_gcev.pt it shares), nothing is collected or trained again."""
     r = gac_here("reproduce", "table2", "--epochs", "0", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "--epochs" in r.stderr and "Traceback" not in r.stderr
-    # Table II in the same folder: Table I's default data and GIC+GCEV are reused, the augmented data is new
-    ck_time = (tmp_path / "gic_gcev.pt").stat().st_mtime_ns
     r = gac("reproduce", "table2", "--scale", "0.003", "--epochs", "5", "--out", str(tmp_path), timeout=600)
     assert r.returncode == 0, r.stderr
     s2 = json.loads((tmp_path / "table2.json").read_text())
-    assert s2["training"]["GIC+CEV"]["epochs"] <= 5 < s2["training"]["GIC+GCEV"]["epochs"]  # the reused one as trained
+    assert all(s2["training"][m]["epochs"] <= 5 for m in ("GIC+GCEV", "GIC+CEV"))
     assert any("at most 5 epochs" in d for d in s2["differences"])
-    assert (tmp_path / "gic_gcev.pt").stat().st_mtime_ns == ck_time and "collect_data_gic" not in s2["stages"]
+    assert s2["stages"]["collect_data_gic"]["episodes"] == s2["episodes_default"] == 4
     assert s2["tasks"] == ["in_distribution", "out_of_distribution"] and set(s2["cells"]) == {"GIC+GCEV", "GIC+CEV"}
     assert s2["cells"]["GIC+CEV"]["out_of_distribution"]["paper"] == 43 and s2["networks"]["GIC+CEV"] == [128] * 7
     assert s2["episodes_augmented"] == 9 and len(list((tmp_path / "data_gic_aug").rglob("*.gacrec"))) == 9
@@ -201,6 +206,14 @@ def test_gac_reproduce_table1_writes_the_table_beside_the_papers(tmp_path):
         regimes[d["regime"]].append(abs(d["angle_deg"]))
     assert max(regimes["in_distribution"]) <= 90 < min(regimes["out_of_distribution"]) <= 135
     assert "samples" in (tmp_path / "table2.md").read_text() and (tmp_path / "table2.png").exists()
+    # again in the same folder, with another epoch limit: the data and both checkpoints are the folder's
+    ck_time = {ck: (tmp_path / ck).stat().st_mtime_ns for ck in ("gic_gcev.pt", "gic_cev_aug.pt")}
+    r = gac("reproduce", "table2", "--scale", "0.003", "--epochs", "2", "--out", str(tmp_path), timeout=600)
+    assert r.returncode == 0, r.stderr
+    again = json.loads((tmp_path / "table2.json").read_text())
+    assert {ck: (tmp_path / ck).stat().st_mtime_ns for ck in ck_time} == ck_time and again["stages"] == {}
+    assert again["training"] == s2["training"]  # the reused checkpoints as they were trained
+    assert [d["success"] for d in again["details"]] == [d["success"] for d in s2["details"]]  # the same seeded trials
 
 
 @pytest.mark.slow
