@@ -224,3 +224,33 @@ def test_the_emulated_cells_net_ft_box_binds_the_cells_address():
         finally:
             stop(p)
         assert f"fci://{host}:1337" in line and f"Net F/T box on udp://{box}:" in line, line
+
+
+
+def test_the_force_stop_sits_below_the_fr3s_collision_reflex():
+    """The FR3's own Cartesian collision reflex (link.franka.collision_force, set at every connect) ends a motion in a
+    reflex that needs a recovery: the runtime's force stop is kept at 90 % of its lowest force threshold, so that the
+    runtime stops first, named; a tighter configured stop stays, and a link without such a reflex keeps the config's."""
+    import numpy as np
+
+    from gac_runtime.core import tick as T
+    from gac_runtime.model.registry import get_robot
+    from gac_runtime.robots.franka.config import FrankaConfig
+    from gac_runtime.robots.franka.robot import FrankaRobot
+    from gac_runtime.robots.replay import ReplayRobot
+    from gac_runtime.runtime import Runtime, load_run_config
+
+    desc = get_robot("fr3")
+    ov = {"robot.model": "fr3", "controller.law": "gic", "controller.period_s": 0.001, "gain_channel.enabled": False}
+    for collision, configured, want in (((60.0, 70.0, 80.0, 20.0, 20.0, 20.0), 150.0, 54.0),
+                                        ((60.0,) * 3 + (20.0,) * 3, 40.0, 40.0)):
+        cfg = load_run_config(overrides={**ov, "link.kind": "franka", "safety.max_force_n": configured})
+        robot = FrankaRobot(FrankaConfig(collision_force=collision), desc)  # (pylibfranka is imported at connect)
+        rt = Runtime(cfg, robot)
+        assert rt.step.safety.cfg.max_force_n == pytest.approx(want)
+        assert rt.step.safety.stop_for(0, 55.0, np.zeros(3), 0.0)[1] == f"contact force 55.0 N over the limit {want:g} N"
+        c = rt.step.compiled  # the compiled tick packs the same stop
+        assert c is not None and c.P[c.I[T.O_SAFETY] + 6] == pytest.approx(want)
+    zeros = {k: np.zeros((1, m)) for k, m in (("q", 7), ("qdot", 7), ("wrench", 6))}
+    other = ReplayRobot(desc.qdot_max, {"seq": np.zeros(1), "bits": np.zeros(1), **zeros})
+    assert Runtime(load_run_config(overrides={**ov, "link.kind": "sim"}), other).step.safety.cfg.max_force_n == 150.0

@@ -55,6 +55,9 @@ class Robot(abc.ABC):
         self.ft_sensor = None  # an F/T sensor link (e.g. robots.netft.NetFtSensor) whose readings states carry
         self.safety_scale = 1.0  # the controller's own speed override, from its last status
         self.torque_limiter: TorqueLimiter | None = None  # a torque-driven link's
+        # the contact force at which the robot's own collision reflex stops it (a Franka's Cartesian thresholds), N;
+        # the runtime keeps its force stop below it (None: no such reflex, or none this link sets)
+        self.collision_force_n: float | None = None
         self.mode = "velocity"  # what this stream commands (``use_torque`` switches a link that offers both)
 
     def use_torque(self) -> None:

@@ -18,6 +18,7 @@ import time
 import traceback
 import uuid
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ from gac_runtime.control.ft import FtProcessor
 from gac_runtime.control.gain_source import GainSource, PhaseSchedule
 from gac_runtime.control.monitor import TaskMonitor, stall_reason
 from gac_runtime.control.motion import arrived, joint_move_velocity
-from gac_runtime.control.safety import Safety
+from gac_runtime.control.safety import Safety, SafetyConfig
 from gac_runtime.control.step import RECORD, SECTIONS, SEND, ControlStep, RehearsalCut, TickResult
 from gac_runtime.control.stop import StopReason, robot_stop_reason
 from gac_runtime.control.task import Task, load_task, sample_start_configuration
@@ -55,6 +56,7 @@ from gac_runtime.runtime.summary import Progress, RunSummary
 from gac_runtime.transport import gain_protocol as GP
 
 log = get_logger(__name__)
+REFLEX_MARGIN = 0.9  # the force stop at most this fraction of a robot's own collision threshold (Robot.collision_force_n)
 
 
 def _no_cpu_clock() -> int:
@@ -108,8 +110,8 @@ class Runtime:
         self.ft = FtProcessor(cfg.ft, self.desc, flange_T_tool, self.dt, fast=c.fast_path)
         self.monitor = TaskMonitor(self.task, self.dt)
         null_space = NullSpace(self.desc.dof, self.law_qdot_max, c.null_space.params()) if self.desc.dof > 6 else None
-        self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(cfg.safety, fast=c.fast_path), self.monitor,
-                                self.task, SectionTimer(SECTIONS, 1), null_space)
+        self.step = ControlStep(self.kin, self.ft, self.source, self.arbiter, self.law, Safety(self._safety(), fast=c.fast_path),
+                                self.monitor, self.task, SectionTimer(SECTIONS, 1), null_space)
         if c.compiled_tick:
             why = self.step.compile_tick()
             if why is not None:
@@ -138,6 +140,17 @@ class Runtime:
         self._cpu_ns = time.thread_time_ns if robot.clocked else _no_cpu_clock
 
     # ------------------------------------------------------------------ gain channel, recording
+    def _safety(self) -> SafetyConfig:
+        """cfg.safety, its force stop kept below the robot's own collision reflex where the link sets one (a
+        Franka's): the runtime ends the episode, named, before the robot's reflex does (it needs a recovery)."""
+        s, reflex = self.cfg.safety, getattr(self.robot, "collision_force_n", None)
+        if reflex is None or s.max_force_n < REFLEX_MARGIN * reflex:
+            return s
+        stop = round(REFLEX_MARGIN * reflex, 1)
+        log.info("force_stop_below_reflex", max_force_n=stop, configured_n=s.max_force_n, robot_reflex_n=reflex,
+                 note=f"the force stop at {stop:g} N, {REFLEX_MARGIN:.0%} of the robot's collision threshold")
+        return replace(s, max_force_n=stop)
+
     def open_gain_channel(self) -> GainServer | None:
         """Bind the gain channel (once; it serves every episode of this runtime)."""
         if self.gain_server is None and self.cfg.gain_channel.enabled:
@@ -166,7 +179,7 @@ class Runtime:
             "period_s": self.dt,
             "episode_index": self.episode_index, "config_hash": self.config_hash, "software_version": __version__,
             "mapping": self.mapping.to_dict(), "started_unix": time.time(), "link": self.cfg.link.kind,
-            "gain_source": self.source.name, "max_force_n": self.cfg.safety.max_force_n,
+            "gain_source": self.source.name, "max_force_n": self.step.safety.cfg.max_force_n,
             "hole_pose": self.task.hole_pose.tolist(),
             "phases": [p.name for p in getattr(self.source, "phases", ())],  # what a record's phase index names
             **self.extra_meta,

@@ -77,6 +77,7 @@ class FrankaRobot(Robot):
         self.torque_limiter = TorqueLimiter(robot.torque.tau_max, robot.torque.tau_rate_max, period_s)
         self.mode = actuation
         self.ft_source = ft_source
+        self.collision_force_n = float(min(cfg.collision_force[:3]))  # SetCollisionBehavior's, at every connect
         self._fr = None  # the pylibfranka module, imported at connect
         self._robot = None  # pylibfranka.Robot: one connection a stream
         self._ctl = None  # its ActiveControl once the motion started
