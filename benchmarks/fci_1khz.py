@@ -64,6 +64,8 @@ def main() -> None:
     for s in summaries:
         stop_reasons[s["stop_reason"]] = stop_reasons.get(s["stop_reason"], 0) + 1
 
+    peaks = [s["peak_force_n"] for s in summaries if s.get("peak_force_n") is not None]
+
     def pooled(key: str, q: str) -> float:
         v = [s[key][q] for s in summaries if s.get(key)]
         return round(float(np.median(v)), 1) if v else float("nan")
@@ -80,6 +82,8 @@ def main() -> None:
         "runtime_median_of_episodes_us": {"tick_p50": pooled("tick_compute_us", "p50"),
                                           "tick_p99": pooled("tick_compute_us", "p99"),
                                           "reply_p50": pooled("reply_us", "p50"), "reply_p99": pooled("reply_us", "p99")},
+        # how hard the contacts pressed (the runtime's F/T), beside the robot's collision thresholds
+        "peak_force_n": {"p50": round(float(np.median(peaks)), 1), "max": round(float(np.max(peaks)), 1)} if peaks else None,
         "spin_baseline_before": before, "spin_baseline_after": after,
     }
     out["meets_target"] = taken >= 0.995 and not e["reflexes_by_error"]
