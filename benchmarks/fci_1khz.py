@@ -76,6 +76,8 @@ def main() -> None:
         "python": sys.version.split()[0], "streaming_s": round(time.monotonic() - t0, 1), "episodes": episodes,
         "stop_reasons": stop_reasons, "robot": {"cycles": f["cycles"], "commands_valid": f["commands_valid"],
                                                 "cycles_missed": f["cycles_missed"], "commands_stale": f["commands_stale"],
+                                                # of them, in a motion's first 100 cycles (a start-up cost, not the loop's)
+                                                "cycles_missed_at_start": f.get("cycles_missed_at_start"),
                                                 "commands_in_time_percent": round(100.0 * taken, 3),
                                                 "cycles_late": f.get("cycles_late"),  # the emulator behind its own clock
                                                 "reflexes": e["reflexes_by_error"]},

@@ -117,6 +117,8 @@ def test_a_stalled_runtime_ends_in_the_robots_named_communication_reflex_and_not
     emu.wait(timeout=20)
     e = json.loads((tmp_path / "emu.json").read_text())
     assert e["reflexes_by_error"].get("communication_constraints_violation", 0) >= 1 and e["fci"]["recoveries"] == 1
+    # the 20 in a row were missed 0.3 s into the motion, not in its first 100 cycles: counted apart from a start's
+    assert e["fci"]["cycles_missed"] - e["fci"]["cycles_missed_at_start"] >= 20
     stood = e["arms"]["velocity"]  # after the reflex the joint impedance holds the arm where it stopped
     assert stood["limit_violations"] == 0
 

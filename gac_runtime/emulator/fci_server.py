@@ -52,6 +52,7 @@ _COMMAND_REFLEXES = ("controller_torque_discontinuity", "tau_J_range_violation",
                      "joint_motion_generator_velocity_limits_violation", "joint_motion_generator_acceleration_discontinuity")
 MISSED_FOR_REFLEX = 20  # commands missed in a row before the communication reflex (libfranka's docs)
 SUCCESS_WINDOW = 100  # control_command_success_rate: over the last 100 commands
+START_CYCLES = 100  # a motion's first cycles: what is missed there (a start-up cost) is counted apart too
 # libfranka's examples' collision thresholds (torques N m, forces N / N m): the emulated robot's until a client sets its own
 DEFAULT_TORQUE_THRESHOLDS = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
 DEFAULT_FORCE_THRESHOLDS = (20.0, 20.0, 20.0, 25.0, 25.0, 25.0)
@@ -115,7 +116,7 @@ class FciServer:
         self.load = (0.0, (0.0, 0.0, 0.0), (0.0,) * 9)
         self.joint_impedance = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
         self.counters = {"sessions": 0, "cycles": 0, "commands": 0, "commands_valid": 0, "commands_stale": 0,
-                         "cycles_missed": 0, "bad_packets": 0, "reflexes": 0, "moves": 0, "refused_connects": 0,
+                         "cycles_missed": 0, "cycles_missed_at_start": 0, "bad_packets": 0, "reflexes": 0, "moves": 0, "refused_connects": 0,
                          "recoveries": 0, "cycles_late": 0}  # cycles_late: this process behind its own 1 ms clock
         self.reflexes: dict[str, int] = {}
         self._pending: F.RobotCommand | None = None
@@ -296,6 +297,7 @@ class FciServer:
         self._stream.reset()
         self.motion = (cid, kind)
         self._commanded = False
+        self._motion_cycles = 0
         self.robot_mode = F.RobotMode.MOVE
         self._prepared = None  # the next state shows the motion
         self.missed_in_row = 0
@@ -375,12 +377,15 @@ class FciServer:
             if c is not None and not valid:
                 self.counters["commands_stale"] += 1
             self.taken.append(valid)
+            self._motion_cycles += 1
             if valid:
                 self.counters["commands_valid"] += 1
                 self.missed_in_row = 0
                 self._commanded = True
             else:
                 self.counters["cycles_missed"] += 1
+                if self._motion_cycles <= START_CYCLES:
+                    self.counters["cycles_missed_at_start"] += 1
                 self.missed_in_row += 1
             if self.missed_in_row >= self.cfg.missed_for_reflex:
                 self._reflex("communication_constraints_violation")
