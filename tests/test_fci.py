@@ -338,6 +338,7 @@ def test_the_net_ft_box_beside_the_emulated_fr3_reads_whichever_arm_holds_it():
         box.close()
 
 
+@pytest.mark.serial  # the client answers from a thread of this process: a loaded host's scheduling is what it would test
 def test_a_robot_whose_own_cycle_runs_long_still_takes_the_commands_that_came_in_time():
     """The emulated FR3's cycle taking longer than its millisecond (a heavy contact step on a busy host): the cycles run
     back to back, and each still takes the command that answered the state before it. The emulator read its socket
