@@ -109,8 +109,13 @@ schedule:                        # fixed gains per phase; actions a in [-1, 1]^6
       action: [0.3, 0.3, 0.67, 0.6, 0.6, 0.6]
 robot_schedules:                 # an arm's own phase schedule, followed instead of `schedule` when robot.model names it
   fr3:                           # the FR3: rotation soft (K_R 25 N m/rad, K_d 40): the paper's 229 with K_d 121 oscillates
-    - name: approach             #   through its 1-2 ms command latency in torque mode and drives the peg into the rim
-      gains:                     #   (docs/franka.md); along the axis 200 N/m once aligned, not 1000 (the light arm)
+    - name: orient               #   through its 1-2 ms command latency in torque mode and drives the peg into the rim
+      gains:                     #   (docs/franka.md); so the tilt is taken out first, every gain at its softest (else a
+        action: [-1.0, -1.0, -1.0, -1.0, -1.0, -1.0]   # start tilted 0.46 rad met the rim 5 mm off axis at 9 cm/s)
+      until:
+        rotation_below: 0.05
+    - name: approach             # along the axis 200 N/m once aligned, not 1000 (the light arm)
+      gains:
         action: [0.5, 0.5, -0.6, -1.0, -1.0, -1.0]
       until:
         lateral_below_m: 0.0005

@@ -113,7 +113,7 @@ def test_an_arm_named_under_robot_schedules_follows_its_own_phases():
     fr = load_run_config(overrides={"robot.model": "fr3", "link.kind": "sim"})
     assert lr.phase_schedule() == lr.schedule and lr.schedule[1].gains.action[2] == pytest.approx(0.67)
     assert fr.phase_schedule() == fr.robot_schedules["fr3"] != fr.schedule
-    assert [p.name for p in fr.phase_schedule()] == ["approach", "insert"]
+    assert [p.name for p in fr.phase_schedule()] == ["orient", "approach", "insert"]  # the tilt out first
     assert all(a == -1.0 for p in fr.phase_schedule() for a in p.gains.action[3:])  # the FR3's soft rotation
     assert hash(lr) == hash(load_run_config())  # a run config stays hashable, as frozen configs are
     for value, words in (({"ur10": [{"name": "a", "gains": {"action": [0.0] * 6}}]}, "no arm of that name; the arms: fr3"),
