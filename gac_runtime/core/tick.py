@@ -4,9 +4,9 @@
 section, on the kernels of core.kernels: the tool pose and J_b, the success test, the F/T contact wrench, its filter
 and guard, e_G, the base gain source (a phase schedule or the policy's MLP, or a stiffness handed in), the arbiter's
 clamp and slew; then a torque law (GIC, eq. control_law_mod; CIC, eq. conventional_impedance) with G(q) of a revolute
-chain, or an admittance law (GAC, eq. desired_admittance; CAC) on any joint count, its DLS left to the caller where
-Weyl's bound does not prove the solve undamped taken by a Jacobi SVD (no LAPACK); a redundant arm's posture in the
-null space; and the force, workspace and tool-speed checks. The readable parts stay its configuration and its reference
+chain, or an admittance law (GAC, eq. desired_admittance; CAC) on any joint count, its DLS by a Jacobi SVD in the
+same call (no LAPACK) where Weyl's bound does not prove the solve undamped; a redundant arm's posture in the null
+space; and the force, workspace and tool-speed checks. The readable parts stay its configuration and its reference
 (tests/test_compiled_tick.py holds the two to 1e-12 on recorded runs); control/compiled.py packs them.
 
 Five arrays carry everything, so that the call's dispatch checks five arguments instead of fifty:
@@ -22,7 +22,8 @@ import numpy as np
 
 from gac_runtime.core.kernels import (_JIT, admittance_tick, cev_into, chain_pose_jacobian, contact_wrench_into,
                                       dls_into, ft_guard_step, gcev_into, hole_depth_lateral, impedance_tick,
-                                      jacobi_svd_into, min_norm_solve_into, njit, scale_into_limits, solve_into, tool_speed_or_outside)
+                                      jacobi_svd_into, min_norm_solve_into, njit, scale_into_limits, solve_into,
+                                      tool_speed_or_outside)
 
 # --- I: sizes and switches, then where each group of parameters starts in P
 (I_N, I_CARTESIAN, I_SOURCE, I_INPUT_CEV, I_N_PHASES, I_N_LAYERS, I_FILTER, I_GUARD, I_GRAVITY, I_NULL, I_SVD_EVERY,

@@ -139,7 +139,6 @@ class Runtime:
         # advances (the in-process sim: its physics runs inside the tick's send; tick_cpu_us reads 0 there)
         self._cpu_ns = time.thread_time_ns if robot.clocked else _no_cpu_clock
 
-    # ------------------------------------------------------------------ gain channel, recording
     def _safety(self) -> SafetyConfig:
         """cfg.safety, its force stop kept below the robot's own collision reflex where the link sets one (a
         Franka's): the runtime ends the episode, named, before the robot's reflex does (it needs a recovery)."""
@@ -151,6 +150,7 @@ class Runtime:
                  note=f"the force stop at {stop:g} N, {REFLEX_MARGIN:.0%} of the robot's collision threshold")
         return replace(s, max_force_n=stop)
 
+    # ------------------------------------------------------------------ gain channel, recording
     def open_gain_channel(self) -> GainServer | None:
         """Bind the gain channel (once; it serves every episode of this runtime)."""
         if self.gain_server is None and self.cfg.gain_channel.enabled:
