@@ -122,6 +122,21 @@ def emulator():
         stop(p)
 
 
+@pytest.fixture
+def arm_emulator(emulator):
+    """``arm_emulator(robot, protocol, port, *args, log_level="warning")``: ``gac emulator --robot R --protocol P`` on a
+    loopback address of its own whose TCP ``port`` is free (a vendor's client always connects to one port: FCI's 1337,
+    RTDE's 30004); returns (host, process), stopped at the test's end."""
+    from gac_runtime.apps.procs import free_loopback_host
+
+    def start(robot: str, protocol: str, port: int, *args: str, log_level: str = "warning"):
+        host = free_loopback_host(port)
+        return host, emulator("--robot", robot, "--protocol", protocol, "--host", host, *args, log_level=log_level,
+                              stderr=subprocess.PIPE)
+
+    return start
+
+
 @pytest.fixture(scope="session")
 def robot():
     return LRMATE200ID7L

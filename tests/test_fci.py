@@ -17,7 +17,7 @@ import pytest
 from gac_runtime.apps.procs import free_loopback_host
 from gac_runtime.transport import fci as F
 
-from conftest import ENV, gac_here, start_emulator, stop
+from conftest import ENV, gac_here
 
 PEER = Path(__file__).with_name("fci_peer.py")
 needs_pylibfranka = pytest.mark.skipif(importlib.util.find_spec("pylibfranka") is None,
@@ -160,18 +160,9 @@ def test_each_error_index_is_the_flag_libfranka_names(tmp_path):
 PATIENT = ("--set", "fci.missed_for_reflex=200")
 
 @pytest.fixture
-def fci_emulator():
-    started = []
-
-    def start(*args, mode="realtime"):
-        host = free_host()
-        started.append(start_emulator("--robot", "fr3", "--protocol", "fci", "--host", host, "--mode", mode, *args,
-                                      log_level="warning", stderr=subprocess.PIPE))
-        return host, started[-1]
-
-    yield start
-    for p in started:
-        stop(p)
+def fci_emulator(arm_emulator):
+    """``fci_emulator(*args, mode=...)``: an emulated FR3 serving FCI on an address of its own (host, process)."""
+    return lambda *args, mode="realtime": arm_emulator("fr3", "fci", F.COMMAND_PORT, "--mode", mode, *args)
 
 
 @needs_pylibfranka

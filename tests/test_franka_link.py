@@ -12,25 +12,15 @@ import pytest
 
 from gac_runtime.apps.procs import free_loopback_host
 
-from conftest import ENV, gac, gac_argv, gac_here, start_emulator, stop
+from conftest import ENV, gac, gac_argv, gac_here, stop
 
 pytest.importorskip("pylibfranka", reason="the 'franka' extra (pip install -e .[franka]) brings it")
 
 
 @pytest.fixture
-def fr3():
+def fr3(arm_emulator):
     """``fr3(*args)``: a realtime emulated FR3 serving FCI on a loopback address of its own; returns (host, process)."""
-    started = []
-
-    def start(*args, log_level="warning"):
-        host = free_loopback_host(1337)
-        started.append(start_emulator("--robot", "fr3", "--protocol", "fci", "--host", host, *args, log_level=log_level,
-                                      stderr=subprocess.PIPE))
-        return host, started[-1]
-
-    yield start
-    for p in started:
-        stop(p)
+    return lambda *args, log_level="warning": arm_emulator("fr3", "fci", 1337, *args, log_level=log_level)
 
 
 def quick_stall_task(tmp_path) -> str:

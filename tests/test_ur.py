@@ -150,19 +150,9 @@ def run_ur(host, *args, timeout=90):
 
 
 @pytest.fixture
-def ur_emulator():
+def ur_emulator(arm_emulator):
     """``ur_emulator(*args)``: an emulated UR5e of its own (host, process), stopped at the test's end."""
-    started = []
-
-    def start(*args, log_level="warning"):
-        host = free_loopback_host(R.PORT)
-        started.append(start_emulator("--robot", "ur5e", "--protocol", "rtde", "--host", host, *args,
-                                      log_level=log_level, stderr=subprocess.PIPE))
-        return host, started[-1]
-
-    yield start
-    for p in started:
-        stop(p)
+    return lambda *args, log_level="warning": arm_emulator("ur5e", "rtde", R.PORT, *args, log_level=log_level)
 
 
 @needs_ur_rtde

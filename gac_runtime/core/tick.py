@@ -129,15 +129,22 @@ def null_space_velocity_into(J, q, q_0, gain, qdot_max, qdot, e, y, z, Q, R):
     x = np.empty(n)
     if not min_norm_solve_into(J, y, x, Q, R, z):
         return False
-    shrink = math.inf
     for j in range(n):
         e[j] -= x[j]  # the posture velocity, projected
+    _add_within_room(e, qdot, qdot_max)
+    return True
+
+
+@njit(**_JIT)
+def _add_within_room(e, qdot, qdot_max):
+    """qdot += e, e shrunk so that no joint exceeds qdot_max (NullSpace.velocity's room: what the task left)."""
+    shrink = math.inf
+    for j in range(qdot.shape[0]):
         room = max(qdot_max[j] - abs(qdot[j]), 0.0)
         if abs(e[j]) > room:
             shrink = min(shrink, room / abs(e[j]))
-    for j in range(n):
+    for j in range(qdot.shape[0]):
         qdot[j] += e[j] * shrink if shrink < math.inf else e[j]
-    return True
 
 
 @njit(**_JIT)
@@ -156,17 +163,12 @@ def null_space_velocity_svd_into(W, s, rcond, q, q_0, gain, qdot_max, qdot, e):
         if s[k] > rcond * s_max:
             for j in range(n):
                 c[k] += W[j, k] * e[j]
-    shrink = math.inf
     for j in range(n):
         v = 0.0
         for k in range(6):
             v += W[j, k] * c[k]
         e[j] -= v
-        room = max(qdot_max[j] - abs(qdot[j]), 0.0)
-        if abs(e[j]) > room:
-            shrink = min(shrink, room / abs(e[j]))
-    for j in range(n):
-        qdot[j] += e[j] * shrink if shrink < math.inf else e[j]
+    _add_within_room(e, qdot, qdot_max)
 
 
 @njit(**_JIT)
