@@ -258,9 +258,10 @@ def test_the_channels_work_per_tick_is_bounded_in_time_on_its_clock(channel):
     # the budget ends 4 ms after the poll's first clock read; each look at it is 0.8 ms on: over at the sixth (96 reads)
     assert srv.work["read"] == 96
     assert arb.counters["time_budget_spent"] == 1
-    srv.clock_ns = time.perf_counter_ns
+    srv.clock_ns = lambda: 0  # a still clock: the budget never ends, however loaded the machine
     srv.poll(time.monotonic())
     assert srv.work["read"] == 500 - 96  # the next tick reads on
+    assert arb.counters["time_budget_spent"] == 1
 
 
 def test_a_sender_failing_its_hmac_again_and_again_is_ignored_for_a_while(tmp_path):
