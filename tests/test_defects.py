@@ -17,37 +17,41 @@ from gac_runtime.transport import protocol as P
 
 
 def test_defect_3_nothing_slow_sits_between_the_first_status_and_the_first_command():
-    """gc.collect() (25-75 ms with a big heap) ran after connect(): tick 0 answered an old status, the watchdog starved."""
+    """gc.collect() (25-75 ms with a big heap) ran after connect(): tick 0 answered an old status, the watchdog starved.
+    Told by the collector's own callback, not a wall clock: no collection starts between the two."""
     from gac_runtime.control.task import load_task
     from gac_runtime.runtime import Runtime, load_run_config, make_robot
 
-    junk = [[i, [i]] for i in range(1_500_000)]  # a heap the collector needs tens of ms for
-    for a in junk[::2]:
-        a.append(a)  # cycles, so a full collection has work to do
-    cfg = load_run_config(overrides={"link.kind": "sim", "gain_channel.enabled": False})
+    # fixed-rate pacing holds the collector off (the lockstep sim waits for the runtime: it need not)
+    cfg = load_run_config(overrides={"link.kind": "sim", "gain_channel.enabled": False, "loop.pacing": "fixed_rate"})
     task = load_task("default")
     robot = make_robot(cfg, task)
-    times = {}
+    events = []
     connect, send = robot.connect, robot._send
 
     def timed_connect(*a, **k):
         st = connect(*a, **k)
-        times["connected"] = time.perf_counter()
+        events.append("connected")
         return st
 
     def timed_send(*a, **k):
-        times.setdefault("first_command", time.perf_counter())
+        if "first_command" not in events:
+            events.append("first_command")
         return send(*a, **k)
 
+    def on_gc(phase, info):
+        if phase == "start":
+            events.append(f"gc{info['generation']}")
+
     robot.connect, robot._send = timed_connect, timed_send
-    t0 = time.perf_counter()
-    gc.collect()
-    collect_s = time.perf_counter() - t0
-    Runtime(cfg, robot, task).run()
-    gap = times["first_command"] - times["connected"]
-    del junk
-    assert collect_s > 0.02  # the heap was big enough to make the point
-    assert gap < 0.01, f"{gap * 1e3:.1f} ms between the first status and the first command"
+    gc.callbacks.append(on_gc)
+    try:
+        Runtime(cfg, robot, task).run()
+    finally:
+        gc.callbacks.remove(on_gc)
+    i, j = events.index("connected"), events.index("first_command")
+    assert "gc2" in events[:i], events[:i]  # the runtime's full collection ran, before connect
+    assert events[i + 1:j] == [], f"collections between the first status and the first command: {events[i + 1:j]}"
 
 
 def test_defect_4_a_second_emulator_on_a_port_in_use_fails_to_bind(tmp_path, emulator):

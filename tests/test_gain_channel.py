@@ -222,18 +222,18 @@ def test_non_finite_malformed_and_foreign_senders_are_counted(channel):
 
 
 def test_a_flood_cannot_starve_the_tick():
-    cfg, arb, srv = make(slew_tau_s=0.0, max_poll_s=0.05)  # the count bound alone (the time bound: below)
+    cfg, arb, srv = make(slew_tau_s=0.0)
+    srv.clock_ns = lambda: 0  # the count bound alone, on a clock that does not move (the time bound: below)
     client = GainClient("127.0.0.1", srv.address[1])
     try:
         for _ in range(cfg.max_packets_per_tick + 200):
             client.sock.sendto(b"x" * 20, client.addr)
         time.sleep(0.1)
-        t0 = time.perf_counter()
         srv.poll(time.monotonic())
         assert srv.work["read"] == cfg.max_packets_per_tick  # bounded per tick
         assert srv.work["decoded"] == arb.counters["malformed"] == cfg.per_sender_per_tick  # one sender: its budget
         assert arb.counters["over_budget"] == cfg.max_packets_per_tick - cfg.per_sender_per_tick
-        assert time.perf_counter() - t0 < 0.05
+        assert arb.counters["time_budget_spent"] == 0
     finally:
         client.close()
         srv.close()
