@@ -51,12 +51,12 @@ def creeping(axis: int, step_n: float = 0.05, ticks: int = 120):
     def creep(c):
         rise["n"] = 0
 
-        def status(orig=c.status):
+        def sense(orig=c.sense):  # each cycle's reading, whichever way the link reads it
             if rise["n"] < ticks:
                 rise["n"] += 1
                 c._bias = c._bias + step_n * np.eye(6)[axis]
             return orig()
-        c.status = status
+        c.sense = sense
 
     return creep
 

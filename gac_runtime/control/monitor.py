@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gac_runtime.control.task import Task
@@ -44,7 +46,7 @@ class TaskMonitor:
         last, self.last_p = self.last_p, p
         if last is None:
             return False
-        if np.linalg.norm(p - last) / self.dt >= stuck_cfg.max_speed_m_s:
+        if math.dist(p.tolist(), last.tolist()) / self.dt >= stuck_cfg.max_speed_m_s:  # (floats: np.linalg.norm's wrapper costs more)
             self.still_since = None
             return False
         if self.still_since is None:

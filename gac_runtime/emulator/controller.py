@@ -304,6 +304,16 @@ class EmulatedController:
     # ------------------------------------------------------------------ one cycle
     def cycle(self, command: Command | TorqueCommand | None) -> Status:
         """Take this cycle's command (None: none arrived), advance one cycle, return the new status."""
+        self._run_cycle(command)
+        return self.status()
+
+    def advance(self, command: Command | TorqueCommand | None) -> None:
+        """``cycle`` without the ``Status`` built: for a front end that encodes its own state (FCI, RTDE, J519) or reads
+        the arm in process (``SimRobot``). The cycle's reading is taken all the same (``sense``)."""
+        self._run_cycle(command)
+        self.sense()
+
+    def _run_cycle(self, command: Command | TorqueCommand | None) -> None:
         cmd_received = False
         if command is not None and isinstance(command, TorqueCommand) != self.torque_driven:
             self.alarm(f"a {'velocity' if self.torque_driven else 'torque'} command to a "
@@ -358,7 +368,6 @@ class EmulatedController:
             log.info("emulator_standstill", episode=self.episode, cycle=self.cycle_index, reason=self.error.name)
         if self._end_after_stop and self._at_rest():
             self.end_session()
-        return self.status()
 
     def _at_rest(self) -> bool:
         """The arm stands: its joints below 1e-3 rad/s (torque-driven), the servo's command zero (velocity)."""
@@ -429,7 +438,8 @@ class EmulatedController:
             return  # a stop latches: commands are ignored until a new session
         self._applied_seq = command.seq
         if self.torque_driven:
-            self.tau_cmd = np.clip(np.array(command.tau, dtype=float), -self._tau_max, self._tau_max)
+            tau = np.array(command.tau, dtype=float)  # np.clip's arithmetic without its Python wrapper
+            self.tau_cmd = np.minimum(np.maximum(tau, -self._tau_max, out=tau), self._tau_max, out=tau)
             if int(command.flags) & _LAST:  # the last command: the brake takes the arm
                 self._stopping = True
                 self._end_after_stop = True
@@ -478,7 +488,7 @@ class EmulatedController:
         ph = self.physics
         q = ph.q_view
         if self._kernels:  # the lines below and contact_force, compiled (tests/test_fast_path.py)
-            j, force = K.emulator_safety(q, self.q_min, self.q_max, ph.ft_force(), ph.data.site_xmat[ph.ft_site], self._mg_world)
+            j, force = K.emulator_safety(q, self.q_min, self.q_max, ph.ft_force(), ph._ft_xmat, self._mg_world)
         else:
             out = (q < self.q_min) | (q > self.q_max)
             j = int(np.argmax(out)) if out.any() else -1
@@ -513,23 +523,37 @@ class EmulatedController:
         F = -ph.ft_force() - ph.data.site_xmat[ph.ft_site].reshape(3, 3).T @ self._mg_world
         return math.sqrt(float(F @ F))
 
-    def status(self) -> Status:
+    def sense(self) -> list[float]:
+        """Take this moment's reading: the motion bits, and the F/T sensor's (``last_wrench``, its noise drawn); the
+        joint velocities, as a list."""
         ph = self.physics
         qdot = ph.qdot_view.tolist()
-        self.bits = bits = self.bits.with_bit(StatusBits.IN_MOTION, max(map(abs, qdot)) > 1e-3).with_bit(
+        self.bits = self.bits.with_bit(StatusBits.IN_MOTION, max(map(abs, qdot)) > 1e-3).with_bit(
             StatusBits.TORQUE_DRIVEN, self.torque_driven)
         wrench = self._bias - ph.ft_reading_view()  # the true load (the sensor reports the opposite), biased
         if self._noisy:
             wrench = wrench + self._ft_rng.normal(size=6) * self._noise
         self.last_wrench = wrench  # what the sensor read this cycle (also streamed as a Net F/T box)
+        return qdot
+
+    @property
+    def time_us(self) -> int:
+        """The robot's clock, microseconds since the session started."""
+        return int(round(self.cycle_index * self.cfg.cycle_s * 1e6))
+
+    def status(self) -> Status:
+        """A new reading (``sense``) as this protocol's STATUS."""
+        return self._status(self.sense())
+
+    def _status(self, qdot: list[float]) -> Status:
         return Status(
             seq=self.seq,
-            time_us=int(round(self.cycle_index * self.cfg.cycle_s * 1e6)),
-            bits=bits,
+            time_us=self.time_us,
+            bits=self.bits,
             error=self.error,
             cmd_missed=self.session_missed,
             cmd_stale=self.session_stale,
-            q=tuple(ph.q_view.tolist()),
+            q=tuple(self.physics.q_view.tolist()),
             qdot=tuple(qdot),
-            wrench=tuple(wrench.tolist()),
+            wrench=tuple(self.last_wrench.tolist()),
         )

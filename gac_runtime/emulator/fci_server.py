@@ -404,10 +404,10 @@ class FciServer:
                     self._end_motion(F.MoveStatus.SUCCESS)
         ctl = self.active  # (a reflex or the motion's end handed the arm to the joint impedance: it stands)
         if command is not None and ctl.torque_driven == isinstance(command, TorqueCommand):
-            ctl.cycle(command)
+            ctl.advance(command)
         else:
             ctl.consecutive_missing = 0  # the emulated controller's own watchdog is FCI's reflex above
-            ctl.cycle(None)
+            ctl.advance(None)
         self._after_physics(ctl)
         self.counters["cycles"] += 1
         self._prepared = self._encode_state(self.active)

@@ -128,6 +128,13 @@ class ArmPhysics:
         self._wrench_world = None  # external (F, tau) at the tool point, world axes
         hole = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "hole")
         self._hole_body = hole if hole >= 0 else None
+        # views into the model's and data's own buffers (MuJoCo never moves them), taken once: each attribute read of an
+        # MjData array builds a new numpy wrapper, a cost a 500 Hz loop pays a dozen times a cycle
+        self._geom_bodyid = m.geom_bodyid
+        self._ctrl_arm = self.data.ctrl[:n]
+        self._ctrl_servo = self.data.ctrl[n:] if actuation == "velocity" else None
+        self._ft_xmat = self.data.site_xmat[self.ft_site]
+        self._steps = {}  # duration (s) -> physics substeps
         self.reset(robot.q_home)
 
     # ------------------------------------------------------------------ set-up
@@ -183,10 +190,12 @@ class ArmPhysics:
         """Hold the command for ``duration`` seconds of physics: qdot_cmd (rad/s), or the joint torques (N m) when
         torque-driven (MuJoCo clips them to the motors' range)."""
         d = self.data
-        d.ctrl[: self.robot.dof] = cmd
-        if self.actuation == "velocity":
-            d.ctrl[self.robot.dof :] = cmd
-        n = max(1, int(round(duration / self.model.opt.timestep)))
+        self._ctrl_arm[:] = cmd
+        if self._ctrl_servo is not None:
+            self._ctrl_servo[:] = cmd
+        n = self._steps.get(duration)
+        if n is None:
+            n = self._steps[duration] = max(1, int(round(duration / self.model.opt.timestep)))
         if self._wrench_world is None:
             mujoco.mj_step(self.model, d, nstep=n)
         else:
@@ -246,8 +255,8 @@ class ArmPhysics:
             return 0.0
         if self.kernels:  # the lines below compiled (contiguous copies: one kernel signature for any contact count)
             c = d.contact
-            return K.deepest_penetration(np.ascontiguousarray(c.geom[:n]), np.ascontiguousarray(c.dist[:n]), m.geom_bodyid,
-                                         self.tool_body, self._hole_body)
+            return K.deepest_penetration(np.ascontiguousarray(c.geom[:n]), np.ascontiguousarray(c.dist[:n]),
+                                         self._geom_bodyid, self.tool_body, self._hole_body)
         bodies = m.geom_bodyid[d.contact.geom[:n]]
         mine = ((bodies == self.tool_body).any(axis=1)) & ((bodies == self._hole_body).any(axis=1))
         return float(max(0.0, -d.contact.dist[:n][mine].min())) if mine.any() else 0.0

@@ -264,14 +264,14 @@ class EmulatorServer:
             if self.netft is not None:
                 self.netft.poll()
                 if not c.active:
-                    c.status()
+                    c.sense()
                     self.netft.publish()
             if c.active:
                 self._late.add(0, late)
                 if late > rate.period_ns // 2:
                     self._overruns += 1
                 was_active = True
-                c.cycle(cycle_cmd)
+                c.advance(cycle_cmd)
                 if self.netft is not None:
                     self.netft.publish()
                 if was_active and not c.active:  # the last command ended the session
@@ -300,7 +300,7 @@ class EmulatorServer:
                 if c.active and time.monotonic() - last_valid >= c.cfg.lockstep_timeout_s:
                     # the client went silent: run the watchdog's cycles, then report the stop
                     for _ in range(c.cfg.watchdog_cycles + int(1.0 / c.cfg.cycle_s)):
-                        c.cycle(None)
+                        c.advance(None)
                         if c.bits.stopped and not c.physics.qdot.any():
                             break
                     self._send_status(c.status())

@@ -247,11 +247,11 @@ class StreamMotionServer:
         # the target the servo tracks this cycle: the samples interpolated, coasting past the newest, filtered
         qdot = (self.ref.step(c.cycle_index) - c.servo_reference()) / dt
         if gac_cmd:
-            c.cycle(P.Command(c.seq, P.CommandFlags(0), tuple(qdot.tolist())))
+            c.advance(P.Command(c.seq, P.CommandFlags(0), qdot))
         else:
             if not c.bits.stopped:  # the reference still moves the arm while the client is silent, and to the last
                 c.reference_velocity(qdot)
-            c.cycle(None)
+            c.advance(None)
         if self.netft is not None:
             self.netft.publish()
         if self._last_seen and (c.bits.stopped or np.all(np.abs(c.physics.qdot) < 1e-4)) \
@@ -334,7 +334,7 @@ class StreamMotionServer:
             if self._streaming and self._status_sent:  # a stream's first status is sequence 1: no cycle before it
                 self._cycle()
             elif self.netft is not None:
-                c.status()  # the sensor streams while no arm session runs, too
+                c.sense()  # the sensor streams while no arm session runs, too
                 self.netft.publish()
 
     def _socks(self):

@@ -445,7 +445,7 @@ class UrServer:
             self._protective_stop(f"joint {j + 1} speed {qdot[j]:.3f} rad/s beyond its limit {ctl.qdot_max[j]:.3f}")
         if self.safety_mode != NORMAL or self.robot_mode != RUNNING:
             qdot = np.zeros(self.dof)  # stopped: the servo decelerates within the acceleration limits
-        ctl.cycle(Command(ctl.seq, CommandFlags(0), tuple(qdot)))
+        ctl.advance(Command(ctl.seq, CommandFlags(0), np.array(qdot, dtype=float)))  # (a copy: the script may keep its own)
         if self.safety_mode == NORMAL:
             if ctl.bits & StatusBits.PROTECTIVE_STOP:
                 self._protective_stop(f"contact force above {ctl.cfg.force_limit_n:g} N")

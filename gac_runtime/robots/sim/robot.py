@@ -13,9 +13,9 @@ from gac_runtime.control.task import Task
 from gac_runtime.core.limits import TorqueLimiter
 from gac_runtime.emulator.controller import EmulatedController
 from gac_runtime.model.description import RobotDescription
-from gac_runtime.robots.base import Robot, RobotError, RobotState
+from gac_runtime.robots.base import Robot, RobotError, RobotState, WrenchSource
 from gac_runtime.robots.sim.config import SimRobotConfig
-from gac_runtime.transport.protocol import Command, CommandFlags, TorqueCommand, robot_state
+from gac_runtime.transport.protocol import Command, CommandFlags, TorqueCommand, robot_state, robot_status
 
 
 class SimRobot(Robot):
@@ -36,14 +36,14 @@ class SimRobot(Robot):
             self.torque_limiter = TorqueLimiter(tq.tau_max, tq.tau_rate_max, emu.cycle_s)
             self.mode = "torque"
         self._connected = False
-        self._pending = None
+        self._pending = False  # a cycle ran since the last state was read
 
     @property
     def is_connected(self) -> bool:
         return self._connected
 
     def connect(self, timeout_s: float = 2.0) -> RobotState:
-        self._pending = None
+        self._pending = False
         status = self.controller.start_session()
         self._connected = True
         self._start_stream()
@@ -52,16 +52,25 @@ class SimRobot(Robot):
     def _read_state(self, timeout_s: float = 0.0, due_ns: int | None = None, spin_s: float = 0.0003) -> RobotState | None:
         if not self._connected:
             raise RobotError("read_state: not connected")
-        s, self._pending = self._pending, None
-        return None if s is None else robot_state(s, time.perf_counter_ns())
+        if not self._pending:
+            return None
+        self._pending = False
+        # the controller's reading as ``robot_state`` makes it of its STATUS, without the packet's tuples between
+        c = self.controller
+        ph = c.physics
+        return RobotState(seq=c.seq, time_s=c.time_us * 1e-6, status=robot_status(c.bits, c.error), q=ph.q, qdot=ph.qdot,
+                          wrench=c.last_wrench.copy(), received_ns=time.perf_counter_ns(), wrench_source=WrenchSource.ROBOT,
+                          cmd_missed=c.session_missed, cmd_stale=c.session_stale)
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
         flags = CommandFlags.LAST if last else CommandFlags(0)
-        self._pending = self.controller.cycle(Command(seq, flags, tuple(qdot.tolist())))
+        self.controller.advance(Command(seq, flags, qdot.copy()))  # (a copy: the stream check keeps the command)
+        self._pending = True
 
     def _send_torque(self, seq: int, tau: np.ndarray, last: bool) -> None:
         flags = CommandFlags.LAST if last else CommandFlags(0)
-        self._pending = self.controller.cycle(TorqueCommand(seq, flags, tuple(tau.tolist())))
+        self.controller.advance(TorqueCommand(seq, flags, tau))  # (the controller copies what it applies)
+        self._pending = True
 
     def _finish(self) -> None:
         if not self._connected:
