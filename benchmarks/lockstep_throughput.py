@@ -4,7 +4,8 @@
   (zero-velocity-ish commands, the arm moving in free space): the emulator + protocol + loopback path; both ends
   sleeping in select() between packets (the default), and both polling (`--spin`, `link.gac.spin_s`). Best of 3.
 - in_process: the EmulatedController alone (physics, servo, safety, F/T), no sockets, against the bound: the same
-  number of mj_steps alone (issue 13: the controller at >= 50 % of it).
+  number of mj_steps alone (issue 13: the controller at >= 50 % of it; issue 27: >= 70 %); and ``advance``, the cycle
+  without its STATUS built, as the in-process link and the FCI, RTDE and J519 front ends run it.
 Targets: 20x real time or faster at the 8 ms cycle (the runtime issue); issue 13: UDP >= 5 734 cycles/s.
 Run: .venv/bin/python benchmarks/lockstep_throughput.py [--cycles N] [--in-process-only]
 """
@@ -61,13 +62,19 @@ def in_process(cycles: int, repeats: int = 5) -> dict:
 
     c = EmulatedController(robot, task=load_task("default"))
     n_sub = int(round(CYCLE / c.physics.model.opt.timestep))
-    wall = bound = cpu = cpu_bound = float("inf")
+    wall = bound = cpu = cpu_bound = adv = float("inf")
     for _ in range(repeats):
         s = c.start_session()
         t0, c0 = time.perf_counter(), time.thread_time()
         for i in range(cycles):
             s = c.cycle(Command(s.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
         wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.thread_time() - c0)
+        # advance: the cycle without its STATUS, as the in-process link and the FCI, RTDE and J519 front ends run it
+        c.start_session()
+        t0 = time.perf_counter()
+        for i in range(cycles):
+            c.advance(Command(c.seq, CommandFlags(0), (0.05 if (i // 200) % 2 == 0 else -0.05, 0, 0, 0, 0, 0)))
+        adv = min(adv, time.perf_counter() - t0)
         m, d = c.physics.model, c.physics.data
         t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(cycles):
@@ -77,7 +84,8 @@ def in_process(cycles: int, repeats: int = 5) -> dict:
     return {"cycles": cycles, "wall_s": wall, "cycles_per_s": cycles / wall, "real_time_factor": cycles * CYCLE / wall,
             "cycle_us": wall / cycles * 1e6, "mj_step_bound_us": bound / cycles * 1e6, "share_of_bound": bound / wall,
             "cycle_cpu_us": cpu / cycles * 1e6, "mj_step_bound_cpu_us": cpu_bound / cycles * 1e6,
-            "share_of_bound_cpu": cpu_bound / cpu, "target_share": 0.5}
+            "share_of_bound_cpu": cpu_bound / cpu, "advance_cycle_us": adv / cycles * 1e6, "advance_share_of_bound": bound / adv,
+            "target_share": 0.7}
 
 
 def main() -> None:
