@@ -1,4 +1,4 @@
-"""Jobs for a test's spawned workers, in a module that imports nothing heavy (a worker imports the module of its job)."""
+"""Jobs for a test's pool workers, in a module that imports nothing heavy (a worker imports the module of its job)."""
 
 
 def loads_without_torch(job: dict) -> tuple[bool, int]:

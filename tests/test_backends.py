@@ -132,6 +132,30 @@ def test_collect_on_ray_gives_the_same_episodes_and_seeds(cluster, tmp_path):
         assert x.success == y.success
 
 
+def test_a_local_pools_workers_run_in_the_drivers_folder_environment_and_path(tmp_path, monkeypatch):
+    """The local pool's workers are forked from a fork server started once per driver, which preloaded the trials'
+    modules (apps/pool_preload.py); each pool's workers still run in the driver's folder, environment and module path of
+    the moment the pool starts, as spawned interpreters did (the second pool's job is in a module only a path added
+    after the server started has), and are born ignoring Ctrl-C."""
+    from gac_runtime.apps.backends import run_jobs
+
+    for name in ("one", "two"):  # the second pool's workers come from the same fork server
+        mods = tmp_path / name / "mods"
+        mods.mkdir(parents=True)
+        (mods / f"probe_{name}.py").write_text(
+            "import os, signal, sys\n"
+            "def where(job):\n"
+            "    return (job['i'], os.getcwd(), os.environ.get('GAC_PROBE'), 'gac_runtime.apps.pool_preload' in sys.modules,\n"
+            "            signal.getsignal(signal.SIGINT) == signal.SIG_IGN)\n")
+        monkeypatch.syspath_prepend(str(mods))
+        monkeypatch.chdir(tmp_path / name)
+        monkeypatch.setenv("GAC_PROBE", name)
+        where = __import__(f"probe_{name}").where
+        got = run_jobs(where, [{"i": i} for i in range(4)], 2, progress=False)
+        assert sorted(r[0] for r in got) == [0, 1, 2, 3]
+        assert {r[1:] for r in got} == {(str(tmp_path / name), name, True, True)}, got
+
+
 def test_a_job_finds_its_shipped_files_on_the_node(tmp_path, monkeypatch):
     """A node without the driver's files: the checkpoint comes as bytes and is written into the node's cache."""
     monkeypatch.setenv("GAC_RAY_CACHE", str(tmp_path / "cache"))

@@ -56,11 +56,26 @@ def _bar(total: int, desc: str, progress: bool):
     return bar(total=total, desc=desc, unit="job", enabled=progress)
 
 
-def _local_worker(fn, tasks, results, init=None) -> None:
+def _pool_context():
+    """Workers forked from a fork server that preloaded what they run (apps/pool_preload.py): a clean process of its
+    own, started once per driver, so no socket or thread of the driver's is inherited, as with spawned interpreters,
+    without each worker importing and loading everything again. Spawn where there is no fork server."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["gac_runtime.apps.pool_preload"])
+    return ctx
+
+
+def _local_worker(fn, tasks, results, init, environ: dict) -> None:
     """One local worker: jobs from ``tasks`` until None, each result (or the job's exception) into ``results``.
 
+    ``environ``: the driver's environment when the pool started, put in place first (multiprocessing hands a forked
+    worker the driver's folder and module path, not its environment: it would have the long-lived fork server's).
     Ctrl-C is the driver's (it kills the workers): a worker's own KeyboardInterrupt would only wedge the queues."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ.clear()
+    os.environ.update(environ)
     if init is not None:
         init()
     while (item := tasks.get()) is not None:
@@ -72,15 +87,15 @@ def _local_worker(fn, tasks, results, init=None) -> None:
 
 
 def _run_local(fn, jobs, workers, progress, desc, init=None) -> list:
-    """The jobs on ``workers`` processes of this machine (spawned: fresh interpreters, no inherited sockets or
-    threads), each worker taking job after job. The workers are this function's own, not a multiprocessing.Pool's: on
-    Ctrl-C they are killed and reaped at once (a Pool's terminate waited on workers whose trial took its SIGTERM as a
-    request to end an episode)."""
-    ctx = mp.get_context("spawn")
+    """The jobs on ``workers`` processes of this machine (``_pool_context``: no inherited sockets or threads), each
+    worker taking job after job. The workers are this function's own, not a multiprocessing.Pool's: on Ctrl-C they are
+    killed and reaped at once (a Pool's terminate waited on workers whose trial took its SIGTERM as a request to end an
+    episode)."""
+    ctx = _pool_context()
     tasks, out = ctx.Queue(), ctx.Queue()
     for i, job in enumerate(jobs):
         tasks.put((i, job))
-    procs = [ctx.Process(target=_local_worker, args=(fn, tasks, out, init), daemon=True)
+    procs = [ctx.Process(target=_local_worker, args=(fn, tasks, out, init, dict(os.environ)), daemon=True)
              for _ in range(min(workers, len(jobs)))]
     for _ in procs:
         tasks.put(None)
