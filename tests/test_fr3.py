@@ -184,6 +184,7 @@ def test_the_expert_drives_the_fr3_over_the_gain_channel():
 
 
 @pytest.mark.slow
+@pytest.mark.long(30)
 def test_gac_reproduce_fr3_runs_table_ones_protocol_on_the_fr3_at_1_khz(tmp_path):
     """`gac reproduce fr3`, tiny (4 demonstrations per law, 2 trials per cell, the default hole only): the expert's data
     collected on the FR3 at 1 kHz, the four policies, no paper's number in any cell and the table saying why; a task

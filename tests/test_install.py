@@ -54,6 +54,7 @@ def test_blocking_mujoco_really_breaks_the_emulator():
 
 
 @pytest.mark.slow
+@pytest.mark.long(30)
 def test_a_built_wheel_carries_configs_and_runs_from_another_folder(tmp_path):
     """pip wheel (not editable) -> installed into a bare folder -> `gac run --link sim --task case1` from elsewhere."""
     root = Path(__file__).resolve().parents[1]

@@ -242,6 +242,7 @@ def test_a_controller_gone_mid_motion_ends_in_a_named_stop(ur_emulator, tmp_path
 
 
 @pytest.mark.slow
+@pytest.mark.long(35)
 def test_gac_reproduce_ur5e_runs_the_admittance_study_on_the_ur5e_at_2_ms(tmp_path):
     """`gac reproduce ur5e`, tiny (4 demonstrations per law, 2 trials per cell, case 1 only): the expert's data
     collected on the UR5e (the collection's emulated arm is the runtime config's, not the shipped LR Mate) at its 2 ms,
@@ -325,6 +326,7 @@ def test_a_stalled_runtime_is_stopped_by_the_scripts_watchdog_and_says_so(ur_emu
 
 
 @pytest.mark.slow
+@pytest.mark.long(25)
 @needs_ur_rtde
 def test_ft_calibrate_over_the_wrist_sensor_finds_the_tool(ur_emulator, tmp_path):
     """`gac ft-calibrate` over the UR link with the e-Series' own wrist sensor (--ft robot: actual_TCP_force moved to the
