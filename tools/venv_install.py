@@ -5,7 +5,7 @@ third of pip's time; uv is handed pip's own settings — its find-links (where t
 constraints and index — so both pick the same files. Without uv in reach, or when uv fails, pip does it. Either way
 torch is pinned and checked to be a CPU build afterwards: nothing may pull a CUDA build.
 
-uv installs without bytecode; one interpreter then imports what the suite imports (the package, torch, Ray, ...) with
+uv installs without bytecode; two interpreters at once then import what the suite imports (the package, torch, Ray, ...) with
 bytecode writing on, so the modules in use are compiled once, not the 16 000 files of the whole set (sympy's, pandas'
 and torch's tests among them) nor again by each of the suite's first processes at once.
 """
@@ -64,28 +64,40 @@ def main(venv: str, extras: str) -> int:
              subprocess.run([python, "-m", "pip", "install", "--quiet", spec]).returncode
     if rc:
         return rc
-    cuda = subprocess.run([python, "-c", "import torch; print(torch.version.cuda or '')"], capture_output=True,
-                          text=True).stdout.strip()
+    # the bytecode of what the suite imports, written in two interpreters at once; the first also says which torch came
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    warm = [subprocess.Popen([python, "-W", "ignore", "-c", WARM, *names], env=env, stdout=subprocess.PIPE,
+                             stderr=quiet, text=True) for names in WARM_MODULES]
+    outs = [p.communicate()[0] for p in warm]  # best effort: a module that does not import is skipped
+    cuda = next((line[5:] for line in outs[0].splitlines() if line.startswith("cuda=")), "")
     if cuda:
         print(f"venv_install: {TORCH} came as a CUDA {cuda} build; this project needs the CPU wheel "
               "(pip install torch==2.13.0 from this machine's find-links)", file=sys.stderr)
         return 1
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    subprocess.run([python, "-W", "ignore", "-c", WARM], env=env, stdout=quiet, stderr=quiet)  # best effort
     return 0
 
 
-# The modules the suite's processes import, imported once so that their bytecode is written (a missing extra: skipped)
+# The modules the suite's processes import, imported once so that their bytecode is written (a missing extra: skipped):
+# torch and its company in one interpreter, the package (every module: "gac_runtime.*") and the rest in the other
+WARM_MODULES = (["torch", "torch.optim", "pandas", "pyarrow", "imageio", "pylibfranka"],
+                ["gac_runtime.*", "matplotlib.pyplot", "ray", "scipy.linalg", "pytest", "xdist", "hypothesis",
+                 "selenium.webdriver"])
 WARM = """
-import importlib, pkgutil
-import gac_runtime
-names = [m.name for m in pkgutil.walk_packages(gac_runtime.__path__, "gac_runtime.") if not m.name.endswith("__main__")]
-for name in names + ["torch", "torch.optim", "matplotlib.pyplot", "ray", "pandas", "pyarrow", "scipy.linalg", "pytest",
-                     "xdist", "hypothesis", "selenium.webdriver", "imageio", "pylibfranka"]:
+import importlib, pkgutil, sys
+names = []
+for name in sys.argv[1:]:
+    if name.endswith(".*"):
+        package = importlib.import_module(name[:-2])
+        names += [m.name for m in pkgutil.walk_packages(package.__path__, name[:-1]) if not m.name.endswith("__main__")]
+    else:
+        names.append(name)
+for name in names:
     try:
         importlib.import_module(name)
     except Exception:
         pass
+torch = sys.modules.get("torch")
+print("cuda=" + (torch.version.cuda or "" if torch is not None else ""))
 """
 
 
