@@ -9,3 +9,11 @@ def loads_without_torch(job: dict) -> tuple[bool, int]:
 
     ck = load_checkpoint(job["checkpoint"])
     return "torch" in sys.modules, len(ck.weights)
+
+
+def sleeps(job: dict) -> int:
+    """A job that takes ``job["s"]`` seconds."""
+    import time
+
+    time.sleep(job["s"])
+    return 0

@@ -4,6 +4,7 @@ no traceback from a worker process or thread, promptly; `gac train` keeps its be
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -33,6 +34,31 @@ def interrupt(args, when, timeout=30, group=True, after_exit=lambda pgid: None):
         p.communicate()
         pytest.fail(f"gac {args[0]} did not end within {timeout} s of Ctrl-C: {''.join(lines)[-800:]}")
     return p.returncode, "".join(lines) + rest, time.monotonic() - t0
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.3, 1.5])
+def test_ctrl_c_while_a_local_pool_starts_ends_the_driver(after_s):
+    """A local pool's first start waits for its fork server's preload (with a cold numba cache, a compile): Ctrl-C then
+    still ends the driver in a KeyboardInterrupt (130 here), no traceback from a half-started pool, no worker left."""
+    code = ("import sys; sys.path.insert(0, {tests!r}); from gac_runtime.apps.backends import run_jobs; "
+            "from probe_jobs import sleeps; print('start', flush=True)\n"
+            "try:\n    run_jobs(sleeps, [{{'s': 3.0}}] * 2, 2, progress=False)\n"
+            "except KeyboardInterrupt:\n    print('interrupted', flush=True); sys.exit(130)\n"
+            ).format(tests=os.path.dirname(__file__))
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+                         start_new_session=True, preexec_fn=terminal_sigint)
+    assert p.stdout.readline() == "start\n"
+    time.sleep(after_s)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130 and out == "interrupted\n" and "Traceback" not in err, (p.returncode, out, err[-800:])
+    # the group empties: no worker runs on (the fork server and multiprocessing's resource tracker end on the driver's
+    # exit, in their own time)
+    t_end = time.monotonic() + 30
+    while (left := subprocess.run(["pgrep", "-a", "-g", str(p.pid)], capture_output=True, text=True).stdout.strip()) \
+            and time.monotonic() < t_end:
+        time.sleep(0.1)
+    assert left == "", left
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ Every node needs gac_runtime installed (the same version); `ray start` from the 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import multiprocessing as mp
@@ -67,6 +68,23 @@ def _pool_context():
     return ctx
 
 
+@contextlib.contextmanager
+def _ctrl_c_ignored():
+    """SIGINT ignored in this process for the block (processes started in it are born ignoring it), where signal
+    handlers can be set (the main thread)."""
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        yield
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _ready() -> None:
+    """A fork server's first child, which does nothing: its start returns once the server has preloaded."""
+
+
 def _local_worker(fn, tasks, results, init, environ: dict) -> None:
     """One local worker: jobs from ``tasks`` until None, each result (or the job's exception) into ``results``.
 
@@ -102,14 +120,17 @@ def _run_local(fn, jobs, workers, progress, desc, init=None) -> list:
     bar = _bar(len(jobs), desc, progress)
     results: list = []
     try:
-        main = threading.current_thread() is threading.main_thread()  # (signal handlers are the main thread's)
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # workers born ignoring Ctrl-C
-        try:
+        if ctx.get_start_method() == "forkserver":
+            from multiprocessing import forkserver
+
+            with _ctrl_c_ignored():
+                forkserver.ensure_running()  # the server born ignoring Ctrl-C: the driver's to handle
+            ready = ctx.Process(target=_ready, daemon=True)  # its preload (a cold numba cache: a compile) waited out
+            ready.start()  # while Ctrl-C still ends the driver
+            ready.join()
+        with _ctrl_c_ignored():  # workers born ignoring Ctrl-C
             for p in procs:
                 p.start()
-        finally:
-            if main:
-                signal.signal(signal.SIGINT, previous)
         while len(results) < len(jobs):
             try:
                 _, ok, r = out.get(timeout=1.0)
@@ -128,7 +149,8 @@ def _run_local(fn, jobs, workers, progress, desc, init=None) -> list:
             if p.is_alive():
                 p.kill()
         for p in procs:
-            p.join()
+            if p.pid is not None:  # (an interrupted start leaves some unstarted)
+                p.join()
         bar.close()
     return results
 
