@@ -82,7 +82,7 @@ def _ctrl_c_ignored():
 
 
 def _ready() -> None:
-    """A fork server's first child, which does nothing: its start returns once the server has preloaded."""
+    """A child that does nothing: its start returns once the fork server has preloaded (its first pool: a wait)."""
 
 
 def _local_worker(fn, tasks, results, init, environ: dict) -> None:
