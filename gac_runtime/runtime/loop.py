@@ -142,7 +142,7 @@ class Runtime:
     def _safety(self) -> SafetyConfig:
         """cfg.safety, its force stop kept below the robot's own collision reflex where the link sets one (a
         Franka's): the runtime ends the episode, named, before the robot's reflex does (it needs a recovery)."""
-        s, reflex = self.cfg.safety, getattr(self.robot, "collision_force_n", None)
+        s, reflex = self.cfg.safety, self.robot.collision_force_n
         if reflex is None or s.max_force_n < REFLEX_MARGIN * reflex:
             return s
         stop = round(REFLEX_MARGIN * reflex, 1)

@@ -55,11 +55,12 @@ class SimRobot(Robot):
         if not self._pending:
             return None
         self._pending = False
-        # the controller's reading as ``robot_state`` makes it of its STATUS, without the packet's tuples between
+        # the controller's reading as ``robot_state`` makes it of its STATUS, without the packet's tuples between (its
+        # last_wrench is a new array each cycle, replaced, never written into: handed over as it is)
         c = self.controller
         ph = c.physics
         return RobotState(seq=c.seq, time_s=c.time_us * 1e-6, status=robot_status(c.bits, c.error), q=ph.q, qdot=ph.qdot,
-                          wrench=c.last_wrench.copy(), received_ns=time.perf_counter_ns(), wrench_source=WrenchSource.ROBOT,
+                          wrench=c.last_wrench, received_ns=time.perf_counter_ns(), wrench_source=WrenchSource.ROBOT,
                           cmd_missed=c.session_missed, cmd_stale=c.session_stale)
 
     def _send(self, seq: int, qdot: np.ndarray, last: bool) -> None:
